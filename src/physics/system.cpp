@@ -157,19 +157,13 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   index_of_gid_.assign(n ? static_cast<std::size_t>(max_gid) + 1 : 0, 0xffffffffu);
   for (std::size_t i = 0; i < n; ++i) index_of_gid_[particles.gid[i]] = static_cast<std::uint32_t>(i);
 
-  // Bonds follow their particles; their periodic image is the nearest one (bonds are much
-  // shorter than half the box).
-  if (bonds.size()) {
-    bonds.reindex(index_of_gid_, n);
-    const Vec3 L = box.length();
-    for (std::size_t b = 0; b < bonds.size(); ++b) {
-      const Vec3 d = particles.x[bonds.j[b]] - particles.x[bonds.i[b]];
-      int img[3] = {0, 0, 0};
-      for (int a = 0; a < dim; ++a)
-        if (box.periodic[a]) img[a] = std::clamp(static_cast<int>(-std::lround(d[a] / L[a])), -1, 1);
-      bonds.image[b] = pack_image(img[0], img[1], img[2]);
-    }
-  }
+  // Bonds and interfaces follow their particles.
+  if (bonds.size()) link_images(bonds);
+  std::visit(
+      [&](auto& set) {
+        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) link_images(set.links);
+      },
+      interfaces);
 
   list_.build(particles.x, particles.radius, box, grid_, neighbor.skin);
   const std::size_t np = list_.pairs();
@@ -209,6 +203,27 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
       }
     }
   }
+
+  // Interfaces replace the pair law for their pair until they are removed.
+  std::visit(
+      [&](auto& set) {
+        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
+          LinkTopology& L = set.links;
+          for (std::size_t k = 0; k < L.size(); ++k) {
+            L.pair[k] = LinkTopology::kNoPair;
+            if (set.state[k].flags & kInterfaceDead) continue;
+            const std::uint32_t lo = std::min(L.i[k], L.j[k]), hi = std::max(L.i[k], L.j[k]);
+            for (std::uint32_t p = list_.start[lo]; p < list_.start[lo + 1]; ++p) {
+              if (list_.j[p] == hi) {
+                L.pair[k] = p;
+                excluded_[p] = 1;
+                break;
+              }
+            }
+          }
+        }
+      },
+      interfaces);
 
   // Wall candidates: particles whose surface is within the skin of the wall.
   wall_contacts_.assign(walls.size(), WallContacts{});
@@ -254,6 +269,119 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   }
   max_disp2_ = 0.0;
   ++builds_;
+}
+
+// A link's periodic image is the nearest one (links are much shorter than half the box).
+void System::link_images(LinkTopology& links) {
+  links.reindex(index_of_gid_, particles.size());
+  const Vec3 L = box.length();
+  for (std::size_t b = 0; b < links.size(); ++b) {
+    const Vec3 d = particles.x[links.j[b]] - particles.x[links.i[b]];
+    int img[3] = {0, 0, 0};
+    for (int a = 0; a < dim; ++a)
+      if (box.periodic[a]) img[a] = std::clamp(static_cast<int>(-std::lround(d[a] / L[a])), -1, 1);
+    links.image[b] = pack_image(img[0], img[1], img[2]);
+  }
+}
+
+Vec3 System::interface_shift(std::size_t k) const {
+  return std::visit(
+      [&](const auto& set) -> Vec3 {
+        if constexpr (std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
+          return Vec3::Zero();
+        } else {
+          int ix, iy, iz;
+          unpack_image(set.links.image[k], ix, iy, iz);
+          return box.image_shift(ix, iy, iz);
+        }
+      },
+      interfaces);
+}
+
+template <class Law>
+void System::interface_kernel(InterfaceSet<Law>& set) {
+  const std::size_t ne = set.size();
+  const auto& X = particles.x;
+  const auto& V = particles.v;
+  const auto& W = particles.w;
+  const auto& R = particles.radius;
+  const LinkTopology& L = set.links;
+  Vec3 shifts[27];
+  image_shifts(box, shifts);
+  const bool vir = track_stress;
+  const bool rot = rotation;
+  const int d = dim;
+  const Real dt_inc = dt_increment_;
+  const std::size_t vblock0 = blocks_of(particles.size(), kPairBlock) + blocks_of(bonds.size(), kBondBlock);
+  const std::size_t blocks = blocks_of(ne, kBondBlock);
+  interface_events_in_block_.assign(blocks, 0);
+#pragma omp parallel for schedule(static) if (ne >= kParallelMin)
+  for (std::size_t blk = 0; blk < blocks; ++blk) {
+    Mat3 virial = Mat3::Zero();
+    std::uint32_t events = 0;
+    const std::size_t end = std::min(ne, (blk + 1) * kBondBlock);
+    for (std::size_t k = blk * kBondBlock; k < end; ++k) {
+      auto& s = set.state[k];
+      if (s.flags & kInterfaceDead) continue;
+      const std::uint32_t i = L.i[k], j = L.j[k];
+      const Vec3 dvec = X[j] + shifts[L.image[k]] - X[i];
+      const Real dist = dvec.norm();
+      InterfaceGeom g;
+      g.n = dist > 0 ? Vec3(dvec / dist) : Vec3::UnitX();
+      g.gap = dist - R[i] - R[j];
+      g.r_i = R[i];
+      g.r_j = R[j];
+      g.dt = dt_inc;
+      g.dim = d;
+      const Vec3 ai = (R[i] + 0.5 * g.gap) * g.n;   // centre of i -> contact point
+      const Vec3 aj = -(R[j] + 0.5 * g.gap) * g.n;  // centre of j -> contact point
+      g.v_rel = V[j] - V[i];
+      g.w_rel = Vec3::Zero();
+      if (rot) {
+        g.v_rel += W[j].cross(aj) - W[i].cross(ai);
+        g.w_rel = W[j] - W[i];
+      }
+      const InterfaceResult res = Law::evaluate(set.params, s, g);
+      if (res.broke || (s.flags & kInterfaceDead)) ++events;
+      set.f[k] = -res.force;
+      set.ti[k] = ai.cross(-res.force) - res.moment;
+      set.tj[k] = aj.cross(res.force) + res.moment;
+      set.fn[k] = res.fn;
+      if (vir) virial += outer(dvec, res.force);
+    }
+    interface_events_in_block_[blk] = events;
+    if (vir) virial_blocks_[vblock0 + blk] = virial;
+  }
+  // Report breaks in entry order; a removed interface hands its pair back to the pair law.
+  for (std::size_t blk = 0; blk < blocks; ++blk) {
+    if (!interface_events_in_block_[blk]) continue;
+    const std::size_t end = std::min(ne, (blk + 1) * kBondBlock);
+    for (std::size_t k = blk * kBondBlock; k < end; ++k) {
+      auto& s = set.state[k];
+      const std::uint8_t mode = s.flags & (kInterfaceBrokeTension | kInterfaceBrokeShear);
+      if (mode && !(s.flags & kInterfaceBreakRecorded)) {
+        s.flags |= kInterfaceBreakRecorded;
+        interface_breaks_.push_back({static_cast<std::uint32_t>(k), step, time, mode});
+      }
+      if ((s.flags & kInterfaceDead) && !(s.flags & kInterfaceDeadRecorded)) {
+        s.flags |= kInterfaceDeadRecorded;
+        if (L.pair[k] != LinkTopology::kNoPair) excluded_[L.pair[k]] = 0;
+        set.f[k].setZero();
+        set.ti[k].setZero();
+        set.tj[k].setZero();
+        set.fn[k] = 0.0;
+      }
+    }
+  }
+}
+
+std::size_t System::interface_count() const {
+  return std::visit(
+      [](const auto& set) -> std::size_t {
+        if constexpr (std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) return 0;
+        else return set.size();
+      },
+      interfaces);
 }
 
 bool System::needs_rebuild() const {
@@ -473,6 +601,32 @@ void System::gather() {
         }
       },
       pair_model);
+  // Interfaces: each particle sums its own entries in incidence order.
+  std::visit(
+      [&](const auto& set) {
+        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
+          const LinkTopology& L = set.links;
+          if (L.pstart.size() != n + 1) return;
+#pragma omp parallel for schedule(static) if (n >= kParallelMin)
+          for (std::size_t i = 0; i < n; ++i) {
+            Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
+            for (std::uint32_t k = L.pstart[i]; k < L.pstart[i + 1]; ++k) {
+              const std::uint32_t e = L.pbond[k];
+              const std::uint32_t b = e >> 1;
+              if (e & 1u) {
+                fi -= set.f[b];
+                ti += set.tj[b];
+              } else {
+                fi += set.f[b];
+                ti += set.ti[b];
+              }
+            }
+            particles.f[i] += fi;
+            particles.t[i] += ti;
+          }
+        }
+      },
+      interfaces);
   // Walls in order; a particle appears at most once per wall, so there is no race.
   for (std::size_t w = 0; w < walls.size(); ++w) {
     WallContacts& wc = wall_contacts_[w];
@@ -496,9 +650,17 @@ void System::gather() {
 
 void System::compute_forces(Real dt_inc) {
   if (track_stress)
-    virial_blocks_.assign(blocks_of(particles.size(), kPairBlock) + blocks_of(bonds.size(), kBondBlock), Mat3::Zero());
+    virial_blocks_.assign(blocks_of(particles.size(), kPairBlock) + blocks_of(bonds.size(), kBondBlock) +
+                              blocks_of(interface_count(), kBondBlock),
+                          Mat3::Zero());
+  dt_increment_ = dt_inc;
   std::visit([&](auto& pi) { pair_kernel(pi, dt_inc); }, pair_model);
   if (bonds.size()) bond_kernel();
+  std::visit(
+      [&](auto& set) {
+        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) interface_kernel(set);
+      },
+      interfaces);
   wall_kernel(dt_inc);
   gather();
   if (track_stress) {
@@ -619,6 +781,7 @@ void System::start() {
   if (builds_ == 0) rebuild();
   compute_forces(0.0);
   breaks_.clear();
+  interface_breaks_.clear();
   started_ = true;
 }
 
@@ -669,6 +832,23 @@ Real System::critical_time_step() const {
     kt[bonds.i[b]] += kb;
     kt[bonds.j[b]] += kb;
   }
+  std::visit(
+      [&](const auto& set) {
+        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
+          using Law = typename std::decay_t<decltype(set)>::LawType;
+          for (std::size_t k = 0; k < set.size(); ++k) {
+            if (set.state[k].flags & kInterfaceDead) continue;
+            const std::uint32_t i = set.links.i[k], j = set.links.j[k];
+            const Real ri = particles.radius[i], rj = particles.radius[j];
+            const InterfaceStiffness st = Law::stiffness(set.params, set.state[k], ri, rj, dim);
+            kt[i] += st.kn;
+            kt[j] += st.kn;
+            kr[i] += st.ks * ri * ri + st.kr;
+            kr[j] += st.ks * rj * rj + st.kr;
+          }
+        }
+      },
+      interfaces);
   for (std::size_t w = 0; w < walls.size() && w < wall_contacts_.size(); ++w) {
     const LinearContact::Params wl = wall_params(walls[w].material);
     for (std::uint32_t i : wall_contacts_[w].idx) {
@@ -721,6 +901,21 @@ Energies System::energies() const {
     const Real r = (particles.x[bonds.j[b]] + bond_shift(b) - particles.x[bonds.i[b]]).norm();
     return SpringBond::energy(bond_params.at(bonds.cls[b], bonds.cls[b]), s, r);
   });
+  std::visit(
+      [&](const auto& set) {
+        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
+          using Law = typename std::decay_t<decltype(set)>::LawType;
+          e.strain += deterministic_sum(set.size(), 0.0, [&](std::size_t k) {
+            const auto& st = set.state[k];
+            if (st.flags & kInterfaceDead) return 0.0;
+            const std::uint32_t i = set.links.i[k], j = set.links.j[k];
+            const Real ri = particles.radius[i], rj = particles.radius[j];
+            const Real gap = (particles.x[j] + interface_shift(k) - particles.x[i]).norm() - ri - rj;
+            return Law::energy(set.params, st, ri, rj, gap, dim);
+          });
+        }
+      },
+      interfaces);
   for (std::size_t w = 0; w < wall_contacts_.size(); ++w) {
     const LinearContact::Params wl = wall_params(walls[w].material);
     const WallContacts& wc = wall_contacts_[w];
@@ -812,6 +1007,17 @@ Real System::equilibrium_ratio() const {
     sum_contact += bonds.f[b].norm();
     ++contacts;
   }
+  std::visit(
+      [&](const auto& set) {
+        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
+          for (std::size_t k = 0; k < set.size(); ++k) {
+            if (set.state[k].flags & kInterfaceDead) continue;
+            sum_contact += set.f[k].norm();
+            ++contacts;
+          }
+        }
+      },
+      interfaces);
   for (const WallContacts& wc : wall_contacts_)
     for (std::size_t e = 0; e < wc.idx.size(); ++e)
       if (wc.active[e]) {

@@ -27,6 +27,7 @@
 #include "neighbor/pair_list.hpp"
 #include "physics/bond_spring.hpp"
 #include "physics/contact_linear.hpp"
+#include "physics/interfaces.hpp"
 #include "physics/pair_law.hpp"
 #include "physics/pair_spring.hpp"
 
@@ -132,6 +133,7 @@ class System {
   std::vector<Wall> walls;
   PairModel pair_model = PairInteraction<LinearContact>{};
   BondStore bonds;
+  InterfaceModel interfaces;  // bonded interfaces of a rock material (std::monostate: none)
   ParamTable<SpringBond::Params> bond_params;  // indexed by (bond class, bond class) diagonal
   Real plastic_stretch = 0.05;  // eps_pd: r/r0 - 1 that marks a bond as plastically stretched
   bool rotation = true;         // false: point particles, no angular degrees of freedom
@@ -177,7 +179,17 @@ class System {
 
   // Bonds that broke since the last clear, in the order they broke (bond index order within a step).
   const std::vector<BreakEvent>& breaks() const { return breaks_; }
-  void clear_breaks() { breaks_.clear(); }
+  void clear_breaks() {
+    breaks_.clear();
+    interface_breaks_.clear();
+  }
+  // Interface bonds that broke since the last clear.
+  const std::vector<InterfaceBreak>& interface_breaks() const { return interface_breaks_; }
+  // Image shift of interface k's j end, for the current box.
+  Vec3 interface_shift(std::size_t k) const;
+  // Whether the system has an interface store.
+  bool has_interfaces() const { return interfaces.index() != 0; }
+  std::size_t interface_count() const;
 
   std::int64_t neighbor_builds() const { return builds_; }
   const PairList& pair_list() const { return list_; }
@@ -202,6 +214,9 @@ class System {
   template <class Law>
   void pair_kernel(PairInteraction<Law>& pi, Real dt_increment);
   void bond_kernel();
+  template <class Law>
+  void interface_kernel(InterfaceSet<Law>& set);
+  void link_images(LinkTopology& links);
   void wall_kernel(Real dt_increment);
   void gather();
   void half_kick();
@@ -223,6 +238,9 @@ class System {
   Mat3 virial_ = Mat3::Zero();             // sum r_ij (x) f_j of the last force evaluation
   std::vector<std::uint32_t> bond_breaks_in_block_;
   std::vector<BreakEvent> breaks_;
+  std::vector<InterfaceBreak> interface_breaks_;
+  std::vector<std::uint32_t> interface_events_in_block_;
+  Real dt_increment_ = 0.0;  // time increment of the current force evaluation (0 at start)
   Real max_disp2_ = 0.0;  // largest squared displacement since the last build
   std::int64_t builds_ = 0;
   bool started_ = false;

@@ -1,0 +1,367 @@
+// The bonded-interface laws in isolation (docs/models/bonded_materials.md): one interface driven
+// through normal, shear, twisting and bending paths must follow the analytic force-displacement
+// response and break at the analytic load.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "helpers.hpp"
+#include "physics/contact_bond.hpp"
+#include "physics/parallel_bond.hpp"
+#include "physics/soft_bond.hpp"
+#include "physics/system.hpp"
+
+namespace grainlab {
+namespace {
+
+// Grain i at the origin, grain j on +x; j moves with velocity v and spins relative to i with w
+// (rigid increments, as the engine supplies them: first the move, then the evaluation).
+template <class Law>
+struct Drive {
+  typename Law::Params p;
+  typename Law::State s;
+  Real ri = 1e-3, rj = 1e-3;
+  Real x = 2e-3;             // centre distance
+  Vec3 tangential = Vec3::Zero();
+  int dim = 3;
+  Real dt = 1e-6;
+  InterfaceResult last;
+
+  InterfaceResult step(const Vec3& v, const Vec3& w) {
+    x += v.x() * dt;
+    tangential += Vec3(0, v.y(), v.z()) * dt;
+    InterfaceGeom g;
+    g.n = Vec3::UnitX();
+    g.gap = x - ri - rj;
+    g.v_rel = v;
+    g.w_rel = w;
+    g.r_i = ri;
+    g.r_j = rj;
+    g.dt = dt;
+    g.dim = dim;
+    last = Law::evaluate(p, s, g);
+    return last;
+  }
+  // Steps until the bond breaks (or max steps); returns the number of steps; `peak` receives
+  // the largest value of `measure` before the break.
+  template <class F>
+  int until_break(const Vec3& v, const Vec3& w, F measure, Real& peak, int max_steps = 2000000) {
+    peak = 0.0;
+    for (int k = 1; k <= max_steps; ++k) {
+      const InterfaceResult r = step(v, w);
+      if (r.broke) return k;
+      peak = std::max(peak, measure(r));
+    }
+    return -1;
+  }
+};
+
+ParallelBond::Params pb_params(Real mcf) {
+  ParallelBond::Params p;
+  p.linear = {1e9, 1.5, 0.5};
+  p.rmul = 1.0;
+  p.bemod = 2e9;
+  p.bkrat = 2.0;
+  p.mcf = mcf;
+  p.tan_fa = std::tan(30.0 * kPi / 180.0);
+  return p;
+}
+ParallelBond::State pb_state(Real ten, Real coh, Real gap = 0.0) {
+  ParallelBond::State s;
+  s.lin.gr = gap;
+  s.ten = ten;
+  s.coh = coh;
+  s.flags = kInterfaceBonded;
+  return s;
+}
+
+class ParallelBondPaths : public ::testing::TestWithParam<int> {};
+
+TEST_P(ParallelBondPaths, PureTensionFollowsKnAAndBreaksAtSigmaCA) {
+  const int dim = GetParam();
+  Drive<ParallelBond> d;
+  d.dim = dim;
+  d.p = pb_params(1.0);
+  d.s = pb_state(5e6, 1e12);
+  const BondSection b(1e-3, dim);
+  const Real kn = 2e9 / 2e-3;
+  const Vec3 v(1e-3, 0, 0);
+  // Linear response: F = kn A delta (the linear part is inactive: the gap opens).
+  for (int k = 1; k <= 100; ++k) {
+    const InterfaceResult r = d.step(v, Vec3::Zero());
+    const Real delta = k * 1e-3 * d.dt;
+    EXPECT_NEAR(-r.force.x(), kn * b.area * delta, 1e-9 * kn * b.area * delta);
+  }
+  Real peak;
+  const int k = d.until_break(v, Vec3::Zero(), [](const InterfaceResult& r) { return -r.force.x(); }, peak);
+  ASSERT_GT(k, 0);
+  const Real f_c = 5e6 * b.area, df = kn * b.area * 1e-3 * d.dt;
+  EXPECT_LT(peak, f_c);
+  EXPECT_GE(peak + df, f_c * (1 - 1e-12));
+  EXPECT_TRUE(d.s.flags & kInterfaceBrokeTension);
+  EXPECT_EQ(d.last.force.norm(), 0.0);  // the gap is open: nothing is left
+  EXPECT_TRUE(d.s.flags & kInterfaceDead);
+}
+
+TEST_P(ParallelBondPaths, PureBendingBreaksAtSigmaCIOverR) {
+  const int dim = GetParam();
+  Drive<ParallelBond> d;
+  d.dim = dim;
+  d.p = pb_params(1.0);
+  d.s = pb_state(5e6, 1e12);
+  const BondSection b(1e-3, dim);
+  const Real kn = 2e9 / 2e-3;
+  const Vec3 w(0, 0, 2.0);  // about z: bending in 2D and 3D
+  Real peak;
+  const int k = d.until_break(Vec3::Zero(), w, [](const InterfaceResult& r) { return r.moment.norm(); }, peak);
+  ASSERT_GT(k, 0);
+  const Real m_c = 5e6 * b.inertia / b.radius, dm = kn * b.inertia * 2.0 * d.dt;
+  EXPECT_LT(peak, m_c);
+  EXPECT_GE(peak + dm, m_c * (1 - 1e-12));
+  // The moment opposes the relative rotation and is M = kn I theta.
+  d.s = pb_state(5e6, 1e12);
+  const InterfaceResult r = d.step(Vec3::Zero(), w);
+  EXPECT_NEAR(r.moment.z(), -kn * b.inertia * 2.0 * d.dt, 1e-12 * kn * b.inertia * 2.0 * d.dt);
+  EXPECT_TRUE(d.s.flags & kInterfaceBonded);
+}
+
+TEST_P(ParallelBondPaths, BendingDoesNotBreakWithoutMomentContribution) {
+  Drive<ParallelBond> d;
+  d.dim = GetParam();
+  d.p = pb_params(0.0);
+  d.s = pb_state(5e6, 1e12);
+  for (int k = 0; k < 20000; ++k) d.step(Vec3::Zero(), Vec3(0, 0, 2.0));
+  EXPECT_TRUE(d.s.flags & kInterfaceBonded);
+}
+
+TEST_P(ParallelBondPaths, PureShearBreaksAtCohesionAndFrictionRaisesIt) {
+  const int dim = GetParam();
+  const BondSection b(1e-3, dim);
+  const Real ks = 2e9 / 2e-3 / 2.0;
+  const Vec3 v(0, 1e-3, 0);
+  for (Real preload : {0.0, 2e6}) {
+    Drive<ParallelBond> d;
+    d.dim = dim;
+    d.p = pb_params(1.0);
+    d.p.linear.fric = 0.0;
+    d.s = pb_state(1e12, 3e6, 1e-9);  // reference gap above the gap: the linear part carries load
+    d.s.fn = -preload * b.area;       // a compressive bond force (sigma = -preload)
+    Real peak;
+    const int k = d.until_break(v, Vec3::Zero(), [](const InterfaceResult& r) { return std::abs(r.force.y()); }, peak);
+    ASSERT_GT(k, 0);
+    const Real strength = (3e6 + preload * d.p.tan_fa) * b.area, df = ks * b.area * 1e-3 * d.dt;
+    EXPECT_LT(peak, strength);
+    EXPECT_GE(peak + df, strength * (1 - 1e-12));
+    EXPECT_TRUE(d.s.flags & kInterfaceBrokeShear);
+    EXPECT_FALSE(d.s.flags & kInterfaceDead);  // still touching: the linear part remains
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Dim, ParallelBondPaths, ::testing::Values(2, 3),
+                         [](const ::testing::TestParamInfo<int>& i) { return i.param == 2 ? std::string("2D") : std::string("3D"); });
+
+TEST(ParallelBond, TwistingBreaksAtCohesionJOverR) {
+  Drive<ParallelBond> d;
+  d.p = pb_params(1.0);
+  d.s = pb_state(1e12, 3e6);
+  const BondSection b(1e-3, 3);
+  const Real ks = 2e9 / 2e-3 / 2.0;
+  const Vec3 w(5.0, 0, 0);  // about the normal
+  Real peak;
+  const int k = d.until_break(Vec3::Zero(), w, [](const InterfaceResult& r) { return std::abs(r.moment.x()); }, peak);
+  ASSERT_GT(k, 0);
+  const Real m_c = 3e6 * b.polar / b.radius, dm = ks * b.polar * 5.0 * d.dt;
+  EXPECT_LT(peak, m_c);
+  EXPECT_GE(peak + dm, m_c * (1 - 1e-12));
+  EXPECT_TRUE(d.s.flags & kInterfaceBrokeShear);
+}
+
+TEST(ParallelBond, RadiusMultiplierScalesTheSection) {
+  Drive<ParallelBond> d;
+  d.p = pb_params(1.0);
+  d.p.rmul = 0.5;
+  d.ri = 1e-3;
+  d.rj = 2e-3;
+  d.x = 3e-3;
+  d.s = pb_state(5e6, 1e12);
+  const BondSection b(0.5e-3, 3);  // lambda min(R1, R2)
+  Real peak;
+  d.until_break(Vec3(1e-3, 0, 0), Vec3::Zero(), [](const InterfaceResult& r) { return -r.force.x(); }, peak);
+  const Real kn = 2e9 / 3e-3;
+  EXPECT_NEAR(peak, 5e6 * b.area, kn * b.area * 1e-9 * 1.01);
+}
+
+TEST(ContactBond, BreaksInTensionAtTAAndInShearAtSA) {
+  for (int dim : {2, 3}) {
+    const Real r = 1e-3;
+    const Real area = dim == 3 ? kPi * r * r : 2.0 * r;
+    ContactBond::Params p{{1e9, 1.5, 0.4}};
+    const Stiffness k = p.linear.stiffness(r, r, dim);
+    {
+      Drive<ContactBond> d;
+      d.dim = dim;
+      d.p = p;
+      d.s.tens_force = 1e6 * area;
+      d.s.shear_force = 2e7 * area;
+      d.s.flags = kInterfaceBonded;
+      Real peak;
+      d.until_break(Vec3(1e-3, 0, 0), Vec3::Zero(), [](const InterfaceResult& rr) { return -rr.force.x(); }, peak);
+      EXPECT_LT(peak, 1e6 * area);
+      EXPECT_GE(peak + k.kn * 1e-9, 1e6 * area * (1 - 1e-12));
+      EXPECT_TRUE(d.s.flags & kInterfaceBrokeTension);
+    }
+    {
+      // Shear: no slip while bonded, even far beyond mu Fn (Fn = 0 here).
+      Drive<ContactBond> d;
+      d.dim = dim;
+      d.p = p;
+      d.s.tens_force = 1e6 * area;
+      d.s.shear_force = 2e7 * area;
+      d.s.flags = kInterfaceBonded;
+      Real peak;
+      d.until_break(Vec3(0, 1e-3, 0), Vec3::Zero(), [](const InterfaceResult& rr) { return std::abs(rr.force.y()); }, peak);
+      EXPECT_LT(peak, 2e7 * area);
+      EXPECT_GE(peak + k.ks * 1e-9, 2e7 * area * (1 - 1e-12));
+      EXPECT_TRUE(d.s.flags & kInterfaceBrokeShear);
+      // Broken, touching (g_s = g_r): slides at mu Fn = 0, so no shear force is left.
+      EXPECT_NEAR(d.last.force.y(), 0.0, 1e-12);
+    }
+    {
+      // Broken and pressed: the linear model with Coulomb slip.
+      Drive<ContactBond> d;
+      d.dim = dim;
+      d.p = p;
+      d.s.flags = 0;
+      d.s.lin.gr = 0.0;
+      d.x = 2e-3 - 1e-6;  // overlap 1 um
+      for (int s = 0; s < 200000; ++s) d.step(Vec3(0, 1e-3, 0), Vec3::Zero());
+      EXPECT_NEAR(d.last.fn, k.kn * 1e-6, 1e-9 * k.kn * 1e-6);
+      EXPECT_NEAR(std::abs(d.last.force.y()), 0.4 * k.kn * 1e-6, 1e-9 * k.kn * 1e-6);
+    }
+  }
+}
+
+SoftBond::Params sb_params(Real soft, Real cut) {
+  SoftBond::Params p;
+  p.emod = 2e9;
+  p.krat = 2.0;
+  p.mcf = 1.0;
+  p.tan_fa = 0.0;
+  p.soft = soft;
+  p.cut = cut;
+  p.fric = 0.5;
+  p.bmul = 1.0;
+  p.tmul = 1.0;
+  return p;
+}
+
+TEST(SoftBond, TensionSoftensWithSlopeKnOverZetaAndBreaksAtGammaSigmaC) {
+  for (int dim : {2, 3}) {
+    const BondSection b(1e-3, dim);
+    const Real kn = 2e9 / 2e-3, sc = 5e6;
+    const Real zeta = 2.0, gamma = 0.25;
+    Drive<SoftBond> d;
+    d.dim = dim;
+    d.p = sb_params(zeta, gamma);
+    d.s.ten = sc;
+    d.s.coh = 1e12;
+    d.s.flags = kInterfaceBonded;
+    const Real v = 1e-3;
+    Real peak = 0.0, last_force = 0.0;
+    int broke_at = -1;
+    for (int k = 1; k < 400000; ++k) {
+      const InterfaceResult r = d.step(Vec3(v, 0, 0), Vec3::Zero());
+      if (r.broke) {
+        broke_at = k;
+        break;
+      }
+      const Real f = -r.force.x();
+      const Real delta = k * v * d.dt;
+      const Real sigma_e = kn * delta;
+      // Analytic envelope: elastic to sigma_c, then sigma_c (1 - (sigma_e/sigma_c - 1)/zeta).
+      const Real expect = sigma_e <= sc ? sigma_e : sc * (1.0 - (sigma_e / sc - 1.0) / zeta);
+      ASSERT_NEAR(f / b.area, expect, 1e-6 * sc) << "step " << k;
+      peak = std::max(peak, f);
+      last_force = f;
+    }
+    ASSERT_GT(broke_at, 0);
+    EXPECT_NEAR(peak / b.area, sc, kn * v * d.dt);
+    // It breaks when the carried stress reaches gamma sigma_c, at elongation delta_c (1 + zeta (1 - gamma)).
+    const Real delta_break = sc / kn * (1.0 + zeta * (1.0 - gamma));
+    EXPECT_NEAR(broke_at * v * d.dt, delta_break, 1.01 * v * d.dt);
+    EXPECT_NEAR(last_force / b.area, gamma * sc, 2.0 * kn / zeta * v * d.dt);
+  }
+}
+
+TEST(SoftBond, NoSofteningIsABrittleBreakAtSigmaC) {
+  for (auto [zeta, gamma] : {std::pair<Real, Real>{0.0, 0.0}, {3.0, 1.0}}) {
+    Drive<SoftBond> d;
+    d.p = sb_params(zeta, gamma);
+    d.s.ten = 5e6;
+    d.s.coh = 1e12;
+    d.s.flags = kInterfaceBonded;
+    const BondSection b(1e-3, 3);
+    Real peak;
+    d.until_break(Vec3(1e-3, 0, 0), Vec3::Zero(), [](const InterfaceResult& r) { return -r.force.x(); }, peak);
+    EXPECT_LT(peak, 5e6 * b.area);
+    EXPECT_GT(peak, 5e6 * b.area * (1 - 1e-5));
+  }
+}
+
+TEST(SoftBond, UnbondedCapsShearBendingAndTwistingByFriction) {
+  Drive<SoftBond> d;
+  d.p = sb_params(0.0, 0.0);
+  d.s.flags = 0;
+  d.s.gr = 0.0;
+  d.x = 2e-3 - 1e-6;  // overlap 1 um
+  const BondSection b(1e-3, 3);
+  const Real kn = 2e9 / 2e-3;
+  for (int k = 0; k < 200000; ++k) d.step(Vec3(0, 1e-3, 0), Vec3(4.0, 0, 3.0));
+  const Real fn = kn * b.area * 1e-6;
+  EXPECT_NEAR(d.last.fn, fn, 1e-9 * fn);
+  EXPECT_NEAR(d.last.force.tail<2>().norm(), 0.5 * fn, 1e-9 * fn);
+  EXPECT_NEAR(std::abs(d.last.moment.x()), 1.0 * 0.5 * b.radius * fn, 1e-9 * fn * b.radius);  // twisting
+  EXPECT_NEAR(std::abs(d.last.moment.z()), 1.0 * 0.5 * b.radius * fn, 1e-9 * fn * b.radius);  // bending
+  d.step(Vec3(2.0, 0, 0), Vec3::Zero());  // opens by 2 um in one step: separated, removed
+  EXPECT_TRUE(d.s.flags & kInterfaceDead);
+}
+
+// In the engine: two grains joined by a parallel bond, one pulled away at constant velocity. The
+// bond breaks in tension at sigma_c A, the break is recorded, and the forces on the grains are
+// equal and opposite throughout.
+TEST(ParallelBond, InTheEngineBreaksAndHandsThePairBack) {
+  LinearContact::Params lin{1e9, 1.5, 0.5, 0.0, 0.0};
+  System s = test::open_system(3, lin, 0.1);
+  s.particles.add(0, Vec3(0, 0, 0), 1e-3, 2650, 3);
+  s.particles.add(1, Vec3(2e-3 - 1e-7, 0, 0), 1e-3, 2650, 3);
+  s.particles.fix[0] = kFixVelocity | kFixSpin;
+  s.particles.fix[1] = kFixVelocity | kFixSpin;
+  s.particles.v[1] = Vec3(0.01, 0, 0);
+  InterfaceSet<ParallelBond> set;
+  set.params = pb_params(1.0);
+  set.add(0, 1, 0, 1, pb_state(5e6, 1e12, -1e-7));
+  s.interfaces = set;
+  s.neighbor.skin = 5e-4;
+  s.build_neighbors();
+  s.integration.dt = 0.1 * s.critical_time_step();
+  s.start();
+  const auto& st = std::get<InterfaceSet<ParallelBond>>(s.interfaces);
+  EXPECT_EQ(st.f[0].norm(), 0.0);  // installed with no force
+  Real peak = 0.0;
+  for (int k = 0; k < 20000 && s.interface_breaks().empty(); ++k) {
+    s.advance();
+    EXPECT_NEAR((s.particles.f[0] + s.particles.f[1]).norm(), 0.0, 1e-9 * (1.0 + s.particles.f[0].norm()));
+    if (s.interface_breaks().empty()) peak = std::max(peak, -s.particles.f[1].x());
+  }
+  ASSERT_EQ(s.interface_breaks().size(), 1u);
+  EXPECT_EQ(s.interface_breaks()[0].mode, kInterfaceBrokeTension);
+  const BondSection b(1e-3, 3);
+  EXPECT_NEAR(peak, 5e6 * b.area, 0.01 * 5e6 * b.area);
+  EXPECT_LT(peak, 5e6 * b.area);
+  s.advance();
+  EXPECT_TRUE(st.state[0].flags & kInterfaceDead);
+  EXPECT_EQ(s.particles.f[1].norm(), 0.0);
+}
+
+}  // namespace
+}  // namespace grainlab
