@@ -221,6 +221,15 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
                 point(base - h * t1 + h * t2)},
                9, w);  // VTK_QUAD
         }
+      } else if (w.type == WallType::Sphere) {
+        // Latitude-longitude quads.
+        const int nlat = 12, nlon = 24;
+        auto at = [&](int a, int b) {
+          const Real th = kPi * a / nlat, ph = 2 * kPi * b / nlon;
+          return point(w.point + w.radius * Vec3(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th)));
+        };
+        for (int a = 0; a < nlat; ++a)
+          for (int b = 0; b < nlon; ++b) cell({at(a, b), at(a + 1, b), at(a + 1, b + 1), at(a, b + 1)}, 9, w);
       } else {
         const Vec3 t1 = w.axis.unitOrthogonal(), t2 = w.axis.cross(t1);
         const Real len = w.height > 0 ? w.height : size;

@@ -91,13 +91,41 @@ Real disk_disk_area(Real d, Real r1, Real r2) {
   return r1 * r1 * a1 + r2 * r2 * a2 - 0.5 * std::sqrt(std::max<Real>(0.0, k));
 }
 
+Real sphere_cylinder_volume(const Vec3& c, Real r, const Vec3& base, Real radius, Real height) {
+  const Real s = std::hypot(c.x() - base.x(), c.y() - base.y());
+  const Real z_lo = base.z(), z_hi = base.z() + height;
+  if (c.z() + r <= z_lo || c.z() - r >= z_hi || s - r >= radius) return 0.0;
+  if (s + r <= radius && c.z() - r >= z_lo && c.z() + r <= z_hi) return grain_volume(r, 3);
+  // Slices z = c_z + r sin(t): a disk of radius r cos(t) at distance s from the axis, cut by the
+  // cylinder's circle; dz = r cos(t) dt makes the integrand smooth. Composite 5-point Gauss.
+  const Real t0 = std::asin(std::clamp((std::max(z_lo, c.z() - r) - c.z()) / r, -1.0, 1.0));
+  const Real t1 = std::asin(std::clamp((std::min(z_hi, c.z() + r) - c.z()) / r, -1.0, 1.0));
+  static const Real gx[5] = {-0.9061798459386640, -0.5384693101056831, 0.0, 0.5384693101056831, 0.9061798459386640};
+  static const Real gw[5] = {0.2369268850561891, 0.4786286704993665, 0.5688888888888889, 0.4786286704993665, 0.2369268850561891};
+  const int pieces = 32;
+  const Real h = (t1 - t0) / pieces;
+  Real sum = 0.0;
+  for (int k = 0; k < pieces; ++k) {
+    const Real mid = t0 + (k + 0.5) * h;
+    for (int q = 0; q < 5; ++q) {
+      const Real t = mid + 0.5 * h * gx[q];
+      const Real rho = r * std::cos(t);
+      sum += gw[q] * disk_disk_area(s, rho, radius) * r * std::cos(t);
+    }
+  }
+  return 0.5 * h * sum;
+}
+
 Real Region::volume() const {
+  if (cylinder) return kPi * radius * radius * (hi.z() - lo.z());
   if (sphere) return dim == 3 ? 4.0 / 3.0 * kPi * radius * radius * radius : kPi * radius * radius;
   const Vec3 L = hi - lo;
   return dim == 3 ? L.x() * L.y() * L.z() : L.x() * L.y();
 }
 
 bool Region::contains(const Vec3& x) const {
+  if (cylinder)
+    return std::hypot(x.x() - center.x(), x.y() - center.y()) < radius && x.z() >= lo.z() && x.z() < hi.z();
   if (sphere) {
     Vec3 d = x - center;
     if (dim == 2) d.z() = 0;
@@ -109,6 +137,7 @@ bool Region::contains(const Vec3& x) const {
 }
 
 Real Region::grain_volume_inside(const Vec3& x, Real r) const {
+  if (cylinder) return sphere_cylinder_volume(x, r, Vec3(center.x(), center.y(), lo.z()), radius, hi.z() - lo.z());
   if (sphere) {
     Vec3 d = x - center;
     if (dim == 2) d.z() = 0;

@@ -1,5 +1,5 @@
 #pragma once
-// Measurement regions (PFC's measurement spheres, and boxes): porosity from the exact volume of
+// Measurement regions (PFC's measurement spheres, boxes, and cylinders): porosity from the exact volume of
 // the grains inside the region (grains cut by its boundary count by the part inside), and the
 // coordination number of the grains whose centres are inside. See docs/outputs.md.
 #include <string>
@@ -12,7 +12,8 @@ namespace grainlab {
 
 struct Region {
   std::string name;
-  bool sphere = false;  // otherwise an axis-aligned box
+  bool sphere = false;    // otherwise an axis-aligned box
+  bool cylinder = false;  // 3D: a cylinder about the z-axis through center, radius, z in [lo.z, hi.z)
   Vec3 lo = Vec3::Zero(), hi = Vec3::Zero();
   Vec3 center = Vec3::Zero();
   Real radius = 0.0;
@@ -38,5 +39,8 @@ Real disk_rect_area(Real cx, Real cy, Real r, Real x0, Real y0, Real x1, Real y1
 Real sphere_box_volume(const Vec3& c, Real r, const Vec3& lo, const Vec3& hi);
 Real sphere_sphere_volume(Real d, Real r1, Real r2);
 Real disk_disk_area(Real d, Real r1, Real r2);
+// Volume of a sphere (centre c, radius r) inside a cylinder about the z-axis through `base`,
+// z in [base.z, base.z + height]; numerical in z (relative error below 1e-9).
+Real sphere_cylinder_volume(const Vec3& c, Real r, const Vec3& base, Real radius, Real height);
 
 }  // namespace grainlab

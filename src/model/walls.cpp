@@ -9,7 +9,7 @@ void Wall::advance(Real dt) {
   point += velocity * dt;
   p1 += velocity * dt;
   p2 += velocity * dt;
-  if (type == WallType::Cylinder) radius += radial_velocity * dt;
+  if (type == WallType::Cylinder || type == WallType::Sphere) radius += radial_velocity * dt;
 }
 
 bool Wall::nearest(const Vec3& x, Real& distance, Vec3& n, Vec3& surface_velocity, bool clip_extent) const {
@@ -46,6 +46,14 @@ bool Wall::nearest(const Vec3& x, Real& distance, Vec3& n, Vec3& surface_velocit
       n = rr > 0 ? Vec3(-radial / rr) : Vec3(axis.unitOrthogonal());
       distance = radius - rr;
       // The surface moves outward (against n) at radial_velocity.
+      surface_velocity = velocity - radial_velocity * n;
+      return true;
+    }
+    case WallType::Sphere: {
+      const Vec3 rel = x - point;
+      const Real rr = rel.norm();
+      n = rr > 0 ? Vec3(-rel / rr) : Vec3(Vec3::UnitZ());
+      distance = radius - rr;
       surface_velocity = velocity - radial_velocity * n;
       return true;
     }

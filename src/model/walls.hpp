@@ -11,6 +11,8 @@
 //  - Cylinder (3D): the inner surface of a circular cylinder of `radius` about the axis through
 //    `point` along unit `axis`, spanning [0, height] along the axis from `point`; particles live
 //    inside. Its radius may change at `radial_velocity` (a servo-controlled confining wall).
+//  - Sphere (3D): the inner surface of a sphere of `radius` about `point`; particles live inside.
+//    Its radius may change at `radial_velocity` (the spherical material vessel).
 #include <string>
 #include <vector>
 
@@ -18,7 +20,7 @@
 
 namespace grainlab {
 
-enum class WallType { Plane, Segment, Cylinder };
+enum class WallType { Plane, Segment, Cylinder, Sphere };
 
 struct WallMaterial {
   Real emod = 0.0;  // effective modulus E* (Pa), fistPkg mv_emod
@@ -37,10 +39,10 @@ struct Wall {
   Vec3 p1 = Vec3::Zero();      // segment end points
   Vec3 p2 = Vec3::Zero();
   Vec3 axis = Vec3::UnitZ();   // cylinder axis (unit)
-  Real radius = 0.0;           // cylinder radius (m)
+  Real radius = 0.0;           // cylinder or sphere radius (m)
   Real height = 0.0;           // cylinder length along the axis (m); 0 = infinite
   Vec3 velocity = Vec3::Zero();      // translation velocity (m/s)
-  Real radial_velocity = 0.0;        // cylinder: d(radius)/dt (m/s)
+  Real radial_velocity = 0.0;        // cylinder, sphere: d(radius)/dt (m/s)
   WallMaterial material;
 
   // Force and moment (about the origin) exerted on the wall by the particles during the current

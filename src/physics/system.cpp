@@ -97,7 +97,7 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   if constexpr (kHistory) {
     auto& st = pi.state;
     for (std::size_t i = 0; i < list_.particles() && i < n; ++i) {
-      for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
+      for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1] && p < st.active.size(); ++p) {
         if (!st.active[p] || !Law::has_history(st.history[p])) continue;
         History h = st.history[p];
         const Gid gi = particles.gid[i], gj = particles.gid[list_.j[p]];

@@ -146,7 +146,11 @@ class System {
   Real time = 0.0;  // (s)
 
   // The linear law for every pair (one particle type).
-  void set_linear(const LinearContact::Params& p) { pair_model = PairInteraction<LinearContact>{ParamTable(p), {}}; }
+  // Replacing the parameters of an existing linear law keeps its contacts' history.
+  void set_linear(const LinearContact::Params& p) {
+    if (auto* pi = std::get_if<PairInteraction<LinearContact>>(&pair_model)) pi->params = ParamTable(p);
+    else pair_model = PairInteraction<LinearContact>{ParamTable(p), {}};
+  }
 
   // Builds neighbour lists for the current configuration (needed before critical_time_step()).
   void build_neighbors();

@@ -1,0 +1,48 @@
+#pragma once
+// Material genesis (seed 000, "Material-Genesis Procedure"; docs/genesis/material_genesis.md):
+// a grain cloud in a material vessel, packed to the material pressure P_m (packing phase), then
+// bonded with no locked-in forces and taken out of the vessel (finalization phase).
+#include <cstdint>
+#include <functional>
+#include <string>
+
+#include "genesis/material_spec.hpp"
+#include "measure/regions.hpp"
+#include "physics/system.hpp"
+
+namespace grainlab {
+
+// One sample of the packing progress.
+struct GenesisSample {
+  std::string phase;       // "rearrange", "contract", "scale", "finalize"
+  Real pressure = 0.0;     // P (Pa): wall-based (physical vessel) or box virial (periodic)
+  Real ratio = 0.0;        // equilibrium (mean-force) ratio
+  Vec3 size = Vec3::Zero();  // current vessel size {W, D, H} (3D) or {W, H, -} (2D) (m)
+  Real scale = 1.0;        // grain-size multiplier relative to the cloud (grain scaling)
+};
+
+struct GenesisResult {
+  System system;
+  Region measure;                   // the measurement region (inset in the vessel)
+  Real packing_pressure = 0.0;      // P at the end of packing (Pa)
+  Vec3 packing_stress = Vec3::Zero();  // per-axis vessel stress at the end of packing, compression positive (Pa)
+  Real mean_contact_force = 0.0;    // mean grain-grain contact force at the end of packing (N)
+  Real max_force_after = 0.0;       // largest contact or bond force after finalization (N)
+  Real residual_force_ratio = 0.0;  // max_force_after / mean_contact_force
+  bool packed = false;              // P within eps_P of P_m and the ratio below its limit
+  std::int64_t packing_steps = 0;
+  int scaling_iterations = 0;
+  Real grain_density = 0.0;         // rho_g (kg/m^3)
+  Vec3 vessel_size = Vec3::Zero();  // vessel size at the end of packing (m)
+};
+
+// Makes the material. `sample` is called every `sample_every` steps of packing (and once at the
+// end of each phase). Throws InputError for a specification that cannot be made (a cloud that
+// does not fit), RunError for a run that fails.
+GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sample_every,
+                            const std::function<void(const GenesisSample&, const System&)>& sample);
+
+// The measurement region of a vessel of the given current size, centred on the origin.
+Region vessel_measure_region(const VesselSpec& v, const Vec3& size, int dim);
+
+}  // namespace grainlab
