@@ -64,3 +64,111 @@ TEST(MaterialGenesis, ContactBondedReachesPmAndCarriesNoForce) {
 
 }  // namespace
 }  // namespace grainlab
+
+namespace grainlab {
+namespace {
+
+// A 2D contact-bonded specimen of about 10 grains across: fast enough to make many.
+GenesisSpec tiny_2d(Real igap, Real Pm) {
+  GenesisSpec g = small_contact_bonded(2, 1);
+  g.material.igap = igap;
+  g.packing.Pm = Pm;
+  return g;
+}
+
+std::size_t intact_bonds(const System& s) {
+  const auto& set = std::get<InterfaceSet<ContactBond>>(s.interfaces);
+  std::size_t n = 0;
+  for (const auto& st : set.state) n += ContactBond::bonded(st);
+  return n;
+}
+
+TEST(MaterialGenesis, BondCoordinationRisesWithInstallationGapAndMaterialPressure) {
+  // The same packing, bonded with growing installation gaps.
+  std::vector<Real> cb_gap;
+  for (Real gi : {0.0, 0.1e-3, 0.3e-3}) {
+    const GenesisResult r = make_material(tiny_2d(gi, 30e6), 2, 0, nullptr);
+    cb_gap.push_back(2.0 * static_cast<Real>(intact_bonds(r.system)) / static_cast<Real>(r.system.particles.size()));
+  }
+  EXPECT_LT(cb_gap[0], cb_gap[1]);
+  EXPECT_LT(cb_gap[1], cb_gap[2]);
+  // Packed to a higher material pressure: more grains touch.
+  std::vector<Real> cb_p;
+  for (Real pm : {3e6, 30e6, 150e6}) {
+    const GenesisResult r = make_material(tiny_2d(0.0, pm), 2, 0, nullptr);
+    EXPECT_TRUE(r.packed);
+    cb_p.push_back(2.0 * static_cast<Real>(intact_bonds(r.system)) / static_cast<Real>(r.system.particles.size()));
+  }
+  EXPECT_LT(cb_p[0], cb_p[1]);
+  EXPECT_LT(cb_p[1], cb_p[2]);
+  std::printf("c_b vs g_i (0, 0.1, 0.3 mm): %.3f %.3f %.3f; vs P_m (3, 30, 150 MPa): %.3f %.3f %.3f\n", cb_gap[0], cb_gap[1],
+              cb_gap[2], cb_p[0], cb_p[1], cb_p[2]);
+}
+
+TEST(MaterialGenesis, SameSeedGivesTheIdenticalSpecimenAndAnotherSeedDoesNot) {
+  const GenesisResult a = make_material(tiny_2d(0.0, 30e6), 2, 0, nullptr);
+  const GenesisResult b = make_material(tiny_2d(0.0, 30e6), 2, 0, nullptr);
+  ASSERT_EQ(a.system.particles.size(), b.system.particles.size());
+  for (std::size_t i = 0; i < a.system.particles.size(); ++i) {
+    ASSERT_EQ(a.system.particles.gid[i], b.system.particles.gid[i]);
+    ASSERT_EQ(a.system.particles.x[i], b.system.particles.x[i]);
+    ASSERT_EQ(a.system.particles.radius[i], b.system.particles.radius[i]);
+  }
+  EXPECT_EQ(intact_bonds(a.system), intact_bonds(b.system));
+  GenesisSpec other = tiny_2d(0.0, 30e6);
+  other.packing.seed = 10001;
+  const GenesisResult c = make_material(other, 2, 0, nullptr);
+  bool differs = c.system.particles.size() != a.system.particles.size();
+  for (std::size_t i = 0; !differs && i < a.system.particles.size(); ++i) differs = c.system.particles.x[i] != a.system.particles.x[i];
+  EXPECT_TRUE(differs);
+}
+
+TEST(MaterialGenesis, ParallelAndSoftBondedCarryNoForceAndRest) {
+  for (MaterialType t : {MaterialType::ParallelBonded, MaterialType::SoftBonded}) {
+    GenesisSpec g = small_contact_bonded(2, 1);
+    g.material.type = t;
+    g.packing.Pm = 1e6;
+    g.material.pb_bemod = 3e9;
+    g.material.pb_mcf = 1.0;
+    g.material.pb_ten = {20e6, 5e6};
+    g.material.pb_coh = {20e6, 5e6};
+    g.material.sb_emod = 3e9;
+    g.material.sb_krat = 1.5;
+    g.material.sb_ten = {20e6, 5e6};
+    g.material.sb_coh = {20e6, 5e6};
+    GenesisResult r = make_material(g, 2, 0, nullptr);
+    EXPECT_TRUE(r.packed);
+    EXPECT_LT(r.residual_force_ratio, 1e-9);
+    System& s = r.system;
+    const std::vector<Vec3> x0 = s.particles.x;
+    for (int k = 0; k < 10000; ++k) s.advance();
+    Real drift = 0;
+    for (std::size_t i = 0; i < x0.size(); ++i) drift = std::max(drift, (s.particles.x[i] - x0[i]).norm());
+    EXPECT_EQ(drift, 0.0);
+    EXPECT_TRUE(s.interface_breaks().empty());
+  }
+}
+
+TEST(MaterialGenesis, CylinderAndSphereVesselsReachPmByBoundaryContraction) {
+  for (int shape : {1, 2}) {
+    GenesisSpec g = small_contact_bonded(3, 0);
+    g.material.type = MaterialType::Linear;
+    g.material.lnm = {500e6, 1.5, 0.4};
+    g.vessel.shape = shape;
+    g.vessel.H = shape == 1 ? 40e-3 : 36e-3;
+    g.vessel.W = shape == 1 ? 30e-3 : 36e-3;
+    g.vessel.emod = 500e6;
+    g.packing.Pm = 150e3;
+    GenesisResult r = make_material(g, 3, 0, nullptr);
+    EXPECT_TRUE(r.packed) << "shape " << shape;
+    for (int a = 0; a < (shape == 1 ? 2 : 1); ++a)  // cylinder: radial, axial; sphere: radial
+      EXPECT_LE(std::abs(r.packing_stress[a] - 150e3), 0.01 * 150e3) << "shape " << shape << " axis " << a;
+    // The linear material stays in its (contracted) vessel and keeps its forces.
+    EXPECT_FALSE(r.system.walls.empty());
+    EXPECT_GT(r.residual_force_ratio, 1.0);
+    EXPECT_LT(r.vessel_size.x(), shape == 1 ? 30e-3 : 36e-3);
+  }
+}
+
+}  // namespace
+}  // namespace grainlab

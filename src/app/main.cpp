@@ -113,6 +113,14 @@ int main(int argc, char** argv) {
                     sc.triaxial ? sc.triaxial->mode.c_str() : "TXC", 2.6e3 * static_cast<double>(n.particles) / 1e9);
         return 0;
       }
+      if (sc.genesis) {
+        const auto& g = *sc.genesis;
+        std::printf("%s: valid; %s material %s, made in a %s vessel by %s to %g Pa; the specimen is made when it runs\n",
+                    check_path.c_str(), material_type_name(g.material.type), g.material.name.c_str(),
+                    g.vessel.type == 1 ? "periodic" : g.vessel.shape == 0 ? "cuboid" : g.vessel.shape == 1 ? "cylindrical" : "spherical",
+                    g.packing.proc == 0 ? "boundary contraction" : "grain scaling", g.packing.Pm);
+        return 0;
+      }
       const Prepared p = prepare(sc);
       std::printf("%s: valid; %zu particles, %zu walls, time step %.4g s (critical estimate %.4g s)\n", check_path.c_str(),
                   p.system.particles.size(), p.system.walls.size(), p.system.integration.dt, p.critical_dt);

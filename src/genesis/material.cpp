@@ -374,16 +374,75 @@ void install(System& sys, typename Law::Params params, MakeState make) {
   const auto& P = sys.particles;
   for (std::uint32_t i = 0; i < L.particles(); ++i)
     for (std::uint32_t p = L.start[i]; p < L.start[i + 1]; ++p) {
-      const std::uint32_t j = L.j[p];
-      const Real gap = (P.x[j] + sys.pair_shift(p) - P.x[i]).norm() - P.radius[i] - P.radius[j];
+      std::uint32_t a = i, b = L.j[p];
+      Vec3 d = P.x[b] + sys.pair_shift(p) - P.x[a];
+      if (P.gid[a] > P.gid[b]) {  // the gap exactly as the interface kernel will compute it (lower gid first)
+        std::swap(a, b);
+        d = -d;
+      }
+      const Real gap = d.norm() - P.radius[a] - P.radius[b];
       typename Law::State s;
-      if (!make(gap, P.radius[i], P.radius[j], s)) continue;
-      set.add(P.gid[i], P.gid[j], i, j, s);
+      if (!make(gap, P.radius[a], P.radius[b], s)) continue;
+      set.add(P.gid[a], P.gid[b], a, b, s);
     }
   sys.interfaces = std::move(set);
 }
 
 }  // namespace
+
+std::size_t install_interfaces(System& sys, const MaterialSpec& m, std::uint64_t seed) {
+  const int dim = sys.dim;
+  Rng brng(seed);
+  const Real gi = m.igap;
+  if (m.type == MaterialType::ContactBonded) {
+    install<ContactBond>(sys, ContactBond::Params{m.linear}, [&](Real gap, Real ri, Real rj, ContactBond::State& s) {
+      if (gap > gi) return false;
+      s.lin.gr = gap;
+      const Real area = ContactBond::area(ri, rj, dim);
+      s.tens_force = draw_strength(m.cb_tens, brng) * area;
+      s.shear_force = draw_strength(m.cb_shear, brng) * area;
+      s.flags = kInterfaceBonded;
+      return true;
+    });
+  } else if (m.type == MaterialType::ParallelBonded) {
+    ParallelBond::Params p;
+    p.linear = m.linear;
+    p.rmul = m.pb_rmul;
+    p.bemod = m.pb_bemod;
+    p.bkrat = m.pb_bkrat;
+    p.mcf = m.pb_mcf;
+    p.tan_fa = std::tan(m.pb_fa * kPi / 180.0);
+    install<ParallelBond>(sys, p, [&](Real gap, Real, Real, ParallelBond::State& s) {
+      if (gap > gi) return false;
+      s.lin.gr = gap;
+      s.ten = draw_strength(m.pb_ten, brng);
+      s.coh = draw_strength(m.pb_coh, brng);
+      s.flags = kInterfaceBonded;
+      return true;
+    });
+  } else if (m.type == MaterialType::SoftBonded) {
+    SoftBond::Params p;
+    p.rmul = m.sb_rmul;
+    p.emod = m.sb_emod;
+    p.krat = m.sb_krat;
+    p.mcf = m.sb_mcf;
+    p.tan_fa = std::tan(m.sb_fa * kPi / 180.0);
+    p.soft = m.sb_soft;
+    p.cut = m.sb_cut;
+    p.fric = m.sb_fric;
+    p.bmul = m.sb_bmul;
+    p.tmul = m.sb_tmul;
+    install<SoftBond>(sys, p, [&](Real gap, Real, Real, SoftBond::State& s) {
+      if (gap > gi) return false;
+      s.gr = gap;
+      s.ten = draw_strength(m.sb_ten, brng);
+      s.coh = draw_strength(m.sb_coh, brng);
+      s.flags = kInterfaceBonded;
+      return true;
+    });
+  }
+  return sys.interface_count();
+}
 
 Region vessel_measure_region(const VesselSpec& v, const Vec3& size, int dim) {
   Region r;
@@ -627,55 +686,7 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
   } else {
     sys.neighbor.skin = std::max(sys.neighbor.skin, 1.05 * m.igap + 1e-12);
     sys.build_neighbors();
-    Rng brng(pk.seed + 1);
-    const Real gi = m.igap;
-    if (m.type == MaterialType::ContactBonded) {
-      install<ContactBond>(sys, ContactBond::Params{m.linear}, [&](Real gap, Real ri, Real rj, ContactBond::State& s) {
-        if (gap > gi) return false;
-        s.lin.gr = gap;
-        const Real area = ContactBond::area(ri, rj, dim);
-        s.tens_force = draw_strength(m.cb_tens, brng) * area;
-        s.shear_force = draw_strength(m.cb_shear, brng) * area;
-        s.flags = kInterfaceBonded;
-        return true;
-      });
-    } else if (m.type == MaterialType::ParallelBonded) {
-      ParallelBond::Params p;
-      p.linear = m.linear;
-      p.rmul = m.pb_rmul;
-      p.bemod = m.pb_bemod;
-      p.bkrat = m.pb_bkrat;
-      p.mcf = m.pb_mcf;
-      p.tan_fa = std::tan(m.pb_fa * kPi / 180.0);
-      install<ParallelBond>(sys, p, [&](Real gap, Real, Real, ParallelBond::State& s) {
-        if (gap > gi) return false;
-        s.lin.gr = gap;
-        s.ten = draw_strength(m.pb_ten, brng);
-        s.coh = draw_strength(m.pb_coh, brng);
-        s.flags = kInterfaceBonded;
-        return true;
-      });
-    } else if (m.type == MaterialType::SoftBonded) {
-      SoftBond::Params p;
-      p.rmul = m.sb_rmul;
-      p.emod = m.sb_emod;
-      p.krat = m.sb_krat;
-      p.mcf = m.sb_mcf;
-      p.tan_fa = std::tan(m.sb_fa * kPi / 180.0);
-      p.soft = m.sb_soft;
-      p.cut = m.sb_cut;
-      p.fric = m.sb_fric;
-      p.bmul = m.sb_bmul;
-      p.tmul = m.sb_tmul;
-      install<SoftBond>(sys, p, [&](Real gap, Real, Real, SoftBond::State& s) {
-        if (gap > gi) return false;
-        s.gr = gap;
-        s.ten = draw_strength(m.sb_ten, brng);
-        s.coh = draw_strength(m.sb_coh, brng);
-        s.flags = kInterfaceBonded;
-        return true;
-      });
-    }
+    install_interfaces(sys, m, pk.seed + 1);
     set_pair_law(sys, m.lnm, m.lnm.fric);
     // Smooth the grain-vessel interface: back every wall off until no grain touches it, so the
     // walls carry no force; then take the specimen out of the vessel.

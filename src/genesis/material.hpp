@@ -42,6 +42,12 @@ struct GenesisResult {
 GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sample_every,
                             const std::function<void(const GenesisSample&, const System&)>& sample);
 
+// Finalization's bonding step: installs the material's interface law at every grain-grain pair of
+// the neighbour list whose surface gap is at most g_i, with the reference gap at the current gap
+// (no force) and strengths drawn from the material's distributions (seeded by `seed`). Returns
+// the number of interfaces. The neighbour skin must be at least g_i.
+std::size_t install_interfaces(System& sys, const MaterialSpec& m, std::uint64_t seed);
+
 // The measurement region of a vessel of the given current size, centred on the origin.
 Region vessel_measure_region(const VesselSpec& v, const Vec3& size, int dim);
 

@@ -260,6 +260,22 @@ class Validator {
           if (edit_distance(s, c) < bd) bd = edit_distance(s, c), best = c;
         return error(&n, dpath, "not allowed; " + allowed + (bd <= 2 ? fmt::format(" (did you mean \"{}\"?)", best) : ""));
       }
+      case KeyKind::FloatList:
+      case KeyKind::IntList: {
+        const bool ints = d.kind == KeyKind::IntList;
+        const char* what = ints ? "integers" : "numbers";
+        if (!n.is_array() || n.as_array()->empty())
+          return error(&n, dpath, fmt::format("must be a non-empty list of {}{}", what, allowed.empty() ? "" : ", " + allowed));
+        const toml::array& a = *n.as_array();
+        for (std::size_t k = 0; k < a.size(); ++k) {
+          const toml::node& e = *a.get(k);
+          double v = 0;
+          if (!(ints ? e.is_integer() && finite_number(e, v) : finite_number(e, v)))
+            return error(&n, dpath, fmt::format("element {} is not {}; must be a list of {}", k + 1, ints ? "an integer" : "a finite number", what));
+          if (!d.range.contains(v)) return error(&n, dpath, fmt::format("element {} out of range; allowed {}", k + 1, allowed));
+        }
+        return;
+      }
       case KeyKind::Vector:
       case KeyKind::Vector3:
       case KeyKind::IntVector:
@@ -354,6 +370,14 @@ class Reader {
       return out;
     }, std::array<int, 3>{1, 1, 1});
   }
+  std::vector<double> list(const toml::table& t, const std::string& path) const {
+    return with(t, path, [&](const toml::node& n) {
+      std::vector<double> out;
+      if (const toml::array* a = n.as_array())
+        for (std::size_t k = 0; k < a->size(); ++k) out.push_back(a->get(k)->value<double>().value_or(0.0));
+      return out;
+    }, std::vector<double>{});
+  }
   bool has(const toml::table& t, const std::string& path) const { return node(t, path) != nullptr; }
   void error(const toml::table& t, const std::string& path, const std::string& display, const std::string& msg) const {
     const toml::node* n = node(t, path);
@@ -368,6 +392,163 @@ class Reader {
 const toml::table* subtable(const toml::table& root, const std::string& name) {
   const toml::node* n = root.get(name);
   return n ? n->as_table() : nullptr;
+}
+
+// [material], [vessel] and [packing] (seed 000, Tables 1-7).
+GenesisSpec convert_genesis(const toml::table& root, const Reader& rd, Validator& val, int dim) {
+  static const toml::table empty;
+  const toml::table& mt = subtable(root, "material") ? *subtable(root, "material") : empty;
+  const toml::table& vt = subtable(root, "vessel") ? *subtable(root, "vessel") : empty;
+  const toml::table& pt = subtable(root, "packing") ? *subtable(root, "packing") : empty;
+  GenesisSpec g;
+  MaterialSpec& m = g.material;
+  const std::string M = "material.";
+  m.name = rd.str(mt, M + "cm_matName");
+  m.name_sav = rd.str(mt, M + "cm_matNameSAV");
+  const std::int64_t type = rd.integer(mt, M + "cm_matType");
+  if (type >= 4)
+    rd.error(mt, M + "cm_matType", M + "cm_matType",
+             fmt::format("{} is not available in this version; allowed 0 (linear), 1 (contact-bonded), 2 (parallel-bonded), "
+                         "3 (soft-bonded)",
+                         type == 4 ? "4 (flat-jointed)" : "5 (user-defined)"));
+  m.type = static_cast<MaterialType>(std::clamp<std::int64_t>(type, 0, 3));
+  m.local_damping = rd.num(mt, M + "cm_localDampFac");
+  m.density_code = static_cast<int>(rd.integer(mt, M + "cm_densityCode"));
+  m.density = rd.num(mt, M + "cm_densityVal");
+  if (rd.integer(mt, M + "cm_shape") == 1)
+    rd.error(mt, M + "cm_shape", M + "cm_shape", "1 (clumps) is not available in this version; allowed 0 (balls)");
+  m.d_mult = rd.num(mt, M + "cm_Dmult");
+  const std::vector<double> lo = rd.list(mt, M + "cm_Dlo"), up = rd.list(mt, M + "cm_Dup");
+  std::vector<double> types = rd.list(mt, M + "cm_typeSD"), vf = rd.list(mt, M + "cm_Vfrac");
+  const std::size_t nsd = lo.size();
+  if (types.empty()) types.assign(nsd, 0.0);
+  if (vf.empty() && nsd == 1) vf = {1.0};
+  if (rd.has(mt, M + "cm_nSD") && static_cast<std::size_t>(rd.integer(mt, M + "cm_nSD")) != nsd)
+    rd.error(mt, M + "cm_nSD", M + "cm_nSD", fmt::format("must equal the number of distributions in cm_Dlo ({})", nsd));
+  auto same_length = [&](const std::vector<double>& v, const char* key) {
+    if (v.size() != nsd && rd.has(mt, M + key))
+      rd.error(mt, M + key, M + key, fmt::format("has {} element(s); cm_Dlo has {}: one per size distribution", v.size(), nsd));
+  };
+  same_length(up, "cm_Dup");
+  same_length(types, "cm_typeSD");
+  same_length(vf, "cm_Vfrac");
+  if (vf.empty() && nsd > 1) rd.error(mt, M + "cm_Dlo", M + "cm_Vfrac", "missing; required with more than one size distribution");
+  if (up.size() == nsd && types.size() == nsd && vf.size() == nsd) {
+    double sum = 0.0;
+    for (std::size_t k = 0; k < nsd; ++k) {
+      if (up[k] < lo[k])
+        rd.error(mt, M + "cm_Dup", M + "cm_Dup", fmt::format("element {} ({:g}) is below cm_Dlo's ({:g}); D_u >= D_l", k + 1, up[k], lo[k]));
+      m.gsd.push_back({static_cast<int>(types[k]), lo[k], up[k], vf[k]});
+      sum += vf[k];
+    }
+    if (std::abs(sum - 1.0) > 1e-9)
+      rd.error(mt, M + "cm_Vfrac", M + "cm_Vfrac", fmt::format("the volume fractions sum to {:g}; they must sum to 1", sum));
+  }
+  m.lnm = {rd.num(mt, M + "lnm_emod"), rd.num(mt, M + "lnm_krat"), rd.num(mt, M + "lnm_fric")};
+  // Keys of another material type are a mistake, not something to ignore.
+  const char* prefix[4] = {"lnm_", "cbm_", "pbm_", "sbm_"};
+  for (auto&& [k, node] : mt) {
+    const std::string key(k.str());
+    for (int t = 1; t <= 3; ++t)
+      if (key.rfind(prefix[t], 0) == 0 && t != static_cast<int>(m.type))
+        val.error(&node, M + key,
+                  fmt::format("applies to cm_matType = {} ({}); this material is cm_matType = {} ({})", t,
+                              material_type_name(static_cast<MaterialType>(t)), static_cast<int>(m.type),
+                              material_type_name(m.type)),
+                  false);
+  }
+  auto need_positive = [&](const std::string& key) {
+    if (!(rd.num(mt, M + key) > 0))
+      rd.error(mt, M + key, M + key, fmt::format("must be > 0 for a {} material (the default 0 gives no stiffness)", material_type_name(m.type)));
+  };
+  switch (m.type) {
+    case MaterialType::Linear:
+      need_positive("lnm_emod");
+      break;
+    case MaterialType::ContactBonded:
+      m.linear = {rd.num(mt, M + "cbm_emod"), rd.num(mt, M + "cbm_krat"), rd.num(mt, M + "cbm_fric")};
+      m.igap = rd.num(mt, M + "cbm_igap");
+      m.cb_tens = {rd.num(mt, M + "cbm_tens_m"), rd.num(mt, M + "cbm_tens_sd")};
+      m.cb_shear = {rd.num(mt, M + "cbm_shears_m"), rd.num(mt, M + "cbm_shears_sd")};
+      need_positive("cbm_emod");
+      need_positive("lnm_emod");
+      break;
+    case MaterialType::ParallelBonded:
+      m.linear = {rd.num(mt, M + "pbm_emod"), rd.num(mt, M + "pbm_krat"), rd.num(mt, M + "pbm_fric")};
+      m.igap = rd.num(mt, M + "pbm_igap");
+      m.pb_rmul = rd.num(mt, M + "pbm_rmul");
+      m.pb_bemod = rd.num(mt, M + "pbm_bemod");
+      m.pb_bkrat = rd.num(mt, M + "pbm_bkrat");
+      m.pb_mcf = rd.num(mt, M + "pbm_mcf");
+      m.pb_fa = rd.num(mt, M + "pbm_fa");
+      m.pb_ten = {rd.num(mt, M + "pbm_ten_m"), rd.num(mt, M + "pbm_ten_sd")};
+      m.pb_coh = {rd.num(mt, M + "pbm_coh_m"), rd.num(mt, M + "pbm_coh_sd")};
+      need_positive("pbm_emod");
+      need_positive("pbm_bemod");
+      need_positive("lnm_emod");
+      break;
+    case MaterialType::SoftBonded:
+      m.igap = rd.num(mt, M + "sbm_igap");
+      m.sb_rmul = rd.num(mt, M + "sbm_rmul");
+      m.sb_emod = rd.num(mt, M + "sbm_emod");
+      m.sb_krat = rd.num(mt, M + "sbm_krat");
+      m.sb_mcf = rd.num(mt, M + "sbm_mcf");
+      m.sb_fa = rd.num(mt, M + "sbm_fa");
+      m.sb_soft = rd.num(mt, M + "sbm_soft");
+      m.sb_cut = rd.num(mt, M + "sbm_cut");
+      m.sb_fric = rd.num(mt, M + "sbm_fric");
+      m.sb_bmul = rd.num(mt, M + "sbm_bmul");
+      m.sb_tmul = rd.num(mt, M + "sbm_tmul");
+      m.sb_ten = {rd.num(mt, M + "sbm_ten_m"), rd.num(mt, M + "sbm_ten_sd")};
+      m.sb_coh = {rd.num(mt, M + "sbm_coh_m"), rd.num(mt, M + "sbm_coh_sd")};
+      need_positive("sbm_emod");
+      need_positive("lnm_emod");
+      break;
+    default:
+      break;
+  }
+
+  const std::string V = "vessel.";
+  VesselSpec& v = g.vessel;
+  v.type = static_cast<int>(rd.integer(vt, V + "mv_type"));
+  v.shape = static_cast<int>(rd.integer(vt, V + "mv_shape"));
+  v.H = rd.num(vt, V + "mv_H");
+  v.W = rd.num(vt, V + "mv_W");
+  v.D = rd.num(vt, V + "mv_D");
+  v.expand = rd.num(vt, V + "mv_expandFac");
+  v.inset_l = rd.num(vt, V + "mv_insetLFac");
+  v.inset_d = rd.num(vt, V + "mv_insetDFac");
+  v.emod = rd.num(vt, V + "mv_emod");
+  g.keep_vessel = rd.boolean(vt, V + "keep");
+  if (v.shape != 0 && (dim == 2 || v.type == 1))
+    rd.error(vt, V + "mv_shape", V + "mv_shape",
+             dim == 2 ? "must be 0 in 2D (a rectangle)" : "must be 0 for a periodic vessel (a brick)");
+  if (v.shape != 2 && !rd.has(vt, V + "mv_W")) rd.error(vt, V + "mv_H", V + "mv_W", "missing; required for this vessel shape");
+  if (v.shape == 2 && rd.has(vt, V + "mv_W")) rd.error(vt, V + "mv_W", V + "mv_W", "not used for a sphere (its diameter is mv_H)");
+  if (dim == 3 && v.shape == 0 && !rd.has(vt, V + "mv_D")) rd.error(vt, V + "mv_H", V + "mv_D", "missing; required for a 3D cuboid");
+  if ((dim == 2 || v.shape != 0) && rd.has(vt, V + "mv_D"))
+    rd.error(vt, V + "mv_D", V + "mv_D", dim == 2 ? "not used in 2D (D = 1, unit thickness)" : "used only by the cuboid");
+  if (v.type == 0 && !rd.has(vt, V + "mv_emod")) rd.error(vt, V + "mv_type", V + "mv_emod", "missing; required for a physical vessel");
+  if (v.shape == 2) v.W = v.D = v.H;
+  if (v.shape == 1) v.D = v.W;
+  if (dim == 2) v.D = 1.0;
+
+  const std::string P = "packing.";
+  PackingSpec& p = g.packing;
+  p.seed = static_cast<std::uint64_t>(rd.integer(pt, P + "pk_seed"));
+  p.Pm = rd.num(pt, P + "pk_Pm");
+  p.PTol = rd.num(pt, P + "pk_PTol");
+  p.ratio_limit = rd.num(pt, P + "pk_ARatLimit");
+  p.step_limit = rd.integer(pt, P + "pk_stepLimit");
+  p.proc = static_cast<int>(rd.integer(pt, P + "pk_procCode"));
+  p.nc = rd.has(pt, P + "pk_nc") ? rd.num(pt, P + "pk_nc") : (p.proc == 0 ? (dim == 3 ? 0.58 : 0.25) : (dim == 3 ? 0.35 : 0.08));
+  p.fric_ca = rd.num(pt, P + "pk_fricCA");
+  p.v_limit = rd.num(pt, P + "pk_vLimit");
+  if (p.proc == 0 && !rd.has(pt, P + "pk_vLimit"))
+    rd.error(pt, P + "pk_procCode", P + "pk_vLimit", "missing; required for boundary contraction (pk_procCode = 0)");
+  if (p.proc == 1 && rd.has(pt, P + "pk_fricCA"))
+    rd.error(pt, P + "pk_fricCA", P + "pk_fricCA", "applies to boundary contraction (pk_procCode = 0); grain scaling packs with mu = 0");
+  return g;
 }
 
 Scenario convert(const toml::table& root, const std::string& file, Validator& val, int dim) {
@@ -388,10 +569,25 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   s.seed = static_cast<std::uint64_t>(rd.integer(sc, "scenario.seed"));
 
   const bool spring = subtable(root, "spring_network") != nullptr;
-  if (!spring) {
+  const bool genesis = subtable(root, "material") != nullptr;
+  if (!spring && !genesis) {
     for (const char* need : {"domain", "particles", "contact"})
       if (!subtable(root, need))
-        val.error(&root, need, fmt::format("missing; required ([{}]) unless [spring_network] is given", need), false);
+        val.error(&root, need, fmt::format("missing; required ([{}]) unless [spring_network] or [material] is given", need),
+                  false);
+  }
+  if (genesis) {
+    for (const char* other : {"domain", "particles", "contact", "walls", "measure", "run", "spring_network", "triaxial"})
+      if (root.get(other))
+        val.error(root.get(other), other,
+                  "not used with [material]: material genesis makes its own vessel, grains and laws, and runs until "
+                  "the material is packed and finalized",
+                  false);
+    for (const char* need : {"vessel", "packing"})
+      if (!subtable(root, need)) val.error(&root, need, fmt::format("missing; required ([{}]) with [material]", need), false);
+  } else {
+    for (const char* only : {"vessel", "packing"})
+      if (root.get(only)) val.error(root.get(only), only, "used only with [material] (material genesis)", false);
   }
   if (spring) {
     for (const char* other : {"domain", "particles", "contact", "walls", "measure"})
@@ -569,7 +765,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   const toml::table& rn = sect(root, "run");
   s.steps = rd.integer(rn, "run.steps");
   if (!rn.contains("steps")) {
-    if (spring) s.steps = 1000000000000000LL;
+    if (spring || genesis) s.steps = 1000000000000000LL;
     else val.error(subtable(root, "run") ? &rn : &root, "run.steps", "missing; required (integer, [1, 1e+15])", false);
   }
   s.end_time = rd.num(rn, "run.end_time");
@@ -620,6 +816,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
     }
     s.spring_network = n;
   }
+  if (genesis) s.genesis = convert_genesis(root, rd, val, dim);
   if (const toml::table* tx = subtable(root, "triaxial")) {
     TriaxialScenario t;
     const std::string P = "triaxial.";

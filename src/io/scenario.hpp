@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "core/types.hpp"
+#include "genesis/material_spec.hpp"
 #include "model/box.hpp"
 #include "model/walls.hpp"
 #include "physics/contact_linear.hpp"
@@ -109,6 +110,7 @@ struct Scenario {
 
   std::optional<SpringNetworkScenario> spring_network;
   std::optional<TriaxialScenario> triaxial;
+  std::optional<GenesisSpec> genesis;  // [material], [vessel], [packing]: material genesis
   bool lammps_data = false;
 
   std::string source_text;  // the scenario file as read, for the report

@@ -48,6 +48,8 @@ std::string KeyDef::kind_text() const {
     case KeyKind::Vector3: return "vector (3 numbers)";
     case KeyKind::IntVector: return "integers (2 or 3, as dimension)";
     case KeyKind::BoolVector: return "booleans (2 or 3, as dimension)";
+    case KeyKind::FloatList: return "list of numbers";
+    case KeyKind::IntList: return "list of integers";
     case KeyKind::Table: return "table";
     case KeyKind::TableArray: return "array of tables";
   }
@@ -60,11 +62,10 @@ std::string KeyDef::allowed_text() const {
     for (std::size_t i = 0; i < choices.size(); ++i) s += (i ? ", \"" : "\"") + choices[i] + "\"";
     return s;
   }
-  if ((kind == KeyKind::Int || kind == KeyKind::Float || kind == KeyKind::Vector || kind == KeyKind::Vector3 ||
-       kind == KeyKind::IntVector) &&
-      range.bounded())
-    return (kind == KeyKind::Vector || kind == KeyKind::Vector3 || kind == KeyKind::IntVector ? "each in " : "") +
-           range.text();
+  const bool list = kind == KeyKind::Vector || kind == KeyKind::Vector3 || kind == KeyKind::IntVector ||
+                    kind == KeyKind::FloatList || kind == KeyKind::IntList;
+  if ((kind == KeyKind::Int || kind == KeyKind::Float || list) && range.bounded())
+    return (list ? "each in " : "") + range.text();
   return "";
 }
 
@@ -378,6 +379,98 @@ std::vector<KeyDef> make_schema() {
   add(B("measure[].hi", K::Vector).units("m").meaning("box: upper corner. Required for boxes."));
   add(B("measure[].center", K::Vector).units("m").meaning("sphere: centre. Required for spheres."));
   add(B("measure[].radius", K::Float).range(positive()).units("m").meaning("sphere: radius. Required for spheres."));
+
+  // ---------------------------------------------------------------- material genesis (seed 000)
+  add(B("material", K::Table).meaning(
+      "A bonded rock (or granular) material made by material genesis (seed 000, Tables 1-5): its common "
+      "parameters, its linear material group and the groups of its type. With [material], also give "
+      "[vessel] and [packing]; [domain], [particles], [contact] and [run] are not used. See "
+      "docs/genesis/material_genesis.md and docs/models/bonded_materials.md."));
+  add(B("material.cm_matName", K::String).def("\"PFCmat\"").symbol("N_mt, cm_matName (Table 1)").meaning("Material name (for titles and outputs)."));
+  add(B("material.cm_matNameSAV", K::String).def("\"PFCmat\"").symbol("N_ms, cm_matNameSAV (Table 1)").meaning("Material name for saved-state file names (specimen file)."));
+  add(B("material.cm_matType", K::Int).def("0").range(closed(0, 5)).symbol("T_m, cm_matType (Table 1)")
+          .meaning("Material-type code: 0 linear, 1 contact-bonded, 2 parallel-bonded, 3 soft-bonded, 4 flat-jointed, "
+                   "5 user-defined. This version makes 0-3; 4 and 5 are rejected."));
+  add(B("material.cm_localDampFac", K::Float).def("0.0").range(closed(0, 0.7)).symbol("alpha, cm_localDampFac (Table 1)").meaning("Local-damping factor."));
+  add(B("material.cm_densityCode", K::Int).def("0").range(closed(0, 1)).symbol("C_rho, cm_densityCode (Table 1)")
+          .meaning("0: cm_densityVal is the grain density; 1: it is the bulk density, rho_g = rho_v V_v / V_g (vessel and grain volumes)."));
+  add(B("material.cm_densityVal", K::Float).req().range(positive()).units("kg/m^3").symbol("rho_v, cm_densityVal (Table 1)").meaning("Density value."));
+  add(B("material.cm_shape", K::Int).def("0").range(closed(0, 1)).symbol("S_g, cm_shape (Table 1)")
+          .meaning("Grain-shape code: 0 all balls, 1 all clumps (clumps are not available in this version)."));
+  add(B("material.cm_nSD", K::Int).range(at_least(1)).symbol("n_SD, cm_nSD (Table 1)")
+          .meaning("Number of size distributions; optional, and when given it must equal the length of the cm_* lists."));
+  add(B("material.cm_typeSD", K::IntList).range(closed(0, 1)).symbol("T_SD, cm_typeSD (Table 1)")
+          .meaning("Size-distribution type of each distribution: 0 uniform, 1 gaussian (mean (D_l + D_u)/2, standard deviation "
+                   "(D_u - D_l)/6, truncated to [D_l, D_u]). Default: all uniform."));
+  add(B("material.cm_Dlo", K::FloatList).req().range(positive()).units("m").symbol("D_l, cm_Dlo (Table 1)").meaning("Lower diameter of each distribution."));
+  add(B("material.cm_Dup", K::FloatList).req().range(positive()).units("m").symbol("D_u, cm_Dup (Table 1)").meaning("Upper diameter of each distribution, >= D_l."));
+  add(B("material.cm_Vfrac", K::FloatList).range(open_closed(0, 1)).symbol("phi, cm_Vfrac (Table 1)")
+          .meaning("Volume fraction of each distribution; they sum to 1. Default: [1.0] for one distribution."));
+  add(B("material.cm_Dmult", K::Float).def("1.0").range(positive()).symbol("D_mult, cm_Dmult (Table 1)").meaning("Diameter multiplier (shifts every distribution)."));
+  for (const char* g : {"lnm", "cbm", "pbm"}) {
+    const std::string grp = g;
+    const std::string table = grp == "lnm" ? "Table 2" : grp == "cbm" ? "Table 3" : "Table 4";
+    const std::string which = grp == "lnm" ? "Linear material group (contacts that form after finalization; the linear material's own contacts; the soft-bonded material's packing)"
+                                           : "Linear group of the " + std::string(grp == "cbm" ? "contact-bonded" : "parallel-bonded") + " material (packing and bonded contacts)";
+    add(B("material." + grp + "_emod", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("E*, " + grp + "_emod (" + table + ")").meaning(which + ": effective modulus."));
+    add(B("material." + grp + "_krat", K::Float).def("0.0").range(nonneg()).symbol("kappa*, " + grp + "_krat (" + table + ")").meaning(which + ": stiffness ratio kn/ks."));
+    add(B("material." + grp + "_fric", K::Float).def("0.0").range(nonneg()).symbol("mu, " + grp + "_fric (" + table + ")").meaning(which + ": friction coefficient."));
+  }
+  add(B("material.cbm_igap", K::Float).def("0.0").range(nonneg()).units("m").symbol("g_i, cbm_igap (Table 3)").meaning("Installation gap: contact bonds join grains whose surface gap is at most g_i."));
+  add(B("material.cbm_tens_m", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(T_sigma)_m, cbm_tens_m (Table 3)").meaning("Tensile strength (stress), mean; the bond's tensile force strength is T_sigma A, A = pi R_min^2 (3D), 2 R_min (2D)."));
+  add(B("material.cbm_tens_sd", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(T_sigma)_sd, cbm_tens_sd (Table 3)").meaning("Tensile strength, standard deviation (normal distribution, negative draws redrawn)."));
+  add(B("material.cbm_shears_m", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(S_sigma)_m, cbm_shears_m (Table 3)").meaning("Shear strength (stress), mean; force strength S_sigma A."));
+  add(B("material.cbm_shears_sd", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(S_sigma)_sd, cbm_shears_sd (Table 3)").meaning("Shear strength, standard deviation."));
+  add(B("material.pbm_igap", K::Float).def("0.0").range(nonneg()).units("m").symbol("g_i, pbm_igap (Table 4)").meaning("Installation gap."));
+  add(B("material.pbm_rmul", K::Float).def("1.0").range(positive()).symbol("lambda_bar, pbm_rmul (Table 4)").meaning("Radius multiplier: bond radius R_bar = lambda_bar min(R_1, R_2)."));
+  add(B("material.pbm_bemod", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("E_bar*, pbm_bemod (Table 4)").meaning("Bond effective modulus: kn_bar = E_bar* / (R_1 + R_2)."));
+  add(B("material.pbm_bkrat", K::Float).def("1.0").range(nonneg()).symbol("kappa_bar*, pbm_bkrat (Table 4)").meaning("Bond stiffness ratio kn_bar / ks_bar."));
+  add(B("material.pbm_mcf", K::Float).def("0.0").range(closed(0, 1)).symbol("beta_bar, pbm_mcf (Table 4)").meaning("Moment-contribution factor of the peripheral stresses."));
+  add(B("material.pbm_ten_m", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(sigma_c)_m, pbm_ten_m (Table 4)").meaning("Tensile strength, mean."));
+  add(B("material.pbm_ten_sd", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(sigma_c)_sd, pbm_ten_sd (Table 4)").meaning("Tensile strength, standard deviation."));
+  add(B("material.pbm_coh_m", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(c)_m, pbm_coh_m (Table 4)").meaning("Cohesion, mean; shear strength c - sigma tan(phi)."));
+  add(B("material.pbm_coh_sd", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(c)_sd, pbm_coh_sd (Table 4)").meaning("Cohesion, standard deviation."));
+  add(B("material.pbm_fa", K::Float).def("0.0").range(half_open(0, 90)).units("degrees").symbol("phi_bar, pbm_fa (Table 4)").meaning("Friction angle."));
+  add(B("material.sbm_igap", K::Float).def("0.0").range(nonneg()).units("m").symbol("g_i, sbm_igap (Table 5)").meaning("Installation gap."));
+  add(B("material.sbm_rmul", K::Float).def("1.0").range(positive()).symbol("lambda, sbm_rmul (Table 5)").meaning("Radius multiplier of the bond cross-section."));
+  add(B("material.sbm_emod", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("E*, sbm_emod (Table 5)").meaning("Effective modulus: kn = E* / (R_1 + R_2) (stress/length), bonded and unbonded."));
+  add(B("material.sbm_krat", K::Float).def("0.0").range(nonneg()).symbol("kappa*, sbm_krat (Table 5)").meaning("Stiffness ratio kn/ks."));
+  add(B("material.sbm_mcf", K::Float).def("0.0").range(closed(0, 1)).symbol("beta, sbm_mcf (Table 5)").meaning("Moment-contribution factor."));
+  add(B("material.sbm_ten_m", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(sigma_c)_m, sbm_ten_m (Table 5)").meaning("Tensile strength, mean."));
+  add(B("material.sbm_ten_sd", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(sigma_c)_sd, sbm_ten_sd (Table 5)").meaning("Tensile strength, standard deviation."));
+  add(B("material.sbm_coh_m", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(c)_m, sbm_coh_m (Table 5)").meaning("Cohesion, mean."));
+  add(B("material.sbm_coh_sd", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(c)_sd, sbm_coh_sd (Table 5)").meaning("Cohesion, standard deviation."));
+  add(B("material.sbm_fa", K::Float).def("0.0").range(half_open(0, 90)).units("degrees").symbol("phi, sbm_fa (Table 5)").meaning("Friction angle."));
+  add(B("material.sbm_soft", K::Float).def("0.0").range(nonneg()).symbol("zeta, sbm_soft (Table 5)").meaning("Softening factor (0: no softening): past sigma_c the carried stress falls with slope -kn/zeta."));
+  add(B("material.sbm_cut", K::Float).def("0.0").range(closed(0, 1)).symbol("gamma, sbm_cut (Table 5)").meaning("Strength-reduction factor: the bond breaks when the softened stress reaches gamma sigma_c (0: full softening, 1: none)."));
+  add(B("material.sbm_fric", K::Float).def("0.0").range(nonneg()).symbol("mu, sbm_fric (Table 5)").meaning("Friction coefficient when unbonded."));
+  add(B("material.sbm_bmul", K::Float).def("0.0").range(nonneg()).symbol("lambda_b, sbm_bmul (Table 5)").meaning("Bending-friction multiplier when unbonded: |M_b| <= lambda_b mu R Fn."));
+  add(B("material.sbm_tmul", K::Float).def("0.0").range(nonneg()).symbol("lambda_t, sbm_tmul (Table 5)").meaning("Twisting-friction multiplier when unbonded: |M_t| <= lambda_t mu R Fn."));
+
+  add(B("vessel", K::Table).meaning("The material vessel (seed 000, Table 6). Required with [material]."));
+  add(B("vessel.mv_type", K::Int).def("0").range(closed(0, 1)).symbol("T_v, mv_type (Table 6)").meaning("Vessel-type code: 0 physical (walls), 1 periodic (a brick that tiles space)."));
+  add(B("vessel.mv_shape", K::Int).def("0").range(closed(0, 2)).symbol("S_v, mv_shape (Table 6)")
+          .meaning("Vessel-shape code: 0 rectangular cuboid, 1 cylinder (axis z), 2 sphere. 2D and periodic: 0."));
+  add(B("vessel.mv_H", K::Float).req().range(positive()).units("m").symbol("H, mv_H (Table 6)").meaning("Height (along z in 3D, y in 2D); the sphere's diameter."));
+  add(B("vessel.mv_W", K::Float).range(positive()).units("m").symbol("W, mv_W (Table 6)").meaning("Width (along x); the cylinder's diameter. Required except for the sphere."));
+  add(B("vessel.mv_D", K::Float).range(positive()).units("m").symbol("D, mv_D (Table 6)").meaning("Depth (along y), 3D cuboid only (2D: D = 1)."));
+  add(B("vessel.mv_expandFac", K::Float).def("1.2").range(at_least(1)).symbol("alpha, mv_expandFac (Table 6)").meaning("Expansion factor of the physical vessel: the cylinder wall extends alpha H so the platens stay inside it."));
+  add(B("vessel.mv_insetLFac", K::Float).def("0.8").range(open_closed(0, 1)).symbol("alpha_l, mv_insetLFac (Table 6)").meaning("Inset factor of the measurement region along the height."));
+  add(B("vessel.mv_insetDFac", K::Float).def("0.8").range(open_closed(0, 1)).symbol("alpha_d, mv_insetDFac (Table 6)").meaning("Inset factor of the measurement region across (width, depth, diameter)."));
+  add(B("vessel.mv_emod", K::Float).range(positive()).units("Pa").symbol("E_v*, mv_emod (Table 6)").meaning("Effective modulus of the physical vessel's (frictionless, linear) walls. Required for a physical vessel."));
+  add(B("vessel.keep", K::Bool).def("false").meaning("Keep the (smoothed) walls around a bonded specimen after genesis; the linear material always keeps them."));
+
+  add(B("packing", K::Table).meaning("The packing phase (seed 000, Table 7). Required with [material]."));
+  add(B("packing.pk_seed", K::Int).def("10000").range(closed(10000, 1e15)).symbol("S_RN, pk_seed (Table 7)").meaning("Seed of the random-number generator (grain cloud and bond strengths)."));
+  add(B("packing.pk_Pm", K::Float).req().range(positive()).units("Pa").symbol("P_m, pk_Pm (Table 7)").meaning("Material pressure."));
+  add(B("packing.pk_PTol", K::Float).def("1e-2").range(positive()).symbol("eps_P, pk_PTol (Table 7)").meaning("Pressure tolerance: |P - P_m| / P_m <= eps_P (boundary contraction: every axis)."));
+  add(B("packing.pk_ARatLimit", K::Float).def("8e-3").range(positive()).symbol("eps_lim, pk_ARatLimit (Table 7)").meaning("Equilibrium-ratio limit: mean unbalanced force over mean contact force."));
+  add(B("packing.pk_stepLimit", K::Int).def("25000").range(at_least(1)).symbol("n_lim, pk_stepLimit (Table 7)").meaning("Step limit of each equilibrium cycle (rearrangement, contraction, each grain-scaling iteration)."));
+  add(B("packing.pk_procCode", K::Int).def("0").range(closed(0, 1)).symbol("C_p, pk_procCode (Table 7)").meaning("Packing procedure: 0 boundary contraction, 1 grain scaling."));
+  add(B("packing.pk_nc", K::Float).range({0.0, 1.0, true, true}).symbol("n_c, pk_nc (Table 7)")
+          .meaning("Grain-cloud porosity. Default 0.58 (3D) / 0.25 (2D) for boundary contraction, 0.35 (3D) / 0.08 (2D) for grain scaling."));
+  add(B("packing.pk_fricCA", K::Float).def("0.0").range(nonneg()).symbol("mu_CA, pk_fricCA (Table 7)").meaning("Material friction coefficient during confinement (boundary contraction): 0 dense, mu loose."));
+  add(B("packing.pk_vLimit", K::Float).range(positive()).units("m/s").symbol("v_lim, pk_vLimit (Table 7)").meaning("Servo velocity limit (boundary contraction; required there)."));
   return s;
 }
 

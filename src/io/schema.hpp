@@ -20,6 +20,8 @@ enum class KeyKind {
   Vector3,     // three numbers whatever the dimension
   IntVector,   // `dimension` integers
   BoolVector,  // `dimension` booleans
+  FloatList,   // one or more numbers (a list whose length the key's meaning fixes)
+  IntList,     // one or more integers
   Table,
   TableArray,
 };

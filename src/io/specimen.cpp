@@ -1,0 +1,288 @@
+#include "io/specimen.hpp"
+
+#include <fmt/format.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "io/atomic_file.hpp"
+
+namespace grainlab {
+
+namespace {
+
+using nlohmann::json;
+
+json vec(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
+Vec3 vec(const json& j) { return Vec3(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()); }
+
+json linear_json(const LinearGroup& g) { return {{"emod", g.emod}, {"krat", g.krat}, {"fric", g.fric}}; }
+LinearGroup linear_from(const json& j) { return {j.at("emod").get<double>(), j.at("krat").get<double>(), j.at("fric").get<double>()}; }
+
+// Per-law parameters and states, field by field.
+json params_json(const ContactBond::Params& p) { return {{"linear", linear_json(p.linear)}}; }
+json params_json(const ParallelBond::Params& p) {
+  return {{"linear", linear_json(p.linear)}, {"rmul", p.rmul}, {"bemod", p.bemod}, {"bkrat", p.bkrat},
+          {"mcf", p.mcf}, {"tan_fa", p.tan_fa}};
+}
+json params_json(const SoftBond::Params& p) {
+  return {{"rmul", p.rmul}, {"emod", p.emod}, {"krat", p.krat}, {"mcf", p.mcf}, {"tan_fa", p.tan_fa}, {"soft", p.soft},
+          {"cut", p.cut}, {"fric", p.fric}, {"bmul", p.bmul}, {"tmul", p.tmul}};
+}
+void params_from(const json& j, ContactBond::Params& p) { p.linear = linear_from(j.at("linear")); }
+void params_from(const json& j, ParallelBond::Params& p) {
+  p.linear = linear_from(j.at("linear"));
+  p.rmul = j.at("rmul");
+  p.bemod = j.at("bemod");
+  p.bkrat = j.at("bkrat");
+  p.mcf = j.at("mcf");
+  p.tan_fa = j.at("tan_fa");
+}
+void params_from(const json& j, SoftBond::Params& p) {
+  p.rmul = j.at("rmul");
+  p.emod = j.at("emod");
+  p.krat = j.at("krat");
+  p.mcf = j.at("mcf");
+  p.tan_fa = j.at("tan_fa");
+  p.soft = j.at("soft");
+  p.cut = j.at("cut");
+  p.fric = j.at("fric");
+  p.bmul = j.at("bmul");
+  p.tmul = j.at("tmul");
+}
+
+// A state as a flat array of numbers.
+json state_json(const ContactBond::State& s) {
+  return json::array({s.lin.gr, s.lin.fs.x(), s.lin.fs.y(), s.lin.fs.z(), s.tens_force, s.shear_force, s.flags});
+}
+json state_json(const ParallelBond::State& s) {
+  return json::array({s.lin.gr, s.lin.fs.x(), s.lin.fs.y(), s.lin.fs.z(), s.fn, s.fs.x(), s.fs.y(), s.fs.z(), s.mt,
+                      s.mb.x(), s.mb.y(), s.mb.z(), s.ten, s.coh, s.flags});
+}
+json state_json(const SoftBond::State& s) {
+  return json::array({s.fn, s.fs.x(), s.fs.y(), s.fs.z(), s.mt, s.mb.x(), s.mb.y(), s.mb.z(), s.kappa, s.gr, s.ten,
+                      s.coh, s.flags});
+}
+std::size_t state_size(const ContactBond::State&) { return 7; }
+std::size_t state_size(const ParallelBond::State&) { return 15; }
+std::size_t state_size(const SoftBond::State&) { return 13; }
+void state_from(const json& a, ContactBond::State& s) {
+  s.lin.gr = a[0];
+  s.lin.fs = Vec3(a[1], a[2], a[3]);
+  s.tens_force = a[4];
+  s.shear_force = a[5];
+  s.flags = a[6];
+}
+void state_from(const json& a, ParallelBond::State& s) {
+  s.lin.gr = a[0];
+  s.lin.fs = Vec3(a[1], a[2], a[3]);
+  s.fn = a[4];
+  s.fs = Vec3(a[5], a[6], a[7]);
+  s.mt = a[8];
+  s.mb = Vec3(a[9], a[10], a[11]);
+  s.ten = a[12];
+  s.coh = a[13];
+  s.flags = a[14];
+}
+void state_from(const json& a, SoftBond::State& s) {
+  s.fn = a[0];
+  s.fs = Vec3(a[1], a[2], a[3]);
+  s.mt = a[4];
+  s.mb = Vec3(a[5], a[6], a[7]);
+  s.kappa = a[8];
+  s.gr = a[9];
+  s.ten = a[10];
+  s.coh = a[11];
+  s.flags = a[12];
+}
+
+const char* wall_type_name(WallType t) {
+  switch (t) {
+    case WallType::Plane: return "plane";
+    case WallType::Segment: return "segment";
+    case WallType::Cylinder: return "cylinder";
+    case WallType::Sphere: return "sphere";
+  }
+  return "?";
+}
+
+template <class Law>
+void read_interfaces(System& sys, const json& j) {
+  InterfaceSet<Law> set;
+  params_from(j.at("params"), set.params);
+  const auto& gi = j.at("gi");
+  const auto& gj = j.at("gj");
+  const auto& st = j.at("state");
+  if (gi.size() != gj.size() || gi.size() != st.size()) throw std::runtime_error("interface arrays differ in length");
+  for (std::size_t k = 0; k < gi.size(); ++k) {
+    typename Law::State s;
+    if (st[k].size() != state_size(s)) throw std::runtime_error(fmt::format("interface {} has a state of the wrong size", k));
+    state_from(st[k], s);
+    const Gid a = gi[k], b = gj[k];
+    set.links.add_link(a, b, 0, 0);  // local indices are set at the first neighbour build
+    set.state.push_back(s);
+    set.f.push_back(Vec3::Zero());
+    set.ti.push_back(Vec3::Zero());
+    set.tj.push_back(Vec3::Zero());
+    set.fn.push_back(0.0);
+  }
+  sys.interfaces = std::move(set);
+}
+
+}  // namespace
+
+json specimen_json(const System& sys, const json& meta) {
+  json j;
+  j["format"] = kSpecimenFormat;
+  j["version"] = kSpecimenVersion;
+  j["meta"] = meta;
+  j["dimension"] = sys.dim;
+  j["rotation"] = sys.rotation;
+  j["local_damping"] = sys.integration.local_damping;
+  j["box"] = {{"lo", vec(sys.box.lo)},
+              {"hi", vec(sys.box.hi)},
+              {"periodic", {sys.box.periodic[0], sys.box.periodic[1], sys.box.periodic[2]}}};
+  const ParticleStore& P = sys.particles;
+  json p;
+  std::vector<Gid> gid(P.gid);
+  json x = json::array(), v = json::array(), w = json::array(), q = json::array(), x0 = json::array();
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    x.push_back(vec(P.x[i]));
+    v.push_back(vec(P.v[i]));
+    w.push_back(vec(P.w[i]));
+    q.push_back(json::array({P.q[i].w(), P.q[i].x(), P.q[i].y(), P.q[i].z()}));
+    x0.push_back(vec(P.x0[i]));
+  }
+  p["gid"] = gid;
+  p["x"] = x;
+  p["v"] = v;
+  p["w"] = w;
+  p["q"] = q;
+  p["x0"] = x0;
+  p["radius"] = P.radius;
+  p["mass"] = P.mass;
+  p["inertia"] = P.inertia;
+  p["fix"] = P.fix;
+  p["type"] = P.type;
+  j["particles"] = p;
+  json walls = json::array();
+  for (const Wall& wl : sys.walls) {
+    walls.push_back({{"name", wl.name}, {"gid", wl.gid}, {"type", wall_type_name(wl.type)}, {"point", vec(wl.point)},
+                     {"normal", vec(wl.normal)}, {"p1", vec(wl.p1)}, {"p2", vec(wl.p2)}, {"axis", vec(wl.axis)},
+                     {"radius", wl.radius}, {"height", wl.height}, {"emod", wl.material.emod},
+                     {"krat", wl.material.krat}, {"fric", wl.material.fric}});
+  }
+  j["walls"] = walls;
+  if (const auto* lin = std::get_if<PairInteraction<LinearContact>>(&sys.pair_model)) {
+    const auto& pr = lin->params.at(0, 0);
+    j["pair_law"] = {{"model", "linear"}, {"emod", pr.emod}, {"krat", pr.krat}, {"fric", pr.fric}, {"dn", pr.dn}, {"ds", pr.ds}};
+  }
+  std::visit(
+      [&](const auto& set) {
+        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
+          using Law = typename std::decay_t<decltype(set)>::LawType;
+          json st = json::array();
+          for (const auto& s : set.state) st.push_back(state_json(s));
+          j["interfaces"] = {{"law", Law::kName}, {"params", params_json(set.params)}, {"gi", set.links.gi},
+                             {"gj", set.links.gj}, {"state", st}};
+        }
+      },
+      sys.interfaces);
+  return j;
+}
+
+void write_specimen(const std::string& path, const System& sys, const json& meta) {
+  write_file_atomic(path, specimen_json(sys, meta).dump() + "\n");
+}
+
+System specimen_from_json(const json& j, const std::string& name) {
+  auto bad = [&](const std::string& msg) { return InputError(Diagnostic{name, 0, 0, "", "", msg}); };
+  if (!j.is_object() || j.value("format", "") != kSpecimenFormat)
+    throw bad(fmt::format("not a grainlab specimen file (its \"format\" is not \"{}\")", kSpecimenFormat));
+  if (j.value("version", 0) != kSpecimenVersion)
+    throw bad(fmt::format("specimen file version {} is not supported; this grainlab reads version {}", j.value("version", 0),
+                          kSpecimenVersion));
+  try {
+    System sys;
+    sys.dim = j.at("dimension");
+    sys.box.dim = sys.dim;
+    sys.rotation = j.at("rotation");
+    sys.integration.local_damping = j.at("local_damping");
+    sys.box.lo = vec(j.at("box").at("lo"));
+    sys.box.hi = vec(j.at("box").at("hi"));
+    for (int a = 0; a < 3; ++a) sys.box.periodic[a] = j.at("box").at("periodic").at(a);
+    const json& p = j.at("particles");
+    const std::size_t n = p.at("gid").size();
+    ParticleStore& P = sys.particles;
+    P.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      P.gid[i] = p["gid"][i];
+      P.x[i] = vec(p["x"][i]);
+      P.v[i] = vec(p["v"][i]);
+      P.w[i] = vec(p["w"][i]);
+      const json& q = p["q"][i];
+      P.q[i] = Quat(q[0].get<double>(), q[1].get<double>(), q[2].get<double>(), q[3].get<double>());
+      P.x0[i] = vec(p["x0"][i]);
+      P.radius[i] = p["radius"][i];
+      P.mass[i] = p["mass"][i];
+      P.inertia[i] = p["inertia"][i];
+      P.inv_mass[i] = P.mass[i] > 0 ? 1.0 / P.mass[i] : 0.0;
+      P.inv_inertia[i] = P.inertia[i] > 0 ? 1.0 / P.inertia[i] : 0.0;
+      P.fix[i] = p["fix"][i];
+      P.type[i] = p["type"][i];
+      P.body[i] = -1;
+    }
+    for (const json& wj : j.at("walls")) {
+      Wall w;
+      w.name = wj.at("name");
+      w.gid = wj.at("gid");
+      const std::string t = wj.at("type");
+      w.type = t == "plane" ? WallType::Plane : t == "segment" ? WallType::Segment : t == "cylinder" ? WallType::Cylinder : WallType::Sphere;
+      w.point = vec(wj.at("point"));
+      w.normal = vec(wj.at("normal"));
+      w.p1 = vec(wj.at("p1"));
+      w.p2 = vec(wj.at("p2"));
+      w.axis = vec(wj.at("axis"));
+      w.radius = wj.at("radius");
+      w.height = wj.at("height");
+      w.material.emod = wj.at("emod");
+      w.material.krat = wj.at("krat");
+      w.material.fric = wj.at("fric");
+      sys.walls.push_back(w);
+    }
+    if (j.contains("pair_law")) {
+      const json& pl = j["pair_law"];
+      sys.set_linear(LinearContact::Params{pl.at("emod"), pl.at("krat"), pl.at("fric"), pl.at("dn"), pl.at("ds")});
+    }
+    if (j.contains("interfaces")) {
+      const std::string law = j["interfaces"].at("law");
+      if (law == ContactBond::kName) read_interfaces<ContactBond>(sys, j["interfaces"]);
+      else if (law == ParallelBond::kName) read_interfaces<ParallelBond>(sys, j["interfaces"]);
+      else if (law == SoftBond::kName) read_interfaces<SoftBond>(sys, j["interfaces"]);
+      else throw bad(fmt::format("unknown interface law \"{}\"", law));
+    }
+    return sys;
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw bad(fmt::format("malformed specimen file: {}", e.what()));
+  }
+}
+
+System read_specimen(const std::string& path, json* meta) {
+  std::ifstream in(path);
+  if (!in) throw InputError(Diagnostic{path, 0, 0, "", "", "cannot open the specimen file (missing or unreadable)"});
+  std::stringstream ss;
+  ss << in.rdbuf();
+  json j;
+  try {
+    j = json::parse(ss.str());
+  } catch (const std::exception& e) {
+    throw InputError(Diagnostic{path, 0, 0, "", "", fmt::format("not valid JSON: {}", e.what())});
+  }
+  if (meta && j.contains("meta")) *meta = j["meta"];
+  return specimen_from_json(j, path);
+}
+
+}  // namespace grainlab
