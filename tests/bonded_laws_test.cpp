@@ -7,6 +7,7 @@
 
 #include "helpers.hpp"
 #include "physics/contact_bond.hpp"
+#include "physics/flat_joint.hpp"
 #include "physics/parallel_bond.hpp"
 #include "physics/soft_bond.hpp"
 #include "physics/system.hpp"
@@ -323,6 +324,137 @@ TEST(SoftBond, UnbondedCapsShearBendingAndTwistingByFriction) {
   EXPECT_NEAR(std::abs(d.last.moment.x()), 1.0 * 0.5 * b.radius * fn, 1e-9 * fn * b.radius);  // twisting
   EXPECT_NEAR(std::abs(d.last.moment.z()), 1.0 * 0.5 * b.radius * fn, 1e-9 * fn * b.radius);  // bending
   d.step(Vec3(2.0, 0, 0), Vec3::Zero());  // opens by 2 um in one step: separated, removed
+  EXPECT_TRUE(d.s.flags & kInterfaceDead);
+}
+
+
+FlatJoint::Params fj_params(int dim, int nr, int nal) {
+  FlatJoint::Params p;
+  p.emod = 2e9;
+  p.krat = 2.0;
+  p.fric = 0.5;
+  p.tan_fa = std::tan(30.0 * kPi / 180.0);
+  p.nr = nr;
+  p.nal = nal;
+  p.dim = dim;
+  FlatJoint::make_shapes(p);
+  return p;
+}
+
+TEST(FlatJoint, ElementShapesTileTheInterfaceExactly) {
+  for (int dim : {2, 3}) {
+    const FlatJoint::Params p = fj_params(dim, 3, 5);
+    Real area = 0, iu = 0, iv = 0, fu = 0;
+    for (const auto& e : p.shape) {
+      area += e.area;
+      iu += e.kuu + e.area * e.u * e.u;
+      iv += e.kvv + e.area * e.v * e.v;
+      fu += e.area * e.u;
+    }
+    const BondSection b(1.0, dim);
+    EXPECT_NEAR(area, b.area, 1e-12);
+    EXPECT_NEAR(fu, 0.0, 1e-12);
+    EXPECT_NEAR(iu, dim == 3 ? b.inertia : 2.0 / 3.0, 1e-12);  // integral of u^2 over the interface
+    if (dim == 3) EXPECT_NEAR(iv, b.inertia, 1e-12);
+    EXPECT_EQ(p.shape.size(), dim == 3 ? 15u : 3u);
+  }
+}
+
+TEST(FlatJoint, BondedInterfaceBreaksInTensionAtSigmaCA) {
+  for (int dim : {2, 3}) {
+    Drive<FlatJoint> d;
+    d.dim = dim;
+    d.p = fj_params(dim, 2, 4);
+    d.s = FlatJoint::make_state(d.p, 1e-3, Vec3::UnitX(), kFjBonded, 0.0, 5e6, 1e12);
+    const BondSection b(1e-3, dim);
+    const Real kn = 2e9 / 2e-3;
+    Real peak;
+    const int k = d.until_break(Vec3(1e-3, 0, 0), Vec3::Zero(), [](const InterfaceResult& r) { return -r.force.x(); }, peak);
+    ASSERT_GT(k, 0);
+    EXPECT_LT(peak, 5e6 * b.area);
+    EXPECT_GE(peak + kn * b.area * 1e-9, 5e6 * b.area * (1 - 1e-9));
+    // Every element broke in tension in the same step; nothing is left across the open gap.
+    for (const auto& e : d.s.el) EXPECT_TRUE(e.flags & kInterfaceBrokeTension);
+    EXPECT_FALSE(FlatJoint::bonded(d.s));
+    EXPECT_NEAR(d.last.force.norm(), 0.0, 1e-12);
+  }
+}
+
+TEST(FlatJoint, BendingStiffnessIsTheWholeInterfacesAndTheEdgeElementBreaksAtSigmaCIOverR) {
+  {
+    // 2D, four elements: M = kn I theta with I = 2 R^3 / 3; the outer element breaks when the
+    // edge stress M R / I reaches sigma_c.
+    Drive<FlatJoint> d;
+    d.dim = 2;
+    d.p = fj_params(2, 4, 4);
+    d.s = FlatJoint::make_state(d.p, 1e-3, Vec3::UnitX(), kFjBonded, 0.0, 5e6, 1e12);
+    const BondSection b(1e-3, 2);
+    const Real kn = 2e9 / 2e-3, w = 2.0;
+    const InterfaceResult r = d.step(Vec3::Zero(), Vec3(0, 0, w));
+    EXPECT_NEAR(r.moment.z(), -kn * b.inertia * w * d.dt, 1e-9 * kn * b.inertia * w * d.dt);
+    Real peak;
+    d.s = FlatJoint::make_state(d.p, 1e-3, Vec3::UnitX(), kFjBonded, 0.0, 5e6, 1e12);
+    const int k = d.until_break(Vec3::Zero(), Vec3(0, 0, w), [](const InterfaceResult& rr) { return std::abs(rr.moment.z()); }, peak);
+    ASSERT_GT(k, 0);
+    const Real m_c = 5e6 * b.inertia / b.radius;
+    EXPECT_LT(peak, m_c);
+    EXPECT_GE(peak + kn * b.inertia * w * d.dt, m_c * (1 - 1e-9));
+    // Only the element in tension at the edge broke.
+    int broke = 0;
+    for (const auto& e : d.s.el) broke += (e.flags & kInterfaceBrokeTension) ? 1 : 0;
+    EXPECT_EQ(broke, 1);
+    EXPECT_TRUE(FlatJoint::bonded(d.s));
+  }
+  {
+    // 3D: M = kn (pi R^4 / 4) theta about any in-plane axis.
+    Drive<FlatJoint> d;
+    d.p = fj_params(3, 2, 4);
+    for (const Vec3& axis : {Vec3(0, 0, 1), Vec3(0, 1, 0), Vec3(0, 0.6, 0.8)}) {
+      d.s = FlatJoint::make_state(d.p, 1e-3, Vec3::UnitX(), kFjBonded, 0.0, 5e6, 1e12);
+      const BondSection b(1e-3, 3);
+      const Real kn = 2e9 / 2e-3;
+      const InterfaceResult r = d.step(Vec3::Zero(), 2.0 * axis);
+      EXPECT_NEAR((r.moment + kn * b.inertia * 2.0 * d.dt * axis).norm(), 0.0, 1e-9 * kn * b.inertia * 2.0 * d.dt);
+    }
+  }
+}
+
+TEST(FlatJoint, ShearBreaksAtCohesionAndSlitInterfacesSlideAtMuFn) {
+  Drive<FlatJoint> d;
+  d.p = fj_params(3, 2, 4);
+  d.s = FlatJoint::make_state(d.p, 1e-3, Vec3::UnitX(), kFjBonded, 0.0, 1e12, 3e6);
+  const BondSection b(1e-3, 3);
+  const Real ks = 2e9 / 2e-3 / 2.0;
+  Real peak;
+  d.until_break(Vec3(0, 1e-3, 0), Vec3::Zero(), [](const InterfaceResult& r) { return std::abs(r.force.y()); }, peak);
+  EXPECT_LT(peak, 3e6 * b.area);
+  EXPECT_GE(peak + ks * b.area * 1e-9, 3e6 * b.area * (1 - 1e-9));
+  d.step(Vec3(0, 1e-3, 0), Vec3::Zero());  // elements of equal stress break within a step of each other (round-off)
+  for (const auto& e : d.s.el) EXPECT_TRUE(e.flags & kInterfaceBrokeShear);
+  // A slit interface pressed by 1 um: no tension, Fn = kn A 1e-6, slides at mu Fn.
+  Drive<FlatJoint> slit;
+  slit.p = fj_params(3, 2, 4);
+  slit.s = FlatJoint::make_state(slit.p, 1e-3, Vec3::UnitX(), kFjSlit, 0.0, 0.0, 0.0);
+  slit.step(Vec3(-1.0, 0, 0), Vec3::Zero());  // closes by 1 um in one step
+  for (int k = 0; k < 100000; ++k) slit.step(Vec3(0, 1e-3, 0), Vec3::Zero());
+  const Real fn = 2e9 / 2e-3 * b.area * 1e-6;
+  EXPECT_NEAR(slit.last.fn, fn, 1e-6 * fn);
+  EXPECT_NEAR(std::abs(slit.last.force.y()), 0.5 * fn, 1e-6 * fn);
+}
+
+TEST(FlatJoint, GappedInterfaceCarriesNothingUntilTheGapCloses) {
+  Drive<FlatJoint> d;
+  d.dim = 2;
+  d.p = fj_params(2, 2, 4);
+  d.s = FlatJoint::make_state(d.p, 1e-3, Vec3::UnitX(), kFjGapped, 2e-6, 0.0, 0.0);
+  const Real v = -1e-3;  // closing at 1 mm/s: 1 nm per step
+  for (int k = 1; k <= 1999; ++k) EXPECT_EQ(d.step(Vec3(v, 0, 0), Vec3::Zero()).force.norm(), 0.0) << k;
+  for (int k = 0; k < 1000; ++k) d.step(Vec3(v, 0, 0), Vec3::Zero());
+  const Real kn = 2e9 / 2e-3;
+  EXPECT_NEAR(d.last.force.x(), kn * 2e-3 * 1e-6, 1e-3 * kn * 2e-3 * 1e-6);  // closed by 1 um more
+  // Pulled apart again: open, and removed once the grains separate.
+  d.x = 2e-3 + 1e-5;
+  d.step(Vec3(2.0, 0, 0), Vec3::Zero());
   EXPECT_TRUE(d.s.flags & kInterfaceDead);
 }
 

@@ -124,7 +124,7 @@ TEST(MaterialGenesis, SameSeedGivesTheIdenticalSpecimenAndAnotherSeedDoesNot) {
 }
 
 TEST(MaterialGenesis, ParallelAndSoftBondedCarryNoForceAndRest) {
-  for (MaterialType t : {MaterialType::ParallelBonded, MaterialType::SoftBonded}) {
+  for (MaterialType t : {MaterialType::ParallelBonded, MaterialType::SoftBonded, MaterialType::FlatJointed}) {
     GenesisSpec g = small_contact_bonded(2, 1);
     g.material.type = t;
     g.packing.Pm = 1e6;
@@ -136,6 +136,12 @@ TEST(MaterialGenesis, ParallelAndSoftBondedCarryNoForceAndRest) {
     g.material.sb_krat = 1.5;
     g.material.sb_ten = {20e6, 5e6};
     g.material.sb_coh = {20e6, 5e6};
+    g.material.fj_B = 0.8;
+    g.material.fj_G = 0.1;
+    g.material.fj_gap = {1e-6, 0.0};
+    g.material.fj_ten = {20e6, 5e6};
+    g.material.fj_coh = {20e6, 5e6};
+    g.material.fj_rmul_code = 1;
     GenesisResult r = make_material(g, 2, 0, nullptr);
     EXPECT_TRUE(r.packed);
     EXPECT_LT(r.residual_force_ratio, 1e-9);
@@ -147,6 +153,41 @@ TEST(MaterialGenesis, ParallelAndSoftBondedCarryNoForceAndRest) {
     EXPECT_EQ(drift, 0.0);
     EXPECT_TRUE(s.interface_breaks().empty());
   }
+}
+
+// Figure 12: faces of a grain must not overlap. A large radius multiplier gives an invalid
+// microstructure; code 1 reduces the offending radii until it is valid; the fractions of bonded,
+// gapped and slit interfaces follow phi_B, phi_G.
+TEST(MaterialGenesis, FlatJointMicrostructureValidityAndFractions) {
+  GenesisSpec g = small_contact_bonded(2, 1);
+  g.material.type = MaterialType::FlatJointed;
+  g.material.igap = 0.2e-3;
+  g.material.fj_B = 0.6;
+  g.material.fj_G = 0.3;
+  g.material.fj_gap = {1e-6, 0.0};
+  g.material.fj_ten = {20e6, 0};
+  g.material.fj_coh = {20e6, 0};
+  g.packing.Pm = 1e6;
+  g.material.fj_rmul = 1.5;
+  g.material.fj_rmul_code = 0;
+  GenesisResult big = make_material(g, 2, 0, nullptr);
+  const std::size_t overlaps = flat_joint_face_overlaps(big.system);
+  EXPECT_GT(overlaps, 0u);
+  g.material.fj_rmul_code = 1;
+  GenesisResult fixed = make_material(g, 2, 0, nullptr);
+  EXPECT_EQ(flat_joint_face_overlaps(fixed.system), 0u);
+  // Only radii changed: same interfaces.
+  EXPECT_EQ(fixed.system.interface_count(), big.system.interface_count());
+  const auto& set = std::get<InterfaceSet<FlatJoint>>(fixed.system.interfaces);
+  std::size_t n[3] = {0, 0, 0};
+  for (const auto& st : set.state) ++n[st.type];
+  const Real total = static_cast<Real>(set.size());
+  EXPECT_GT(total, 100);
+  // Binomial: within 4 standard deviations of phi_B, phi_G.
+  EXPECT_NEAR(n[0] / total, 0.6, 4 * std::sqrt(0.6 * 0.4 / total));
+  EXPECT_NEAR(n[1] / total, 0.3, 4 * std::sqrt(0.3 * 0.7 / total));
+  std::printf("flat joints: %zu interfaces, bonded/gapped/slit %zu/%zu/%zu; overlapping faces at lambda 1.5: %zu, after code 1: 0\n",
+              set.size(), n[0], n[1], n[2], overlaps);
 }
 
 TEST(MaterialGenesis, CylinderAndSphereVesselsReachPmByBoundaryContraction) {

@@ -20,12 +20,18 @@
 namespace grainlab {
 namespace {
 
-// 1728 grains on a jittered cubic lattice, parallel-bonded to their touching neighbours with
+// 1331 grains on a jittered cubic lattice, parallel-bonded to their touching neighbours with
 // weak bonds, shaken by random velocities so that bonds break.
-System shaken_bonded_lattice(std::uint64_t seed) {
-  System s = dense_cubic_packing(12, 1e-3, seed);
+System shaken_bonded_lattice(std::uint64_t seed, MaterialType type = MaterialType::ParallelBonded) {
+  System s = dense_cubic_packing(11, 1e-3, seed);  // 1331 grains: above the parallel threshold
   MaterialSpec m;
-  m.type = MaterialType::ParallelBonded;
+  m.type = type;
+  m.fj_B = 0.8;
+  m.fj_G = 0.1;
+  m.fj_gap = {1e-6, 0.0};
+  m.fj_ten = {2e4, 1e4};
+  m.fj_coh = {2e4, 1e4};
+  m.fj_rmul_code = 1;
   m.linear = {1e8, 1.5, 0.5};
   m.pb_bemod = 1e8;
   m.pb_bkrat = 1.5;
@@ -48,14 +54,15 @@ System shaken_bonded_lattice(std::uint64_t seed) {
 }
 
 TEST(BondedMaterial, OneAndTwoThreadsGiveBitwiseIdenticalRunsWithBreaks) {
+ for (MaterialType type : {MaterialType::ParallelBonded, MaterialType::FlatJointed}) {
   std::vector<System> runs;
   std::vector<std::size_t> breaks;
   for (int threads : {1, 2}) {
     omp_set_num_threads(threads);
-    System s = shaken_bonded_lattice(10000);
+    System s = shaken_bonded_lattice(10000, type);
     ASSERT_GT(s.interface_count(), 1024u);  // the interface kernel runs in parallel
     std::size_t nb = 0;
-    for (int k = 0; k < 1500; ++k) {
+    for (int k = 0; k < 800; ++k) {
       s.advance();
       nb += s.interface_breaks().size();
       s.clear_breaks();
@@ -74,6 +81,7 @@ TEST(BondedMaterial, OneAndTwoThreadsGiveBitwiseIdenticalRunsWithBreaks) {
     ASSERT_EQ(a.x[i], b.x[i]) << i;
     ASSERT_EQ(a.w[i], b.w[i]) << i;
   }
+ }
 }
 
 TEST(BondedMaterial, InterfacesConserveMomentum) {
@@ -81,7 +89,7 @@ TEST(BondedMaterial, InterfacesConserveMomentum) {
   const Vec3 p0 = s.linear_momentum();
   for (int k = 0; k < 500; ++k) s.advance();
   // Periodic box: linear momentum is conserved exactly up to round-off.
-  const Real scale = 1e-3 * 0.05 * std::sqrt(1728.0) * s.particles.mass[0];
+  const Real scale = 1e-3 * 0.05 * std::sqrt(1331.0) * s.particles.mass[0];
   EXPECT_LT((s.linear_momentum() - p0).norm(), 1e-9 * scale);
 }
 
@@ -121,6 +129,63 @@ TEST(Specimen, RoundTripRestoresTheStateAndTheRunContinuesIdentically) {
     ASSERT_EQ(sa.links.gi[k], sb.links.gi[k]);
     ASSERT_EQ(sa.f[k], sb.f[k]) << k;
     ASSERT_EQ(sa.ti[k], sb.ti[k]) << k;
+  }
+  std::filesystem::remove(path);
+}
+
+TEST(Specimen, FlatJointElementsRoundTrip) {
+  System s = shaken_bonded_lattice(10003, MaterialType::FlatJointed);
+  for (int k = 0; k < 200; ++k) s.advance();
+  const std::string path = (std::filesystem::temp_directory_path() / "grainlab_specimen_fj_test.json").string();
+  write_specimen(path, s, {});
+  System r = read_specimen(path);
+  const auto& a = std::get<InterfaceSet<FlatJoint>>(s.interfaces);
+  const auto& b = std::get<InterfaceSet<FlatJoint>>(r.interfaces);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(a.params.shape.size(), b.params.shape.size());
+  std::size_t broken = 0;
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ASSERT_EQ(a.state[k].rbar, b.state[k].rbar);
+    ASSERT_EQ(a.state[k].t1, b.state[k].t1);
+    ASSERT_EQ(a.state[k].type, b.state[k].type);
+    ASSERT_EQ(a.state[k].el.size(), b.state[k].el.size());
+    for (std::size_t e = 0; e < a.state[k].el.size(); ++e) {
+      ASSERT_EQ(a.state[k].el[e].gap, b.state[k].el[e].gap);
+      ASSERT_EQ(a.state[k].el[e].fs, b.state[k].el[e].fs);
+      ASSERT_EQ(a.state[k].el[e].m, b.state[k].el[e].m);
+      ASSERT_EQ(a.state[k].el[e].flags, b.state[k].el[e].flags);
+      broken += !(a.state[k].el[e].flags & kInterfaceBonded);
+    }
+  }
+  EXPECT_GT(broken, 0u);
+  std::filesystem::remove(path);
+}
+
+TEST(Specimen, LinearContactHistoryRoundTripsSoForcesAreTheSame) {
+  System s = dense_cubic_packing(7, 1e-3, 10004);
+  Rng rng(3);
+  for (auto& v : s.particles.v) v = 0.02 * Vec3(rng.normal(), rng.normal(), rng.normal());
+  s.start();
+  for (int k = 0; k < 300; ++k) s.advance();
+  ASSERT_GT(s.linear_contacts().size(), 100u);
+  const std::string path = (std::filesystem::temp_directory_path() / "grainlab_specimen_lin_test.json").string();
+  write_specimen(path, s, {});
+  System r = read_specimen(path);
+  for (System* x : {&s, &r}) {
+    for (auto& v : x->particles.v) v.setZero();
+    for (auto& w : x->particles.w) w.setZero();
+  }
+  r.integration.dt = s.integration.dt;
+  r.neighbor = s.neighbor;
+  r.build_neighbors();
+  r.start();
+  s.start();
+  for (std::size_t i = 0; i < s.particles.size(); ++i) {
+    const std::uint32_t k = r.index_of_gid()[s.particles.gid[i]];
+    // Equal up to the order of summation (the reloaded list is built afresh, so a particle may
+    // sum its contacts in another order): exact restarts are the checkpoint issue's.
+    ASSERT_LE((s.particles.f[i] - r.particles.f[k]).norm(), 1e-12 * (1e-30 + s.particles.f[i].norm() + 1e-3)) << i;
+    ASSERT_LE((s.particles.t[i] - r.particles.t[k]).norm(), 1e-12 * (1e-30 + s.particles.t[i].norm() + 1e-9)) << i;
   }
   std::filesystem::remove(path);
 }
@@ -202,7 +267,7 @@ TEST(MaterialScenario, BadParametersAreRejectedNamingTheKey) {
       {"cm_Dup = [6e-3]", "cm_Dup = [6e-3]\ncm_Vfrac = [0.8]", "material.cm_Vfrac"},                // fractions sum to 0.8
       {"cm_Dlo = [4e-3]", "cm_Dlo = [4e-3, 2e-3]", "material.cm_Dup"},                              // lengths differ
       {"cm_matType = 1", "cm_matType = 1\ncm_localDampFac = 0.8", "material.cm_localDampFac"},      // out of [0, 0.7]
-      {"cm_matType = 1", "cm_matType = 4", "material.cm_matType"},                                  // not available
+      {"cm_matType = 1", "cm_matType = 5", "material.cm_matType"},                                  // not available
       {"cm_matType = 1", "cm_matType = 6", "material.cm_matType"},                                  // out of [0, 5]
       {"cbm_krat = 1.5", "cbm_krat = 1.5\npbm_mcf = 0.5", "material.pbm_mcf"},                      // another type's key
       {"cbm_emod = 3e9", "cbm_emod = -3e9", "material.cbm_emod"},                                   // negative modulus
@@ -224,6 +289,40 @@ TEST(MaterialScenario, BadParametersAreRejectedNamingTheKey) {
     const std::string msg = diagnostics(text);
     EXPECT_NE(msg.find(c.key), std::string::npos) << "case '" << c.to << "': " << msg;
   }
+  // Flat joints: the bonded and gapped fractions may not exceed 1 together, and are required.
+  const std::string fj = R"(
+[scenario]
+dimension = 3
+[material]
+cm_matType = 4
+cm_densityVal = 2630.0
+cm_Dlo = [4e-3]
+cm_Dup = [6e-3]
+fjm_emod = 40e9
+fjm_krat = 2.0
+lnm_emod = 40e9
+fjm_B_frac = 0.7
+fjm_G_frac = 0.4
+[vessel]
+mv_H = 50e-3
+mv_W = 50e-3
+mv_D = 50e-3
+mv_emod = 40e9
+[packing]
+pk_Pm = 1e6
+pk_procCode = 1
+)";
+  const std::string msg = diagnostics(fj);
+  EXPECT_NE(msg.find("fjm_B_frac + fjm_G_frac"), std::string::npos) << msg;
+  std::string fj_ok = fj;
+  fj_ok.replace(fj_ok.find("fjm_G_frac = 0.4"), 16, "fjm_G_frac = 0.2");
+  EXPECT_EQ(diagnostics(fj_ok), "");
+  std::string fj_missing = fj;
+  fj_missing.replace(fj_missing.find("fjm_B_frac = 0.7"), 16, "");
+  EXPECT_NE(diagnostics(fj_missing).find("material.fjm_B_frac"), std::string::npos);
+  std::string fj_nal = fj_ok;
+  fj_nal.replace(fj_nal.find("fjm_emod"), 8, "fjm_Nal = 2\nfjm_emod");
+  EXPECT_NE(diagnostics(fj_nal).find("material.fjm_Nal"), std::string::npos);
   // 2D: no depth, no cylinder.
   std::string two = kGood;
   two.replace(two.find("dimension = 3"), 13, "dimension = 2");

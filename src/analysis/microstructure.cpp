@@ -1,5 +1,7 @@
 #include "analysis/microstructure.hpp"
 
+#include "genesis/material.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -85,6 +87,20 @@ MicroStructure measure_microstructure(const System& sys, const Region& region, R
           if constexpr (std::is_same_v<Law, ContactBond>) ms.contact_bonds = bonds;
           if constexpr (std::is_same_v<Law, ParallelBond>) ms.parallel_bonds = bonds;
           if constexpr (std::is_same_v<Law, SoftBond>) ms.soft_bonds = bonds;
+          if constexpr (std::is_same_v<Law, FlatJoint>) {
+            ms.flat_joint_rbar_min = std::numeric_limits<Real>::infinity();
+            for (const auto& st : set.state) {
+              if (st.flags & kInterfaceDead) continue;
+              ++ms.flat_joint_contacts;
+              ++ms.flat_joint_types[std::min<int>(st.type, 2)];
+              ms.flat_joint_elements += st.el.size();
+              for (const auto& e : st.el) ms.flat_joint_bonds += (e.flags & kInterfaceBonded) ? 1 : 0;
+              ms.flat_joint_rbar_min = std::min(ms.flat_joint_rbar_min, st.rbar);
+              ms.flat_joint_rbar_max = std::max(ms.flat_joint_rbar_max, st.rbar);
+            }
+            if (!ms.flat_joint_contacts) ms.flat_joint_rbar_min = 0.0;
+            ms.flat_joint_face_overlaps = flat_joint_face_overlaps(sys);
+          }
         }
       },
       sys.interfaces);

@@ -24,7 +24,10 @@ struct MicroStructure {
   std::size_t overlapping_pairs = 0;
   std::size_t linear_contacts = 0, linear_grain_grain = 0, linear_grain_wall = 0;  // active pair-law and wall contacts
   std::size_t contact_bonds = 0, parallel_bonds = 0, soft_bonds = 0;  // intact bonds by law
-  std::size_t flat_joint_contacts = 0, flat_joint_elements = 0, flat_joint_bonds = 0;
+  std::size_t flat_joint_contacts = 0, flat_joint_elements = 0, flat_joint_bonds = 0;  // interfaces, elements, bonded elements
+  std::size_t flat_joint_types[3] = {0, 0, 0};  // interfaces installed bonded, gapped, slit
+  std::size_t flat_joint_face_overlaps = 0;     // pairs of overlapping faces (0: a valid microstructure)
+  Real flat_joint_rbar_min = 0.0, flat_joint_rbar_max = 0.0;  // interface radii (m)
   std::size_t interfaces = 0;             // interfaces in the store (any state)
   Real bond_coordination_number = 0.0;    // c_b = 2 (bonds) / grains
   std::vector<GsdBin> gsd;

@@ -440,8 +440,107 @@ std::size_t install_interfaces(System& sys, const MaterialSpec& m, std::uint64_t
       s.flags = kInterfaceBonded;
       return true;
     });
+  } else if (m.type == MaterialType::FlatJointed) {
+    FlatJoint::Params p;
+    p.emod = m.linear.emod;
+    p.krat = m.linear.krat;
+    p.fric = m.linear.fric;
+    p.tan_fa = std::tan(m.fj_fa * kPi / 180.0);
+    p.nr = m.fj_nr;
+    p.nal = m.fj_nal;
+    p.dim = dim;
+    FlatJoint::make_shapes(p);
+    install<FlatJoint>(sys, p, [&](Real gap, Real ri, Real rj, FlatJoint::State& s) {
+      if (gap > gi) return false;
+      const Real u = brng.uniform();
+      const std::uint8_t type = u < m.fj_B ? kFjBonded : u < m.fj_B + m.fj_G ? kFjGapped : kFjSlit;
+      const Real g0 = type == kFjGapped ? draw_strength(m.fj_gap, brng) : 0.0;
+      s = FlatJoint::make_state(p, m.fj_rmul * std::min(ri, rj), Vec3::UnitX(), type, g0, draw_strength(m.fj_ten, brng),
+                                draw_strength(m.fj_coh, brng));
+      return true;
+    });
+    auto& set = std::get<InterfaceSet<FlatJoint>>(sys.interfaces);
+    // The element frame starts perpendicular to each interface's normal.
+    for (std::size_t k = 0; k < set.size(); ++k) {
+      const Vec3 d = sys.particles.x[set.links.j[k]] - sys.particles.x[set.links.i[k]];
+      set.state[k].t1 = d.normalized().unitOrthogonal();
+    }
+    if (m.fj_rmul_code == 1) shrink_overlapping_faces(sys);
   }
   return sys.interface_count();
+}
+
+namespace {
+
+// The faces of every grain: one per flat joint, a disk (segment in 2D) of radius R_bar centred on
+// the contact point, perpendicular to the normal, seen from the grain's centre at distance
+// d = R + g_s / 2 within the half-angle atan(R_bar / d).
+struct Face {
+  std::uint32_t iface;
+  Vec3 n;  // outward from the grain
+  Real d;
+};
+
+std::vector<std::vector<Face>> grain_faces(const System& sys, const InterfaceSet<FlatJoint>& set) {
+  std::vector<std::vector<Face>> faces(sys.particles.size());
+  const auto& P = sys.particles;
+  for (std::size_t k = 0; k < set.size(); ++k) {
+    if (set.state[k].flags & kInterfaceDead) continue;
+    const std::uint32_t i = set.links.i[k], j = set.links.j[k];
+    const Vec3 dv = P.x[j] + sys.interface_shift(k) - P.x[i];
+    const Real dist = dv.norm();
+    const Vec3 n = dv / dist;
+    const Real gap = dist - P.radius[i] - P.radius[j];
+    faces[i].push_back({static_cast<std::uint32_t>(k), n, P.radius[i] + 0.5 * gap});
+    faces[j].push_back({static_cast<std::uint32_t>(k), -n, P.radius[j] + 0.5 * gap});
+  }
+  return faces;
+}
+
+Real angle_between(const Vec3& a, const Vec3& b) { return std::atan2(a.cross(b).norm(), a.dot(b)); }
+
+}  // namespace
+
+std::size_t flat_joint_face_overlaps(const System& sys) {
+  const auto* set = std::get_if<InterfaceSet<FlatJoint>>(&sys.interfaces);
+  if (!set) return 0;
+  const auto faces = grain_faces(sys, *set);
+  std::size_t count = 0;
+  for (const auto& fs : faces)
+    for (std::size_t a = 0; a < fs.size(); ++a)
+      for (std::size_t b = a + 1; b < fs.size(); ++b) {
+        const Real ba = std::atan(set->state[fs[a].iface].rbar / fs[a].d);
+        const Real bb = std::atan(set->state[fs[b].iface].rbar / fs[b].d);
+        if (angle_between(fs[a].n, fs[b].n) < ba + bb) ++count;
+      }
+  return count;
+}
+
+void shrink_overlapping_faces(System& sys) {
+  auto& set = std::get<InterfaceSet<FlatJoint>>(sys.interfaces);
+  const auto faces = grain_faces(sys, set);
+  for (int pass = 0; pass < 100; ++pass) {
+    bool changed = false;
+    for (const auto& fs : faces)
+      for (std::size_t a = 0; a < fs.size(); ++a)
+        for (std::size_t b = a + 1; b < fs.size(); ++b) {
+          Real& ra = set.state[fs[a].iface].rbar;
+          Real& rb = set.state[fs[b].iface].rbar;
+          const Real theta = angle_between(fs[a].n, fs[b].n);
+          auto sum = [&](Real f) { return std::atan(f * ra / fs[a].d) + std::atan(f * rb / fs[b].d); };
+          if (sum(1.0) <= theta) continue;
+          // Both faces shrink by the factor that makes them meet edge to edge (bisection), less 1e-9.
+          Real lo = 0.0, hi = 1.0;
+          for (int it = 0; it < 60; ++it) {
+            const Real mid = 0.5 * (lo + hi);
+            (sum(mid) > theta ? hi : lo) = mid;
+          }
+          ra *= lo * (1.0 - 1e-9);
+          rb *= lo * (1.0 - 1e-9);
+          changed = true;
+        }
+    if (!changed) break;
+  }
 }
 
 Region vessel_measure_region(const VesselSpec& v, const Vec3& size, int dim) {

@@ -48,6 +48,13 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
 // the number of interfaces. The neighbour skin must be at least g_i.
 std::size_t install_interfaces(System& sys, const MaterialSpec& m, std::uint64_t seed);
 
+// Flat-jointed microstructure validity: the number of pairs of faces of the same grain that
+// overlap (their angular extents, seen from the grain's centre, intersect). 0 is a valid
+// microstructure. shrink_overlapping_faces reduces the radii of the offending interfaces until
+// none overlap (radius-multiplier code 1).
+std::size_t flat_joint_face_overlaps(const System& sys);
+void shrink_overlapping_faces(System& sys);
+
 // The measurement region of a vessel of the given current size, centred on the origin.
 Region vessel_measure_region(const VesselSpec& v, const Vec3& size, int dim);
 

@@ -54,6 +54,14 @@ struct MaterialSpec {
   Real sb_rmul = 1.0, sb_emod = 0.0, sb_krat = 0.0, sb_mcf = 0.0, sb_fa = 0.0, sb_soft = 0.0, sb_cut = 0.0;
   Real sb_fric = 0.0, sb_bmul = 0.0, sb_tmul = 0.0;
   StrengthDist sb_ten, sb_coh;
+  // Flat joint (the flat-jointed material's table): fractions, gap distribution, elements, radius.
+  Real fj_B = 0.0, fj_G = 0.0;      // phi_B, phi_G (phi_S = 1 - phi_B - phi_G)
+  StrengthDist fj_gap;              // (g_o)_{m,sd} (m)
+  int fj_nr = 2, fj_nal = 4;        // N_r, N_alpha
+  int fj_rmul_code = 0;             // C_lambda
+  Real fj_rmul = 1.0;               // lambda_rho
+  StrengthDist fj_ten, fj_coh;      // sigma_c, c (Pa)
+  Real fj_fa = 0.0;                 // phi (degrees)
 };
 
 struct VesselSpec {

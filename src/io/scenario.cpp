@@ -406,12 +406,11 @@ GenesisSpec convert_genesis(const toml::table& root, const Reader& rd, Validator
   m.name = rd.str(mt, M + "cm_matName");
   m.name_sav = rd.str(mt, M + "cm_matNameSAV");
   const std::int64_t type = rd.integer(mt, M + "cm_matType");
-  if (type >= 4)
+  if (type >= 5)
     rd.error(mt, M + "cm_matType", M + "cm_matType",
-             fmt::format("{} is not available in this version; allowed 0 (linear), 1 (contact-bonded), 2 (parallel-bonded), "
-                         "3 (soft-bonded)",
-                         type == 4 ? "4 (flat-jointed)" : "5 (user-defined)"));
-  m.type = static_cast<MaterialType>(std::clamp<std::int64_t>(type, 0, 3));
+             "5 (user-defined) is not available in this version; allowed 0 (linear), 1 (contact-bonded), 2 (parallel-bonded), "
+             "3 (soft-bonded), 4 (flat-jointed)");
+  m.type = static_cast<MaterialType>(std::clamp<std::int64_t>(type, 0, 4));
   m.local_damping = rd.num(mt, M + "cm_localDampFac");
   m.density_code = static_cast<int>(rd.integer(mt, M + "cm_densityCode"));
   m.density = rd.num(mt, M + "cm_densityVal");
@@ -446,10 +445,10 @@ GenesisSpec convert_genesis(const toml::table& root, const Reader& rd, Validator
   }
   m.lnm = {rd.num(mt, M + "lnm_emod"), rd.num(mt, M + "lnm_krat"), rd.num(mt, M + "lnm_fric")};
   // Keys of another material type are a mistake, not something to ignore.
-  const char* prefix[4] = {"lnm_", "cbm_", "pbm_", "sbm_"};
+  const char* prefix[5] = {"lnm_", "cbm_", "pbm_", "sbm_", "fjm_"};
   for (auto&& [k, node] : mt) {
     const std::string key(k.str());
-    for (int t = 1; t <= 3; ++t)
+    for (int t = 1; t <= 4; ++t)
       if (key.rfind(prefix[t], 0) == 0 && t != static_cast<int>(m.type))
         val.error(&node, M + key,
                   fmt::format("applies to cm_matType = {} ({}); this material is cm_matType = {} ({})", t,
@@ -504,6 +503,32 @@ GenesisSpec convert_genesis(const toml::table& root, const Reader& rd, Validator
       need_positive("sbm_emod");
       need_positive("lnm_emod");
       break;
+    case MaterialType::FlatJointed: {
+      m.igap = rd.num(mt, M + "fjm_igap");
+      m.fj_B = rd.num(mt, M + "fjm_B_frac");
+      m.fj_G = rd.num(mt, M + "fjm_G_frac");
+      m.fj_gap = {rd.num(mt, M + "fjm_G_m"), rd.num(mt, M + "fjm_G_sd")};
+      m.fj_nr = static_cast<int>(rd.integer(mt, M + "fjm_Nr"));
+      m.fj_nal = static_cast<int>(rd.integer(mt, M + "fjm_Nal"));
+      m.fj_rmul_code = static_cast<int>(rd.integer(mt, M + "fjm_rmulCode"));
+      m.fj_rmul = rd.num(mt, M + "fjm_rmulVal");
+      m.linear = {rd.num(mt, M + "fjm_emod"), rd.num(mt, M + "fjm_krat"), rd.num(mt, M + "fjm_fric")};
+      m.fj_ten = {rd.num(mt, M + "fjm_ten_m"), rd.num(mt, M + "fjm_ten_sd")};
+      m.fj_coh = {rd.num(mt, M + "fjm_coh_m"), rd.num(mt, M + "fjm_coh_sd")};
+      m.fj_fa = rd.num(mt, M + "fjm_fa");
+      for (const char* key : {"fjm_B_frac", "fjm_G_frac"})
+        if (!rd.has(mt, M + key)) val.error(&mt, M + key, "missing; required for a flat-jointed material (a fraction in [0, 1])", false);
+      if (m.fj_B + m.fj_G > 1.0 + 1e-12)
+        rd.error(mt, M + "fjm_G_frac", M + "fjm_B_frac + fjm_G_frac",
+                 fmt::format("the bonded and gapped fractions sum to {:g}; they must not exceed 1 (the slit fraction is "
+                             "1 - phi_B - phi_G)",
+                             m.fj_B + m.fj_G));
+      if (dim == 2 && rd.has(mt, M + "fjm_Nal"))
+        rd.error(mt, M + "fjm_Nal", M + "fjm_Nal", "3D only: in 2D fjm_Nr is the number of elements");
+      need_positive("fjm_emod");
+      need_positive("lnm_emod");
+      break;
+    }
     default:
       break;
   }

@@ -390,7 +390,7 @@ std::vector<KeyDef> make_schema() {
   add(B("material.cm_matNameSAV", K::String).def("\"PFCmat\"").symbol("N_ms, cm_matNameSAV (Table 1)").meaning("Material name for saved-state file names (specimen file)."));
   add(B("material.cm_matType", K::Int).def("0").range(closed(0, 5)).symbol("T_m, cm_matType (Table 1)")
           .meaning("Material-type code: 0 linear, 1 contact-bonded, 2 parallel-bonded, 3 soft-bonded, 4 flat-jointed, "
-                   "5 user-defined. This version makes 0-3; 4 and 5 are rejected."));
+                   "5 user-defined. This version makes 0-4; 5 is rejected."));
   add(B("material.cm_localDampFac", K::Float).def("0.0").range(closed(0, 0.7)).symbol("alpha, cm_localDampFac (Table 1)").meaning("Local-damping factor."));
   add(B("material.cm_densityCode", K::Int).def("0").range(closed(0, 1)).symbol("C_rho, cm_densityCode (Table 1)")
           .meaning("0: cm_densityVal is the grain density; 1: it is the bulk density, rho_g = rho_v V_v / V_g (vessel and grain volumes)."));
@@ -446,6 +446,26 @@ std::vector<KeyDef> make_schema() {
   add(B("material.sbm_fric", K::Float).def("0.0").range(nonneg()).symbol("mu, sbm_fric (Table 5)").meaning("Friction coefficient when unbonded."));
   add(B("material.sbm_bmul", K::Float).def("0.0").range(nonneg()).symbol("lambda_b, sbm_bmul (Table 5)").meaning("Bending-friction multiplier when unbonded: |M_b| <= lambda_b mu R Fn."));
   add(B("material.sbm_tmul", K::Float).def("0.0").range(nonneg()).symbol("lambda_t, sbm_tmul (Table 5)").meaning("Twisting-friction multiplier when unbonded: |M_t| <= lambda_t mu R Fn."));
+
+  add(B("material.fjm_igap", K::Float).def("0.0").range(nonneg()).units("m").symbol("g_i, fjm_igap (flat-jointed table)").meaning("Installation gap: flat joints join grains whose surface gap is at most g_i."));
+  add(B("material.fjm_B_frac", K::Float).range(closed(0, 1)).symbol("phi_B, fjm_B_frac").meaning("Bonded fraction of the flat-jointed interfaces. Required for cm_matType = 4."));
+  add(B("material.fjm_G_frac", K::Float).range(closed(0, 1)).symbol("phi_G, fjm_G_frac").meaning("Gapped fraction; the slit fraction is phi_S = 1 - phi_B - phi_G, so phi_B + phi_G <= 1. Required for cm_matType = 4."));
+  add(B("material.fjm_G_m", K::Float).def("0.0").range(nonneg()).units("m").symbol("(g_o)_m, fjm_G_m").meaning("Initial surface gap of the gapped interfaces, mean."));
+  add(B("material.fjm_G_sd", K::Float).def("0.0").range(nonneg()).units("m").symbol("(g_o)_sd, fjm_G_sd").meaning("Initial surface gap, standard deviation (normal, negative draws redrawn)."));
+  add(B("material.fjm_Nr", K::Int).def("2").range(at_least(1)).symbol("N_r, fjm_Nr").meaning("Elements in the radial direction (2D: the number of elements)."));
+  add(B("material.fjm_Nal", K::Int).def("4").range(at_least(3)).symbol("N_alpha, fjm_Nal").meaning("Elements in the circumferential direction (3D only)."));
+  add(B("material.fjm_rmulCode", K::Int).def("0").range(closed(0, 1)).symbol("C_lambda, fjm_rmulCode")
+          .meaning("Radius-multiplier code: 0 every interface has R = lambda_rho min(R_1, R_2); 1 the same, reduced at the "
+                   "interfaces whose faces would overlap another face of their grain, so that the microstructure is valid."));
+  add(B("material.fjm_rmulVal", K::Float).def("1.0").range(positive()).symbol("lambda_rho, fjm_rmulVal").meaning("Radius multiplier."));
+  add(B("material.fjm_emod", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("E*, fjm_emod").meaning("Effective modulus: element springs kn = E* / (R_1 + R_2) (stress/length); also the packing contacts' modulus."));
+  add(B("material.fjm_krat", K::Float).def("0.0").range(nonneg()).symbol("kappa*, fjm_krat").meaning("Stiffness ratio kn/ks."));
+  add(B("material.fjm_fric", K::Float).def("0.0").range(nonneg()).symbol("mu, fjm_fric").meaning("Friction coefficient of unbonded elements."));
+  add(B("material.fjm_ten_m", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(sigma_c)_m, fjm_ten_m").meaning("Tensile strength, mean (drawn per interface)."));
+  add(B("material.fjm_ten_sd", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(sigma_c)_sd, fjm_ten_sd").meaning("Tensile strength, standard deviation."));
+  add(B("material.fjm_coh_m", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(c)_m, fjm_coh_m").meaning("Cohesion, mean."));
+  add(B("material.fjm_coh_sd", K::Float).def("0.0").range(nonneg()).units("Pa").symbol("(c)_sd, fjm_coh_sd").meaning("Cohesion, standard deviation."));
+  add(B("material.fjm_fa", K::Float).def("0.0").range(half_open(0, 90)).units("degrees").symbol("phi, fjm_fa").meaning("Friction angle of the bonded elements' shear strength c - sigma tan(phi)."));
 
   add(B("vessel", K::Table).meaning("The material vessel (seed 000, Table 6). Required with [material]."));
   add(B("vessel.mv_type", K::Int).def("0").range(closed(0, 1)).symbol("T_v, mv_type (Table 6)").meaning("Vessel-type code: 0 physical (walls), 1 periodic (a brick that tiles space)."));

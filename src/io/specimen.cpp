@@ -30,6 +30,19 @@ json params_json(const SoftBond::Params& p) {
   return {{"rmul", p.rmul}, {"emod", p.emod}, {"krat", p.krat}, {"mcf", p.mcf}, {"tan_fa", p.tan_fa}, {"soft", p.soft},
           {"cut", p.cut}, {"fric", p.fric}, {"bmul", p.bmul}, {"tmul", p.tmul}};
 }
+json params_json(const FlatJoint::Params& p) {
+  return {{"emod", p.emod}, {"krat", p.krat}, {"fric", p.fric}, {"tan_fa", p.tan_fa}, {"nr", p.nr}, {"nal", p.nal}, {"dim", p.dim}};
+}
+void params_from(const json& j, FlatJoint::Params& p) {
+  p.emod = j.at("emod");
+  p.krat = j.at("krat");
+  p.fric = j.at("fric");
+  p.tan_fa = j.at("tan_fa");
+  p.nr = j.at("nr");
+  p.nal = j.at("nal");
+  p.dim = j.at("dim");
+  FlatJoint::make_shapes(p);
+}
 void params_from(const json& j, ContactBond::Params& p) { p.linear = linear_from(j.at("linear")); }
 void params_from(const json& j, ParallelBond::Params& p) {
   p.linear = linear_from(j.at("linear"));
@@ -63,6 +76,32 @@ json state_json(const ParallelBond::State& s) {
 json state_json(const SoftBond::State& s) {
   return json::array({s.fn, s.fs.x(), s.fs.y(), s.fs.z(), s.mt, s.mb.x(), s.mb.y(), s.mb.z(), s.kappa, s.gr, s.ten,
                       s.coh, s.flags});
+}
+// Flat joint: 9 interface numbers, then 7 per element.
+json state_json(const FlatJoint::State& s) {
+  json a = json::array({s.rbar, s.t1.x(), s.t1.y(), s.t1.z(), s.ten, s.coh, s.type, s.flags, s.el.size()});
+  for (const auto& e : s.el)
+    for (double v : {e.gap, e.fs.x(), e.fs.y(), e.fs.z(), e.m.x(), e.m.y(), e.m.z()}) a.push_back(v);
+  for (const auto& e : s.el) a.push_back(e.flags);
+  return a;
+}
+std::size_t state_size(const FlatJoint::State& s) { return 9 + 8 * s.el.size(); }
+void state_from(const json& a, FlatJoint::State& s) {
+  s.rbar = a[0];
+  s.t1 = Vec3(a[1], a[2], a[3]);
+  s.ten = a[4];
+  s.coh = a[5];
+  s.type = a[6];
+  s.flags = a[7];
+  const std::size_t ne = a[8];
+  s.el.assign(ne, FlatJoint::Element{});
+  for (std::size_t k = 0; k < ne; ++k) {
+    const std::size_t o = 9 + 7 * k;
+    s.el[k].gap = a[o];
+    s.el[k].fs = Vec3(a[o + 1], a[o + 2], a[o + 3]);
+    s.el[k].m = Vec3(a[o + 4], a[o + 5], a[o + 6]);
+    s.el[k].flags = a[9 + 7 * ne + k];
+  }
 }
 std::size_t state_size(const ContactBond::State&) { return 7; }
 std::size_t state_size(const ParallelBond::State&) { return 15; }
@@ -117,8 +156,16 @@ void read_interfaces(System& sys, const json& j) {
   if (gi.size() != gj.size() || gi.size() != st.size()) throw std::runtime_error("interface arrays differ in length");
   for (std::size_t k = 0; k < gi.size(); ++k) {
     typename Law::State s;
-    if (st[k].size() != state_size(s)) throw std::runtime_error(fmt::format("interface {} has a state of the wrong size", k));
-    state_from(st[k], s);
+    if constexpr (std::is_same_v<Law, FlatJoint>) {
+      if (st[k].size() < 9 || st[k].size() != 9 + 8 * st[k][8].get<std::size_t>())
+        throw std::runtime_error(fmt::format("interface {} has a state of the wrong size", k));
+      state_from(st[k], s);
+      if (s.el.size() != FlatJoint::elements(set.params))
+        throw std::runtime_error(fmt::format("interface {} has {} elements; the law has {}", k, s.el.size(), FlatJoint::elements(set.params)));
+    } else {
+      if (st[k].size() != state_size(s)) throw std::runtime_error(fmt::format("interface {} has a state of the wrong size", k));
+      state_from(st[k], s);
+    }
     const Gid a = gi[k], b = gj[k];
     set.links.add_link(a, b, 0, 0);  // local indices are set at the first neighbour build
     set.state.push_back(s);
@@ -177,6 +224,10 @@ json specimen_json(const System& sys, const json& meta) {
   if (const auto* lin = std::get_if<PairInteraction<LinearContact>>(&sys.pair_model)) {
     const auto& pr = lin->params.at(0, 0);
     j["pair_law"] = {{"model", "linear"}, {"emod", pr.emod}, {"krat", pr.krat}, {"fric", pr.fric}, {"dn", pr.dn}, {"ds", pr.ds}};
+    json contacts = json::array();
+    for (const System::SavedContact& c : sys.linear_contacts())
+      contacts.push_back(json::array({c.a, c.b, c.shear.x(), c.shear.y(), c.shear.z()}));
+    j["pair_law"]["contacts"] = contacts;
   }
   std::visit(
       [&](const auto& set) {
@@ -254,12 +305,16 @@ System specimen_from_json(const json& j, const std::string& name) {
     if (j.contains("pair_law")) {
       const json& pl = j["pair_law"];
       sys.set_linear(LinearContact::Params{pl.at("emod"), pl.at("krat"), pl.at("fric"), pl.at("dn"), pl.at("ds")});
+      if (pl.contains("contacts"))
+        for (const json& c : pl["contacts"])
+          sys.saved_contacts.push_back({c.at(0).get<Gid>(), c.at(1).get<Gid>(), Vec3(c.at(2).get<double>(), c.at(3).get<double>(), c.at(4).get<double>())});
     }
     if (j.contains("interfaces")) {
       const std::string law = j["interfaces"].at("law");
       if (law == ContactBond::kName) read_interfaces<ContactBond>(sys, j["interfaces"]);
       else if (law == ParallelBond::kName) read_interfaces<ParallelBond>(sys, j["interfaces"]);
       else if (law == SoftBond::kName) read_interfaces<SoftBond>(sys, j["interfaces"]);
+      else if (law == FlatJoint::kName) read_interfaces<FlatJoint>(sys, j["interfaces"]);
       else throw bad(fmt::format("unknown interface law \"{}\"", law));
     }
     return sys;

@@ -45,7 +45,10 @@ nlohmann::json micro_json(const MicroStructure& ms) {
           {"bond_coordination_number", ms.bond_coordination_number},
           {"bonds", {{"contact_bond", ms.contact_bonds}, {"parallel_bond", ms.parallel_bonds}, {"soft_bond", ms.soft_bonds},
                      {"flat_joint", ms.flat_joint_bonds}}},
-          {"flat_joint", {{"contacts", ms.flat_joint_contacts}, {"elements", ms.flat_joint_elements}, {"bonds", ms.flat_joint_bonds}}},
+          {"flat_joint", {{"contacts", ms.flat_joint_contacts}, {"elements", ms.flat_joint_elements}, {"bonds", ms.flat_joint_bonds},
+                          {"types", {{"bonded", ms.flat_joint_types[0]}, {"gapped", ms.flat_joint_types[1]}, {"slit", ms.flat_joint_types[2]}}},
+                          {"face_overlaps", ms.flat_joint_face_overlaps}, {"valid", ms.flat_joint_face_overlaps == 0},
+                          {"radius_min", ms.flat_joint_rbar_min}, {"radius_max", ms.flat_joint_rbar_max}}},
           {"gsd", gsd}};
 }
 
@@ -68,6 +71,10 @@ void print_listing(const std::string& name, const MicroStructure& ms) {
               ms.contact_bonds, ms.parallel_bonds, ms.soft_bonds);
   std::printf("    # flat-jointed contacts: %zu\n    # flat-jointed elements: %zu\n    # flat-jointed bonds: %zu\n",
               ms.flat_joint_contacts, ms.flat_joint_elements, ms.flat_joint_bonds);
+  if (ms.flat_joint_contacts)
+    std::printf("    flat-jointed interfaces {bonded, gapped, slit}: {%zu, %zu, %zu}; overlapping faces: %zu (%s)\n",
+                ms.flat_joint_types[0], ms.flat_joint_types[1], ms.flat_joint_types[2], ms.flat_joint_face_overlaps,
+                ms.flat_joint_face_overlaps ? "invalid" : "valid");
 }
 
 }  // namespace
@@ -110,6 +117,16 @@ nlohmann::json run_material_genesis(const Scenario& sc, const RunOptions& opt, S
   s["bonds"] = {{"contact_bond", ms.contact_bonds}, {"parallel_bond", ms.parallel_bonds}, {"soft_bond", ms.soft_bonds},
                 {"flat_joint", ms.flat_joint_bonds}};
   s["residual_force_ratio"] = r.residual_force_ratio;
+  if (spec.material.type == MaterialType::FlatJointed) {
+    // Figure 12's three microstructures: 1 faces overlap (invalid); 2 valid with every interface at
+    // lambda_rho min(R_1, R_2); 3 valid with the offending interfaces' radii reduced (code 1).
+    const int type = ms.flat_joint_face_overlaps > 0 ? 1 : spec.material.fj_rmul_code == 1 ? 3 : 2;
+    s["flat_joint_microstructure_type"] = type;
+    if (type == 1)
+      std::fprintf(stderr, "grainlab: warning: invalid flat-jointed microstructure: %zu pairs of grain faces overlap; lower "
+                           "material.fjm_rmulVal or set material.fjm_rmulCode = 1\n",
+                   ms.flat_joint_face_overlaps);
+  }
   s["microstructure"] = micro_json(ms);
   s["packing"] = {{"procedure", spec.packing.proc == 0 ? "boundary contraction" : "grain scaling"},
                   {"target_pressure", spec.packing.Pm},

@@ -37,6 +37,7 @@ struct InterfaceGeom {
   Real r_i, r_j; // radii (m)
   Real dt;       // increment time step (s); 0 at the first evaluation
   int dim;
+  Real spin_n = 0.0;  // mean spin of the two grains about n (rad/s): turns an interface's in-plane frame
 };
 
 struct InterfaceResult {

@@ -9,6 +9,7 @@
 #include "core/types.hpp"
 #include "model/links.hpp"
 #include "physics/contact_bond.hpp"
+#include "physics/flat_joint.hpp"
 #include "physics/parallel_bond.hpp"
 #include "physics/soft_bond.hpp"
 
@@ -43,7 +44,8 @@ struct InterfaceSet {
   }
 };
 
-using InterfaceModel = std::variant<std::monostate, InterfaceSet<ContactBond>, InterfaceSet<ParallelBond>, InterfaceSet<SoftBond>>;
+using InterfaceModel = std::variant<std::monostate, InterfaceSet<ContactBond>, InterfaceSet<ParallelBond>, InterfaceSet<SoftBond>,
+                                    InterfaceSet<FlatJoint>>;
 
 // A bond of an interface that broke, in the order of breaking (entry order within a step).
 struct InterfaceBreak {
@@ -51,6 +53,7 @@ struct InterfaceBreak {
   std::int64_t step;
   Real time;            // (s)
   std::uint8_t mode;    // kInterfaceBrokeTension or kInterfaceBrokeShear
+  std::int16_t element = -1;  // flat joint: the element that broke
 };
 
 }  // namespace grainlab

@@ -105,6 +105,15 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
         kept.push_back({pair_key(gi, gj), h});
       }
     }
+    if constexpr (std::is_same_v<Law, LinearContact>) {
+      for (const SavedContact& c : saved_contacts) {
+        History h;
+        h.shear = c.shear;
+        if (c.a > c.b) Law::swap_history(h);
+        kept.push_back({pair_key(c.a, c.b), h});
+      }
+      saved_contacts.clear();
+    }
     std::sort(kept.begin(), kept.end(), [](const Kept& x, const Kept& y) { return x.key < y.key; });
   }
 
@@ -340,6 +349,7 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
       if (rot) {
         g.v_rel += W[j].cross(aj) - W[i].cross(ai);
         g.w_rel = W[j] - W[i];
+        g.spin_n = 0.5 * (W[i] + W[j]).dot(g.n);
       }
       const InterfaceResult res = Law::evaluate(set.params, s, g);
       if (res.broke || (s.flags & kInterfaceDead)) ++events;
@@ -358,10 +368,21 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
     const std::size_t end = std::min(ne, (blk + 1) * kBondBlock);
     for (std::size_t k = blk * kBondBlock; k < end; ++k) {
       auto& s = set.state[k];
-      const std::uint8_t mode = s.flags & (kInterfaceBrokeTension | kInterfaceBrokeShear);
-      if (mode && !(s.flags & kInterfaceBreakRecorded)) {
-        s.flags |= kInterfaceBreakRecorded;
-        interface_breaks_.push_back({static_cast<std::uint32_t>(k), step, time, mode});
+      if constexpr (std::is_same_v<Law, FlatJoint>) {
+        for (std::size_t e = 0; e < s.el.size(); ++e) {
+          auto& el = s.el[e];
+          const std::uint8_t mode = el.flags & (kInterfaceBrokeTension | kInterfaceBrokeShear);
+          if (mode && !(el.flags & kInterfaceBreakRecorded)) {
+            el.flags |= kInterfaceBreakRecorded;
+            interface_breaks_.push_back({static_cast<std::uint32_t>(k), step, time, mode, static_cast<std::int16_t>(e)});
+          }
+        }
+      } else {
+        const std::uint8_t mode = s.flags & (kInterfaceBrokeTension | kInterfaceBrokeShear);
+        if (mode && !(s.flags & kInterfaceBreakRecorded)) {
+          s.flags |= kInterfaceBreakRecorded;
+          interface_breaks_.push_back({static_cast<std::uint32_t>(k), step, time, mode});
+        }
       }
       if ((s.flags & kInterfaceDead) && !(s.flags & kInterfaceDeadRecorded)) {
         s.flags |= kInterfaceDeadRecorded;
@@ -373,6 +394,16 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
       }
     }
   }
+}
+
+std::vector<System::SavedContact> System::linear_contacts() const {
+  std::vector<SavedContact> out;
+  if (const auto* pi = std::get_if<PairInteraction<LinearContact>>(&pair_model))
+    for (std::size_t i = 0; i < list_.particles(); ++i)
+      for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p)
+        if (pi->state.active[p] && LinearContact::has_history(pi->state.history[p]))
+          out.push_back({particles.gid[i], particles.gid[list_.j[p]], pi->state.history[p].shear});
+  return out;
 }
 
 std::size_t System::interface_count() const {

@@ -191,6 +191,14 @@ class System {
   const std::vector<InterfaceBreak>& interface_breaks() const { return interface_breaks_; }
   // Image shift of interface k's j end, for the current box.
   Vec3 interface_shift(std::size_t k) const;
+  // Contact history of the linear pair law to restore at the next neighbour build (a loaded
+  // specimen): (gid a, gid b, elastic shear force on b).
+  struct SavedContact {
+    Gid a, b;
+    Vec3 shear;
+  };
+  std::vector<SavedContact> saved_contacts;
+  std::vector<SavedContact> linear_contacts() const;
   // Whether the system has an interface store.
   bool has_interfaces() const { return interfaces.index() != 0; }
   std::size_t interface_count() const;

@@ -1,0 +1,265 @@
+#pragma once
+// The flat-joint law (seed 000, the flat-jointed material: fjm_*; docs/models/bonded_materials.md).
+//
+// A flat interface between two faced grains: a disk of radius R_bar (3D) or a segment of length
+// 2 R_bar and unit thickness (2D) centred at the contact point, perpendicular to n, discretised
+// into elements: N_r (2D: all elements, along the segment) or N_r rings x N_alpha sectors (3D).
+// Every element is a patch of springs kn = E* / (R_i + R_j), ks = kn / kappa* (stress/length)
+// with its own area A_e, centroid r_e (in the interface plane) and second-moment tensor K_e
+// about its centroid, so that the elements together have exactly the stiffness of the whole
+// interface in tension, shear, bending and twisting. Per element:
+//   relative displacement at the centroid  du_e = v dt + dtheta x r_e  (j relative to i)
+//   gap            g_e  += du_e . n                    (0 at installation, g_0 for a gapped one)
+//   normal force   Fn_e  = -kn A_e g_e                 (compression positive; bonded: any sign)
+//   shear force    Fs_e -= ks A_e (du_e)_s
+//   moment         M_e  -= kn K_e dtheta_b             (the element's own bending, in-plane)
+// Unbonded elements carry no tension: open (g_e >= 0) they carry nothing; closed they carry
+// Fn_e = kn A_e (-g_e), slide at |Fs_e| <= mu Fn_e, and their moment is capped so that the
+// normal stress stays compressive across the element (|M_e| r_max / I_min <= Fn_e / A_e).
+// Bonded elements break in tension when sigma = -Fn_e / A_e + |M_e| r_max / I_min >= sigma_c
+// (r_max the farthest point of the element from its centroid, I_min the smaller principal
+// second moment: exact in 2D, conservative in 3D), otherwise in shear when
+// |Fs_e| / A_e >= c - (-Fn_e / A_e) tan(phi); then they are unbonded with friction mu.
+// The interface's force on j is the sum of the element forces, its couple the sum of
+// r_e x F_e + M_e. The interface is removed once no element is bonded and every element is open
+// and the grains' surfaces are apart (g_s > 0): a later contact is a linear one (lnm_*).
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "physics/interface_law.hpp"
+
+namespace grainlab {
+
+// Interface types of the flat-jointed material: bonded, gapped, slit (fractions phi_B, phi_G, phi_S).
+enum FlatJointType : std::uint8_t { kFjBonded = 0, kFjGapped = 1, kFjSlit = 2 };
+
+struct FlatJoint {
+  static constexpr const char* kName = "flat_joint";
+
+  // Geometry of one element of an interface of radius 1 (scaled per interface).
+  struct ElementShape {
+    Real u = 0.0, v = 0.0;          // centroid in the interface plane (t1, t2 coordinates)
+    Real area = 0.0;                // A_e
+    Real kuu = 0.0, kvv = 0.0, kuv = 0.0;  // integral of (u - u_c)^2, (v - v_c)^2, (u - u_c)(v - v_c) dA
+    Real rmax = 0.0;                // farthest point from the centroid
+  };
+
+  struct Params {
+    Real emod = 0.0;    // E*, fjm_emod (Pa)
+    Real krat = 0.0;    // kappa*, fjm_krat
+    Real fric = 0.0;    // mu, fjm_fric
+    Real tan_fa = 0.0;  // tan(phi), fjm_fa
+    int nr = 2;         // N_r, fjm_Nr
+    int nal = 4;        // N_alpha, fjm_Nal (3D)
+    int dim = 3;
+    std::vector<ElementShape> shape;  // for R_bar = 1 (set by make_shapes)
+  };
+
+  struct Element {
+    Real gap = 0.0;              // g_e (m)
+    Vec3 fs = Vec3::Zero();      // shear force on j (N)
+    Vec3 m = Vec3::Zero();       // own bending moment on j (N m)
+    std::uint8_t flags = 0;      // kInterfaceBonded, kInterfaceBrokeTension/Shear, kInterfaceBreakRecorded
+  };
+
+  struct State {
+    Real rbar = 0.0;             // R_bar (m)
+    Vec3 t1 = Vec3::UnitX();     // in-plane frame vector, turned with the pair (3D)
+    Real ten = 0.0;              // sigma_c (Pa)
+    Real coh = 0.0;              // c (Pa)
+    std::uint8_t type = kFjBonded;
+    std::uint8_t flags = 0;      // kInterfaceBonded while any element is bonded; kInterfaceDead
+    std::vector<Element> el;
+  };
+
+  // The element shapes of a unit interface: 2D, N_r segments of [-1, 1] (unit thickness); 3D,
+  // N_r rings x N_alpha sectors of the unit disk.
+  static void make_shapes(Params& p) {
+    p.shape.clear();
+    if (p.dim == 2) {
+      const Real L = 2.0 / p.nr;
+      for (int k = 0; k < p.nr; ++k) {
+        ElementShape e;
+        e.u = -1.0 + (k + 0.5) * L;
+        e.area = L;
+        e.kuu = L * L * L / 12.0;
+        e.kvv = L / 12.0;  // across the unit thickness
+        e.rmax = 0.5 * L;
+        p.shape.push_back(e);
+      }
+      return;
+    }
+    const Real da = 2.0 * kPi / p.nal;
+    for (int k = 0; k < p.nr; ++k) {
+      const Real r1 = static_cast<Real>(k) / p.nr, r2 = static_cast<Real>(k + 1) / p.nr;
+      for (int a = 0; a < p.nal; ++a) {
+        const Real t0 = a * da, t1 = (a + 1) * da;
+        ElementShape e;
+        e.area = 0.5 * da * (r2 * r2 - r1 * r1);
+        // First moments: integral of r cos / r sin over the sector = (r2^3 - r1^3)/3 (sin / -cos).
+        const Real m1 = (r2 * r2 * r2 - r1 * r1 * r1) / 3.0;
+        e.u = m1 * (std::sin(t1) - std::sin(t0)) / e.area;
+        e.v = m1 * (std::cos(t0) - std::cos(t1)) / e.area;
+        // Second moments about the origin: (r2^4 - r1^4)/4 times the angular integrals.
+        const Real m2 = (r2 * r2 * r2 * r2 - r1 * r1 * r1 * r1) / 4.0;
+        const Real cc = 0.5 * (t1 - t0) + 0.25 * (std::sin(2 * t1) - std::sin(2 * t0));  // cos^2
+        const Real ss = 0.5 * (t1 - t0) - 0.25 * (std::sin(2 * t1) - std::sin(2 * t0));  // sin^2
+        const Real cs = 0.25 * (std::cos(2 * t0) - std::cos(2 * t1));                     // sin cos
+        e.kuu = m2 * cc - e.area * e.u * e.u;
+        e.kvv = m2 * ss - e.area * e.v * e.v;
+        e.kuv = m2 * cs - e.area * e.u * e.v;
+        // Farthest corner from the centroid.
+        for (Real rr : {r1, r2})
+          for (Real tt : {t0, t1, 0.5 * (t0 + t1)})
+            e.rmax = std::max(e.rmax, std::hypot(rr * std::cos(tt) - e.u, rr * std::sin(tt) - e.v));
+        p.shape.push_back(e);
+      }
+    }
+  }
+
+  static std::size_t elements(const Params& p) { return p.shape.size(); }
+  static bool bonded(const State& s) { return s.flags & kInterfaceBonded; }
+  static void springs(const Params& p, Real r_i, Real r_j, Real& kn, Real& ks) {
+    kn = p.emod / (r_i + r_j);
+    ks = p.krat > 0 ? kn / p.krat : 0.0;
+  }
+
+  // A new interface of radius rbar: every element bonded (type B), open by g0 (G) or touching (S).
+  static State make_state(const Params& p, Real rbar, const Vec3& n, std::uint8_t type, Real g0, Real ten, Real coh) {
+    State s;
+    s.rbar = rbar;
+    s.t1 = n.unitOrthogonal();
+    s.ten = ten;
+    s.coh = coh;
+    s.type = type;
+    s.el.assign(elements(p), Element{});
+    for (Element& e : s.el) {
+      e.gap = type == kFjGapped ? g0 : 0.0;
+      e.flags = type == kFjBonded ? kInterfaceBonded : 0;
+    }
+    s.flags = type == kFjBonded ? kInterfaceBonded : 0;
+    return s;
+  }
+
+  static InterfaceStiffness stiffness(const Params& p, const State& s, Real r_i, Real r_j, int dim) {
+    Real kn, ks;
+    springs(p, r_i, r_j, kn, ks);
+    const BondSection b(s.rbar, dim);
+    return {kn * b.area, ks * b.area, kn * b.inertia + ks * b.polar};
+  }
+
+  // In-plane frame (t1, t2, n) of the interface.
+  static void frame(const State& s, const Vec3& n, int dim, Vec3& t1, Vec3& t2) {
+    if (dim == 2) {
+      t1 = Vec3(-n.y(), n.x(), 0.0);
+      t2 = Vec3::UnitZ();
+      return;
+    }
+    t1 = s.t1 - s.t1.dot(n) * n;
+    const Real l = t1.norm();
+    t1 = l > 1e-12 ? Vec3(t1 / l) : Vec3(n.unitOrthogonal());
+    t2 = n.cross(t1);
+  }
+
+  static InterfaceResult evaluate(const Params& p, State& s, const InterfaceGeom& g) {
+    const Real spin_n = g.spin_n;
+    InterfaceResult res;
+    Real kn, ks;
+    springs(p, g.r_i, g.r_j, kn, ks);
+    Vec3 t1, t2;
+    frame(s, g.n, g.dim, t1, t2);
+    if (g.dim == 3 && spin_n != 0.0) {
+      const Real a = spin_n * g.dt;
+      t1 = std::cos(a) * t1 + std::sin(a) * g.n.cross(t1);
+      t2 = g.n.cross(t1);
+    }
+    s.t1 = t1;
+    const Real R = s.rbar;
+    const bool d2 = g.dim == 2;
+    const Real sa = d2 ? R : R * R;                       // area scale
+    const Real sp = R;                                    // position scale
+    const Real suu = d2 ? R * R * R : R * R * R * R;      // second-moment scales
+    const Real svv = d2 ? R : R * R * R * R;
+    const Real suv = d2 ? 0.0 : R * R * R * R;
+    const Vec3 dtheta = g.w_rel * g.dt;
+    Real dtw;
+    Vec3 dbend;
+    split_rotation(dtheta, g.n, dtw, dbend);
+    const Real bu = dbend.dot(t1), bv = dbend.dot(t2);
+    Vec3 force = Vec3::Zero(), couple = Vec3::Zero();
+    bool any_bonded = false, all_open = true;
+    Real fn_total = 0.0;
+    for (std::size_t k = 0; k < s.el.size(); ++k) {
+      const ElementShape& sh = p.shape[k];
+      Element& e = s.el[k];
+      const Vec3 r = sp * (sh.u * t1 + sh.v * t2);
+      const Vec3 du = g.v_rel * g.dt + dtheta.cross(r);
+      const Real dn = du.dot(g.n);
+      const Vec3 ds = du - dn * g.n;
+      e.gap += dn;
+      const Real A = sa * sh.area;
+      const Real kuu = suu * sh.kuu, kvv = svv * sh.kvv, kuv = suv * sh.kuv;
+      rotate_into_plane(e.fs, g.n);
+      rotate_into_plane(e.m, g.n);
+      e.fs -= ks * A * ds;
+      // Moment of a linear normal-stress field over the element, for a rotation (bu, bv).
+      const Real mu_ = kvv * bu - kuv * bv, mv_ = -kuv * bu + kuu * bv;
+      e.m -= kn * (mu_ * t1 + mv_ * t2);
+      Real fn = -kn * A * e.gap;  // compression positive
+      const Real imin = 0.5 * (kuu + kvv) - std::sqrt(0.25 * (kuu - kvv) * (kuu - kvv) + kuv * kuv);
+      const Real rmax = sp * sh.rmax;
+      if (e.flags & kInterfaceBonded) {
+        const Real sigma = -fn / A + (imin > 0 ? e.m.norm() * rmax / imin : 0.0);
+        std::uint8_t broke = 0;
+        if (sigma >= s.ten) broke = kInterfaceBrokeTension;
+        else if (e.fs.norm() / A >= s.coh + (fn / A) * p.tan_fa) broke = kInterfaceBrokeShear;
+        if (broke) {
+          e.flags = static_cast<std::uint8_t>((e.flags & ~kInterfaceBonded) | broke);
+          res.broke |= broke;
+        }
+      }
+      if (!(e.flags & kInterfaceBonded)) {
+        if (e.gap >= 0.0) {
+          fn = 0.0;
+          e.fs.setZero();
+          e.m.setZero();
+        } else {
+          all_open = false;
+          if (cap_norm(e.fs, p.fric * fn)) res.sliding = true;
+          if (imin > 0) cap_norm(e.m, fn / A * imin / rmax);
+        }
+      } else {
+        any_bonded = true;
+        all_open = false;
+      }
+      const Vec3 fe = fn * g.n + e.fs;
+      force += fe;
+      couple += r.cross(fe) + e.m;
+      fn_total += fn;
+    }
+    if (!any_bonded) s.flags &= static_cast<std::uint8_t>(~kInterfaceBonded);
+    if (!any_bonded && all_open && g.gap > 0.0) s.flags |= kInterfaceDead;
+    res.force = force;
+    res.moment = couple;
+    res.fn = fn_total;
+    return res;
+  }
+
+  static Real energy(const Params& p, const State& s, Real r_i, Real r_j, Real, int dim) {
+    Real kn, ks;
+    springs(p, r_i, r_j, kn, ks);
+    const Real R = s.rbar;
+    Real e_sum = 0.0;
+    for (std::size_t k = 0; k < s.el.size(); ++k) {
+      const Element& e = s.el[k];
+      const Real A = (dim == 2 ? R : R * R) * p.shape[k].area;
+      if ((e.flags & kInterfaceBonded) || e.gap < 0) e_sum += 0.5 * kn * A * e.gap * e.gap;
+      if (ks > 0) e_sum += 0.5 * e.fs.squaredNorm() / (ks * A);
+    }
+    return e_sum;
+  }
+};
+
+}  // namespace grainlab
