@@ -190,6 +190,39 @@ TEST(MaterialGenesis, FlatJointMicrostructureValidityAndFractions) {
               set.size(), n[0], n[1], n[2], overlaps);
 }
 
+// The periodic vessel: a brick that tiles space, packed by grain scaling to P_m, or by boundary
+// contraction of the box axes to an installed anisotropic stress.
+TEST(MaterialGenesis, PeriodicBrickReachesPmOrAnInstalledStress) {
+  {
+    GenesisSpec g = small_contact_bonded(3, 1);
+    g.vessel.type = 1;
+    g.vessel.W = g.vessel.H = g.vessel.D = 25e-3;
+    GenesisResult r = make_material(g, 3, 0, nullptr);
+    EXPECT_TRUE(r.packed);
+    EXPECT_LE(std::abs(r.packing_pressure - 30e6), 0.01 * 30e6);
+    EXPECT_TRUE(r.system.walls.empty());
+    EXPECT_TRUE(r.system.box.periodic[0] && r.system.box.periodic[1] && r.system.box.periodic[2]);
+    EXPECT_LT(r.residual_force_ratio, 1e-9);
+  }
+  {
+    GenesisSpec g = small_contact_bonded(2, 0);
+    g.vessel.type = 1;
+    g.vessel.installed = true;
+    // A stress ratio of 5/3 (mobilised friction angle 14 degrees), which friction mu_CA = 0.4
+    // sustains; a frictionless packing cannot hold a deviatoric stress.
+    g.vessel.installed_stress = Vec3(-5e6, -3e6, 0.0);
+    g.packing.Pm = 4e6;
+    g.packing.fric_ca = 0.4;
+    GenesisResult r = make_material(g, 2, 0, nullptr);
+    EXPECT_TRUE(r.packed);
+    EXPECT_LE(std::abs(r.packing_stress.x() - 5e6), 0.01 * 5e6);
+    EXPECT_LE(std::abs(r.packing_stress.y() - 3e6), 0.01 * 3e6);
+    EXPECT_LT(r.residual_force_ratio, 1e-9);
+    std::printf("installed stress: %.4g, %.4g Pa in %lld steps; brick %.4g x %.4g mm\n", r.packing_stress.x(),
+                r.packing_stress.y(), static_cast<long long>(r.packing_steps), 1e3 * r.vessel_size.x(), 1e3 * r.vessel_size.y());
+  }
+}
+
 TEST(MaterialGenesis, CylinderAndSphereVesselsReachPmByBoundaryContraction) {
   for (int shape : {1, 2}) {
     GenesisSpec g = small_contact_bonded(3, 0);

@@ -667,6 +667,9 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
 
   const Real Pm = pk.Pm;
   auto within = [&](Real P) { return std::abs(P - Pm) <= pk.PTol * Pm; };
+  // Per-axis targets (compression positive): P_m, or the installed stress of a periodic vessel.
+  Vec3 target = Vec3::Constant(Pm);
+  if (ves.periodic() && spec.vessel.installed) target = -spec.vessel.installed_stress;
   if (pk.proc == 0) {
     // Boundary contraction: servo-controlled walls (or box axes), friction mu_CA.
     set_pair_law(sys, packing_group, pk.fric_ca);
@@ -674,13 +677,27 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
     bool done = false;
     std::int64_t k = 0;
     const Real alpha = 0.2;  // servo relaxation per step
+    Vec3 affine = Vec3::Zero();
     while (!done && k < pk.step_limit) {
       if (ves.periodic()) {
+        // Each axis strains at the rate that would remove a fraction of its stress error per step
+        // under an affine deformation: d sigma_aa / d eps_aa = sum over contacts kn l_a^2 / V (an
+        // upper bound of the packing's stiffness, so the servo never overshoots from it).
+        if (k % 50 == 0) {
+          affine.setZero();
+          const LinearContact::Params lp{packing_group.emod, packing_group.krat, 0.0, 0.0, 0.0};
+          for (const PairRecord& c : sys.active_pairs()) {
+            const Vec3 l = sys.particles.x[c.j] + sys.pair_shift(c.pair) - sys.particles.x[c.i];
+            const Real kn = LinearContact::stiffness(lp, sys.particles.radius[c.i], sys.particles.radius[c.j], dim).kn;
+            affine += kn * l.cwiseProduct(l);
+          }
+          affine /= sys.box.volume();
+        }
         const std::vector<Real> sig = axis_stress(sys, ves);
         const Vec3 L = sys.box.length();
         for (int a = 0; a < dim; ++a) {
-          // Strain rate from the stress error over a relaxation time of 1000 steps at a modulus E*.
-          const Real rate = (sig[a] - Pm) / (packing_group.emod * 1000.0 * sys.integration.dt);
+          const Real K = std::max<Real>(affine[a], 1e-3 * packing_group.emod);
+          const Real rate = 0.05 * (sig[a] - target[a]) / (K * sys.integration.dt);
           const Real cap = pk.v_limit / L[a];
           sys.box.strain_rate[a] = std::clamp(rate, -cap, cap);
         }
@@ -709,7 +726,8 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
       if (k % 100 == 0) {
         const std::vector<Real> sig = axis_stress(sys, ves);
         done = sys.equilibrium_ratio() <= pk.ratio_limit;
-        for (Real sg : sig) done = done && within(sg);
+        for (std::size_t a = 0; a < sig.size(); ++a)
+          done = done && std::abs(sig[a] - target[static_cast<int>(a)]) <= pk.PTol * target[static_cast<int>(a)];
       }
     }
     for (Wall& w : sys.walls) {

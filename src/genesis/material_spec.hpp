@@ -71,6 +71,8 @@ struct VesselSpec {
   Real expand = 1.2;     // alpha, mv_expandFac
   Real inset_l = 0.8, inset_d = 0.8;  // {alpha_l, alpha_d}, mv_inset{L,D}Fac
   Real emod = 0.0;       // E_v*, mv_emod (Pa)
+  bool installed = false;  // periodic vessel: an installed (anisotropic) stress instead of P_m on every axis
+  Vec3 installed_stress = Vec3::Zero();  // {S_xx, S_yy, S_zz}, tension positive (Pa)
 };
 
 struct PackingSpec {

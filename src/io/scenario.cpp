@@ -554,6 +554,11 @@ GenesisSpec convert_genesis(const toml::table& root, const Reader& rd, Validator
   if ((dim == 2 || v.shape != 0) && rd.has(vt, V + "mv_D"))
     rd.error(vt, V + "mv_D", V + "mv_D", dim == 2 ? "not used in 2D (D = 1, unit thickness)" : "used only by the cuboid");
   if (v.type == 0 && !rd.has(vt, V + "mv_emod")) rd.error(vt, V + "mv_type", V + "mv_emod", "missing; required for a physical vessel");
+  if (rd.has(vt, V + "installed_stress")) {
+    v.installed = true;
+    v.installed_stress = rd.vec(vt, V + "installed_stress");
+    if (v.type != 1) rd.error(vt, V + "installed_stress", V + "installed_stress", "applies to a periodic vessel (mv_type = 1)");
+  }
   if (v.shape == 2) v.W = v.D = v.H;
   if (v.shape == 1) v.D = v.W;
   if (dim == 2) v.D = 1.0;
@@ -571,6 +576,15 @@ GenesisSpec convert_genesis(const toml::table& root, const Reader& rd, Validator
   p.v_limit = rd.num(pt, P + "pk_vLimit");
   if (p.proc == 0 && !rd.has(pt, P + "pk_vLimit"))
     rd.error(pt, P + "pk_procCode", P + "pk_vLimit", "missing; required for boundary contraction (pk_procCode = 0)");
+  if (v.installed) {
+    Real mean = 0.0;
+    for (int a = 0; a < dim; ++a) mean -= v.installed_stress[a] / dim;
+    if (p.proc != 0)
+      rd.error(pt, P + "pk_procCode", P + "pk_procCode", "must be 0 (boundary contraction) with vessel.installed_stress");
+    else if (std::abs(p.Pm - mean) > 1e-6 * std::abs(mean))
+      rd.error(pt, P + "pk_Pm", P + "pk_Pm",
+               fmt::format("must be the mean pressure of vessel.installed_stress, {:.9g} Pa", mean));
+  }
   if (p.proc == 1 && rd.has(pt, P + "pk_fricCA"))
     rd.error(pt, P + "pk_fricCA", P + "pk_fricCA", "applies to boundary contraction (pk_procCode = 0); grain scaling packs with mu = 0");
   return g;

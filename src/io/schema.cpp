@@ -478,6 +478,10 @@ std::vector<KeyDef> make_schema() {
   add(B("vessel.mv_insetLFac", K::Float).def("0.8").range(open_closed(0, 1)).symbol("alpha_l, mv_insetLFac (Table 6)").meaning("Inset factor of the measurement region along the height."));
   add(B("vessel.mv_insetDFac", K::Float).def("0.8").range(open_closed(0, 1)).symbol("alpha_d, mv_insetDFac (Table 6)").meaning("Inset factor of the measurement region across (width, depth, diameter)."));
   add(B("vessel.mv_emod", K::Float).range(positive()).units("Pa").symbol("E_v*, mv_emod (Table 6)").meaning("Effective modulus of the physical vessel's (frictionless, linear) walls. Required for a physical vessel."));
+  add(B("vessel.installed_stress", K::Vector).range({-kInf, 0.0, false, true}).units("Pa")
+          .meaning("Periodic vessel packed by boundary contraction: the stress installed in the brick, {S_xx, S_yy(, S_zz)}, "
+                   "tension positive (each < 0), instead of P_m on every axis (seed 000: 'a brick that tiles space, optionally "
+                   "with an installed stress'). packing.pk_Pm must then be its mean pressure."));
   add(B("vessel.keep", K::Bool).def("false").meaning("Keep the (smoothed) walls around a bonded specimen after genesis; the linear material always keeps them."));
 
   add(B("packing", K::Table).meaning("The packing phase (seed 000, Table 7). Required with [material]."));
