@@ -829,12 +829,9 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
   // Largest force left in the material: pair contacts, interfaces, walls.
   Real fmax = 0.0;
   for (const PairRecord& p : sys.active_pairs()) fmax = std::max(fmax, p.force.norm());
-  std::visit(
-      [&](const auto& set) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>)
-          for (std::size_t k = 0; k < set.size(); ++k) fmax = std::max({fmax, set.f[k].norm(), set.ti[k].norm() / sys.max_radius()});
-      },
-      sys.interfaces);
+  visit_interfaces(sys.interfaces, [&](const auto& set) {
+    for (std::size_t k = 0; k < set.size(); ++k) fmax = std::max({fmax, set.f[k].norm(), set.ti[k].norm() / sys.max_radius()});
+  });
   out.max_force_after = fmax;
   out.residual_force_ratio = out.mean_contact_force > 0 ? fmax / out.mean_contact_force : 0.0;
   st.report("finalized");

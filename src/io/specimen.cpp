@@ -229,17 +229,13 @@ json specimen_json(const System& sys, const json& meta) {
       contacts.push_back(json::array({c.a, c.b, c.shear.x(), c.shear.y(), c.shear.z()}));
     j["pair_law"]["contacts"] = contacts;
   }
-  std::visit(
-      [&](const auto& set) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
-          using Law = typename std::decay_t<decltype(set)>::LawType;
-          json st = json::array();
-          for (const auto& s : set.state) st.push_back(state_json(s));
-          j["interfaces"] = {{"law", Law::kName}, {"params", params_json(set.params)}, {"gi", set.links.gi},
-                             {"gj", set.links.gj}, {"state", st}};
-        }
-      },
-      sys.interfaces);
+  visit_interfaces(sys.interfaces, [&](const auto& set) {
+    using Law = typename std::decay_t<decltype(set)>::LawType;
+    json st = json::array();
+    for (const auto& s : set.state) st.push_back(state_json(s));
+    j["interfaces"] = {{"law", Law::kName}, {"params", params_json(set.params)}, {"gi", set.links.gi},
+                       {"gj", set.links.gj}, {"state", st}};
+  });
   return j;
 }
 

@@ -165,25 +165,21 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
       }
     }
     // Bonded interfaces of a rock material: kind 2 bonded, 3 broken (still in contact).
-    std::visit(
-        [&](const auto& set) {
-          if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
-            using Law = typename std::decay_t<decltype(set)>::LawType;
-            for (std::size_t k = 0; k < set.size(); ++k) {
-              if (set.state[k].flags & kInterfaceDead) continue;
-              const std::uint32_t i = set.links.i[k], j = set.links.j[k];
-              put3(xyz, P.x[i]);
-              put3(xyz, P.x[j] + sys.interface_shift(k));
-              put3(force, Vec3(-set.f[k]));
-              fn.push_back(set.fn[k]);
-              kind.push_back(Law::bonded(set.state[k]) ? 2 : 3);
-              sliding.push_back(0);
-              gi.push_back(set.links.gi[k]);
-              gj.push_back(set.links.gj[k]);
-            }
-          }
-        },
-        sys.interfaces);
+    visit_interfaces(sys.interfaces, [&](const auto& set) {
+      using Law = typename std::decay_t<decltype(set)>::LawType;
+      for (std::size_t k = 0; k < set.size(); ++k) {
+        if (set.state[k].flags & kInterfaceDead) continue;
+        const std::uint32_t i = set.links.i[k], j = set.links.j[k];
+        put3(xyz, P.x[i]);
+        put3(xyz, P.x[j] + sys.interface_shift(k));
+        put3(force, Vec3(-set.f[k]));
+        fn.push_back(set.fn[k]);
+        kind.push_back(Law::bonded(set.state[k]) ? 2 : 3);
+        sliding.push_back(0);
+        gi.push_back(set.links.gi[k]);
+        gj.push_back(set.links.gj[k]);
+      }
+    });
     const std::size_t m = kind.size();
     std::vector<std::int64_t> conn(2 * m), offs(m);
     std::vector<std::uint8_t> types(m, 3);  // VTK_LINE

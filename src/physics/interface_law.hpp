@@ -144,4 +144,21 @@ inline void split_rotation(const Vec3& dtheta, const Vec3& n, Real& twist, Vec3&
   bend = dtheta - twist * n;
 }
 
+// The incremental update of a bond's springs over a cross-section (parallel and soft bonds):
+// normal force fn (tension positive), shear force fs, twisting moment mt about n and bending
+// moment mb on j, from the step's relative motion, with kn, ks in stress/length.
+inline void increment_bond(Real& fn, Vec3& fs, Real& mt, Vec3& mb, Real kn, Real ks, const BondSection& b,
+                           const InterfaceGeom& g) {
+  const Vec3 vs = g.v_rel - g.v_rel.dot(g.n) * g.n;
+  Real dtwist;
+  Vec3 dbend;
+  split_rotation(g.w_rel * g.dt, g.n, dtwist, dbend);
+  rotate_into_plane(fs, g.n);
+  rotate_into_plane(mb, g.n);
+  fn += kn * b.area * g.v_rel.dot(g.n) * g.dt;
+  fs -= ks * b.area * g.dt * vs;
+  mt -= ks * b.polar * dtwist;
+  mb -= kn * b.inertia * dbend;
+}
+
 }  // namespace grainlab

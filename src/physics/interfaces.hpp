@@ -3,6 +3,7 @@
 // (contact bond, parallel bond or soft bond), its parameters, and per interface its link, state
 // and the force and moments of the current step. See physics/interface_law.hpp.
 #include <cstdint>
+#include <type_traits>
 #include <variant>
 #include <vector>
 
@@ -46,6 +47,16 @@ struct InterfaceSet {
 
 using InterfaceModel = std::variant<std::monostate, InterfaceSet<ContactBond>, InterfaceSet<ParallelBond>, InterfaceSet<SoftBond>,
                                     InterfaceSet<FlatJoint>>;
+
+// Calls f(set) with the system's interface set, if it has one (nothing for std::monostate).
+template <class Model, class F>
+void visit_interfaces(Model& model, F&& f) {
+  std::visit(
+      [&](auto& set) {
+        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) f(set);
+      },
+      model);
+}
 
 // A bond of an interface that broke, in the order of breaking (entry order within a step).
 struct InterfaceBreak {

@@ -82,16 +82,7 @@ struct ParallelBond {
       const BondSection b = section(p, g.r_i, g.r_j, g.dim);
       Real kn, ks;
       bond_stiffness(p, g.r_i, g.r_j, kn, ks);
-      const Vec3 vs = g.v_rel - g.v_rel.dot(g.n) * g.n;
-      Real dtwist;
-      Vec3 dbend;
-      split_rotation(g.w_rel * g.dt, g.n, dtwist, dbend);
-      rotate_into_plane(s.fs, g.n);
-      rotate_into_plane(s.mb, g.n);
-      s.fn += kn * b.area * g.v_rel.dot(g.n) * g.dt;
-      s.fs -= ks * b.area * g.dt * vs;
-      s.mt -= ks * b.polar * dtwist;
-      s.mb -= kn * b.inertia * dbend;
+      increment_bond(s.fn, s.fs, s.mt, s.mb, kn, ks, b, g);
       Real sigma, tau;
       stresses(p, s, b, sigma, tau);
       std::uint8_t broke = 0;

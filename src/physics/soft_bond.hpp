@@ -86,18 +86,8 @@ struct SoftBond {
     const BondSection b = section(p, g.r_i, g.r_j, g.dim);
     Real kn, ks;
     springs(p, g.r_i, g.r_j, kn, ks);
-    const Vec3 vs = g.v_rel - g.v_rel.dot(g.n) * g.n;
-    Real dtwist;
-    Vec3 dbend;
-    split_rotation(g.w_rel * g.dt, g.n, dtwist, dbend);
-
     if (bonded(s)) {
-      rotate_into_plane(s.fs, g.n);
-      rotate_into_plane(s.mb, g.n);
-      s.fn += kn * b.area * g.v_rel.dot(g.n) * g.dt;
-      s.fs -= ks * b.area * g.dt * vs;
-      s.mt -= ks * b.polar * dtwist;
-      s.mb -= kn * b.inertia * dbend;
+      increment_bond(s.fn, s.fs, s.mt, s.mb, kn, ks, b, g);
       const Real sigma_e = s.fn / b.area + p.mcf * s.mb.norm() * b.radius / b.inertia;
       s.kappa = std::max(s.kappa, sigma_e);
       std::uint8_t broke = 0;
@@ -136,12 +126,9 @@ struct SoftBond {
       s.mb.setZero();
       return res;
     }
-    s.fn = kn * b.area * (s.gr - g.gap);
-    rotate_into_plane(s.fs, g.n);
-    rotate_into_plane(s.mb, g.n);
-    s.fs -= ks * b.area * g.dt * vs;
-    s.mt -= ks * b.polar * dtwist;
-    s.mb -= kn * b.inertia * dbend;
+    Real fn_unused = 0.0;
+    increment_bond(fn_unused, s.fs, s.mt, s.mb, kn, ks, b, g);
+    s.fn = kn * b.area * (s.gr - g.gap);  // absolute: compression positive
     const Real limit = p.fric * s.fn;
     res.sliding = cap_norm(s.fs, limit);
     cap_norm(s.mb, p.bmul * limit * b.radius);

@@ -168,11 +168,9 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
 
   // Bonds and interfaces follow their particles.
   if (bonds.size()) link_images(bonds);
-  std::visit(
-      [&](auto& set) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) link_images(set.links);
-      },
-      interfaces);
+  visit_interfaces(interfaces, [&](auto& set) {
+    link_images(set.links);
+  });
 
   list_.build(particles.x, particles.radius, box, grid_, neighbor.skin);
   const std::size_t np = list_.pairs();
@@ -214,25 +212,21 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   }
 
   // Interfaces replace the pair law for their pair until they are removed.
-  std::visit(
-      [&](auto& set) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
-          LinkTopology& L = set.links;
-          for (std::size_t k = 0; k < L.size(); ++k) {
-            L.pair[k] = LinkTopology::kNoPair;
-            if (set.state[k].flags & kInterfaceDead) continue;
-            const std::uint32_t lo = std::min(L.i[k], L.j[k]), hi = std::max(L.i[k], L.j[k]);
-            for (std::uint32_t p = list_.start[lo]; p < list_.start[lo + 1]; ++p) {
-              if (list_.j[p] == hi) {
-                L.pair[k] = p;
-                excluded_[p] = 1;
-                break;
-              }
-            }
-          }
+  visit_interfaces(interfaces, [&](auto& set) {
+    LinkTopology& L = set.links;
+    for (std::size_t k = 0; k < L.size(); ++k) {
+      L.pair[k] = LinkTopology::kNoPair;
+      if (set.state[k].flags & kInterfaceDead) continue;
+      const std::uint32_t lo = std::min(L.i[k], L.j[k]), hi = std::max(L.i[k], L.j[k]);
+      for (std::uint32_t p = list_.start[lo]; p < list_.start[lo + 1]; ++p) {
+        if (list_.j[p] == hi) {
+          L.pair[k] = p;
+          excluded_[p] = 1;
+          break;
         }
-      },
-      interfaces);
+      }
+    }
+  });
 
   // Wall candidates: particles whose surface is within the skin of the wall.
   wall_contacts_.assign(walls.size(), WallContacts{});
@@ -633,31 +627,27 @@ void System::gather() {
       },
       pair_model);
   // Interfaces: each particle sums its own entries in incidence order.
-  std::visit(
-      [&](const auto& set) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
-          const LinkTopology& L = set.links;
-          if (L.pstart.size() != n + 1) return;
+  visit_interfaces(interfaces, [&](const auto& set) {
+    const LinkTopology& L = set.links;
+    if (L.pstart.size() != n + 1) return;
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
-          for (std::size_t i = 0; i < n; ++i) {
-            Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
-            for (std::uint32_t k = L.pstart[i]; k < L.pstart[i + 1]; ++k) {
-              const std::uint32_t e = L.pbond[k];
-              const std::uint32_t b = e >> 1;
-              if (e & 1u) {
-                fi -= set.f[b];
-                ti += set.tj[b];
-              } else {
-                fi += set.f[b];
-                ti += set.ti[b];
-              }
-            }
-            particles.f[i] += fi;
-            particles.t[i] += ti;
-          }
+    for (std::size_t i = 0; i < n; ++i) {
+      Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
+      for (std::uint32_t k = L.pstart[i]; k < L.pstart[i + 1]; ++k) {
+        const std::uint32_t e = L.pbond[k];
+        const std::uint32_t b = e >> 1;
+        if (e & 1u) {
+          fi -= set.f[b];
+          ti += set.tj[b];
+        } else {
+          fi += set.f[b];
+          ti += set.ti[b];
         }
-      },
-      interfaces);
+      }
+      particles.f[i] += fi;
+      particles.t[i] += ti;
+    }
+  });
   // Walls in order; a particle appears at most once per wall, so there is no race.
   for (std::size_t w = 0; w < walls.size(); ++w) {
     WallContacts& wc = wall_contacts_[w];
@@ -687,11 +677,9 @@ void System::compute_forces(Real dt_inc) {
   dt_increment_ = dt_inc;
   std::visit([&](auto& pi) { pair_kernel(pi, dt_inc); }, pair_model);
   if (bonds.size()) bond_kernel();
-  std::visit(
-      [&](auto& set) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) interface_kernel(set);
-      },
-      interfaces);
+  visit_interfaces(interfaces, [&](auto& set) {
+    interface_kernel(set);
+  });
   wall_kernel(dt_inc);
   gather();
   if (track_stress) {
@@ -863,23 +851,19 @@ Real System::critical_time_step() const {
     kt[bonds.i[b]] += kb;
     kt[bonds.j[b]] += kb;
   }
-  std::visit(
-      [&](const auto& set) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
-          using Law = typename std::decay_t<decltype(set)>::LawType;
-          for (std::size_t k = 0; k < set.size(); ++k) {
-            if (set.state[k].flags & kInterfaceDead) continue;
-            const std::uint32_t i = set.links.i[k], j = set.links.j[k];
-            const Real ri = particles.radius[i], rj = particles.radius[j];
-            const InterfaceStiffness st = Law::stiffness(set.params, set.state[k], ri, rj, dim);
-            kt[i] += st.kn;
-            kt[j] += st.kn;
-            kr[i] += st.ks * ri * ri + st.kr;
-            kr[j] += st.ks * rj * rj + st.kr;
-          }
-        }
-      },
-      interfaces);
+  visit_interfaces(interfaces, [&](const auto& set) {
+    using Law = typename std::decay_t<decltype(set)>::LawType;
+    for (std::size_t k = 0; k < set.size(); ++k) {
+      if (set.state[k].flags & kInterfaceDead) continue;
+      const std::uint32_t i = set.links.i[k], j = set.links.j[k];
+      const Real ri = particles.radius[i], rj = particles.radius[j];
+      const InterfaceStiffness st = Law::stiffness(set.params, set.state[k], ri, rj, dim);
+      kt[i] += st.kn;
+      kt[j] += st.kn;
+      kr[i] += st.ks * ri * ri + st.kr;
+      kr[j] += st.ks * rj * rj + st.kr;
+    }
+  });
   for (std::size_t w = 0; w < walls.size() && w < wall_contacts_.size(); ++w) {
     const LinearContact::Params wl = wall_params(walls[w].material);
     for (std::uint32_t i : wall_contacts_[w].idx) {
@@ -932,21 +916,17 @@ Energies System::energies() const {
     const Real r = (particles.x[bonds.j[b]] + bond_shift(b) - particles.x[bonds.i[b]]).norm();
     return SpringBond::energy(bond_params.at(bonds.cls[b], bonds.cls[b]), s, r);
   });
-  std::visit(
-      [&](const auto& set) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
-          using Law = typename std::decay_t<decltype(set)>::LawType;
-          e.strain += deterministic_sum(set.size(), 0.0, [&](std::size_t k) {
-            const auto& st = set.state[k];
-            if (st.flags & kInterfaceDead) return 0.0;
-            const std::uint32_t i = set.links.i[k], j = set.links.j[k];
-            const Real ri = particles.radius[i], rj = particles.radius[j];
-            const Real gap = (particles.x[j] + interface_shift(k) - particles.x[i]).norm() - ri - rj;
-            return Law::energy(set.params, st, ri, rj, gap, dim);
-          });
-        }
-      },
-      interfaces);
+  visit_interfaces(interfaces, [&](const auto& set) {
+    using Law = typename std::decay_t<decltype(set)>::LawType;
+    e.strain += deterministic_sum(set.size(), 0.0, [&](std::size_t k) {
+      const auto& st = set.state[k];
+      if (st.flags & kInterfaceDead) return 0.0;
+      const std::uint32_t i = set.links.i[k], j = set.links.j[k];
+      const Real ri = particles.radius[i], rj = particles.radius[j];
+      const Real gap = (particles.x[j] + interface_shift(k) - particles.x[i]).norm() - ri - rj;
+      return Law::energy(set.params, st, ri, rj, gap, dim);
+    });
+  });
   for (std::size_t w = 0; w < wall_contacts_.size(); ++w) {
     const LinearContact::Params wl = wall_params(walls[w].material);
     const WallContacts& wc = wall_contacts_[w];
@@ -1038,17 +1018,13 @@ Real System::equilibrium_ratio() const {
     sum_contact += bonds.f[b].norm();
     ++contacts;
   }
-  std::visit(
-      [&](const auto& set) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) {
-          for (std::size_t k = 0; k < set.size(); ++k) {
-            if (set.state[k].flags & kInterfaceDead) continue;
-            sum_contact += set.f[k].norm();
-            ++contacts;
-          }
-        }
-      },
-      interfaces);
+  visit_interfaces(interfaces, [&](const auto& set) {
+    for (std::size_t k = 0; k < set.size(); ++k) {
+      if (set.state[k].flags & kInterfaceDead) continue;
+      sum_contact += set.f[k].norm();
+      ++contacts;
+    }
+  });
   for (const WallContacts& wc : wall_contacts_)
     for (std::size_t e = 0; e < wc.idx.size(); ++e)
       if (wc.active[e]) {
