@@ -113,6 +113,13 @@ int main(int argc, char** argv) {
                     sc.triaxial ? sc.triaxial->mode.c_str() : "TXC", 2.6e3 * static_cast<double>(n.particles) / 1e9);
         return 0;
       }
+      if (sc.compression) {
+        const auto& c = *sc.compression;
+        std::printf("%s: valid; %s compression test at %g/s of the specimen %s\n", check_path.c_str(),
+                    c.test_type == 0 ? "confined" : c.test_type == 1 ? "unconfined" : "uniaxial-strain", c.e_rate,
+                    (c.genesis_file.empty() ? c.specimen_file : "made by " + c.genesis_file).c_str());
+        return 0;
+      }
       if (sc.genesis) {
         const auto& g = *sc.genesis;
         std::printf("%s: valid; %s material %s, made in a %s vessel by %s to %g Pa; the specimen is made when it runs\n",

@@ -801,23 +801,27 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
     // The granular material stays in its vessel, holding P_m.
     set_pair_law(sys, m.lnm, m.lnm.fric);
   } else {
+    // Smooth the grain-vessel interface: every grain pressed into a wall is moved out along the
+    // wall's normal until it just touches it, so the specimen's faces are flat and the walls
+    // carry no force; the bonds installed next take the grains where they are.
+    for (const Wall& w : sys.walls) {
+      for (std::size_t i = 0; i < sys.particles.size(); ++i) {
+        Real d;
+        Vec3 n, vs;
+        if (w.nearest(sys.particles.x[i], d, n, vs, false) && d < sys.particles.radius[i])
+          sys.particles.x[i] += (sys.particles.radius[i] - d) * n;
+      }
+    }
+    for (std::size_t i = 0; i < sys.particles.size(); ++i) sys.particles.x0[i] = sys.particles.x[i];
     sys.neighbor.skin = std::max(sys.neighbor.skin, 1.05 * m.igap + 1e-12);
     sys.build_neighbors();
     install_interfaces(sys, m, pk.seed + 1);
     set_pair_law(sys, m.lnm, m.lnm.fric);
-    // Smooth the grain-vessel interface: back every wall off until no grain touches it, so the
-    // walls carry no force; then take the specimen out of the vessel.
+    // A kept vessel stands off by 1 nm, so that round-off leaves no force on it; otherwise the
+    // specimen is taken out of the vessel.
     for (Wall& w : sys.walls) {
-      Real worst = 0.0;
-      for (std::size_t i = 0; i < sys.particles.size(); ++i) {
-        Real d;
-        Vec3 n, vs;
-        if (w.nearest(sys.particles.x[i], d, n, vs, false)) worst = std::max(worst, sys.particles.radius[i] - d);
-      }
-      if (worst > 0) {
-        if (w.type == WallType::Plane) w.point -= (worst + 1e-9) * w.normal;
-        else w.radius += worst + 1e-9;
-      }
+      if (w.type == WallType::Plane) w.point -= 1e-9 * w.normal;
+      else w.radius += 1e-9;
     }
     if (!spec.keep_vessel) sys.walls.clear();
   }

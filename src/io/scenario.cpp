@@ -609,7 +609,19 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
 
   const bool spring = subtable(root, "spring_network") != nullptr;
   const bool genesis = subtable(root, "material") != nullptr;
-  if (!spring && !genesis) {
+  const bool lab = subtable(root, "compression") != nullptr;
+  if (lab) {
+    for (const char* other : {"domain", "particles", "contact", "walls", "measure", "run", "spring_network", "triaxial", "material",
+                              "vessel", "packing"})
+      if (root.get(other))
+        val.error(root.get(other), other, "not used with [compression]: the test loads its specimen ([specimen]) and makes its platens", false);
+    if (!subtable(root, "specimen")) val.error(&root, "specimen", "missing; required ([specimen]) with [compression]", false);
+  } else if (root.get("specimen")) {
+    val.error(root.get("specimen"), "specimen", "used only with a lab test ([compression])", false);
+  }
+  if (lab) {
+    // nothing else is required
+  } else if (!spring && !genesis) {
     for (const char* need : {"domain", "particles", "contact"})
       if (!subtable(root, need))
         val.error(&root, need, fmt::format("missing; required ([{}]) unless [spring_network] or [material] is given", need),
@@ -804,7 +816,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   const toml::table& rn = sect(root, "run");
   s.steps = rd.integer(rn, "run.steps");
   if (!rn.contains("steps")) {
-    if (spring || genesis) s.steps = 1000000000000000LL;
+    if (spring || genesis || lab) s.steps = 1000000000000000LL;
     else val.error(subtable(root, "run") ? &rn : &root, "run.steps", "missing; required (integer, [1, 1e+15])", false);
   }
   s.end_time = rd.num(rn, "run.end_time");
@@ -856,6 +868,45 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
     s.spring_network = n;
   }
   if (genesis) s.genesis = convert_genesis(root, rd, val, dim);
+  if (lab) {
+    static const toml::table none;
+    const toml::table& spt = subtable(root, "specimen") ? *subtable(root, "specimen") : none;
+    const toml::table& ctt = *subtable(root, "compression");
+    CompressionSpec c;
+    const auto folder = std::filesystem::path(file).parent_path();
+    const bool has_file = rd.has(spt, "specimen.file"), has_gen = rd.has(spt, "specimen.genesis");
+    if (has_file == has_gen && subtable(root, "specimen"))
+      val.error(&spt, "specimen", "give exactly one of specimen.file and specimen.genesis", false);
+    if (has_file) c.specimen_file = (folder / rd.str(spt, "specimen.file")).string();
+    if (has_gen) c.genesis_file = (folder / rd.str(spt, "specimen.genesis")).string();
+    for (const std::string& f : {c.specimen_file, c.genesis_file})
+      if (!f.empty() && !std::filesystem::exists(f))
+        rd.error(spt, has_file ? "specimen.file" : "specimen.genesis", has_file ? "specimen.file" : "specimen.genesis",
+                 fmt::format("no such file: {}", f));
+    const std::string C = "compression.";
+    c.test_type = static_cast<int>(rd.integer(ctt, C + "ct_testType"));
+    c.Pc = rd.num(ctt, C + "ct_Pc");
+    c.e_rate = rd.num(ctt, C + "ct_eRate");
+    c.load_code = static_cast<int>(rd.integer(ctt, C + "ct_loadCode"));
+    c.load_fac = rd.num(ctt, C + "ct_loadFac");
+    c.PTol = rd.num(ctt, C + "ct_PTol");
+    c.ratio_limit = rd.num(ctt, C + "ct_ARatLimit");
+    c.step_limit = rd.integer(ctt, C + "ct_stepLimit");
+    c.v_limit = rd.num(ctt, C + "ct_vLimit");
+    c.stages = rd.list(ctt, C + "ct_stages");
+    c.max_strain = rd.num(ctt, C + "max_strain");
+    if (c.test_type == 0 && !rd.has(ctt, C + "ct_Pc"))
+      rd.error(ctt, C + "ct_testType", C + "ct_Pc", "missing; required for a confined test (ct_testType = 0)");
+    if (c.test_type != 0 && rd.has(ctt, C + "ct_Pc"))
+      rd.error(ctt, C + "ct_Pc", C + "ct_Pc", "applies to the confined test (ct_testType = 0)");
+    if (c.load_code == 1 && c.stages.empty())
+      rd.error(ctt, C + "ct_loadCode", C + "ct_stages", "missing; required for multi-stage loading (ct_loadCode = 1)");
+    if (c.load_code == 0 && !c.stages.empty())
+      rd.error(ctt, C + "ct_stages", C + "ct_stages", "applies to multi-stage loading (ct_loadCode = 1)");
+    for (Real st : c.stages)
+      if (st == 0.0) rd.error(ctt, C + "ct_stages", C + "ct_stages", "an axial-strain increment of 0 never ends");
+    s.compression = c;
+  }
   if (const toml::table* tx = subtable(root, "triaxial")) {
     TriaxialScenario t;
     const std::string P = "triaxial.";

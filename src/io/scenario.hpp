@@ -73,6 +73,23 @@ struct TriaxialScenario {
   int mesostructure_voxels = 0;
 };
 
+// A compression test (seed 000, Table 10) on a specimen made by material genesis.
+struct CompressionSpec {
+  std::string specimen_file;  // a specimen file (resolved against the scenario's folder), or
+  std::string genesis_file;   // a genesis scenario run first (outputs in <out>/genesis)
+  int test_type = 1;          // T_t, ct_testType: 0 confined, 1 unconfined, 2 uniaxial strain
+  Real Pc = 0.0;              // P_c, ct_Pc (Pa)
+  Real e_rate = 0.0;          // eps_dot_a, ct_eRate (1/s)
+  int load_code = 0;          // C_l, ct_loadCode
+  Real load_fac = 0.9;        // alpha, ct_loadFac
+  Real PTol = 1e-2;           // eps_P, ct_PTol
+  Real ratio_limit = 1e-5;    // eps_lim, ct_ARatLimit
+  std::int64_t step_limit = 2000000;  // n_lim, ct_stepLimit
+  Real v_limit = 0.0;         // v_lim, ct_vLimit (0: 10 H eps_dot)
+  std::vector<Real> stages;   // multi-stage axial-strain increments (negative: unloading)
+  Real max_strain = 0.05;     // stop at this axial strain whatever happens
+};
+
 struct Scenario {
   std::string file;  // path as given
   std::string name, description;
@@ -111,6 +128,7 @@ struct Scenario {
   std::optional<SpringNetworkScenario> spring_network;
   std::optional<TriaxialScenario> triaxial;
   std::optional<GenesisSpec> genesis;  // [material], [vessel], [packing]: material genesis
+  std::optional<CompressionSpec> compression;  // [specimen], [compression]
   bool lammps_data = false;
 
   std::string source_text;  // the scenario file as read, for the report

@@ -484,6 +484,22 @@ std::vector<KeyDef> make_schema() {
                    "with an installed stress'). packing.pk_Pm must then be its mean pressure."));
   add(B("vessel.keep", K::Bool).def("false").meaning("Keep the (smoothed) walls around a bonded specimen after genesis; the linear material always keeps them."));
 
+  add(B("specimen", K::Table).meaning("The specimen a lab test loads: a specimen file written by material genesis, or a genesis scenario to run first. Required with [compression]."));
+  add(B("specimen.file", K::String).meaning("Specimen file (<cm_matNameSAV>.specimen.json), relative to this scenario's folder."));
+  add(B("specimen.genesis", K::String).meaning("Material-genesis scenario, relative to this scenario's folder, run first into <out>/genesis; its specimen is tested."));
+  add(B("compression", K::Table).meaning("Compression test (seed 000, Table 10) of the specimen: platens along the height, radial walls per ct_testType. docs/lab/compression.md."));
+  add(B("compression.ct_testType", K::Int).def("1").range(closed(0, 2)).symbol("T_t, ct_testType (Table 10)").meaning("Test type: 0 confined (radial walls servo-controlled to P_c), 1 unconfined (no radial walls), 2 uniaxial strain (radial walls fixed)."));
+  add(B("compression.ct_Pc", K::Float).range(positive()).units("Pa").symbol("P_c, ct_Pc (Table 10)").meaning("Confining pressure (compression positive). Required for ct_testType = 0."));
+  add(B("compression.ct_eRate", K::Float).req().range(positive()).units("1/s").symbol("eps_dot_a, ct_eRate (Table 10)").meaning("Axial strain rate; each platen moves at 0.5 eps_dot h_0. Must be slow enough for a quasi-static response."));
+  add(B("compression.ct_loadCode", K::Int).def("0").range(closed(0, 1)).symbol("C_l, ct_loadCode (Table 10)").meaning("Loading phase: 0 a single stage to alpha of the peak; 1 the stages of ct_stages."));
+  add(B("compression.ct_loadFac", K::Float).def("0.9").range({0.0, 1.0, true, true}).symbol("alpha, ct_loadFac (Table 10)").meaning("Load-termination factor: a single stage ends when |sigma_d| <= alpha |sigma_d|_max after the peak."));
+  add(B("compression.ct_PTol", K::Float).def("1e-2").range(positive()).symbol("eps_P, ct_PTol (Table 10)").meaning("Pressure tolerance of the seating phase."));
+  add(B("compression.ct_ARatLimit", K::Float).def("1e-5").range(positive()).symbol("eps_lim, ct_ARatLimit (Table 10)").meaning("Equilibrium-ratio limit of the seating phase."));
+  add(B("compression.ct_stepLimit", K::Int).def("2000000").range(at_least(1)).symbol("n_lim, ct_stepLimit (Table 10)").meaning("Step limit of the seating phase."));
+  add(B("compression.ct_vLimit", K::Float).range(positive()).units("m/s").symbol("v_lim, ct_vLimit (Table 10)").meaning("Servo velocity limit; default 10 H eps_dot."));
+  add(B("compression.ct_stages", K::FloatList).units("1").meaning("Multi-stage loading (ct_loadCode = 1): axial-strain increments, positive loading and negative unloading; the first unloading stage gives the resilient modulus."));
+  add(B("compression.max_strain", K::Float).def("0.05").range(positive()).meaning("Axial strain at which the loading stops whatever happens (grainlab's guard)."));
+
   add(B("packing", K::Table).meaning("The packing phase (seed 000, Table 7). Required with [material]."));
   add(B("packing.pk_seed", K::Int).def("10000").range(closed(10000, 1e15)).symbol("S_RN, pk_seed (Table 7)").meaning("Seed of the random-number generator (grain cloud and bond strengths)."));
   add(B("packing.pk_Pm", K::Float).req().range(positive()).units("Pa").symbol("P_m, pk_Pm (Table 7)").meaning("Material pressure."));

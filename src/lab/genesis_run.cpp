@@ -149,9 +149,14 @@ nlohmann::json run_material_genesis(const Scenario& sc, const RunOptions& opt, S
   if (opt.write_outputs) {
     out.snapshot(sys);
     const std::string file = spec.material.name_sav + ".specimen.json";
+    const VesselSpec& v = spec.vessel;
     write_specimen(opt.out_dir + "/" + file, sys,
                    {{"material", spec.material.name}, {"material_type", material_type_name(spec.material.type)},
-                    {"scenario", sc.name}, {"grainlab_version", s["grainlab_version"]}});
+                    {"scenario", sc.name}, {"grainlab_version", s["grainlab_version"]},
+                    {"vessel", {{"mv_type", v.type}, {"mv_shape", v.shape}, {"mv_H", v.H}, {"mv_W", v.W}, {"mv_D", v.D},
+                                {"mv_emod", v.emod}, {"mv_insetLFac", v.inset_l}, {"mv_insetDFac", v.inset_d},
+                                {"size", {r.vessel_size.x(), r.vessel_size.y(), r.vessel_size.z()}}}},
+                    {"packing_pressure", r.packing_pressure}});
     s["specimen_file"] = file;
   }
   print_listing(spec.material.name, ms);

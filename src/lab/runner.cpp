@@ -14,6 +14,7 @@
 #include "io/atomic_file.hpp"
 #include "io/report.hpp"
 #include "io/vtu.hpp"
+#include "lab/compression.hpp"
 #include "lab/genesis_run.hpp"
 #include "lab/outputs.hpp"
 #include "lab/triaxial.hpp"
@@ -114,6 +115,7 @@ nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* f
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
   if (sc.spring_network) return run_spring_network(sc, opt, final_state);
   if (sc.genesis) return run_material_genesis(sc, opt, final_state);
+  if (sc.compression) return run_compression(sc, opt, final_state);
   const auto t_begin = std::chrono::steady_clock::now();
   Prepared prep = prepare(sc);
   System& sys = prep.system;

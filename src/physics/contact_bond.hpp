@@ -57,7 +57,7 @@ struct ContactBond {
       }
     }
     const Real fn_now = bonded(s) ? fn : std::max<Real>(fn, 0.0);
-    if (!bonded(s) && g.gap >= s.lin.gr) s.flags |= kInterfaceDead;
+    if (!bonded(s) && separated(g.gap, s.lin.gr)) s.flags |= kInterfaceDead;
     res.force = fn_now * g.n + s.lin.fs;
     res.fn = fn_now;
     return res;

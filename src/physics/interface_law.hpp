@@ -89,6 +89,12 @@ inline void rotate_into_plane(Vec3& v, const Vec3& n) {
   if (now2 > 0.0) v *= std::sqrt(old2 / now2);
 }
 
+// Whether an unbonded interface with reference gap g_r is gone at surface gap g_s: its surfaces
+// have separated past the reference gap and the grains no longer overlap. (An interface
+// installed with an overlap keeps its pair until the grains are apart; handing the pair to the
+// pair law earlier would release the installation overlap as a force.)
+inline bool separated(Real gap, Real gr) { return gap > std::max<Real>(gr, 0.0); }
+
 // Caps the magnitude of v at limit (>= 0); returns whether it was capped.
 inline bool cap_norm(Vec3& v, Real limit) {
   const Real v2 = v.squaredNorm();

@@ -101,7 +101,7 @@ struct ParallelBond {
         res.fn -= s.fn;
       }
     }
-    if (!bonded(s) && g.gap >= s.lin.gr) s.flags |= kInterfaceDead;
+    if (!bonded(s) && separated(g.gap, s.lin.gr)) s.flags |= kInterfaceDead;
     return res;
   }
 

@@ -118,12 +118,12 @@ struct SoftBond {
     }
 
     // Unbonded: compression-only springs with friction-capped shear, bending and twisting.
-    if (g.gap > s.gr) {
-      s.flags |= kInterfaceDead;
+    if (g.gap >= s.gr) {  // open: nothing carried
       s.fn = 0.0;
       s.fs.setZero();
       s.mt = 0.0;
       s.mb.setZero();
+      if (separated(g.gap, s.gr)) s.flags |= kInterfaceDead;
       return res;
     }
     Real fn_unused = 0.0;
