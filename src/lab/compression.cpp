@@ -12,6 +12,7 @@
 #include "io/specimen.hpp"
 #include "lab/genesis_run.hpp"
 #include "lab/outputs.hpp"
+#include "measure/regions.hpp"
 
 namespace grainlab {
 
@@ -44,6 +45,49 @@ Mat3 fit_displacement_gradient(const std::vector<Vec3>& x_ref, const std::vector
 }
 
 namespace {
+
+// Measurement-based stress (tension positive) of the grains whose centres are in the region:
+// sigma = (1 - n) / (sum of their volumes) x sum over them and their contacts of
+// (x_c - x_p) (x) F_c, F_c the contact force on the grain, n the region's porosity (seed 000,
+// Table 8: PFC's measurement stress).
+Mat3 region_stress(const System& sys, const std::vector<char>& member, Real porosity) {
+  const auto& P = sys.particles;
+  Mat3 sum = Mat3::Zero();
+  Real vol = 0.0;
+  for (std::size_t i = 0; i < P.size(); ++i)
+    if (member[i]) vol += grain_volume(P.radius[i], sys.dim);
+  auto add = [&](std::uint32_t p, const Vec3& xc, const Vec3& f) {
+    if (member[p]) sum += (xc - P.x[p]) * f.transpose();
+  };
+  for (const PairRecord& c : sys.active_pairs()) {
+    const Vec3 xj = P.x[c.j] + sys.pair_shift(c.pair);
+    const Vec3 d = xj - P.x[c.i];
+    const Real dist = d.norm();
+    const Vec3 n = d / dist;
+    const Real overlap = P.radius[c.i] + P.radius[c.j] - dist;
+    const Vec3 xc = P.x[c.i] + (P.radius[c.i] - 0.5 * overlap) * n;
+    add(c.j, xc - sys.pair_shift(c.pair), c.force);
+    add(c.i, xc, -c.force);
+  }
+  visit_interfaces(sys.interfaces, [&](const auto& set) {
+    for (std::size_t k = 0; k < set.size(); ++k) {
+      if (set.state[k].flags & kInterfaceDead) continue;
+      const std::uint32_t i = set.links.i[k], j = set.links.j[k];
+      const Vec3 shift = sys.interface_shift(k);
+      const Vec3 d = P.x[j] + shift - P.x[i];
+      const Real dist = d.norm();
+      const Vec3 n = d / dist;
+      const Real gap = dist - P.radius[i] - P.radius[j];
+      const Vec3 xc = P.x[i] + (P.radius[i] + 0.5 * gap) * n;
+      add(i, xc, set.f[k]);
+      add(j, xc - shift, -set.f[k]);
+    }
+  });
+  for (const WallContacts& wc : sys.wall_contacts())
+    for (std::size_t e = 0; e < wc.idx.size(); ++e)
+      if (wc.active[e]) add(wc.idx[e], wc.c[e], wc.f[e]);
+  return vol > 0 ? Mat3((1.0 - porosity) / vol * sum) : Mat3(Mat3::Zero());
+}
 
 struct Setup {
   int shape = 0;          // specimen shape: 0 cuboid / rectangle, 1 cylinder
@@ -113,7 +157,7 @@ Measure measure(const System& sys, const Setup& st, int dim) {
 Real servo(const System& sys, std::size_t w, Real area, Real sigma, Real target, Real kn, Real vlim) {
   const int nc = wall_contacts_of(sys, w);
   if (nc == 0) return target > 0 ? vlim : 0.0;
-  const Real gain = 0.2 * area / (kn * nc * sys.integration.dt);
+  const Real gain = 0.5 * area / (kn * nc * sys.integration.dt);  // PFC servo, relaxation factor 0.5
   return std::clamp(gain * (target - sigma), -vlim, vlim);
 }
 
@@ -294,14 +338,43 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   }
   std::vector<Vec3> x_ref;
   for (std::size_t i : members) x_ref.push_back(sys.particles.x[i]);
+  std::vector<char> member(sys.particles.size(), 0);
+  for (std::size_t i : members) member[i] = 1;
+  // The measurement region's porosity (for the measurement stress), at the start of loading.
+  Real region_porosity = 0.0;
+  {
+    const Vec3 c = 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point);
+    const Real inset_l = meta["vessel"].value("mv_insetLFac", 0.8), inset_d = meta["vessel"].value("mv_insetDFac", 0.8);
+    Region reg;
+    reg.dim = dim;
+    if (dim == 3 && st.shape == 1) {
+      reg.cylinder = true;
+      reg.center = c;
+      reg.radius = 0.5 * inset_d * m0.width;
+      reg.lo.z() = c.z() - 0.5 * inset_l * m0.h;
+      reg.hi.z() = c.z() + 0.5 * inset_l * m0.h;
+    } else {
+      for (int a = 0; a < dim; ++a) {
+        const Real ext = a == ax ? inset_l * m0.h : inset_d * (a == 0 ? m0.width : m0.depth);
+        reg.lo[a] = c[a] - 0.5 * ext;
+        reg.hi[a] = c[a] + 0.5 * ext;
+      }
+      if (dim == 2) {
+        reg.lo.z() = -0.5;
+        reg.hi.z() = 0.5;
+      }
+    }
+    region_porosity = measure_region(reg, sys, sys.contacts_per_particle()).porosity;
+  }
   std::vector<Vec3> x_now(members.size());
-  auto radial_strain = [&](Real& volumetric) {
+  // Measurement-based strains of the grains in the measurement region (compression positive,
+  // from the small-strain tensor sym(G), tension positive).
+  auto region_strain = [&](Real& axial, Real& volumetric) {
     for (std::size_t k = 0; k < members.size(); ++k) x_now[k] = sys.particles.x[members[k]];
     const Mat3 G = fit_displacement_gradient(x_ref, x_now, dim);
-    // Compression positive (reported), from the small-strain tensor sym(G) (tension positive).
-    const Real er = dim == 3 ? -0.5 * (G(0, 0) + G(1, 1)) : -G(0, 0);
+    axial = -G(ax, ax);
     volumetric = -(G.trace());
-    return er;
+    return dim == 3 ? -0.5 * (G(0, 0) + G(1, 1)) : -G(0, 0);
   };
 
   const Real v_platen = 0.5 * ct.e_rate * h_ref;
@@ -309,6 +382,8 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   struct Row {
     Real ea, er, ev, sa, sr, sd, ratio;
     std::size_t cracks;
+    Real ea_m, er_m;  // measurement-based axial and radial strain
+    Real sd_m;        // measurement-based deviator stress (compression positive)
   };
   std::vector<Row> rows;
   Real peak = 0.0, peak_strain = 0.0;
@@ -343,8 +418,9 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     const bool sample = (k + 1) % std::max<std::int64_t>(1, sc.history_every) == 0;
     if (!sample) continue;
     const Measure m = measure(sys, st, dim);
-    Real ev = 0.0;
-    Real er = radial_strain(ev);
+    Real ev = 0.0, ea_m = 0.0;
+    Real er = region_strain(ea_m, ev);
+    const Real er_m = er;
     if (!st.radial.empty() && ct.test_type != 1) {
       const Real w_now = m.width;
       er = (m0.width - w_now) / m0.width;  // wall-based radial strain
@@ -362,7 +438,12 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     const Real ratio = sys.equilibrium_ratio();
     ratio_sum += ratio;
     ++ratio_n;
-    rows.push_back({ea, er, ev, m.sigma_a, m.sigma_r, sd, ratio, cracks_t + cracks_s});
+    const Mat3 sm = region_stress(sys, member, region_porosity);
+    Real sr_m = 0.0;
+    for (int a = 0; a < dim; ++a)
+      if (a != ax) sr_m += -sm(a, a) / (dim - 1);
+    const Real sd_m = -sm(ax, ax) - sr_m;
+    rows.push_back({ea, er, ev, m.sigma_a, m.sigma_r, sd, ratio, cracks_t + cracks_s, ea_m, er_m, sd_m});
     out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{}", sys.step, sys.time, ea, er,
                                 ev, m.sigma_a, m.sigma_r, sd, (m.sigma_a + (dim == 3 ? 2.0 : 1.0) * m.sigma_r) / (dim == 3 ? 3.0 : 2.0),
                                 ratio, cracks_t, cracks_s));
@@ -405,16 +486,18 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   if (progress) std::fprintf(stderr, "\n");
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
 
-  // Young's modulus and Poisson's ratio: least-squares slopes of sigma_a and eps_r against eps_a
-  // over the loading curve between 25% and 50% of the peak deviator stress, before the peak.
+  // Young's modulus and Poisson's ratio: least-squares slopes of the deviator stress and of the
+  // radial strain against the axial strain, all measurement-based (the grains of the measurement
+  // region, away from the platens and the free faces), over the loading curve between 25% and 50%
+  // of the peak (wall-based) deviator stress, before the peak.
   Real E = 0.0, nu = 0.0;
   {
     std::vector<Real> x, ys, yr;
     for (std::size_t r = 0; r <= peak_row && r < rows.size(); ++r)
       if (rows[r].sd >= 0.25 * peak && rows[r].sd <= 0.5 * peak) {
-        x.push_back(rows[r].ea);
-        ys.push_back(rows[r].sd);
-        yr.push_back(rows[r].er);
+        x.push_back(rows[r].ea_m);
+        ys.push_back(rows[r].sd_m);
+        yr.push_back(rows[r].er_m);
       }
     auto slope = [](const std::vector<Real>& a, const std::vector<Real>& b) {
       const Real n = static_cast<Real>(a.size());
@@ -461,7 +544,9 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   s["axial_strain_at_peak"] = peak_strain;
   s["young_modulus_Pa"] = E;
   s["poisson_ratio"] = nu;
-  s["modulus_range"] = "secant slope between 25% and 50% of the peak deviator stress";
+  s["modulus_range"] = "least-squares slope between 25% and 50% of the peak deviator stress; measurement-based stress and strains";
+  s["measurement_region_grains"] = members.size();
+  s["measurement_region_porosity"] = region_porosity;
   if (!stages.empty()) s["resilient_modulus_Pa"] = resilient;
   s["crack_initiation_stress_Pa"] = crack_init;
   s["cracks_tensile"] = cracks_t;
