@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/error.hpp"
 #include "genesis/material.hpp"
 #include "io/scenario.hpp"
 #include "io/specimen.hpp"
@@ -19,6 +20,32 @@ namespace grainlab {
 namespace {
 
 namespace fs = std::filesystem;
+
+TEST(Compression, BadTestParametersAreRejectedNamingTheKey) {
+  const std::string dir = fs::temp_directory_path().string();
+  const std::string spec = dir + "/grainlab_ct_dummy.specimen.json";
+  {
+    std::ofstream(spec) << "{}";
+  }
+  auto msg = [&](const std::string& body) {
+    try {
+      parse_scenario("[scenario]\ndimension = 2\n" + body, dir + "/ct.toml");
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string ok = "[specimen]\nfile = \"grainlab_ct_dummy.specimen.json\"\n[compression]\nct_eRate = 0.1\n";
+  EXPECT_EQ(msg(ok), "");
+  EXPECT_NE(msg("[specimen]\nfile = \"grainlab_ct_dummy.specimen.json\"\n[compression]\nct_testType = 0\nct_eRate = 0.1\n").find("compression.ct_Pc"), std::string::npos);
+  EXPECT_NE(msg("[specimen]\nfile = \"grainlab_ct_dummy.specimen.json\"\n[compression]\nct_Pc = 1e6\nct_eRate = 0.1\n").find("compression.ct_Pc"), std::string::npos);
+  EXPECT_NE(msg("[specimen]\nfile = \"grainlab_ct_dummy.specimen.json\"\n[compression]\n").find("compression.ct_eRate"), std::string::npos);
+  EXPECT_NE(msg("[specimen]\nfile = \"grainlab_ct_dummy.specimen.json\"\n[compression]\nct_eRate = 0.1\nct_loadFac = 1.0\n").find("compression.ct_loadFac"), std::string::npos);
+  EXPECT_NE(msg("[specimen]\nfile = \"missing.json\"\n[compression]\nct_eRate = 0.1\n").find("specimen.file"), std::string::npos);
+  EXPECT_NE(msg("[specimen]\nfile = \"grainlab_ct_dummy.specimen.json\"\ngenesis = \"x.toml\"\n[compression]\nct_eRate = 0.1\n").find("exactly one"), std::string::npos);
+  EXPECT_NE(msg("[specimen]\nfile = \"grainlab_ct_dummy.specimen.json\"\n[compression]\nct_eRate = 0.1\nct_loadCode = 1\n").find("compression.ct_stages"), std::string::npos);
+  fs::remove(spec);
+}
 
 TEST(Compression, DisplacementGradientFitRecoversAnAffineField) {
   Mat3 G;

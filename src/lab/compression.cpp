@@ -426,15 +426,6 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
       er = (m0.width - w_now) / m0.width;  // wall-based radial strain
     }
     const Real sd = m.sigma_a - m.sigma_r;
-    if (std::getenv("GRAINLAB_DEBUG")) {
-      Real fmax = 0; std::size_t nb = 0, nd = 0;
-      visit_interfaces(sys.interfaces, [&](const auto& set) {
-        using Law = typename std::decay_t<decltype(set)>::LawType;
-        for (std::size_t q = 0; q < set.size(); ++q) { fmax = std::max(fmax, set.f[q].norm()); nb += Law::bonded(set.state[q]); nd += (set.state[q].flags & kInterfaceDead) ? 1 : 0; }
-      });
-      std::fprintf(stderr, "dbg ea %.4g sd %.4g fmax %.4g bonded %zu dead %zu platen forces %.4g %.4g contacts %d %d\n", ea, sd, fmax, nb, nd,
-                   wall_normal_force(sys, st.platen[0]), wall_normal_force(sys, st.platen[1]), wall_contacts_of(sys, st.platen[0]), wall_contacts_of(sys, st.platen[1]));
-    }
     const Real ratio = sys.equilibrium_ratio();
     ratio_sum += ratio;
     ++ratio_n;
