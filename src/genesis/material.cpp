@@ -54,14 +54,7 @@ Real vessel_volume(int shape, const Vec3& s, int dim) {
 void make_walls(System& sys, Vessel& ves, const WallMaterial& wm) {
   const Vec3 s = nominal_size(ves.spec, ves.dim);
   auto plane = [&](const Vec3& p, const Vec3& n, int g, const char* name) {
-    Wall w;
-    w.name = name;
-    w.gid = static_cast<Gid>(sys.walls.size());
-    w.type = WallType::Plane;
-    w.point = p;
-    w.normal = n;
-    w.material = wm;
-    sys.walls.push_back(w);
+    sys.walls.push_back(Wall::plane(name, static_cast<Gid>(sys.walls.size()), p, n, wm));
     ves.group.push_back(g);
   };
   const int shape = ves.shape();

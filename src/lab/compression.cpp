@@ -186,14 +186,7 @@ Setup make_walls(System& sys, const nlohmann::json& vessel, int test_type, const
   }
   const WallMaterial wm{st.emod, 1.0, 0.0, 0.0, 0.0};
   auto plane = [&](const Vec3& p, const Vec3& n, const char* name) {
-    Wall w;
-    w.name = name;
-    w.gid = static_cast<Gid>(sys.walls.size());
-    w.type = WallType::Plane;
-    w.point = p;
-    w.normal = n;
-    w.material = wm;
-    sys.walls.push_back(w);
+    sys.walls.push_back(Wall::plane(name, static_cast<Gid>(sys.walls.size()), p, n, wm));
     return sys.walls.size() - 1;
   };
   sys.walls.clear();

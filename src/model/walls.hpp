@@ -14,6 +14,7 @@
 //  - Sphere (3D): the inner surface of a sphere of `radius` about `point`; particles live inside.
 //    Its radius may change at `radial_velocity` (the spherical material vessel).
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/types.hpp"
@@ -51,6 +52,18 @@ struct Wall {
   Vec3 moment = Vec3::Zero();
 
   void advance(Real dt);
+
+  // A plane wall through `point` with unit `normal` (towards the particles).
+  static Wall plane(std::string name, Gid gid, const Vec3& point, const Vec3& normal, const WallMaterial& m) {
+    Wall w;
+    w.name = std::move(name);
+    w.gid = gid;
+    w.type = WallType::Plane;
+    w.point = point;
+    w.normal = normal;
+    w.material = m;
+    return w;
+  }
 
   // Nearest contact geometry of a sphere centred at x: returns the signed distance from the wall
   // surface to x along `n` (n points from the wall towards the particle) and the velocity of the
