@@ -214,7 +214,7 @@ std::vector<std::vector<std::string>> read_csv(const std::string& path) {
 }
 
 nlohmann::json run_test(const std::string& body, const std::string& out) {
-  const std::string text = fmt::format("[scenario]\nname = \"ct\"\ndimension = 2\n[specimen]\nfile = \"{}\"\n{}\n[output]\nhistory_every = 100\nsnapshots = false\nreport = false\n",
+  const std::string text = fmt::format("[scenario]\nname = \"ct\"\ndimension = 2\n[specimen]\nfile = \"{}\"\n{}\n[output]\nhistory_every = 100\nreport = false\n",
                                        small_specimen(), body);
   const Scenario sc = parse_scenario(text, "ct.toml");
   RunOptions o;
@@ -261,7 +261,13 @@ TEST(Compression, LoadingStopsAtTheFirstSampleBelowAlphaOfThePeak) {
   EXPECT_LE(std::stod(rows.back()[col]), 0.9 * peak);
   EXPECT_GT(s["cracks_tensile"].get<std::size_t>(), 0u);
   // Cracks are in breaks.csv, one row each.
-  EXPECT_EQ(read_csv(out + "/breaks.csv").size() - 1, s["cracks_tensile"].get<std::size_t>() + s["cracks_shear"].get<std::size_t>());
+  const std::size_t cracks = s["cracks_tensile"].get<std::size_t>() + s["cracks_shear"].get<std::size_t>();
+  EXPECT_EQ(read_csv(out + "/breaks.csv").size() - 1, cracks);
+  // And in snapshots/cracks.vtu, one segment each (2D).
+  std::ifstream vtu(out + "/snapshots/cracks.vtu", std::ios::binary);
+  const std::string text((std::istreambuf_iterator<char>(vtu)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find(fmt::format("NumberOfCells=\"{}\"", cracks)), std::string::npos);
+  EXPECT_NE(text.find(fmt::format("NumberOfPoints=\"{}\"", 2 * cracks)), std::string::npos);
   fs::remove_all(out);
 }
 

@@ -313,4 +313,41 @@ void PvdSeries::add(double time, const std::vector<std::string>& files) {
   write_file_atomic(path_, xml);
 }
 
+void write_cracks_vtu(const std::string& path, int dim, const std::vector<CrackShape>& cracks) {
+  VtuDocument doc;
+  std::vector<double> xyz, time;
+  std::vector<std::int64_t> conn, offs;
+  std::vector<std::uint8_t> types, mode, law;
+  const int sides = 12;
+  for (const CrackShape& c : cracks) {
+    const std::int64_t first = static_cast<std::int64_t>(xyz.size() / 3);
+    if (dim == 2) {
+      const Vec3 t(-c.n.y(), c.n.x(), 0.0);
+      put3(xyz, c.x - c.size * t);
+      put3(xyz, c.x + c.size * t);
+      conn.push_back(first);
+      conn.push_back(first + 1);
+      types.push_back(3);  // VTK_LINE
+    } else {
+      const Vec3 t1 = c.n.unitOrthogonal(), t2 = c.n.cross(t1);
+      for (int k = 0; k < sides; ++k) {
+        const Real a = 2.0 * kPi * k / sides;
+        put3(xyz, c.x + c.size * (std::cos(a) * t1 + std::sin(a) * t2));
+        conn.push_back(first + k);
+      }
+      types.push_back(7);  // VTK_POLYGON
+    }
+    offs.push_back(static_cast<std::int64_t>(conn.size()));
+    mode.push_back(c.mode);
+    law.push_back(c.law);
+    time.push_back(c.time);
+  }
+  doc.set_points(xyz);
+  doc.set_cells(conn, offs, types);
+  doc.cell_array("failure_mode", "UInt8", 1, mode.data(), mode.size());
+  doc.cell_array("law", "UInt8", 1, law.data(), law.size());
+  doc.cell_array("time", "Float64", 1, time.data(), time.size() * sizeof(double));
+  write_file_atomic(path, doc.str());
+}
+
 }  // namespace grainlab

@@ -16,6 +16,19 @@ namespace grainlab {
 std::vector<std::string> write_snapshot(const System& sys, const std::string& folder, std::int64_t index,
                                         const std::vector<int>* crack_label = nullptr);
 
+// A crack for display: a disk (3D) or a segment (2D) centred at the contact point x, normal n,
+// radius (half-length) `size`; mode 1 tensile, 2 shear (seed 000, crack-monitoring package).
+struct CrackShape {
+  Vec3 x, n;
+  Real size;
+  std::uint8_t mode;
+  std::uint8_t law;  // 0 contact bond, 1 parallel bond, 2 soft bond, 3 flat joint
+  Real time;
+};
+// Writes the cracks as one .vtu: 3D disks as 12-sided polygons, 2D segments as lines, with cell
+// arrays failure_mode, law and time (color by failure_mode to see tensile and shear cracks).
+void write_cracks_vtu(const std::string& path, int dim, const std::vector<CrackShape>& cracks);
+
 // Keeps the .pvd series of a run; every add() rewrites the .pvd atomically.
 class PvdSeries {
  public:

@@ -10,6 +10,7 @@
 
 #include "core/error.hpp"
 #include "io/specimen.hpp"
+#include "io/vtu.hpp"
 #include "lab/genesis_run.hpp"
 #include "lab/outputs.hpp"
 #include "measure/regions.hpp"
@@ -268,6 +269,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
   std::size_t cracks_t = 0, cracks_s = 0;
   std::string break_rows;
+  std::vector<CrackShape> crack_shapes;
   auto collect_breaks = [&](Real axial_strain) {
     for (const InterfaceBreak& b : sys.interface_breaks()) {
       (b.mode == kInterfaceBrokeTension ? cracks_t : cracks_s)++;
@@ -281,6 +283,11 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
         const Vec3 x0 = 0.5 * (sys.particles.x0[i] + sys.particles.x0[j]);
         Real size = std::min(sys.particles.radius[i], sys.particles.radius[j]);
         if constexpr (std::is_same_v<Law, FlatJoint>) size = set.state[b.entry].rbar;
+        std::uint8_t law = 0;
+        if constexpr (std::is_same_v<Law, ParallelBond>) law = 1;
+        if constexpr (std::is_same_v<Law, SoftBond>) law = 2;
+        if constexpr (std::is_same_v<Law, FlatJoint>) law = 3;
+        crack_shapes.push_back({xc, n, size, static_cast<std::uint8_t>(b.mode == kInterfaceBrokeTension ? 1 : 2), law, b.time});
         break_rows += fmt::format("{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{},{},{:.6g},{:.6g}\n", b.step, b.time,
                                   xc.x(), xc.y(), xc.z(), x0.x(), x0.y(), x0.z(), Law::kName,
                                   b.mode == kInterfaceBrokeTension ? "tensile" : "shear", size, axial_strain);
@@ -557,7 +564,11 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
                                                   {"bond_coordination_number", genesis_summary["bond_coordination_number"]},
                                                   {"genesis_time_s", genesis_summary["genesis_time_s"]}};
   add_timing(s, loop_s, k + 1, sys.particles.size(), t_begin);
-  if (opt.write_outputs) out.snapshot(sys);
+  if (opt.write_outputs) {
+    out.snapshot(sys);
+    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", dim, crack_shapes);
+    s["crack_file"] = "snapshots/cracks.vtu";
+  }
   out.finish(s, sc);
   if (final_state) *final_state = std::move(sys);
   return s;
