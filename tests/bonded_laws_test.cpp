@@ -242,6 +242,30 @@ TEST(ContactBond, BreaksInTensionAtTAAndInShearAtSA) {
   }
 }
 
+// A bond installed with an overlap (g_r < 0) that breaks keeps its pair, carrying nothing, while
+// the grains still overlap: handing the pair to the pair law then would push them apart with the
+// installation overlap. It is removed only once the grains are apart.
+TEST(ContactBond, BrokenBondInstalledWithAnOverlapKeepsItsPairUntilTheGrainsSeparate) {
+  Drive<ContactBond> d;
+  d.p = ContactBond::Params{{1e9, 1.5, 0.4}};
+  d.x = 2e-3 - 2e-6;  // installed overlapping by 2 um
+  d.s.lin.gr = -2e-6;
+  d.s.tens_force = 1.0;  // N: breaks at once in tension
+  d.s.shear_force = 1e9;
+  d.s.flags = kInterfaceBonded;
+  Real peak;
+  ASSERT_GT(d.until_break(Vec3(1e-3, 0, 0), Vec3::Zero(), [](const InterfaceResult& r) { return -r.force.x(); }, peak), 0);
+  // Still overlapping (g_s between g_r and 0): kept, no force.
+  for (int k = 0; k < 1000 && d.x < 2e-3 - 1e-9; ++k) {
+    const InterfaceResult r = d.step(Vec3(1e-3, 0, 0), Vec3::Zero());
+    EXPECT_EQ(r.force.norm(), 0.0);
+    EXPECT_FALSE(d.s.flags & kInterfaceDead) << "gap " << d.x - 2e-3;
+  }
+  d.x = 2e-3 + 1e-9;
+  d.step(Vec3(1e-3, 0, 0), Vec3::Zero());
+  EXPECT_TRUE(d.s.flags & kInterfaceDead);
+}
+
 SoftBond::Params sb_params(Real soft, Real cut) {
   SoftBond::Params p;
   p.emod = 2e9;

@@ -16,7 +16,7 @@
 //   bond breaks in tension when sigma_s <= gamma sigma_c: zeta = 0 or gamma = 1 is a brittle
 //   break at sigma_c (no softening), gamma = 0 softens all the way to zero stress. It breaks in
 //   shear when |Fs| / A + beta |Mt| R / J >= c - (Fn / A) tan(phi), Fn the carried normal force.
-// Unbonded (after a break): compression only, Fn = kn A (g_r - g_s) while g_s <= g_r, and the
+// Unbonded (after a break): compression only, Fn = kn A (g_r - g_s) while g_s < g_r, and the
 //   shear force, bending and twisting moments capped by friction:
 //     |Fs| <= mu Fn,  |Mb| <= lambda_b mu R Fn,  |Mt| <= lambda_t mu R Fn.
 // At the break the bond's shear force and moments are cleared and the contact continues from the
