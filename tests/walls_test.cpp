@@ -171,3 +171,26 @@ ratio_limit = 1.0e-3
   EXPECT_NEAR(s.walls[1].force.y(), 0.0, 1e-12 * weight);
   EXPECT_NEAR(s.walls[1].force.x() + s.walls[2].force.x(), 0.0, 0.01 * weight);
 }
+
+namespace grainlab {
+namespace {
+
+TEST(Walls, AFinitePlatenTouchesOnlyGrainsWhoseCentresProjectInsideIt) {
+  Wall w = Wall::plane("platen", 0, Vec3(0, 0, 0), Vec3::UnitY(), WallMaterial{1e9, 1, 0, 0, 0});
+  w.tangent = Vec3::UnitX();
+  w.half_width = 1.0;
+  w.half_depth = 0.5;
+  Real d;
+  Vec3 n, vs;
+  EXPECT_TRUE(w.nearest(Vec3(0.9, 0.1, 0.4), d, n, vs));
+  EXPECT_DOUBLE_EQ(d, 0.1);
+  EXPECT_FALSE(w.nearest(Vec3(1.1, 0.1, 0.0), d, n, vs));   // beyond the width (x)
+  EXPECT_FALSE(w.nearest(Vec3(0.0, 0.1, -0.6), d, n, vs));  // beyond the depth (z = normal x tangent, sign aside)
+  EXPECT_TRUE(w.nearest(Vec3(1.1, 0.1, 0.0), d, n, vs, false));  // the neighbour search still sees it
+  w.half_width = 0.0;
+  w.half_depth = 0.0;
+  EXPECT_TRUE(w.nearest(Vec3(100.0, 0.1, 100.0), d, n, vs));  // unbounded
+}
+
+}  // namespace
+}  // namespace grainlab

@@ -225,16 +225,19 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
       if (w.type == WallType::Segment) {
         cell({point(w.p1), point(w.p2)}, 3, w);
       } else if (w.type == WallType::Plane) {
-        // The patch is centred on the projection of the domain centre onto the plane.
-        const Vec3 base = sys.box.center() - (sys.box.center() - w.point).dot(w.normal) * w.normal;
+        // The patch is centred on the projection of the domain centre onto the plane (on the
+        // wall's point for a finite platen, drawn at its width and depth).
+        const bool finite = w.half_width > 0;
+        const Vec3 base = finite ? w.point : Vec3(sys.box.center() - (sys.box.center() - w.point).dot(w.normal) * w.normal);
         if (sys.dim == 2) {
           const Vec3 t(-w.normal.y(), w.normal.x(), 0.0);
-          cell({point(base - 0.5 * size * t), point(base + 0.5 * size * t)}, 3, w);
+          const Real h = finite ? w.half_width : 0.5 * size;
+          cell({point(base - h * t), point(base + h * t)}, 3, w);
         } else {
-          const Vec3 t1 = w.normal.unitOrthogonal(), t2 = w.normal.cross(t1);
-          const Real h = 0.5 * size;
-          cell({point(base - h * t1 - h * t2), point(base + h * t1 - h * t2), point(base + h * t1 + h * t2),
-                point(base - h * t1 + h * t2)},
+          const Vec3 t1 = finite ? w.tangent : w.normal.unitOrthogonal(), t2 = w.normal.cross(t1);
+          const Real h1 = finite ? w.half_width : 0.5 * size, h2 = w.half_depth > 0 ? w.half_depth : 0.5 * size;
+          cell({point(base - h1 * t1 - h2 * t2), point(base + h1 * t1 - h2 * t2), point(base + h1 * t1 + h2 * t2),
+                point(base - h1 * t1 + h2 * t2)},
                9, w);  // VTK_QUAD
         }
       } else if (w.type == WallType::Sphere) {

@@ -16,8 +16,11 @@ bool Wall::nearest(const Vec3& x, Real& distance, Vec3& n, Vec3& surface_velocit
   switch (type) {
     case WallType::Plane: {
       n = normal;
-      distance = (x - point).dot(normal);
+      const Vec3 rel = x - point;
+      distance = rel.dot(normal);
       surface_velocity = velocity;
+      if (clip_extent && half_width > 0 && std::abs(rel.dot(tangent)) > half_width) return false;
+      if (clip_extent && half_depth > 0 && std::abs(rel.dot(normal.cross(tangent))) > half_depth) return false;
       return true;
     }
     case WallType::Segment: {

@@ -5,7 +5,10 @@
 // stiffness ratio and friction (frictionless by default).
 //
 //  - Plane: an infinite plane through `point` with unit `normal`; particles live on the side the
-//    normal points to (a half-space boundary). In 2D it is an infinite line.
+//    normal points to (a half-space boundary). In 2D it is an infinite line. A plane may be made
+//    finite (a platen of width w and depth d): half_width > 0 bounds it along the unit `tangent`,
+//    half_depth > 0 along normal x tangent; a grain touches it only while its centre projects
+//    inside that rectangle (strip in 2D).
 //  - Segment (2D): the segment p1-p2, two-sided; contact with the nearest point of the segment,
 //    end points included.
 //  - Cylinder (3D): the inner surface of a circular cylinder of `radius` about the axis through
@@ -42,6 +45,9 @@ struct Wall {
   Vec3 axis = Vec3::UnitZ();   // cylinder axis (unit)
   Real radius = 0.0;           // cylinder or sphere radius (m)
   Real height = 0.0;           // cylinder length along the axis (m); 0 = infinite
+  Vec3 tangent = Vec3::UnitX();  // plane: in-plane direction of the width
+  Real half_width = 0.0;       // plane: half extent along tangent (m); 0 = unbounded
+  Real half_depth = 0.0;       // plane: half extent along normal x tangent (m); 0 = unbounded
   Vec3 velocity = Vec3::Zero();      // translation velocity (m/s)
   Real radial_velocity = 0.0;        // cylinder, sphere: d(radius)/dt (m/s)
   WallMaterial material;

@@ -993,15 +993,27 @@ std::vector<std::uint32_t> System::contacts_per_particle() const {
   return c;
 }
 
-Real System::equilibrium_ratio() const {
+Real System::mean_unbalanced_force() const {
   const std::size_t n = particles.size();
   Real sum_unbal = 0.0;
   std::size_t free = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    if (particles.inv_mass[i] <= 0.0 || (particles.fix[i] & kFixVelocity) == kFixVelocity) continue;
-    sum_unbal += particles.f[i].norm();
+    const std::uint8_t fx = particles.fix[i];
+    if (particles.inv_mass[i] <= 0.0 || (fx & kFixVelocity) == kFixVelocity) continue;
+    if (fx & kFixVelocity) {  // only the free components are unbalanced
+      Vec3 f = particles.f[i];
+      for (int a = 0; a < 3; ++a)
+        if (fx & (1u << a)) f[a] = 0.0;
+      sum_unbal += f.norm();
+    } else {
+      sum_unbal += particles.f[i].norm();
+    }
     ++free;
   }
+  return free ? sum_unbal / static_cast<Real>(free) : 0.0;
+}
+
+Real System::mean_contact_force() const {
   Real sum_contact = 0.0;
   std::size_t contacts = 0;
   std::visit(
@@ -1031,9 +1043,13 @@ Real System::equilibrium_ratio() const {
         sum_contact += wc.f[e].norm();
         ++contacts;
       }
-  const Real mean_unbal = free ? sum_unbal / free : 0.0;
-  if (contacts == 0 || sum_contact == 0.0) return mean_unbal > 0 ? std::numeric_limits<Real>::infinity() : 0.0;
-  return mean_unbal / (sum_contact / contacts);
+  return contacts ? sum_contact / static_cast<Real>(contacts) : 0.0;
+}
+
+Real System::equilibrium_ratio() const {
+  const Real mean_unbal = mean_unbalanced_force(), mean_contact = mean_contact_force();
+  if (mean_contact == 0.0) return mean_unbal > 0 ? std::numeric_limits<Real>::infinity() : 0.0;
+  return mean_unbal / mean_contact;
 }
 
 std::vector<PairRecord> System::active_pairs() const {

@@ -173,6 +173,10 @@ class System {
   // PFC's mechanical ratio: mean unbalanced force over free particles divided by the mean
   // interaction force over active contacts and intact bonds (0 when nothing moves or touches).
   Real equilibrium_ratio() const;
+  // Its two parts: the mean unbalanced force of the free particles, and the mean force of the
+  // contacts, bonds, interfaces and wall contacts (N; 2D: per unit thickness).
+  Real mean_unbalanced_force() const;
+  Real mean_contact_force() const;
   Vec3 linear_momentum() const;
   Vec3 angular_momentum() const;  // about the origin, orbital + spin
 
