@@ -15,9 +15,15 @@
 #include "io/specimen.hpp"
 #include "lab/compression.hpp"
 #include "lab/runner.hpp"
+#include "lab_helpers.hpp"
 
 namespace grainlab {
 namespace {
+
+using test::hexagonal_constants;
+using test::read_csv;
+using test::small_specimen;
+using test::write_lattice_specimen;
 
 namespace fs = std::filesystem;
 
@@ -61,67 +67,6 @@ TEST(Compression, DisplacementGradientFitRecoversAnAffineField) {
   EXPECT_LT((fit - G).norm(), 1e-12);
 }
 
-// A 2D hexagonal lattice of touching disks (rows along x), contact-bonded with strengths that
-// never break: under uniform strain every contact deforms affinely (one grain per cell, a centre
-// of symmetry: no grain rotates), so the plane stiffness is
-//   C_ijkl = (1/A) sum over the three bond directions n, length l = 2R, of
-//            l^2 [kn n_i n_j n_k n_l + ks (delta_ik n_j n_l - n_i n_j n_k n_l)]
-// with A = (sqrt(3)/2) l^2 (unit thickness), kn = E* (A_c = 2R, L = 2R), ks = kn / kappa*.
-void hexagonal_constants(Real kn, Real ks, Real& E, Real& nu) {
-  const Real l = 1.0;  // C does not depend on l in 2D (per unit thickness)
-  const Real area = 0.5 * std::sqrt(3.0) * l * l;
-  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();  // Voigt: xx, yy, xy (engineering shear)
-  for (int k = 0; k < 3; ++k) {
-    const Real a = k * kPi / 3.0;
-    const Eigen::Vector2d n(std::cos(a), std::sin(a));
-    auto c4 = [&](int i, int j, int p, int q) {
-      const Real d = (i == p) ? 1.0 : 0.0;
-      return l * l * (kn * n[i] * n[j] * n[p] * n[q] + ks * (d * n[j] * n[q] - n[i] * n[j] * n[p] * n[q])) / area;
-    };
-    const int vi[3][2] = {{0, 0}, {1, 1}, {0, 1}};
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) {
-        // Symmetrised over the strain indices (engineering shear strain gamma = 2 eps_xy).
-        const Real v = c < 2 ? c4(vi[r][0], vi[r][1], vi[c][0], vi[c][1])
-                             : 0.5 * (c4(vi[r][0], vi[r][1], 0, 1) + c4(vi[r][0], vi[r][1], 1, 0));
-        C(r, c) += v;
-      }
-  }
-  const Eigen::Matrix3d S = C.inverse();
-  E = 1.0 / S(1, 1);
-  nu = -S(0, 1) / S(1, 1);
-}
-
-std::string write_lattice_specimen(int nx, int ny, Real R, Real emod, Real krat) {
-  System s;
-  s.dim = 2;
-  s.box.dim = 2;
-  s.box.lo = Vec3(-1, -1, -0.5);
-  s.box.hi = Vec3(1, 1, 0.5);
-  Gid id = 0;
-  const Real l = 2.0 * R, h = std::sqrt(3.0) * R;
-  for (int j = 0; j < ny; ++j)
-    for (int i = 0; i < nx; ++i) {
-      const Real x = (i + 0.5 * (j % 2)) * l - 0.5 * nx * l, y = j * h - 0.5 * (ny - 1) * h;
-      s.particles.add(id++, Vec3(x, y, 0), R, 2650.0, 2);
-    }
-  s.integration.local_damping = 0.7;
-  s.neighbor.skin = 0.1 * R;
-  s.set_linear({emod, krat, 0.5, 0.0, 0.0});
-  s.build_neighbors();
-  MaterialSpec m;
-  m.type = MaterialType::ContactBonded;
-  m.linear = {emod, krat, 0.5};
-  m.igap = 1e-9 * R;
-  m.cb_tens = {1e15, 0};
-  m.cb_shear = {1e15, 0};
-  install_interfaces(s, m, 10000);
-  const std::string path = (fs::temp_directory_path() / "grainlab_hex_lattice.specimen.json").string();
-  write_specimen(path, s, {{"material", "hex"}, {"material_type", "contact-bonded"},
-                           {"vessel", {{"mv_shape", 0}, {"mv_emod", 20.0 * emod}, {"mv_insetLFac", 0.6}, {"mv_insetDFac", 0.6}}}});
-  return path;
-}
-
 TEST(Compression, HexagonalLatticeGivesTheAnalyticYoungModulusAndPoissonRatio) {
   const Real R = 1e-3, emod = 1e8, krat = 2.0;
   const std::string path = write_lattice_specimen(16, 30, R, emod, krat);
@@ -153,64 +98,6 @@ history_every = 100
   std::printf("hexagonal lattice: E = %.5g Pa (analytic %.5g), nu = %.4f (analytic %.4f)\n", s["young_modulus_Pa"].get<double>(), E,
               s["poisson_ratio"].get<double>(), nu);
   fs::remove(path);
-}
-
-// A small 2D SS_ContactBonded-like specimen, made once for the tests below.
-const std::string& small_specimen() {
-  static const std::string path = [] {
-    const std::string dir = (fs::temp_directory_path() / "grainlab_ct_specimen").string();
-    const std::string genesis = R"(
-[scenario]
-name = "ct_specimen"
-dimension = 2
-[material]
-cm_matType = 1
-cm_localDampFac = 0.7
-cm_densityCode = 1
-cm_densityVal = 1960.0
-cm_Dlo = [4.0e-3]
-cm_Dup = [6.0e-3]
-cbm_emod = 3.0e9
-cbm_krat = 1.5
-cbm_fric = 0.4
-cbm_tens_m = 1.0e6
-cbm_shears_m = 20.0e6
-lnm_emod = 3.0e9
-lnm_krat = 1.5
-lnm_fric = 0.4
-[vessel]
-mv_H = 50.0e-3
-mv_W = 30.0e-3
-mv_emod = 3.0e9
-[packing]
-pk_Pm = 30.0e6
-pk_procCode = 1
-pk_stepLimit = 200000
-[output]
-snapshots = false
-report = false
-)";
-    const Scenario g = parse_scenario(genesis, "ct_specimen.toml");
-    RunOptions o;
-    o.out_dir = dir;
-    const nlohmann::json s = run_scenario(g, o);
-    return dir + "/" + s["specimen_file"].get<std::string>();
-  }();
-  return path;
-}
-
-std::vector<std::vector<std::string>> read_csv(const std::string& path) {
-  std::ifstream in(path);
-  std::vector<std::vector<std::string>> rows;
-  std::string line;
-  while (std::getline(in, line)) {
-    std::vector<std::string> cells;
-    std::stringstream ss(line);
-    std::string c;
-    while (std::getline(ss, c, ',')) cells.push_back(c);
-    rows.push_back(cells);
-  }
-  return rows;
 }
 
 nlohmann::json run_test(const std::string& body, const std::string& out) {

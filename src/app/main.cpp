@@ -113,11 +113,21 @@ int main(int argc, char** argv) {
                     sc.triaxial ? sc.triaxial->mode.c_str() : "TXC", 2.6e3 * static_cast<double>(n.particles) / 1e9);
         return 0;
       }
-      if (sc.compression) {
-        const auto& c = *sc.compression;
-        std::printf("%s: valid; %s compression test at %g/s of the specimen %s\n", check_path.c_str(),
-                    c.test_type == 0 ? "confined" : c.test_type == 1 ? "unconfined" : "uniaxial-strain", c.e_rate,
-                    (c.genesis_file.empty() ? c.specimen_file : "made by " + c.genesis_file).c_str());
+      if (sc.specimen) {
+        const auto& src = *sc.specimen;
+        std::string test;
+        if (sc.compression) {
+          const auto& c = *sc.compression;
+          test = fmt::format("{} compression test at {}/s", c.test_type == 0 ? "confined" : c.test_type == 1 ? "unconfined" : "uniaxial-strain",
+                             c.e_rate);
+        } else if (sc.diametral) {
+          test = fmt::format("diametral-compression (Brazilian) test at {}/s", sc.diametral->e_rate);
+        } else {
+          test = fmt::format("direct-tension test at {}/s", sc.tension->e_rate);
+        }
+        std::printf("%s: valid; %s of the specimen %s%s\n", check_path.c_str(), test.c_str(),
+                    (src.genesis.empty() ? src.file : "made by " + src.genesis).c_str(),
+                    src.carve.shape.empty() ? "" : (", carved to a " + src.carve.shape).c_str());
         return 0;
       }
       if (sc.genesis) {

@@ -609,15 +609,25 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
 
   const bool spring = subtable(root, "spring_network") != nullptr;
   const bool genesis = subtable(root, "material") != nullptr;
-  const bool lab = subtable(root, "compression") != nullptr;
+  int lab_tests = 0;
+  const char* lab_name = "compression";
+  for (const char* t : {"compression", "diametral", "tension"})
+    if (subtable(root, t)) {
+      ++lab_tests;
+      lab_name = t;
+    }
+  const bool lab = lab_tests > 0;
+  if (lab_tests > 1)
+    val.error(&root, lab_name, "one lab test per scenario: give one of [compression], [diametral] and [tension]", false);
   if (lab) {
     for (const char* other : {"domain", "particles", "contact", "walls", "measure", "run", "spring_network", "triaxial", "material",
                               "vessel", "packing"})
       if (root.get(other))
-        val.error(root.get(other), other, "not used with [compression]: the test loads its specimen ([specimen]) and makes its platens", false);
-    if (!subtable(root, "specimen")) val.error(&root, "specimen", "missing; required ([specimen]) with [compression]", false);
+        val.error(root.get(other), other,
+                  fmt::format("not used with [{}]: the test loads its specimen ([specimen]) and makes its platens", lab_name), false);
+    if (!subtable(root, "specimen")) val.error(&root, "specimen", fmt::format("missing; required ([specimen]) with [{}]", lab_name), false);
   } else if (root.get("specimen")) {
-    val.error(root.get("specimen"), "specimen", "used only with a lab test ([compression])", false);
+    val.error(root.get("specimen"), "specimen", "used only with a lab test ([compression], [diametral] or [tension])", false);
   }
   if (lab) {
     // nothing else is required
@@ -871,41 +881,103 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   if (lab) {
     static const toml::table none;
     const toml::table& spt = subtable(root, "specimen") ? *subtable(root, "specimen") : none;
-    const toml::table& ctt = *subtable(root, "compression");
-    CompressionSpec c;
+    SpecimenSource src;
     const auto folder = std::filesystem::path(file).parent_path();
     const bool has_file = rd.has(spt, "specimen.file"), has_gen = rd.has(spt, "specimen.genesis");
     if (has_file == has_gen && subtable(root, "specimen"))
       val.error(&spt, "specimen", "give exactly one of specimen.file and specimen.genesis", false);
-    if (has_file) c.specimen_file = (folder / rd.str(spt, "specimen.file")).string();
-    if (has_gen) c.genesis_file = (folder / rd.str(spt, "specimen.genesis")).string();
-    for (const std::string& f : {c.specimen_file, c.genesis_file})
+    if (has_file) src.file = (folder / rd.str(spt, "specimen.file")).string();
+    if (has_gen) src.genesis = (folder / rd.str(spt, "specimen.genesis")).string();
+    for (const std::string& f : {src.file, src.genesis})
       if (!f.empty() && !std::filesystem::exists(f))
         rd.error(spt, has_file ? "specimen.file" : "specimen.genesis", has_file ? "specimen.file" : "specimen.genesis",
                  fmt::format("no such file: {}", f));
-    const std::string C = "compression.";
-    c.test_type = static_cast<int>(rd.integer(ctt, C + "ct_testType"));
-    c.Pc = rd.num(ctt, C + "ct_Pc");
-    c.e_rate = rd.num(ctt, C + "ct_eRate");
-    c.load_code = static_cast<int>(rd.integer(ctt, C + "ct_loadCode"));
-    c.load_fac = rd.num(ctt, C + "ct_loadFac");
-    c.PTol = rd.num(ctt, C + "ct_PTol");
-    c.ratio_limit = rd.num(ctt, C + "ct_ARatLimit");
-    c.step_limit = rd.integer(ctt, C + "ct_stepLimit");
-    c.v_limit = rd.num(ctt, C + "ct_vLimit");
-    c.stages = rd.list(ctt, C + "ct_stages");
-    c.max_strain = rd.num(ctt, C + "max_strain");
-    if (c.test_type == 0 && !rd.has(ctt, C + "ct_Pc"))
-      rd.error(ctt, C + "ct_testType", C + "ct_Pc", "missing; required for a confined test (ct_testType = 0)");
-    if (c.test_type != 0 && rd.has(ctt, C + "ct_Pc"))
-      rd.error(ctt, C + "ct_Pc", C + "ct_Pc", "applies to the confined test (ct_testType = 0)");
-    if (c.load_code == 1 && c.stages.empty())
-      rd.error(ctt, C + "ct_loadCode", C + "ct_stages", "missing; required for multi-stage loading (ct_loadCode = 1)");
-    if (c.load_code == 0 && !c.stages.empty())
-      rd.error(ctt, C + "ct_stages", C + "ct_stages", "applies to multi-stage loading (ct_loadCode = 1)");
-    for (Real st : c.stages)
-      if (st == 0.0) rd.error(ctt, C + "ct_stages", C + "ct_stages", "an axial-strain increment of 0 never ends");
-    s.compression = c;
+    const std::string S = "specimen.";
+    CarveSpec& cv = src.carve;
+    cv.shape = rd.str(spt, S + "carve");
+    if (cv.shape == "none") cv.shape.clear();
+    const bool shape_ok = cv.shape.empty() || (dim == 3 && (cv.shape == "cuboid" || cv.shape == "cylinder")) ||
+                          (dim == 2 && (cv.shape == "rectangle" || cv.shape == "disk"));
+    if (!shape_ok)
+      rd.error(spt, S + "carve", S + "carve",
+               dim == 3 ? "must be \"none\", \"cuboid\" or \"cylinder\" in 3D" : "must be \"none\", \"rectangle\" or \"disk\" in 2D");
+    cv.H = rd.num(spt, S + "carve_H");
+    cv.W = rd.num(spt, S + "carve_W");
+    cv.D = rd.num(spt, S + "carve_D");
+    if (rd.has(spt, S + "carve_center")) cv.center = rd.vec(spt, S + "carve_center");
+    if (!cv.shape.empty()) {
+      if (!rd.has(spt, S + "carve_W")) rd.error(spt, S + "carve", S + "carve_W", "missing; required to carve (the width, or diameter)");
+      if (cv.shape != "disk" && !rd.has(spt, S + "carve_H"))
+        rd.error(spt, S + "carve", S + "carve_H", "missing; required to carve a " + cv.shape);
+      if (cv.shape == "cuboid" && !rd.has(spt, S + "carve_D")) rd.error(spt, S + "carve", S + "carve_D", "missing; required to carve a cuboid");
+      if (cv.shape != "cuboid" && rd.has(spt, S + "carve_D"))
+        rd.error(spt, S + "carve_D", S + "carve_D", "applies to a cuboid (the depth along y)");
+      if (cv.shape == "disk" && rd.has(spt, S + "carve_H"))
+        rd.error(spt, S + "carve_H", S + "carve_H", "does not apply to a disk (its diameter is carve_W)");
+    } else {
+      for (const char* k : {"carve_H", "carve_W", "carve_D", "carve_center"})
+        if (rd.has(spt, S + k)) rd.error(spt, S + k, S + k, "applies only when specimen.carve names a shape");
+    }
+    s.specimen = src;
+    auto stages_check = [&](const toml::table& t, const std::string& P, int load_code, const std::vector<Real>& stages) {
+      if (load_code == 1 && stages.empty())
+        rd.error(t, P + "loadCode", P + "stages", "missing; required for multi-stage loading (loadCode = 1)");
+      if (load_code == 0 && !stages.empty()) rd.error(t, P + "stages", P + "stages", "applies to multi-stage loading (loadCode = 1)");
+      for (Real st : stages)
+        if (st == 0.0) rd.error(t, P + "stages", P + "stages", "an axial-strain increment of 0 never ends");
+    };
+    if (const toml::table* ctp = subtable(root, "compression")) {
+      const toml::table& ctt = *ctp;
+      CompressionSpec c;
+      const std::string C = "compression.";
+      c.test_type = static_cast<int>(rd.integer(ctt, C + "ct_testType"));
+      c.Pc = rd.num(ctt, C + "ct_Pc");
+      c.e_rate = rd.num(ctt, C + "ct_eRate");
+      c.load_code = static_cast<int>(rd.integer(ctt, C + "ct_loadCode"));
+      c.load_fac = rd.num(ctt, C + "ct_loadFac");
+      c.PTol = rd.num(ctt, C + "ct_PTol");
+      c.ratio_limit = rd.num(ctt, C + "ct_ARatLimit");
+      c.step_limit = rd.integer(ctt, C + "ct_stepLimit");
+      c.v_limit = rd.num(ctt, C + "ct_vLimit");
+      c.stages = rd.list(ctt, C + "ct_stages");
+      c.max_strain = rd.num(ctt, C + "max_strain");
+      if (c.test_type == 0 && !rd.has(ctt, C + "ct_Pc"))
+        rd.error(ctt, C + "ct_testType", C + "ct_Pc", "missing; required for a confined test (ct_testType = 0)");
+      if (c.test_type != 0 && rd.has(ctt, C + "ct_Pc"))
+        rd.error(ctt, C + "ct_Pc", C + "ct_Pc", "applies to the confined test (ct_testType = 0)");
+      stages_check(ctt, C + "ct_", c.load_code, c.stages);
+      s.compression = c;
+    }
+    if (const toml::table* dct = subtable(root, "diametral")) {
+      DiametralSpec d;
+      const std::string C = "diametral.";
+      d.w = rd.num(*dct, C + "dc_w");
+      d.d = rd.num(*dct, C + "dc_d");
+      if (dim == 2 && rd.has(*dct, C + "dc_d")) rd.error(*dct, C + "dc_d", C + "dc_d", "does not apply in 2D (d = 1)");
+      d.g0 = rd.num(*dct, C + "dc_g0");
+      d.emod = rd.num(*dct, C + "dc_emod");
+      d.e_rate = rd.num(*dct, C + "dc_eRate");
+      d.load_code = static_cast<int>(rd.integer(*dct, C + "dc_loadCode"));
+      d.load_fac = rd.num(*dct, C + "dc_loadFac");
+      d.ratio_limit = rd.num(*dct, C + "dc_ARatLimit");
+      d.step_limit = rd.integer(*dct, C + "dc_stepLimit");
+      d.stages = rd.list(*dct, C + "dc_stages");
+      d.max_strain = rd.num(*dct, C + "max_strain");
+      stages_check(*dct, C + "dc_", d.load_code, d.stages);
+      s.diametral = d;
+    }
+    if (const toml::table* ttt = subtable(root, "tension")) {
+      TensionSpec t;
+      const std::string C = "tension.";
+      t.tg = rd.num(*ttt, C + "tt_tg");
+      t.e_rate = rd.num(*ttt, C + "tt_eRate");
+      t.load_code = static_cast<int>(rd.integer(*ttt, C + "tt_loadCode"));
+      t.load_fac = rd.num(*ttt, C + "tt_loadFac");
+      t.stages = rd.list(*ttt, C + "tt_stages");
+      t.max_strain = rd.num(*ttt, C + "max_strain");
+      stages_check(*ttt, C + "tt_", t.load_code, t.stages);
+      s.tension = t;
+    }
   }
   if (const toml::table* tx = subtable(root, "triaxial")) {
     TriaxialScenario t;

@@ -73,10 +73,22 @@ struct TriaxialScenario {
   int mesostructure_voxels = 0;
 };
 
+// Where a lab test's specimen comes from ([specimen]): a specimen file, or a material-genesis
+// scenario run first; optionally carved (cut out of the block: grains whose centres lie outside
+// the carving shape are removed with their interfaces).
+struct CarveSpec {
+  std::string shape;        // "" (none), "cuboid", "cylinder" (3D, axis z), "rectangle", "disk" (2D)
+  Real H = 0.0, W = 0.0, D = 0.0;  // height (z in 3D, y in 2D), width (x; diameter), depth (y, 3D cuboid)
+  std::optional<Vec3> center;      // default: the centre of the block's grain extents
+};
+struct SpecimenSource {
+  std::string file;     // a specimen file (resolved against the scenario's folder), or
+  std::string genesis;  // a genesis scenario run first (outputs in <out>/genesis)
+  CarveSpec carve;
+};
+
 // A compression test (seed 000, Table 10) on a specimen made by material genesis.
 struct CompressionSpec {
-  std::string specimen_file;  // a specimen file (resolved against the scenario's folder), or
-  std::string genesis_file;   // a genesis scenario run first (outputs in <out>/genesis)
   int test_type = 1;          // T_t, ct_testType: 0 confined, 1 unconfined, 2 uniaxial strain
   Real Pc = 0.0;              // P_c, ct_Pc (Pa)
   Real e_rate = 0.0;          // eps_dot_a, ct_eRate (1/s)
@@ -88,6 +100,32 @@ struct CompressionSpec {
   Real v_limit = 0.0;         // v_lim, ct_vLimit (0: 10 H eps_dot)
   std::vector<Real> stages;   // multi-stage axial-strain increments (negative: unloading)
   Real max_strain = 0.05;     // stop at this axial strain whatever happens
+};
+
+// The diametral-compression (Brazilian) test (seed 000, Table 11): a disk (2D) or a disk-shaped
+// cylinder (3D, axis z) between two platens of width w and depth d that close along y.
+struct DiametralSpec {
+  Real w = 0.0, d = 0.0;      // {w, d}, dc_w, dc_d: platen width (x) and depth (z; 2D: 1) (m); 0: cover the specimen
+  Real g0 = 0.0;              // g_0, dc_g0: initial platen gap (m); 0: the specimen's extent along y
+  Real emod = 0.0;            // E_p*, dc_emod: platen effective modulus (Pa); 0: the vessel's mv_emod
+  Real e_rate = 0.0;          // eps_dot_a, dc_eRate (1/s): each platen at 0.5 eps_dot g_0
+  int load_code = 0;          // C_l, dc_loadCode
+  Real load_fac = 0.9;        // alpha, dc_loadFac: ends when |F_a| <= alpha |F_a|_max
+  Real ratio_limit = 1e-5;    // eps_lim, dc_ARatLimit
+  std::int64_t step_limit = 2000000;  // dc_stepLimit
+  std::vector<Real> stages;   // multi-stage axial-strain increments
+  Real max_strain = 0.05;     // guard
+};
+
+// The direct-tension test (seed 000, Table 12): grip grains within t_g of each end along the
+// height, pulled apart at the axial strain rate.
+struct TensionSpec {
+  Real tg = 0.0;              // t_g, tt_tg: grip thickness (m); 0: 0.1 H
+  Real e_rate = 0.0;          // eps_dot_a, tt_eRate (1/s): each grip at 0.5 eps_dot h_0
+  int load_code = 0;          // C_l, tt_loadCode
+  Real load_fac = 0.9;        // alpha, tt_loadFac: ends when |sigma_a^m| <= alpha |sigma_a^m|_max
+  std::vector<Real> stages;   // multi-stage axial-strain increments
+  Real max_strain = 0.02;     // guard
 };
 
 struct Scenario {
@@ -128,7 +166,10 @@ struct Scenario {
   std::optional<SpringNetworkScenario> spring_network;
   std::optional<TriaxialScenario> triaxial;
   std::optional<GenesisSpec> genesis;  // [material], [vessel], [packing]: material genesis
-  std::optional<CompressionSpec> compression;  // [specimen], [compression]
+  std::optional<SpecimenSource> specimen;       // [specimen]: the specimen of a lab test
+  std::optional<CompressionSpec> compression;   // [compression]
+  std::optional<DiametralSpec> diametral;       // [diametral]
+  std::optional<TensionSpec> tension;           // [tension]
   bool lammps_data = false;
 
   std::string source_text;  // the scenario file as read, for the report

@@ -484,9 +484,15 @@ std::vector<KeyDef> make_schema() {
                    "with an installed stress'). packing.pk_Pm must then be its mean pressure."));
   add(B("vessel.keep", K::Bool).def("false").meaning("Keep the (smoothed) walls around a bonded specimen after genesis; the linear material always keeps them."));
 
-  add(B("specimen", K::Table).meaning("The specimen a lab test loads: a specimen file written by material genesis, or a genesis scenario to run first. Required with [compression]."));
+  add(B("specimen", K::Table).meaning("The specimen a lab test loads: a specimen file written by material genesis, or a genesis scenario to run first, optionally carved out of that block. Required with [compression], [diametral] and [tension]."));
   add(B("specimen.file", K::String).meaning("Specimen file (<cm_matNameSAV>.specimen.json), relative to this scenario's folder."));
   add(B("specimen.genesis", K::String).meaning("Material-genesis scenario, relative to this scenario's folder, run first into <out>/genesis; its specimen is tested."));
+  add(B("specimen.carve", K::Choice).def("\"none\"").choices({"none", "cuboid", "cylinder", "rectangle", "disk"})
+          .meaning("Carve the specimen out of the material block (seed 000, Table 12: \"carved out of a material block\"): the grains whose centres lie outside the shape are removed with their interfaces. 3D: cuboid or cylinder (axis z); 2D: rectangle or disk. docs/lab/specimens.md."));
+  add(B("specimen.carve_H", K::Float).range(positive()).units("m").meaning("Carved height (along z in 3D, y in 2D); not for a disk."));
+  add(B("specimen.carve_W", K::Float).range(positive()).units("m").meaning("Carved width (along x); the cylinder's or disk's diameter. Required to carve."));
+  add(B("specimen.carve_D", K::Float).range(positive()).units("m").meaning("Carved depth (along y), cuboid only."));
+  add(B("specimen.carve_center", K::Vector).units("m").meaning("Centre of the carved shape; default the centre of the block's grain extents."));
   add(B("compression", K::Table).meaning("Compression test (seed 000, Table 10) of the specimen: platens along the height, radial walls per ct_testType. docs/lab/compression.md."));
   add(B("compression.ct_testType", K::Int).def("1").range(closed(0, 2)).symbol("T_t, ct_testType (Table 10)").meaning("Test type: 0 confined (radial walls servo-controlled to P_c), 1 unconfined (no radial walls), 2 uniaxial strain (radial walls fixed)."));
   add(B("compression.ct_Pc", K::Float).range(positive()).units("Pa").symbol("P_c, ct_Pc (Table 10)").meaning("Confining pressure (compression positive). Required for ct_testType = 0."));
@@ -499,6 +505,25 @@ std::vector<KeyDef> make_schema() {
   add(B("compression.ct_vLimit", K::Float).range(positive()).units("m/s").symbol("v_lim, ct_vLimit (Table 10)").meaning("Servo velocity limit; default 10 H eps_dot."));
   add(B("compression.ct_stages", K::FloatList).units("1").meaning("Multi-stage loading (ct_loadCode = 1): axial-strain increments, positive loading and negative unloading; the first unloading stage gives the resilient modulus."));
   add(B("compression.max_strain", K::Float).def("0.05").range(positive()).meaning("Axial strain at which the loading stops whatever happens (grainlab's guard)."));
+  add(B("diametral", K::Table).meaning("Diametral-compression (Brazilian) test (seed 000, Table 11): a disk (2D) or a disk-shaped cylinder (3D, axis z) between two platens closing along y; sigma_t = 2 F_max / (pi D t). docs/lab/diametral.md."));
+  add(B("diametral.dc_w", K::Float).range(positive()).units("m").symbol("w, dc_w (Table 11)").meaning("Platen width (along x); default: wide enough to cover the specimen (1.2 D)."));
+  add(B("diametral.dc_d", K::Float).range(positive()).units("m").symbol("d, dc_d (Table 11)").meaning("Platen depth (along z, 3D; 2D: d = 1); default: the specimen's thickness plus 20%."));
+  add(B("diametral.dc_g0", K::Float).range(positive()).units("m").symbol("g_0, dc_g0 (Table 11)").meaning("Initial platen gap; default (and at most) the specimen's extent along y: the platens start touching it."));
+  add(B("diametral.dc_emod", K::Float).range(positive()).units("Pa").symbol("E_p*, dc_emod (Table 11)").meaning("Platen effective modulus (linear grain-platen contacts); default the vessel's mv_emod."));
+  add(B("diametral.dc_eRate", K::Float).req().range(positive()).units("1/s").symbol("eps_dot_a, dc_eRate (Table 11)").meaning("Axial strain rate; each platen moves at 0.5 eps_dot g_0."));
+  add(B("diametral.dc_loadCode", K::Int).def("0").range(closed(0, 1)).symbol("C_l, dc_loadCode (Table 11)").meaning("Loading phase: 0 a single stage to alpha of the peak force; 1 the stages of dc_stages."));
+  add(B("diametral.dc_loadFac", K::Float).def("0.9").range({0.0, 1.0, true, true}).symbol("alpha, dc_loadFac (Table 11)").meaning("Load-termination factor: a single stage ends when |F_a| <= alpha |F_a|_max after the peak."));
+  add(B("diametral.dc_ARatLimit", K::Float).def("1e-5").range(positive()).symbol("eps_lim, dc_ARatLimit (Table 11)").meaning("Equilibrium-ratio limit of the seating phase (platens brought to touch, specimen at rest)."));
+  add(B("diametral.dc_stepLimit", K::Int).def("2000000").range(at_least(1)).symbol("n_lim, dc_stepLimit (Table 11)").meaning("Step limit of the seating phase."));
+  add(B("diametral.dc_stages", K::FloatList).units("1").meaning("Multi-stage loading (dc_loadCode = 1): axial-strain increments (platen closure over g_0), negative unloading."));
+  add(B("diametral.max_strain", K::Float).def("0.05").range(positive()).meaning("Axial strain (platen closure over g_0) at which the loading stops whatever happens (grainlab's guard)."));
+  add(B("tension", K::Table).meaning("Direct-tension test (seed 000, Table 12): the grains within t_g of each end along the height are gripped and pulled apart; the stress is measurement-based. docs/lab/tension.md."));
+  add(B("tension.tt_tg", K::Float).range(positive()).units("m").symbol("t_g, tt_tg (Table 12)").meaning("Grip thickness; default 0.1 H."));
+  add(B("tension.tt_eRate", K::Float).req().range(positive()).units("1/s").symbol("eps_dot_a, tt_eRate (Table 12)").meaning("Axial strain rate; each grip moves at 0.5 eps_dot h_0."));
+  add(B("tension.tt_loadCode", K::Int).def("0").range(closed(0, 1)).symbol("C_l, tt_loadCode (Table 12)").meaning("Loading phase: 0 a single stage to alpha of the peak; 1 the stages of tt_stages."));
+  add(B("tension.tt_loadFac", K::Float).def("0.9").range({0.0, 1.0, true, true}).symbol("alpha, tt_loadFac (Table 12)").meaning("Load-termination factor: a single stage ends when |sigma_a^m| <= alpha |sigma_a^m|_max after the peak."));
+  add(B("tension.tt_stages", K::FloatList).units("1").meaning("Multi-stage loading (tt_loadCode = 1): axial-strain increments, positive extension and negative return."));
+  add(B("tension.max_strain", K::Float).def("0.02").range(positive()).meaning("Axial strain at which the loading stops whatever happens (grainlab's guard)."));
 
   add(B("packing", K::Table).meaning("The packing phase (seed 000, Table 7). Required with [material]."));
   add(B("packing.pk_seed", K::Int).def("10000").range(closed(10000, 1e15)).symbol("S_RN, pk_seed (Table 7)").meaning("Seed of the random-number generator (grain cloud and bond strengths)."));

@@ -217,7 +217,8 @@ json specimen_json(const System& sys, const json& meta) {
   for (const Wall& wl : sys.walls) {
     walls.push_back({{"name", wl.name}, {"gid", wl.gid}, {"type", wall_type_name(wl.type)}, {"point", vec(wl.point)},
                      {"normal", vec(wl.normal)}, {"p1", vec(wl.p1)}, {"p2", vec(wl.p2)}, {"axis", vec(wl.axis)},
-                     {"radius", wl.radius}, {"height", wl.height}, {"emod", wl.material.emod},
+                     {"radius", wl.radius}, {"height", wl.height}, {"tangent", vec(wl.tangent)},
+                     {"half_width", wl.half_width}, {"half_depth", wl.half_depth}, {"emod", wl.material.emod},
                      {"krat", wl.material.krat}, {"fric", wl.material.fric}});
   }
   j["walls"] = walls;
@@ -293,6 +294,9 @@ System specimen_from_json(const json& j, const std::string& name) {
       w.axis = vec(wj.at("axis"));
       w.radius = wj.at("radius");
       w.height = wj.at("height");
+      if (wj.contains("tangent")) w.tangent = vec(wj["tangent"]);
+      w.half_width = wj.value("half_width", 0.0);
+      w.half_depth = wj.value("half_depth", 0.0);
       w.material.emod = wj.at("emod");
       w.material.krat = wj.at("krat");
       w.material.fric = wj.at("fric");
@@ -321,17 +325,20 @@ System specimen_from_json(const json& j, const std::string& name) {
   }
 }
 
-System read_specimen(const std::string& path, json* meta) {
+json read_specimen_json(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw InputError(Diagnostic{path, 0, 0, "", "", "cannot open the specimen file (missing or unreadable)"});
   std::stringstream ss;
   ss << in.rdbuf();
-  json j;
   try {
-    j = json::parse(ss.str());
+    return json::parse(ss.str());
   } catch (const std::exception& e) {
     throw InputError(Diagnostic{path, 0, 0, "", "", fmt::format("not valid JSON: {}", e.what())});
   }
+}
+
+System read_specimen(const std::string& path, json* meta) {
+  const json j = read_specimen_json(path);
   if (meta && j.contains("meta")) *meta = j["meta"];
   return specimen_from_json(j, path);
 }

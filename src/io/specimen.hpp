@@ -18,6 +18,8 @@ nlohmann::json specimen_json(const System& sys, const nlohmann::json& meta);
 void write_specimen(const std::string& path, const System& sys, const nlohmann::json& meta);
 // Throws InputError naming the file for a missing, malformed or incompatible file.
 System read_specimen(const std::string& path, nlohmann::json* meta = nullptr);
+// The file's JSON, parsed (InputError naming the file when missing or not JSON).
+nlohmann::json read_specimen_json(const std::string& path);
 System specimen_from_json(const nlohmann::json& j, const std::string& name);
 
 }  // namespace grainlab

@@ -9,9 +9,8 @@
 #include <filesystem>
 
 #include "core/error.hpp"
-#include "io/specimen.hpp"
 #include "io/vtu.hpp"
-#include "lab/genesis_run.hpp"
+#include "lab/labtest.hpp"
 #include "lab/outputs.hpp"
 #include "measure/regions.hpp"
 
@@ -47,49 +46,6 @@ Mat3 fit_displacement_gradient(const std::vector<Vec3>& x_ref, const std::vector
 
 namespace {
 
-// Measurement-based stress (tension positive) of the grains whose centres are in the region:
-// sigma = (1 - n) / (sum of their volumes) x sum over them and their contacts of
-// (x_c - x_p) (x) F_c, F_c the contact force on the grain, n the region's porosity (seed 000,
-// Table 8: PFC's measurement stress).
-Mat3 region_stress(const System& sys, const std::vector<char>& member, Real porosity) {
-  const auto& P = sys.particles;
-  Mat3 sum = Mat3::Zero();
-  Real vol = 0.0;
-  for (std::size_t i = 0; i < P.size(); ++i)
-    if (member[i]) vol += grain_volume(P.radius[i], sys.dim);
-  auto add = [&](std::uint32_t p, const Vec3& xc, const Vec3& f) {
-    if (member[p]) sum += (xc - P.x[p]) * f.transpose();
-  };
-  for (const PairRecord& c : sys.active_pairs()) {
-    const Vec3 xj = P.x[c.j] + sys.pair_shift(c.pair);
-    const Vec3 d = xj - P.x[c.i];
-    const Real dist = d.norm();
-    const Vec3 n = d / dist;
-    const Real overlap = P.radius[c.i] + P.radius[c.j] - dist;
-    const Vec3 xc = P.x[c.i] + (P.radius[c.i] - 0.5 * overlap) * n;
-    add(c.j, xc - sys.pair_shift(c.pair), c.force);
-    add(c.i, xc, -c.force);
-  }
-  visit_interfaces(sys.interfaces, [&](const auto& set) {
-    for (std::size_t k = 0; k < set.size(); ++k) {
-      if (set.state[k].flags & kInterfaceDead) continue;
-      const std::uint32_t i = set.links.i[k], j = set.links.j[k];
-      const Vec3 shift = sys.interface_shift(k);
-      const Vec3 d = P.x[j] + shift - P.x[i];
-      const Real dist = d.norm();
-      const Vec3 n = d / dist;
-      const Real gap = dist - P.radius[i] - P.radius[j];
-      const Vec3 xc = P.x[i] + (P.radius[i] + 0.5 * gap) * n;
-      add(i, xc, set.f[k]);
-      add(j, xc - shift, -set.f[k]);
-    }
-  });
-  for (const WallContacts& wc : sys.wall_contacts())
-    for (std::size_t e = 0; e < wc.idx.size(); ++e)
-      if (wc.active[e]) add(wc.idx[e], wc.c[e], wc.f[e]);
-  return vol > 0 ? Mat3((1.0 - porosity) / vol * sum) : Mat3(Mat3::Zero());
-}
-
 struct Setup {
   int shape = 0;          // specimen shape: 0 cuboid / rectangle, 1 cylinder
   Real emod = 0.0;        // platen and radial-wall E* (the vessel's)
@@ -99,23 +55,6 @@ struct Setup {
   int axis = 2;           // axial direction: z in 3D, y in 2D
   std::vector<std::size_t> platen, radial;  // wall indices
 };
-
-// Sum of normal contact forces on a wall.
-Real wall_normal_force(const System& sys, std::size_t w) {
-  Real f = 0.0;
-  const auto& wc = sys.wall_contacts();
-  if (w >= wc.size()) return 0.0;
-  for (std::size_t e = 0; e < wc[w].idx.size(); ++e)
-    if (wc[w].active[e]) f += wc[w].fn[e];
-  return f;
-}
-int wall_contacts_of(const System& sys, std::size_t w) {
-  int n = 0;
-  const auto& wc = sys.wall_contacts();
-  if (w >= wc.size()) return 0;
-  for (std::size_t e = 0; e < wc[w].idx.size(); ++e) n += wc[w].active[e] ? 1 : 0;
-  return n;
-}
 
 struct Measure {
   Real h = 0.0, width = 0.0, depth = 0.0;  // current specimen dimensions from the walls (m)
@@ -167,24 +106,22 @@ void set_wall_inward_velocity(Wall& w, Real v) {
   else w.radial_velocity = -v;
 }
 
-Setup make_walls(System& sys, const nlohmann::json& vessel, int test_type, const std::string& file) {
+Setup make_walls(System& sys, const SpecimenGeometry& geom, const nlohmann::json& vessel, int test_type, const std::string& file) {
   Setup st;
   const int dim = sys.dim;
   st.axis = dim == 3 ? 2 : 1;
-  st.shape = dim == 3 ? vessel.value("mv_shape", 0) : 0;
-  if (st.shape == 2)
-    throw InputError(Diagnostic{file, 0, 0, "specimen", "", "a spherical specimen cannot be tested in compression; make a cylinder or a cuboid"});
+  if (geom.shape == "sphere" || geom.shape == "disk")
+    throw InputError(Diagnostic{file, 0, 0, "specimen", geom.shape,
+                                "a " + geom.shape + " cannot be tested in compression; make or carve a cylinder, a cuboid or a rectangle"});
+  st.shape = geom.shape == "cylinder" ? 1 : 0;
   st.emod = vessel.value("mv_emod", 0.0);
   if (!(st.emod > 0))
     throw InputError(Diagnostic{file, 0, 0, "specimen", "", "the specimen file has no vessel modulus (mv_emod) for the platens"});
-  const auto& P = sys.particles;
-  Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+  const Vec3 lo = geom.lo, hi = geom.hi;
   Real rad = 0.0;
-  for (std::size_t i = 0; i < P.size(); ++i) {
-    lo = lo.cwiseMin(P.x[i] - Vec3::Constant(P.radius[i]));
-    hi = hi.cwiseMax(P.x[i] + Vec3::Constant(P.radius[i]));
-    rad = std::max(rad, std::hypot(P.x[i].x(), P.x[i].y()) + P.radius[i]);
-  }
+  const auto& P = sys.particles;
+  for (std::size_t i = 0; i < P.size(); ++i)
+    rad = std::max(rad, std::hypot(P.x[i].x() - geom.center.x(), P.x[i].y() - geom.center.y()) + P.radius[i]);
   const WallMaterial wm{st.emod, 1.0, 0.0, 0.0, 0.0};
   auto plane = [&](const Vec3& p, const Vec3& n, const char* name) {
     sys.walls.push_back(Wall::plane(name, static_cast<Gid>(sys.walls.size()), p, n, wm));
@@ -197,8 +134,10 @@ Setup make_walls(System& sys, const nlohmann::json& vessel, int test_type, const
   st.platen.push_back(plane(c - (c[st.axis] - lo[st.axis]) * e, e, "platen-"));
   st.platen.push_back(plane(c + (hi[st.axis] - c[st.axis]) * e, -e, "platen+"));
   st.h0 = hi[st.axis] - lo[st.axis];
-  st.width0 = st.shape == 1 ? 2.0 * rad : hi.x() - lo.x();
-  st.depth0 = dim == 3 ? (st.shape == 1 ? 2.0 * rad : hi.y() - lo.y()) : 1.0;
+  // The loaded area: the nominal width and depth (a carved specimen's carving size; a vessel-made
+  // one's faces, flush with the vessel walls).
+  st.width0 = geom.W;
+  st.depth0 = dim == 3 ? geom.D : 1.0;
   if (test_type != 1) {
     if (st.shape == 1) {
       Wall cw;
@@ -206,7 +145,7 @@ Setup make_walls(System& sys, const nlohmann::json& vessel, int test_type, const
       cw.gid = static_cast<Gid>(sys.walls.size());
       cw.type = WallType::Cylinder;
       cw.axis = Vec3::UnitZ();
-      cw.point = Vec3(0, 0, lo.z() - 0.5 * st.h0);
+      cw.point = Vec3(geom.center.x(), geom.center.y(), lo.z() - 0.5 * st.h0);
       cw.height = 2.0 * st.h0;
       cw.radius = rad;
       cw.material = wm;
@@ -229,32 +168,12 @@ Setup make_walls(System& sys, const nlohmann::json& vessel, int test_type, const
 nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System* final_state) {
   const auto t_begin = std::chrono::steady_clock::now();
   const CompressionSpec& ct = *sc.compression;
-  // The specimen: made now by its genesis scenario (outputs in <out>/genesis), or loaded.
-  std::string specimen_path = ct.specimen_file;
-  nlohmann::json genesis_summary;
-  if (!ct.genesis_file.empty()) {
-    const Scenario g = load_scenario(ct.genesis_file);
-    if (!g.genesis)
-      throw InputError(Diagnostic{sc.file, 0, 0, "specimen.genesis", ct.genesis_file, "is not a material-genesis scenario ([material])"});
-    RunOptions gopt = opt;
-    gopt.out_dir = opt.out_dir + "/genesis";
-    gopt.write_outputs = true;
-    genesis_summary = run_material_genesis(g, gopt, nullptr);
-    specimen_path = gopt.out_dir + "/" + genesis_summary["specimen_file"].get<std::string>();
-  }
-  nlohmann::json meta;
-  System sys = read_specimen(specimen_path, &meta);
+  LabSpecimen spec = load_lab_specimen(sc, opt);
+  System& sys = spec.sys;
+  const nlohmann::json& meta = spec.meta;
   const int dim = sys.dim;
-  if (dim != sc.dim)
-    throw InputError(Diagnostic{sc.file, 0, 0, "scenario.dimension", std::to_string(sc.dim),
-                                fmt::format("the specimen is {}D", dim)});
-  if (!meta.contains("vessel"))
-    throw InputError(Diagnostic{specimen_path, 0, 0, "", "", "the specimen file does not say which vessel made it"});
-  Setup st = make_walls(sys, meta["vessel"], ct.test_type, sc.file);
-  Real d_mean = 0.0;
-  for (Real r : sys.particles.radius) d_mean += 2.0 * r;
-  d_mean /= static_cast<Real>(sys.particles.size());
-  sys.neighbor.skin = 0.2 * d_mean;
+  Setup st = make_walls(sys, spec.geom, meta["vessel"], ct.test_type, sc.file);
+  const Real d_mean = 2.0 * mean_radius(sys);
   sys.build_neighbors();
   sys.integration.dt = sc.safety * sys.critical_time_step();
   sys.start();
@@ -267,34 +186,8 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   out.history_header({"step", "time", "phase", "axial_strain", "radial_strain", "volumetric_strain", "axial_stress",
                       "radial_stress", "deviator_stress", "mean_stress", "ratio", "cracks_tensile", "cracks_shear"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
-  std::size_t cracks_t = 0, cracks_s = 0;
-  std::string break_rows;
-  std::vector<CrackShape> crack_shapes;
-  auto collect_breaks = [&](Real axial_strain) {
-    for (const InterfaceBreak& b : sys.interface_breaks()) {
-      (b.mode == kInterfaceBrokeTension ? cracks_t : cracks_s)++;
-      visit_interfaces(sys.interfaces, [&](const auto& set) {
-        using Law = typename std::decay_t<decltype(set)>::LawType;
-        const std::uint32_t i = set.links.i[b.entry], j = set.links.j[b.entry];
-        const Vec3 xi = sys.particles.x[i], xj = sys.particles.x[j] + sys.interface_shift(b.entry);
-        const Vec3 n = (xj - xi).normalized();
-        const Real gap = (xj - xi).norm() - sys.particles.radius[i] - sys.particles.radius[j];
-        const Vec3 xc = xi + (sys.particles.radius[i] + 0.5 * gap) * n;
-        const Vec3 x0 = 0.5 * (sys.particles.x0[i] + sys.particles.x0[j]);
-        Real size = std::min(sys.particles.radius[i], sys.particles.radius[j]);
-        if constexpr (std::is_same_v<Law, FlatJoint>) size = set.state[b.entry].rbar;
-        std::uint8_t law = 0;
-        if constexpr (std::is_same_v<Law, ParallelBond>) law = 1;
-        if constexpr (std::is_same_v<Law, SoftBond>) law = 2;
-        if constexpr (std::is_same_v<Law, FlatJoint>) law = 3;
-        crack_shapes.push_back({xc, n, size, static_cast<std::uint8_t>(b.mode == kInterfaceBrokeTension ? 1 : 2), law, b.time});
-        break_rows += fmt::format("{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{},{},{:.6g},{:.6g}\n", b.step, b.time,
-                                  xc.x(), xc.y(), xc.z(), x0.x(), x0.y(), x0.z(), Law::kName,
-                                  b.mode == kInterfaceBrokeTension ? "tensile" : "shear", size, axial_strain);
-      });
-    }
-    sys.clear_breaks();
-  };
+  CrackLog cracks;
+  auto collect_breaks = [&](Real axial_strain) { cracks.collect(sys, axial_strain); };
 
   // ---------------------------------------------------------------- seating
   std::int64_t seat_steps = 0;
@@ -325,52 +218,25 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   // Strains reset: reference height, width and grain positions in the measurement region.
   const Measure m0 = measure(sys, st, dim);
   const Real h_ref = m0.h;
-  std::vector<std::size_t> members;
+  const Real inset_l = meta["vessel"].value("mv_insetLFac", 0.8), inset_d = meta["vessel"].value("mv_insetDFac", 0.8);
+  const MeasurementRegion mreg =
+      make_measurement_region(sys, 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point), st.shape == 1,
+                              inset_l * m0.h, inset_d * m0.width, inset_d * m0.depth);
+  const GrainGroup& members = mreg.grains;
+  const Real region_porosity = mreg.porosity;
+  const std::vector<Vec3> x_ref = members.positions(sys);
+  // The seated state (confined test): wall-based and measurement-based stresses at rest.
+  Real seated_m_axial = 0.0, seated_m_radial = 0.0;
   {
-    const Vec3 c = 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point);
-    const Real inset_l = meta["vessel"].value("mv_insetLFac", 0.8), inset_d = meta["vessel"].value("mv_insetDFac", 0.8);
-    for (std::size_t i = 0; i < sys.particles.size(); ++i) {
-      const Vec3 d = sys.particles.x[i] - c;
-      const Real radial = dim == 3 ? (st.shape == 1 ? std::hypot(d.x(), d.y()) : std::max(std::abs(d.x()) / m0.width, std::abs(d.y()) / m0.depth) * m0.width)
-                                   : std::abs(d.x());
-      if (std::abs(d[ax]) <= 0.5 * inset_l * m0.h && radial <= 0.5 * inset_d * m0.width) members.push_back(i);
-    }
+    const Mat3 sm = grain_group_stress(sys, members.flags(sys), region_porosity);
+    seated_m_axial = -sm(ax, ax);
+    for (int a = 0; a < dim; ++a)
+      if (a != ax) seated_m_radial += -sm(a, a) / (dim - 1);
   }
-  std::vector<Vec3> x_ref;
-  for (std::size_t i : members) x_ref.push_back(sys.particles.x[i]);
-  std::vector<char> member(sys.particles.size(), 0);
-  for (std::size_t i : members) member[i] = 1;
-  // The measurement region's porosity (for the measurement stress), at the start of loading.
-  Real region_porosity = 0.0;
-  {
-    const Vec3 c = 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point);
-    const Real inset_l = meta["vessel"].value("mv_insetLFac", 0.8), inset_d = meta["vessel"].value("mv_insetDFac", 0.8);
-    Region reg;
-    reg.dim = dim;
-    if (dim == 3 && st.shape == 1) {
-      reg.cylinder = true;
-      reg.center = c;
-      reg.radius = 0.5 * inset_d * m0.width;
-      reg.lo.z() = c.z() - 0.5 * inset_l * m0.h;
-      reg.hi.z() = c.z() + 0.5 * inset_l * m0.h;
-    } else {
-      for (int a = 0; a < dim; ++a) {
-        const Real ext = a == ax ? inset_l * m0.h : inset_d * (a == 0 ? m0.width : m0.depth);
-        reg.lo[a] = c[a] - 0.5 * ext;
-        reg.hi[a] = c[a] + 0.5 * ext;
-      }
-      if (dim == 2) {
-        reg.lo.z() = -0.5;
-        reg.hi.z() = 0.5;
-      }
-    }
-    region_porosity = measure_region(reg, sys, sys.contacts_per_particle()).porosity;
-  }
-  std::vector<Vec3> x_now(members.size());
   // Measurement-based strains of the grains in the measurement region (compression positive,
   // from the small-strain tensor sym(G), tension positive).
   auto region_strain = [&](Real& axial, Real& volumetric) {
-    for (std::size_t k = 0; k < members.size(); ++k) x_now[k] = sys.particles.x[members[k]];
+    const std::vector<Vec3> x_now = members.positions(sys);
     const Mat3 G = fit_displacement_gradient(x_ref, x_now, dim);
     axial = -G(ax, ax);
     volumetric = -(G.trace());
@@ -378,7 +244,6 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   };
 
   const Real v_platen = 0.5 * ct.e_rate * h_ref;
-  constexpr std::int64_t kRamp = 2000;
   struct Row {
     Real ea, er, ev, sa, sr, sd, ratio;
     std::size_t cracks;
@@ -398,13 +263,12 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   Real resilient = 0.0;
   Real unload_start_sd = 0.0, unload_start_ea = 0.0;
   bool unloading_seen = false;
+  out.snapshot(sys, cracks.shapes());  // the start of loading
   const auto t_loop = std::chrono::steady_clock::now();
   std::int64_t k = 0;
   for (;; ++k) {
     if (!stages.empty()) direction = stages[stage] >= 0 ? 1 : -1;
-    // The platens start smoothly (a half-cosine ramp over the first kRamp steps), so that the
-    // start sends no stress wave that a first peak could be mistaken for.
-    const Real ramp = k < kRamp ? 0.5 * (1.0 - std::cos(kPi * static_cast<Real>(k) / kRamp)) : 1.0;
+    const Real ramp = load_ramp(k);
     sys.walls[st.platen[0]].velocity = ramp * direction * v_platen * sys.walls[st.platen[0]].normal;
     sys.walls[st.platen[1]].velocity = ramp * direction * v_platen * sys.walls[st.platen[1]].normal;
     if (ct.test_type == 0) {
@@ -415,6 +279,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     sys.advance();
     const Real ea = (h_ref - (sys.walls[st.platen[1]].point[ax] - sys.walls[st.platen[0]].point[ax])) / h_ref;
     collect_breaks(ea);
+    if (sc.snapshot_every > 0 && (k + 1) % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
     const bool sample = (k + 1) % std::max<std::int64_t>(1, sc.history_every) == 0;
     if (!sample) continue;
     const Measure m = measure(sys, st, dim);
@@ -429,26 +294,25 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     const Real ratio = sys.equilibrium_ratio();
     ratio_sum += ratio;
     ++ratio_n;
-    const Mat3 sm = region_stress(sys, member, region_porosity);
+    const Mat3 sm = grain_group_stress(sys, members.flags(sys), region_porosity);
     Real sr_m = 0.0;
     for (int a = 0; a < dim; ++a)
       if (a != ax) sr_m += -sm(a, a) / (dim - 1);
     const Real sd_m = -sm(ax, ax) - sr_m;
-    rows.push_back({ea, er, ev, m.sigma_a, m.sigma_r, sd, ratio, cracks_t + cracks_s, ea_m, er_m, sd_m});
+    rows.push_back({ea, er, ev, m.sigma_a, m.sigma_r, sd, ratio, cracks.total(), ea_m, er_m, sd_m});
     out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{}", sys.step, sys.time, ea, er,
                                 ev, m.sigma_a, m.sigma_r, sd, (m.sigma_a + (dim == 3 ? 2.0 : 1.0) * m.sigma_r) / (dim == 3 ? 3.0 : 2.0),
-                                ratio, cracks_t, cracks_s));
-    out.breaks_rows(break_rows);
-    break_rows.clear();
+                                ratio, cracks.tensile(), cracks.shear()));
+    out.breaks_rows(cracks.take_rows());
     if (progress)
       std::fprintf(stderr, "\r[grainlab] compression  axial strain %.4g  deviator %.4g Pa (peak %.4g)  cracks %zu/%zu    ", ea, sd,
-                   peak, cracks_t, cracks_s);
+                   peak, cracks.tensile(), cracks.shear());
     if (sd > peak) {
       peak = sd;
       peak_strain = ea;
       peak_row = rows.size() - 1;
-      cracks_t_peak = cracks_t;
-      cracks_s_peak = cracks_s;
+      cracks_t_peak = cracks.tensile();
+      cracks_s_peak = cracks.shear();
     }
     if (!stages.empty()) {
       if (std::abs(ea - stage_start) >= std::abs(stages[stage])) {
@@ -490,21 +354,9 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
         ys.push_back(rows[r].sd_m);
         yr.push_back(rows[r].er_m);
       }
-    auto slope = [](const std::vector<Real>& a, const std::vector<Real>& b) {
-      const Real n = static_cast<Real>(a.size());
-      Real sa = 0, sb = 0, saa = 0, sab = 0;
-      for (std::size_t q = 0; q < a.size(); ++q) {
-        sa += a[q];
-        sb += b[q];
-        saa += a[q] * a[q];
-        sab += a[q] * b[q];
-      }
-      const Real den = n * saa - sa * sa;
-      return den != 0 ? (n * sab - sa * sb) / den : 0.0;
-    };
     if (x.size() >= 2) {
-      E = slope(x, ys);
-      nu = -slope(x, yr);
+      E = least_squares_slope(x, ys);
+      nu = -least_squares_slope(x, yr);
     }
   }
   // Crack-initiation stress: the deviator stress when the crack count first reached 1% of its
@@ -530,6 +382,12 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   s["specimen_height_m"] = h_ref;
   s["specimen_width_m"] = m0.width;
   s["seating_steps"] = seat_steps;
+  if (ct.test_type == 0) {
+    s["seated_wall_axial_stress_Pa"] = m0.sigma_a;
+    s["seated_wall_radial_stress_Pa"] = m0.sigma_r;
+    s["seated_measurement_axial_stress_Pa"] = seated_m_axial;
+    s["seated_measurement_radial_stress_Pa"] = seated_m_radial;
+  }
   s["peak_deviator_stress_Pa"] = peak;
   if (ct.test_type == 1) s["ucs_Pa"] = peak;
   s["axial_strain_at_peak"] = peak_strain;
@@ -540,33 +398,20 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   s["measurement_region_porosity"] = region_porosity;
   if (!stages.empty()) s["resilient_modulus_Pa"] = resilient;
   s["crack_initiation_stress_Pa"] = crack_init;
-  s["cracks_tensile"] = cracks_t;
-  s["cracks_shear"] = cracks_s;
+  s["cracks_tensile"] = cracks.tensile();
+  s["cracks_shear"] = cracks.shear();
   s["cracks_tensile_at_peak"] = cracks_t_peak;
   s["cracks_shear_at_peak"] = cracks_s_peak;
   s["mean_equilibrium_ratio"] = ratio_n ? ratio_sum / static_cast<Real>(ratio_n) : 0.0;
-  // Quasi-static check: the axial strain applied while a compression wave crosses the specimen.
-  {
-    Real mass = 0.0;
-    for (Real mm : sys.particles.mass) mass += mm;
-    const Real rho = mass / (m0.area * h_ref);
-    const Real wave = h_ref / std::sqrt(std::max(E, 1e-30) / rho);
-    s["strain_per_wave_transit"] = ct.e_rate * wave;
-    if (E > 0 && ct.e_rate * wave > 1e-4)
-      std::fprintf(stderr, "grainlab: warning: the axial strain rate %.3g/s applies %.2g of strain per wave transit (> 1e-4): "
-                           "the test may not be quasi-static; lower compression.ct_eRate\n",
-                   ct.e_rate, ct.e_rate * wave);
-  }
+  quasi_static_check(s, sys, ct.e_rate, h_ref, E, m0.area * h_ref, "compression.ct_eRate");
   s["stop_reason"] = stop;
   s["steps"] = sys.step;
   s["time_step"] = dt;
-  if (!genesis_summary.is_null()) s["genesis"] = {{"grains", genesis_summary["grains"]}, {"porosity", genesis_summary["porosity"]},
-                                                  {"bond_coordination_number", genesis_summary["bond_coordination_number"]},
-                                                  {"genesis_time_s", genesis_summary["genesis_time_s"]}};
+  add_genesis_summary(s, spec);
   add_timing(s, loop_s, k + 1, sys.particles.size(), t_begin);
   if (opt.write_outputs) {
-    out.snapshot(sys);
-    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", dim, crack_shapes);
+    out.snapshot(sys, cracks.shapes());
+    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", dim, cracks.shapes());
     s["crack_file"] = "snapshots/cracks.vtu";
   }
   out.finish(s, sc);

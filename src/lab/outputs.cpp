@@ -60,6 +60,17 @@ void RunOutputs::snapshot(const System& sys, const std::vector<int>* crack_label
   last_snapshot_step_ = sys.step;
 }
 
+void RunOutputs::snapshot(const System& sys, const std::vector<CrackShape>& cracks) {
+  if (!enabled_ || !snapshots_on_ || last_snapshot_step_ == sys.step) return;
+  std::vector<std::string> files = write_snapshot(sys, dir_ + "/snapshots", sys.step, nullptr);
+  const std::string name = fmt::format("cracks_{:09d}.vtu", sys.step);
+  write_cracks_vtu(dir_ + "/snapshots/" + name, sys.dim, cracks);
+  files.push_back(name);
+  pvd_.add(sys.time, files);
+  ++snapshots_;
+  last_snapshot_step_ = sys.step;
+}
+
 void add_timing(nlohmann::json& s, double loop_s, std::int64_t steps, std::size_t particles,
                 std::chrono::steady_clock::time_point begin) {
   s["loop_time_s"] = loop_s;

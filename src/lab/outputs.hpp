@@ -40,6 +40,8 @@ class RunOutputs {
   void breaks_rows(const std::string& rows);
   // Writes the three (or four, with bonds) snapshot blocks and adds them to the series.
   void snapshot(const System& sys, const std::vector<int>* crack_label = nullptr);
+  // The same, with the cracks so far as a further block (cracks_<step>.vtu) of the series.
+  void snapshot(const System& sys, const std::vector<CrackShape>& cracks);
   // Adds the peak memory to the summary, finishes the streams and writes summary.json,
   // scenario.toml and (if asked) report.html.
   void finish(nlohmann::json& summary, const Scenario& sc);

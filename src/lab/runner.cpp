@@ -15,6 +15,8 @@
 #include "io/report.hpp"
 #include "io/vtu.hpp"
 #include "lab/compression.hpp"
+#include "lab/diametral.hpp"
+#include "lab/tension.hpp"
 #include "lab/genesis_run.hpp"
 #include "lab/outputs.hpp"
 #include "lab/triaxial.hpp"
@@ -116,6 +118,8 @@ nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* f
   if (sc.spring_network) return run_spring_network(sc, opt, final_state);
   if (sc.genesis) return run_material_genesis(sc, opt, final_state);
   if (sc.compression) return run_compression(sc, opt, final_state);
+  if (sc.diametral) return run_diametral(sc, opt, final_state);
+  if (sc.tension) return run_tension(sc, opt, final_state);
   const auto t_begin = std::chrono::steady_clock::now();
   Prepared prep = prepare(sc);
   System& sys = prep.system;

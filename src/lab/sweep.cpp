@@ -8,6 +8,7 @@
 #include <map>
 #include <sstream>
 
+#include "analysis/strength.hpp"
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
 #include "io/scenario.hpp"
@@ -144,7 +145,11 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
   for (const Parameter& p : params) csv += "," + p.key;
   const std::vector<std::string> keys = {"yield_shear_stress", "yield_strain", "peak_shear_stress", "peak_strain",
                                          "broken_fraction_bg_at_peak", "broken_fraction_bb_at_peak", "cracks_at_peak",
-                                         "bulk_modulus", "poisson_ratio", "porosity", "coordination_number"};
+                                         "bulk_modulus", "poisson_ratio", "porosity", "coordination_number",
+                                         // lab tests of seed 000
+                                         "confining_pressure_Pa", "peak_deviator_stress_Pa", "ucs_Pa", "young_modulus_Pa",
+                                         "bts_Pa", "tensile_strength_Pa", "resilient_modulus_Pa", "cracks_tensile_at_peak",
+                                         "cracks_shear_at_peak"};
   for (const auto& k : keys) csv += "," + k;
   csv += "\n";
   int ran = 0, skipped = 0;
@@ -173,6 +178,7 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
     for (const Override& o : cases[k]) c["parameters"][o.key] = o.value;
     for (const auto& key : keys)
       if (s.contains(key)) c[key] = s[key];
+    if (s.contains("model")) c["model"] = s["model"];
     csv += case_name;
     for (const Override& o : cases[k]) csv += "," + o.value;
     for (const auto& key : keys) csv += "," + (s.contains(key) ? s[key].dump() : std::string());
@@ -199,6 +205,28 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
         r[std::string(key) + "_TXE_over_TXC"] = txe->second[key].get<double>() / txc->second[key].get<double>();
     }
     summary["ratios"].push_back(r);
+  }
+  // Strength envelopes of compression tests at several confining pressures, at equal values of
+  // every other parameter: Mohr-Coulomb c and phi and Hoek-Brown m_i from the peak strengths.
+  std::map<std::string, std::vector<PeakPoint>> envelopes;
+  for (const auto& c : summary["cases"]) {
+    if (c.value("model", "") != "compression_test" || !c.contains("peak_deviator_stress_Pa")) continue;
+    std::string group;
+    for (auto it = c["parameters"].begin(); it != c["parameters"].end(); ++it)
+      if (it.key() != "compression.ct_Pc" && it.key() != "compression.ct_testType") group += it.key() + "=" + it.value().get<std::string>() + " ";
+    const Real s3 = c.value("confining_pressure_Pa", 0.0);
+    envelopes[group].push_back({s3, s3 + c["peak_deviator_stress_Pa"].get<double>()});
+  }
+  for (const auto& [group, pts] : envelopes) {
+    if (pts.size() < 2) continue;
+    const StrengthEnvelope e = fit_strength_envelope(pts);
+    nlohmann::json j;
+    j["parameters"] = group;
+    j["tests"] = e.points;
+    j["mohr_coulomb"] = {{"cohesion_Pa", e.cohesion}, {"friction_angle_deg", e.friction_angle}, {"ucs_Pa", e.mc_ucs},
+                         {"slope_k", e.mc_slope}, {"r2", e.mc_r2}, {"valid", e.mc_valid}};
+    j["hoek_brown"] = {{"m_i", e.hb_mi}, {"sigma_ci_Pa", e.hb_sigma_ci}, {"r2", e.hb_r2}, {"valid", e.hb_valid}};
+    summary["strength_envelopes"].push_back(j);
   }
   summary["ran"] = ran;
   summary["skipped_finished"] = skipped;

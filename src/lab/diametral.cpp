@@ -1,0 +1,211 @@
+#include "lab/diametral.hpp"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "core/error.hpp"
+#include "io/vtu.hpp"
+#include "lab/labtest.hpp"
+#include "lab/outputs.hpp"
+
+namespace grainlab {
+
+nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* final_state) {
+  const auto t_begin = std::chrono::steady_clock::now();
+  const DiametralSpec& dc = *sc.diametral;
+  LabSpecimen spec = load_lab_specimen(sc, opt);
+  System& sys = spec.sys;
+  const SpecimenGeometry& g = spec.geom;
+  const int dim = sys.dim;
+  if (!(g.shape == "disk" || g.shape == "cylinder"))
+    throw InputError(Diagnostic{sc.file, 0, 0, "specimen", g.shape,
+                                fmt::format("the diametral-compression test needs a {} specimen; this one is a {} (carve one: specimen.carve = \"{}\")",
+                                            dim == 3 ? "cylindrical (disk)" : "disk", g.shape, dim == 3 ? "cylinder" : "disk")});
+  const Real emod = dc.emod > 0 ? dc.emod : spec.meta["vessel"].value("mv_emod", 0.0);
+  if (!(emod > 0))
+    throw InputError(Diagnostic{sc.file, 0, 0, "diametral.dc_emod", "", "missing, and the specimen file has no vessel modulus (mv_emod) to default to"});
+  const Real diameter = g.W;
+  const Real thickness = dim == 3 ? g.H : 1.0;
+  const Real extent_y = g.hi.y() - g.lo.y();
+  const Real g0 = dc.g0 > 0 ? dc.g0 : extent_y;
+  if (g0 < extent_y * (1.0 - 1e-12))
+    throw InputError(Diagnostic{sc.file, 0, 0, "diametral.dc_g0", fmt::format("{:.9g}", dc.g0),
+                                fmt::format("must be at least the specimen's extent along y, {:.9g} m: the platens would start inside it", extent_y)});
+  // The platens: planes normal to y, centred on the specimen, finite when w (and d) are given.
+  const WallMaterial wm{emod, 1.0, 0.0, 0.0, 0.0};
+  const Real yc = 0.5 * (g.lo.y() + g.hi.y());
+  const Vec3 c(g.center.x(), yc, g.center.z());
+  sys.walls.clear();
+  for (int k = 0; k < 2; ++k) {
+    const Vec3 n = k == 0 ? Vec3::UnitY() : Vec3(-Vec3::UnitY());
+    Wall w = Wall::plane(k == 0 ? "platen-" : "platen+", static_cast<Gid>(k), c - 0.5 * g0 * n, n, wm);
+    w.tangent = Vec3::UnitX();
+    w.half_width = 0.5 * dc.w;
+    w.half_depth = dim == 3 ? 0.5 * dc.d : 0.0;
+    sys.walls.push_back(w);
+  }
+  sys.build_neighbors();
+  sys.integration.dt = sc.safety * sys.critical_time_step();
+  sys.start();
+
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots);
+  out.history_header({"step", "time", "phase", "axial_strain", "axial_displacement", "axial_force", "tensile_stress", "ratio",
+                      "cracks_tensile", "cracks_shear"});
+  const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
+  CrackLog cracks;
+  auto gap = [&]() { return sys.walls[1].point.y() - sys.walls[0].point.y(); };
+  auto force = [&]() { return 0.5 * (wall_normal_force(sys, 0) + wall_normal_force(sys, 1)); };
+
+  // Seating: the specimen comes to rest between the platens (the carving may have released it):
+  // until the equilibrium ratio is below eps_lim, or the specimen carries no force to speak of
+  // (mean contact force below 1e-9 E* d^2, or E* d per unit thickness in 2D: a stress-free
+  // bonded specimen, whose ratio is one of round-off noise over round-off noise).
+  std::int64_t seat_steps = 0;
+  const Real d_mean = 2.0 * mean_radius(sys);
+  const Real f_floor = 1e-9 * emod * d_mean * (dim == 3 ? d_mean : 1.0);
+  for (; seat_steps < dc.step_limit; ++seat_steps) {
+    if (seat_steps % 100 == 0 && (!(sys.equilibrium_ratio() > dc.ratio_limit) || sys.mean_contact_force() < f_floor)) break;
+    sys.advance();
+    cracks.collect(sys, 0.0);
+  }
+  const Real gap_ref = gap();
+  // A bonded disk has failed only once it has cracked: a drop of the force with every bond intact
+  // is the disk turning on the frictionless platens (a coarse disk touches each at one or two
+  // grains, rarely on one line), and the loading goes on until it seats again.
+  bool bonded = false;
+  visit_interfaces(sys.interfaces, [&](const auto& set) { bonded = set.size() > 0; });
+  const Real v_platen = 0.5 * dc.e_rate * g0;
+  LoadStages stages{dc.load_code == 1 ? dc.stages : std::vector<Real>{}};
+  Real peak = 0.0, peak_disp = 0.0, peak_strain = 0.0;
+  std::size_t cracks_t_peak = 0, cracks_s_peak = 0, peak_sample = 0;
+  std::vector<Real> f_hist, disp_hist;
+  std::vector<std::size_t> crack_hist;
+  Real ratio_sum = 0.0;
+  std::size_t ratio_n = 0;
+  std::string stop = "max_strain";
+  out.snapshot(sys, cracks.shapes());  // the start of loading
+  const auto t_loop = std::chrono::steady_clock::now();
+  std::int64_t k = 0;
+  for (;; ++k) {
+    const Real v = load_ramp(k) * stages.direction() * v_platen;
+    sys.walls[0].velocity = v * sys.walls[0].normal;
+    sys.walls[1].velocity = v * sys.walls[1].normal;
+    sys.advance();
+    const Real disp = gap_ref - gap();
+    const Real ea = disp / g0;
+    cracks.collect(sys, ea);
+    if (sc.snapshot_every > 0 && (k + 1) % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
+    if ((k + 1) % std::max<std::int64_t>(1, sc.history_every) != 0) continue;
+    const Real F = force();
+    const Real ratio = sys.equilibrium_ratio();
+    ratio_sum += ratio;
+    ++ratio_n;
+    f_hist.push_back(F);
+    disp_hist.push_back(disp);
+    crack_hist.push_back(cracks.total());
+    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{}", sys.step, sys.time, ea, disp, F,
+                                brazilian_tensile_strength(F, diameter, thickness), ratio, cracks.tensile(), cracks.shear()));
+    out.breaks_rows(cracks.take_rows());
+    if (progress)
+      std::fprintf(stderr, "\r[grainlab] diametral  strain %.4g  force %.4g N (peak %.4g)  cracks %zu/%zu    ", ea, F, peak,
+                   cracks.tensile(), cracks.shear());
+    if (F > peak) {
+      peak = F;
+      peak_disp = disp;
+      peak_strain = ea;
+      peak_sample = f_hist.size() - 1;
+      cracks_t_peak = cracks.tensile();
+      cracks_s_peak = cracks.shear();
+    }
+    if (stages.active()) {
+      if (stages.done_at(ea)) {
+        stop = "stages_done";
+        break;
+      }
+    } else if (peak > 0 && disp > peak_disp && F <= dc.load_fac * peak && (!bonded || cracks.total() > 0)) {
+      stop = "post_peak";
+      break;
+    }
+    if (ea >= dc.max_strain) break;
+  }
+  if (progress) std::fprintf(stderr, "\n");
+  const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
+
+  // Where the first cracks are: the first 10% of the cracks at the peak (at least 5), their
+  // tensile fraction and their mean distance from the loaded diameter (x = x_c), over the radius.
+  // A uniform spread over the disk gives 4 / (3 pi) = 0.42; cracks along the loaded diameter, ~0.
+  Real early_tensile = 0.0, early_offset = 0.0;
+  std::size_t early_n = 0;
+  {
+    const std::size_t want = std::max<std::size_t>(5, (cracks_t_peak + cracks_s_peak) / 10);
+    const auto& shapes = cracks.shapes();
+    for (std::size_t q = 0; q < shapes.size() && q < want; ++q) {
+      early_tensile += shapes[q].mode == 1 ? 1.0 : 0.0;
+      early_offset += std::abs(shapes[q].x.x() - c.x()) / (0.5 * diameter);
+      ++early_n;
+    }
+    if (early_n) {
+      early_tensile /= static_cast<Real>(early_n);
+      early_offset /= static_cast<Real>(early_n);
+    }
+  }
+  // Crack-initiation force: the force when the crack count first reached 1% of its count at the peak.
+  Real crack_init = 0.0;
+  {
+    const std::size_t threshold = std::max<std::size_t>(1, (cracks_t_peak + cracks_s_peak + 99) / 100);
+    for (std::size_t r = 0; r <= peak_sample && r < f_hist.size(); ++r)
+      if (crack_hist[r] >= threshold) {
+        crack_init = f_hist[r];
+        break;
+      }
+  }
+  nlohmann::json s = summary_header(sc, dim);
+  s["model"] = "diametral_compression_test";
+  s["material"] = spec.meta.value("material", "");
+  s["material_type"] = spec.meta.value("material_type", "");
+  s["test"] = "diametral compression (Brazilian)";
+  s["particles"] = sys.particles.size();
+  s["diameter_m"] = diameter;
+  s["thickness_m"] = thickness;
+  s["platen_gap_m"] = g0;
+  s["platen_width_m"] = dc.w;
+  s["platen_depth_m"] = dim == 3 ? dc.d : 1.0;
+  s["platen_modulus_Pa"] = emod;
+  s["axial_strain_rate_per_s"] = dc.e_rate;
+  s["platen_velocity_m_per_s"] = v_platen;
+  s["seating_steps"] = seat_steps;
+  s["peak_force_N"] = peak;
+  s["axial_displacement_at_peak_m"] = peak_disp;
+  s["axial_strain_at_peak"] = peak_strain;
+  s["bts_Pa"] = brazilian_tensile_strength(peak, diameter, thickness);
+  s["bts_formula"] = dim == 3 ? "2 F_max / (pi D t)" : "2 F_max / (pi D), per unit thickness";
+  s["crack_initiation_force_N"] = crack_init;
+  s["cracks_tensile"] = cracks.tensile();
+  s["cracks_shear"] = cracks.shear();
+  s["cracks_tensile_at_peak"] = cracks_t_peak;
+  s["cracks_shear_at_peak"] = cracks_s_peak;
+  s["early_cracks"] = early_n;
+  s["early_cracks_tensile_fraction"] = early_tensile;
+  s["early_cracks_mean_offset_over_radius"] = early_offset;
+  s["mean_equilibrium_ratio"] = ratio_n ? ratio_sum / static_cast<Real>(ratio_n) : 0.0;
+  const Real volume = dim == 3 ? 0.25 * kPi * diameter * diameter * thickness : 0.25 * kPi * diameter * diameter;
+  quasi_static_check(s, sys, dc.e_rate, diameter, pair_law_modulus(sys), volume, "diametral.dc_eRate");
+  s["stop_reason"] = stop;
+  s["steps"] = sys.step;
+  s["time_step"] = sys.integration.dt;
+  add_genesis_summary(s, spec);
+  add_timing(s, loop_s, k + 1, sys.particles.size(), t_begin);
+  if (opt.write_outputs) {
+    out.snapshot(sys, cracks.shapes());
+    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", dim, cracks.shapes());
+    s["crack_file"] = "snapshots/cracks.vtu";
+  }
+  out.finish(s, sc);
+  if (final_state) *final_state = std::move(sys);
+  return s;
+}
+
+}  // namespace grainlab

@@ -1,0 +1,379 @@
+#include "lab/labtest.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <cstdio>
+#include <unordered_map>
+
+#include "core/error.hpp"
+#include "io/specimen.hpp"
+#include "lab/genesis_run.hpp"
+
+namespace grainlab {
+
+namespace {
+
+using nlohmann::json;
+
+Vec3 vec(const json& j) { return Vec3(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()); }
+
+bool inside(const CarveSpec& c, const Vec3& d) {
+  if (c.shape == "cuboid") return std::abs(d.x()) <= 0.5 * c.W && std::abs(d.y()) <= 0.5 * c.D && std::abs(d.z()) <= 0.5 * c.H;
+  if (c.shape == "cylinder") return std::hypot(d.x(), d.y()) <= 0.5 * c.W && std::abs(d.z()) <= 0.5 * c.H;
+  if (c.shape == "rectangle") return std::abs(d.x()) <= 0.5 * c.W && std::abs(d.y()) <= 0.5 * c.H;
+  return std::hypot(d.x(), d.y()) <= 0.5 * c.W;  // disk
+}
+
+}  // namespace
+
+std::size_t carve_specimen_json(json& j, const CarveSpec& c, int dim) {
+  json& p = j.at("particles");
+  const std::size_t n = p.at("gid").size();
+  Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3 x = vec(p["x"][i]);
+    const Real r = p["radius"][i];
+    lo = lo.cwiseMin(x - Vec3::Constant(r));
+    hi = hi.cwiseMax(x + Vec3::Constant(r));
+  }
+  if (dim == 2) lo.z() = hi.z() = 0.0;
+  const Vec3 center = c.center ? *c.center : Vec3(0.5 * (lo + hi));
+  // The shape must lie inside the block's grain extents, to within a quarter of the mean grain
+  // radius (a block made in a vessel of the carving's size spans it to round-off, and the carving
+  // keeps grains by their centres, which lie a radius inside).
+  Real mean_r = 0.0;
+  for (std::size_t i = 0; i < n; ++i) mean_r += p["radius"][i].get<double>();
+  mean_r /= static_cast<Real>(std::max<std::size_t>(1, n));
+  Vec3 half = Vec3::Zero();
+  if (c.shape == "cuboid") half = 0.5 * Vec3(c.W, c.D, c.H);
+  else if (c.shape == "cylinder") half = 0.5 * Vec3(c.W, c.W, c.H);
+  else if (c.shape == "rectangle") half = 0.5 * Vec3(c.W, c.H, 0.0);
+  else half = 0.5 * Vec3(c.W, c.W, 0.0);
+  for (int a = 0; a < dim; ++a) {
+    const Real tol = 0.25 * mean_r;
+    if (center[a] - half[a] < lo[a] - tol || center[a] + half[a] > hi[a] + tol)
+      throw InputError(Diagnostic{"", 0, 0, "specimen.carve", c.shape,
+                                  fmt::format("the carved {} ({} along {}: {:.6g} to {:.6g} m) does not fit in the block, whose grains span "
+                                              "{:.6g} to {:.6g} m",
+                                              c.shape, a == 2 || (dim == 2 && a == 1 && c.shape == "rectangle") ? "height" : "extent",
+                                              "xyz"[a], center[a] - half[a], center[a] + half[a], lo[a], hi[a])});
+  }
+  std::vector<char> keep(n, 0);
+  std::unordered_map<Gid, std::size_t> index;
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    Vec3 d = vec(p["x"][i]) - center;
+    if (dim == 2) d.z() = 0.0;
+    keep[i] = inside(c, d) ? 1 : 0;
+    kept += keep[i];
+    index[p["gid"][i].get<Gid>()] = i;
+  }
+  if (kept == 0)
+    throw InputError(Diagnostic{"", 0, 0, "specimen.carve", c.shape, "keeps no grain: the carving shape holds no grain centre"});
+  json np = json::object();
+  for (auto it = p.begin(); it != p.end(); ++it) {
+    json a = json::array();
+    for (std::size_t i = 0; i < n; ++i)
+      if (keep[i]) a.push_back(it.value()[i]);
+    np[it.key()] = std::move(a);
+  }
+  // An interface (or a saved contact) stays when both grains stay and it does not pass through a
+  // periodic boundary (the carved specimen is not periodic).
+  const Vec3 blo = vec(j.at("box").at("lo")), bhi = vec(j.at("box").at("hi"));
+  bool periodic[3];
+  for (int a = 0; a < 3; ++a) periodic[a] = j["box"]["periodic"][a].get<bool>();
+  auto stays = [&](Gid a, Gid b) {
+    const auto ia = index.find(a), ib = index.find(b);
+    if (ia == index.end() || ib == index.end() || !keep[ia->second] || !keep[ib->second]) return false;
+    const Vec3 d = vec(p["x"][ib->second]) - vec(p["x"][ia->second]);
+    for (int q = 0; q < dim; ++q)
+      if (periodic[q] && std::abs(d[q]) > 0.5 * (bhi[q] - blo[q])) return false;
+    return true;
+  };
+  if (j.contains("interfaces")) {
+    json& it = j["interfaces"];
+    json gi = json::array(), gj = json::array(), st = json::array();
+    for (std::size_t k = 0; k < it.at("gi").size(); ++k)
+      if (stays(it["gi"][k].get<Gid>(), it["gj"][k].get<Gid>())) {
+        gi.push_back(it["gi"][k]);
+        gj.push_back(it["gj"][k]);
+        st.push_back(it["state"][k]);
+      }
+    it["gi"] = std::move(gi);
+    it["gj"] = std::move(gj);
+    it["state"] = std::move(st);
+  }
+  if (j.contains("pair_law") && j["pair_law"].contains("contacts")) {
+    json cs = json::array();
+    for (const json& ct : j["pair_law"]["contacts"])
+      if (stays(ct.at(0).get<Gid>(), ct.at(1).get<Gid>())) cs.push_back(ct);
+    j["pair_law"]["contacts"] = std::move(cs);
+  }
+  j["particles"] = std::move(np);
+  j["walls"] = json::array();
+  j["box"]["periodic"] = {false, false, false};
+  json& meta = j["meta"];
+  meta["carved"] = {{"shape", c.shape}, {"H", c.H}, {"W", c.W}, {"D", c.shape == "cuboid" ? c.D : dim == 2 ? 1.0 : c.W},
+                    {"center", {center.x(), center.y(), center.z()}}, {"removed", n - kept}};
+  return n - kept;
+}
+
+SpecimenGeometry specimen_geometry(const System& sys, const json& meta) {
+  SpecimenGeometry g;
+  const auto& P = sys.particles;
+  g.lo = Vec3::Constant(1e300);
+  g.hi = Vec3::Constant(-1e300);
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    g.lo = g.lo.cwiseMin(P.x[i] - Vec3::Constant(P.radius[i]));
+    g.hi = g.hi.cwiseMax(P.x[i] + Vec3::Constant(P.radius[i]));
+  }
+  if (sys.dim == 2) g.lo.z() = g.hi.z() = 0.0;
+  if (meta.contains("carved")) {
+    const json& c = meta["carved"];
+    g.carved = true;
+    g.shape = c.at("shape");
+    g.center = vec(c.at("center"));
+    g.H = c.at("H");
+    g.W = c.at("W");
+    g.D = c.at("D");
+    if (g.shape == "disk") g.H = g.W;
+    return g;
+  }
+  const json v = meta.value("vessel", json::object());
+  const int shape = v.value("mv_shape", 0);
+  g.center = 0.5 * (g.lo + g.hi);
+  const Vec3 ext = g.hi - g.lo;
+  if (sys.dim == 2) {
+    g.shape = "rectangle";
+    g.W = ext.x();
+    g.H = ext.y();
+    g.D = 1.0;
+  } else if (shape == 1) {
+    g.shape = "cylinder";
+    Real rad = 0.0;
+    for (std::size_t i = 0; i < P.size(); ++i)
+      rad = std::max(rad, std::hypot(P.x[i].x() - g.center.x(), P.x[i].y() - g.center.y()) + P.radius[i]);
+    g.W = g.D = 2.0 * rad;
+    g.H = ext.z();
+  } else {
+    g.shape = shape == 2 ? "sphere" : "cuboid";
+    g.W = ext.x();
+    g.D = ext.y();
+    g.H = ext.z();
+  }
+  return g;
+}
+
+LabSpecimen load_lab_specimen(const Scenario& sc, const RunOptions& opt) {
+  LabSpecimen L;
+  const SpecimenSource& src = *sc.specimen;
+  L.path = src.file;
+  if (!src.genesis.empty()) {
+    const Scenario g = load_scenario(src.genesis);
+    if (!g.genesis)
+      throw InputError(Diagnostic{sc.file, 0, 0, "specimen.genesis", src.genesis, "is not a material-genesis scenario ([material])"});
+    RunOptions gopt = opt;
+    gopt.out_dir = opt.out_dir + "/genesis";
+    gopt.write_outputs = true;
+    L.genesis_summary = run_material_genesis(g, gopt, nullptr);
+    L.path = gopt.out_dir + "/" + L.genesis_summary["specimen_file"].get<std::string>();
+  }
+  json j = read_specimen_json(L.path);
+  if (!j.is_object() || !j.contains("meta") || !j["meta"].contains("vessel"))
+    throw InputError(Diagnostic{L.path, 0, 0, "", "", "the specimen file does not say which vessel made it (meta.vessel)"});
+  const int dim = j.value("dimension", 0);
+  if (dim != sc.dim)
+    throw InputError(Diagnostic{sc.file, 0, 0, "scenario.dimension", std::to_string(sc.dim), fmt::format("the specimen is {}D", dim)});
+  if (!src.carve.shape.empty()) {
+    try {
+      L.removed = carve_specimen_json(j, src.carve, dim);
+    } catch (const InputError& e) {
+      std::vector<Diagnostic> ds = e.diagnostics();
+      for (Diagnostic& d : ds) d.file = sc.file;
+      throw InputError(ds);
+    } catch (const std::exception& e) {
+      throw InputError(Diagnostic{L.path, 0, 0, "", "", fmt::format("malformed specimen file: {}", e.what())});
+    }
+  } else if (j["meta"]["vessel"].value("mv_type", 0) == 1) {
+    throw InputError(Diagnostic{sc.file, 0, 0, "specimen.carve", "none",
+                                "the specimen is a periodic brick: carve the test specimen out of it (specimen.carve)"});
+  }
+  L.meta = j["meta"];
+  L.sys = specimen_from_json(j, L.path);
+  L.geom = specimen_geometry(L.sys, L.meta);
+  L.sys.neighbor.skin = 0.4 * mean_radius(L.sys);
+  return L;
+}
+
+Mat3 grain_group_stress(const System& sys, const std::vector<char>& member, Real porosity) {
+  const auto& P = sys.particles;
+  Mat3 sum = Mat3::Zero();
+  Real vol = 0.0;
+  for (std::size_t i = 0; i < P.size(); ++i)
+    if (member[i]) vol += grain_volume(P.radius[i], sys.dim);
+  auto add = [&](std::uint32_t p, const Vec3& xc, const Vec3& f) {
+    if (member[p]) sum += (xc - P.x[p]) * f.transpose();
+  };
+  for (const PairRecord& c : sys.active_pairs()) {
+    const Vec3 xj = P.x[c.j] + sys.pair_shift(c.pair);
+    const Vec3 d = xj - P.x[c.i];
+    const Real dist = d.norm();
+    const Vec3 n = d / dist;
+    const Real overlap = P.radius[c.i] + P.radius[c.j] - dist;
+    const Vec3 xc = P.x[c.i] + (P.radius[c.i] - 0.5 * overlap) * n;
+    add(c.j, xc - sys.pair_shift(c.pair), c.force);
+    add(c.i, xc, -c.force);
+  }
+  visit_interfaces(sys.interfaces, [&](const auto& set) {
+    for (std::size_t k = 0; k < set.size(); ++k) {
+      if (set.state[k].flags & kInterfaceDead) continue;
+      const std::uint32_t i = set.links.i[k], j = set.links.j[k];
+      const Vec3 shift = sys.interface_shift(k);
+      const Vec3 d = P.x[j] + shift - P.x[i];
+      const Real dist = d.norm();
+      const Vec3 n = d / dist;
+      const Real gap = dist - P.radius[i] - P.radius[j];
+      const Vec3 xc = P.x[i] + (P.radius[i] + 0.5 * gap) * n;
+      add(i, xc, set.f[k]);
+      add(j, xc - shift, -set.f[k]);
+    }
+  });
+  for (const WallContacts& wc : sys.wall_contacts())
+    for (std::size_t e = 0; e < wc.idx.size(); ++e)
+      if (wc.active[e]) add(wc.idx[e], wc.c[e], wc.f[e]);
+  return vol > 0 ? Mat3((1.0 - porosity) / vol * sum) : Mat3(Mat3::Zero());
+}
+
+MeasurementRegion make_measurement_region(const System& sys, const Vec3& c, bool cylinder, Real length, Real across_w,
+                                          Real across_d) {
+  MeasurementRegion m;
+  const int dim = sys.dim, ax = dim == 3 ? 2 : 1;
+  Region& reg = m.region;
+  reg.dim = dim;
+  if (dim == 3 && cylinder) {
+    reg.cylinder = true;
+    reg.center = c;
+    reg.radius = 0.5 * across_w;
+    reg.lo.z() = c.z() - 0.5 * length;
+    reg.hi.z() = c.z() + 0.5 * length;
+  } else {
+    for (int a = 0; a < dim; ++a) {
+      const Real ext = a == ax ? length : a == 0 ? across_w : across_d;
+      reg.lo[a] = c[a] - 0.5 * ext;
+      reg.hi[a] = c[a] + 0.5 * ext;
+    }
+    if (dim == 2) {
+      reg.lo.z() = -0.5;
+      reg.hi.z() = 0.5;
+    }
+  }
+  const auto& P = sys.particles;
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    if (P.fix[i]) continue;
+    const Vec3& x = P.x[i];
+    bool in = true;
+    if (reg.cylinder) {
+      in = std::hypot(x.x() - c.x(), x.y() - c.y()) <= reg.radius && x.z() >= reg.lo.z() && x.z() <= reg.hi.z();
+    } else {
+      for (int a = 0; a < dim; ++a) in = in && x[a] >= reg.lo[a] && x[a] <= reg.hi[a];
+    }
+    if (in) m.grains.gid.push_back(P.gid[i]);
+  }
+  m.porosity = measure_region(reg, sys, sys.contacts_per_particle()).porosity;
+  return m;
+}
+
+Real wall_normal_force(const System& sys, std::size_t w) {
+  Real f = 0.0;
+  const auto& wc = sys.wall_contacts();
+  if (w >= wc.size()) return 0.0;
+  for (std::size_t e = 0; e < wc[w].idx.size(); ++e)
+    if (wc[w].active[e]) f += wc[w].fn[e];
+  return f;
+}
+
+int wall_contacts_of(const System& sys, std::size_t w) {
+  int n = 0;
+  const auto& wc = sys.wall_contacts();
+  if (w >= wc.size()) return 0;
+  for (std::size_t e = 0; e < wc[w].idx.size(); ++e) n += wc[w].active[e] ? 1 : 0;
+  return n;
+}
+
+Real mean_radius(const System& sys) {
+  Real r = 0.0;
+  for (Real x : sys.particles.radius) r += x;
+  return sys.particles.size() ? r / static_cast<Real>(sys.particles.size()) : 0.0;
+}
+
+Real least_squares_slope(const std::vector<Real>& a, const std::vector<Real>& b) {
+  if (a.size() < 2) return 0.0;
+  const Real n = static_cast<Real>(a.size());
+  Real sa = 0, sb = 0, saa = 0, sab = 0;
+  for (std::size_t q = 0; q < a.size(); ++q) {
+    sa += a[q];
+    sb += b[q];
+    saa += a[q] * a[q];
+    sab += a[q] * b[q];
+  }
+  const Real den = n * saa - sa * sa;
+  return den != 0 ? (n * sab - sa * sb) / den : 0.0;
+}
+
+void CrackLog::collect(System& sys, Real strain) {
+  for (const InterfaceBreak& b : sys.interface_breaks()) {
+    (b.mode == kInterfaceBrokeTension ? tensile_ : shear_)++;
+    visit_interfaces(sys.interfaces, [&](const auto& set) {
+      using Law = typename std::decay_t<decltype(set)>::LawType;
+      const std::uint32_t i = set.links.i[b.entry], j = set.links.j[b.entry];
+      const Vec3 xi = sys.particles.x[i], xj = sys.particles.x[j] + sys.interface_shift(b.entry);
+      const Vec3 n = (xj - xi).normalized();
+      const Real gap = (xj - xi).norm() - sys.particles.radius[i] - sys.particles.radius[j];
+      const Vec3 xc = xi + (sys.particles.radius[i] + 0.5 * gap) * n;
+      const Vec3 x0 = 0.5 * (sys.particles.x0[i] + sys.particles.x0[j]);
+      Real size = std::min(sys.particles.radius[i], sys.particles.radius[j]);
+      if constexpr (std::is_same_v<Law, FlatJoint>) size = set.state[b.entry].rbar;
+      std::uint8_t law = 0;
+      if constexpr (std::is_same_v<Law, ParallelBond>) law = 1;
+      if constexpr (std::is_same_v<Law, SoftBond>) law = 2;
+      if constexpr (std::is_same_v<Law, FlatJoint>) law = 3;
+      shapes_.push_back({xc, n, size, static_cast<std::uint8_t>(b.mode == kInterfaceBrokeTension ? 1 : 2), law, b.time});
+      rows_ += fmt::format("{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{},{},{:.6g},{:.6g}\n", b.step, b.time, xc.x(), xc.y(),
+                           xc.z(), x0.x(), x0.y(), x0.z(), Law::kName, b.mode == kInterfaceBrokeTension ? "tensile" : "shear", size,
+                           strain);
+    });
+  }
+  sys.clear_breaks();
+}
+
+void quasi_static_check(json& s, const System& sys, Real e_rate, Real length, Real modulus, Real volume, const char* rate_key) {
+  Real mass = 0.0;
+  for (Real m : sys.particles.mass) mass += m;
+  const Real rho = volume > 0 ? mass / volume : 0.0;
+  if (!(modulus > 0) || !(rho > 0)) return;
+  const Real per_transit = e_rate * length / std::sqrt(modulus / rho);
+  s["strain_per_wave_transit"] = per_transit;
+  if (per_transit > 1e-4)
+    std::fprintf(stderr, "grainlab: warning: the strain rate %.3g/s applies %.2g of strain per wave transit (> 1e-4): "
+                         "the test may not be quasi-static; lower %s\n",
+                 e_rate, per_transit, rate_key);
+}
+
+Real pair_law_modulus(const System& sys) {
+  if (const auto* lin = std::get_if<PairInteraction<LinearContact>>(&sys.pair_model)) return lin->params.at(0, 0).emod;
+  return 0.0;
+}
+
+void add_genesis_summary(json& s, const LabSpecimen& spec) {
+  if (!spec.genesis_summary.is_null())
+    s["genesis"] = {{"grains", spec.genesis_summary["grains"]},
+                    {"porosity", spec.genesis_summary["porosity"]},
+                    {"bond_coordination_number", spec.genesis_summary["bond_coordination_number"]},
+                    {"genesis_time_s", spec.genesis_summary["genesis_time_s"]}};
+  s["specimen_shape"] = spec.geom.shape;
+  s["specimen_carved"] = spec.geom.carved;
+  if (spec.geom.carved) s["carving_removed_grains"] = spec.removed;
+}
+
+}  // namespace grainlab

@@ -1,0 +1,154 @@
+#pragma once
+// What the lab tests of seed 000 share (docs/lab/specimens.md): the specimen (loaded, or made by
+// its genesis scenario, optionally carved out of the block), its geometry, the measurement-based
+// stress of a group of grains, wall forces, the crack log (breaks.csv rows, crack shapes, counts by
+// failure mode) and the least-squares slope used for moduli.
+#include <nlohmann/json.hpp>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "io/scenario.hpp"
+#include "io/vtu.hpp"
+#include "measure/regions.hpp"
+#include "lab/runner.hpp"
+#include "physics/system.hpp"
+
+namespace grainlab {
+
+// The specimen's shape and nominal size: a vessel-made specimen's from its grain extents (its
+// faces are flush with the vessel walls after smoothing); a carved one's from the carving shape.
+struct SpecimenGeometry {
+  std::string shape;  // "cuboid", "cylinder" (axis z), "sphere", "rectangle", "disk"
+  Vec3 center = Vec3::Zero();
+  Real H = 0.0, W = 0.0, D = 0.0;  // height (z in 3D, y in 2D), width (x; diameter), depth (y; 2D: 1)
+  bool carved = false;
+  Vec3 lo = Vec3::Zero(), hi = Vec3::Zero();  // grain extents (centre +- radius)
+};
+
+struct LabSpecimen {
+  System sys;
+  nlohmann::json meta;             // the specimen file's meta (vessel, material, ...), "carved" added
+  nlohmann::json genesis_summary;  // null unless the genesis ran now
+  SpecimenGeometry geom;
+  std::string path;                // the specimen file read
+  std::size_t removed = 0;         // grains removed by carving
+};
+
+// Reads (or makes, then reads) the specimen of `sc.specimen`, carves it, and sets the neighbour
+// skin (0.2 mean diameters). Throws InputError naming the scenario's key for a carving shape that
+// does not fit the block, and the specimen file for a bad file.
+LabSpecimen load_lab_specimen(const Scenario& sc, const RunOptions& opt);
+
+// Carves a specimen file's JSON in place: keeps the grains whose centres lie inside `c` (centred
+// at c.center or at the centre of the grains' extents), the interfaces and saved contacts between
+// kept grains (not those through a periodic boundary), no walls, and a non-periodic box. Returns
+// the number of grains removed.
+std::size_t carve_specimen_json(nlohmann::json& j, const CarveSpec& c, int dim);
+
+SpecimenGeometry specimen_geometry(const System& sys, const nlohmann::json& meta);
+
+// Measurement-based stress (tension positive) of the grains flagged in `member`:
+// sigma = (1 - n) / (sum of their volumes) x sum over them and their contacts of
+// (x_c - x_p) (x) F_c, F_c the force on the grain at the contact point x_c, n the region's
+// porosity (seed 000, Table 8: PFC's measurement stress).
+Mat3 grain_group_stress(const System& sys, const std::vector<char>& member, Real porosity);
+
+// A group of grains named by global id: the system re-sorts its particles (Morton order every
+// few neighbour builds), so a local index does not stay with its grain.
+struct GrainGroup {
+  std::vector<Gid> gid;
+  std::size_t size() const { return gid.size(); }
+  bool empty() const { return gid.empty(); }
+  // The grains' current indices, in the group's order.
+  template <class F>
+  void each(const System& sys, F&& f) const {
+    const auto& ix = sys.index_of_gid();
+    for (std::size_t k = 0; k < gid.size(); ++k) f(k, static_cast<std::size_t>(ix[gid[k]]));
+  }
+  // Flags by current index.
+  std::vector<char> flags(const System& sys) const {
+    std::vector<char> m(sys.particles.size(), 0);
+    each(sys, [&](std::size_t, std::size_t i) { m[i] = 1; });
+    return m;
+  }
+  std::vector<Vec3> positions(const System& sys) const {
+    std::vector<Vec3> x(gid.size());
+    each(sys, [&](std::size_t k, std::size_t i) { x[k] = sys.particles.x[i]; });
+    return x;
+  }
+};
+
+// A measurement region (seed 000, Table 8): a cylinder (3D, axis z) of diameter `across_w` or a
+// box of `across_w` (x) by `across_d` (y, 3D) about `center`, `length` long along the axial
+// direction (z in 3D, y in 2D); its grains are those free grains (no fixity) whose centres lie
+// inside at the time it is made, and its porosity is measured then.
+struct MeasurementRegion {
+  Region region;
+  GrainGroup grains;
+  Real porosity = 0.0;
+};
+MeasurementRegion make_measurement_region(const System& sys, const Vec3& center, bool cylinder, Real length, Real across_w,
+                                          Real across_d);
+
+// Sum of the normal contact forces on wall w, and its number of active contacts.
+Real wall_normal_force(const System& sys, std::size_t w);
+int wall_contacts_of(const System& sys, std::size_t w);
+
+Real mean_radius(const System& sys);
+
+// Least-squares slope of b against a (0 for fewer than 2 points or no spread).
+Real least_squares_slope(const std::vector<Real>& a, const std::vector<Real>& b);
+
+// Every interface break becomes a crack: counts by mode, breaks.csv rows (flushed at each history
+// sample), and the crack shapes of snapshots/cracks.vtu.
+class CrackLog {
+ public:
+  // Takes the breaks of the last step(s) from sys (and clears them); `strain` goes in the row.
+  void collect(System& sys, Real strain);
+  std::string take_rows() { return std::move(rows_); }
+  std::size_t tensile() const { return tensile_; }
+  std::size_t shear() const { return shear_; }
+  std::size_t total() const { return tensile_ + shear_; }
+  const std::vector<CrackShape>& shapes() const { return shapes_; }
+
+ private:
+  std::size_t tensile_ = 0, shear_ = 0;
+  std::string rows_;
+  std::vector<CrackShape> shapes_;
+};
+
+// The loading starts smoothly: a half-cosine ramp of the platen (grip) speed over the first
+// kLoadRampSteps steps, so that the start sends no stress wave a first peak could be taken for.
+inline constexpr std::int64_t kLoadRampSteps = 2000;
+inline Real load_ramp(std::int64_t k) {
+  return k < kLoadRampSteps ? 0.5 * (1.0 - std::cos(kPi * static_cast<Real>(k) / kLoadRampSteps)) : 1.0;
+}
+
+// Multi-stage loading (loadCode = 1): strain increments, positive loading, negative unloading.
+struct LoadStages {
+  std::vector<Real> stages;
+  std::size_t stage = 0;
+  Real stage_start = 0.0;
+  bool active() const { return !stages.empty(); }
+  int direction() const { return stages.empty() || stages[stage] >= 0 ? 1 : -1; }
+  // Called at each sample with the current strain: true when the last stage has ended.
+  bool done_at(Real strain) {
+    if (stages.empty() || std::abs(strain - stage_start) < std::abs(stages[stage])) return false;
+    stage_start = strain;
+    return ++stage == stages.size();
+  }
+};
+
+// Quasi-static check: the strain applied while a compression wave (speed sqrt(E/rho)) crosses the
+// length L; above 1e-4 a warning. Records strain_per_wave_transit in s.
+void quasi_static_check(nlohmann::json& s, const System& sys, Real e_rate, Real length, Real modulus, Real volume,
+                        const char* rate_key);
+
+// The effective modulus E* of the specimen's linear contacts (its later contacts), 0 if none.
+Real pair_law_modulus(const System& sys);
+
+// The summary of the genesis that made the specimen, if it ran now.
+void add_genesis_summary(nlohmann::json& s, const LabSpecimen& spec);
+
+}  // namespace grainlab

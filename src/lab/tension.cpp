@@ -1,0 +1,191 @@
+#include "lab/tension.hpp"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "core/error.hpp"
+#include "lab/compression.hpp"
+#include "lab/labtest.hpp"
+#include "lab/outputs.hpp"
+
+namespace grainlab {
+
+nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* final_state) {
+  const auto t_begin = std::chrono::steady_clock::now();
+  const TensionSpec& tt = *sc.tension;
+  LabSpecimen spec = load_lab_specimen(sc, opt);
+  System& sys = spec.sys;
+  const SpecimenGeometry& g = spec.geom;
+  const int dim = sys.dim;
+  if (g.shape == "sphere" || g.shape == "disk")
+    throw InputError(Diagnostic{sc.file, 0, 0, "specimen", g.shape,
+                                "the direct-tension test needs a cylinder, a cuboid or a rectangle; carve one (specimen.carve)"});
+  const int ax = dim == 3 ? 2 : 1;
+  auto& P = sys.particles;
+  sys.walls.clear();  // gripped, not walled
+  const Real h0 = g.hi[ax] - g.lo[ax];
+  const Real tg = tt.tg > 0 ? tt.tg : 0.1 * h0;
+  if (2.0 * tg >= h0)
+    throw InputError(Diagnostic{sc.file, 0, 0, "tension.tt_tg", fmt::format("{:.9g}", tt.tg),
+                                fmt::format("the two grips ({:.6g} m each) would cover the specimen's height {:.6g} m", tg, h0)});
+  // Grip grains: centre within t_g of an end.
+  GrainGroup grip_lo, grip_hi;
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    if (P.x[i][ax] <= g.lo[ax] + tg) grip_lo.gid.push_back(P.gid[i]);
+    else if (P.x[i][ax] >= g.hi[ax] - tg) grip_hi.gid.push_back(P.gid[i]);
+  }
+  if (grip_lo.empty() || grip_hi.empty())
+    throw InputError(Diagnostic{sc.file, 0, 0, "tension.tt_tg", fmt::format("{:.9g}", tg), "grips no grain at one end: make t_g larger"});
+  sys.build_neighbors();  // indexes the grains by gid
+  for (const GrainGroup* grip : {&grip_lo, &grip_hi})
+    grip->each(sys, [&](std::size_t, std::size_t i) { P.fix[i] = static_cast<std::uint8_t>((1u << ax) | kFixSpin); });
+  // Nominal cross-section.
+  const Real area = dim == 2 ? g.W : g.shape == "cylinder" ? 0.25 * kPi * g.W * g.W : g.W * g.D;
+
+  sys.integration.dt = sc.safety * sys.critical_time_step();
+  sys.start();
+  // The measurement region: inset by the vessel's factors about the centre, grips excluded.
+  const nlohmann::json& vessel = spec.meta["vessel"];
+  const Real inset_l = vessel.value("mv_insetLFac", 0.8), inset_d = vessel.value("mv_insetDFac", 0.8);
+  const Vec3 c = g.center;
+  const Real hm = std::min(inset_l * h0, h0 - 2.0 * tg);
+  const MeasurementRegion mreg = make_measurement_region(sys, c, g.shape == "cylinder", hm, inset_d * g.W, inset_d * g.D);
+  const GrainGroup& members = mreg.grains;
+  const Real region_porosity = mreg.porosity;
+  const std::vector<Vec3> x_ref = members.positions(sys);
+
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots);
+  out.history_header({"step", "time", "phase", "axial_strain", "axial_strain_measured", "lateral_strain_measured", "axial_stress_measured",
+                      "axial_stress_grips", "ratio", "cracks_tensile", "cracks_shear"});
+  const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
+  CrackLog cracks;
+  out.snapshot(sys, cracks.shapes());
+  auto mean_pos = [&](const GrainGroup& grip) {
+    Real s = 0.0;
+    grip.each(sys, [&](std::size_t, std::size_t i) { s += P.x[i][ax]; });
+    return s / static_cast<Real>(grip.size());
+  };
+  const Real sep_ref = mean_pos(grip_hi) - mean_pos(grip_lo);
+  const Real v_grip = 0.5 * tt.e_rate * h0;
+  LoadStages stages{tt.load_code == 1 ? tt.stages : std::vector<Real>{}};
+  struct Row {
+    Real ea, ea_m, el_m, s_m, s_g, ratio;
+  };
+  std::vector<Row> rows;
+  Real peak = 0.0, peak_strain = 0.0;
+  std::size_t peak_row = 0, cracks_t_peak = 0, cracks_s_peak = 0;
+  Real ratio_sum = 0.0;
+  std::size_t ratio_n = 0;
+  std::string stop = "max_strain";
+  const auto t_loop = std::chrono::steady_clock::now();
+  std::int64_t k = 0;
+  for (;; ++k) {
+    const Real v = load_ramp(k) * stages.direction() * v_grip;
+    grip_lo.each(sys, [&](std::size_t, std::size_t i) { P.v[i][ax] = -v; });
+    grip_hi.each(sys, [&](std::size_t, std::size_t i) { P.v[i][ax] = v; });
+    sys.advance();
+    const Real ea = (mean_pos(grip_hi) - mean_pos(grip_lo) - sep_ref) / h0;  // grip-based, tension positive
+    cracks.collect(sys, ea);
+    if (sc.snapshot_every > 0 && (k + 1) % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
+    if ((k + 1) % std::max<std::int64_t>(1, sc.history_every) != 0) continue;
+    const std::vector<Vec3> x_now = members.positions(sys);
+    const Mat3 G = fit_displacement_gradient(x_ref, x_now, dim);
+    const Real ea_m = G(ax, ax);
+    const Real el_m = dim == 3 ? 0.5 * (G(0, 0) + G(1, 1)) : G(0, 0);
+    const Real s_m = grain_group_stress(sys, members.flags(sys), region_porosity)(ax, ax);
+    // The grips' stress: what the specimen pulls on each grip with, over the nominal section.
+    Real f_hi = 0.0, f_lo = 0.0;
+    grip_hi.each(sys, [&](std::size_t, std::size_t i) { f_hi += P.f[i][ax]; });
+    grip_lo.each(sys, [&](std::size_t, std::size_t i) { f_lo += P.f[i][ax]; });
+    const Real s_g = 0.5 * (f_lo - f_hi) / area;
+    const Real ratio = sys.equilibrium_ratio();
+    ratio_sum += ratio;
+    ++ratio_n;
+    rows.push_back({ea, ea_m, el_m, s_m, s_g, ratio});
+    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{}", sys.step, sys.time, ea, ea_m, el_m, s_m,
+                                s_g, ratio, cracks.tensile(), cracks.shear()));
+    out.breaks_rows(cracks.take_rows());
+    if (progress)
+      std::fprintf(stderr, "\r[grainlab] tension  axial strain %.4g  stress %.4g Pa (peak %.4g)  cracks %zu/%zu    ", ea, s_m, peak,
+                   cracks.tensile(), cracks.shear());
+    if (s_m > peak) {
+      peak = s_m;
+      peak_strain = ea;
+      peak_row = rows.size() - 1;
+      cracks_t_peak = cracks.tensile();
+      cracks_s_peak = cracks.shear();
+    }
+    if (stages.active()) {
+      if (stages.done_at(ea)) {
+        stop = "stages_done";
+        break;
+      }
+    } else if (peak > 0 && ea > peak_strain && s_m <= tt.load_fac * peak) {
+      stop = "post_peak";
+      break;
+    }
+    if (ea >= tt.max_strain) break;
+  }
+  if (progress) std::fprintf(stderr, "\n");
+  const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
+
+  // Tensile Young's modulus and Poisson's ratio: least-squares slopes, measurement-based, between
+  // 25% and 50% of the peak stress before the peak.
+  Real E = 0.0, nu = 0.0, grip_peak = 0.0;
+  {
+    std::vector<Real> x, ys, yl;
+    for (std::size_t r = 0; r <= peak_row && r < rows.size(); ++r)
+      if (rows[r].s_m >= 0.25 * peak && rows[r].s_m <= 0.5 * peak) {
+        x.push_back(rows[r].ea_m);
+        ys.push_back(rows[r].s_m);
+        yl.push_back(rows[r].el_m);
+      }
+    E = least_squares_slope(x, ys);
+    nu = -least_squares_slope(x, yl);
+    for (const Row& r : rows) grip_peak = std::max(grip_peak, r.s_g);
+  }
+  nlohmann::json s = summary_header(sc, dim);
+  s["model"] = "direct_tension_test";
+  s["material"] = spec.meta.value("material", "");
+  s["material_type"] = spec.meta.value("material_type", "");
+  s["test"] = "direct tension";
+  s["particles"] = sys.particles.size();
+  s["specimen_height_m"] = h0;
+  s["specimen_width_m"] = g.W;
+  s["cross_section_m2"] = area;
+  s["grip_thickness_m"] = tg;
+  s["grip_grains"] = grip_lo.size() + grip_hi.size();
+  s["axial_strain_rate_per_s"] = tt.e_rate;
+  s["grip_velocity_m_per_s"] = v_grip;
+  s["tensile_strength_Pa"] = peak;
+  s["peak_grip_stress_Pa"] = grip_peak;
+  s["axial_strain_at_peak"] = peak_strain;
+  s["tensile_young_modulus_Pa"] = E;
+  s["tensile_poisson_ratio"] = nu;
+  s["measurement_region_grains"] = members.size();
+  s["measurement_region_porosity"] = region_porosity;
+  s["cracks_tensile"] = cracks.tensile();
+  s["cracks_shear"] = cracks.shear();
+  s["cracks_tensile_at_peak"] = cracks_t_peak;
+  s["cracks_shear_at_peak"] = cracks_s_peak;
+  s["mean_equilibrium_ratio"] = ratio_n ? ratio_sum / static_cast<Real>(ratio_n) : 0.0;
+  quasi_static_check(s, sys, tt.e_rate, h0, E > 0 ? E : pair_law_modulus(sys), area * h0, "tension.tt_eRate");
+  s["stop_reason"] = stop;
+  s["steps"] = sys.step;
+  s["time_step"] = sys.integration.dt;
+  add_genesis_summary(s, spec);
+  add_timing(s, loop_s, k + 1, sys.particles.size(), t_begin);
+  if (opt.write_outputs) {
+    out.snapshot(sys, cracks.shapes());
+    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", dim, cracks.shapes());
+    s["crack_file"] = "snapshots/cracks.vtu";
+  }
+  out.finish(s, sc);
+  if (final_state) *final_state = std::move(sys);
+  return s;
+}
+
+}  // namespace grainlab
