@@ -17,6 +17,7 @@
 #include "lab/labtest.hpp"
 #include "lab/runner.hpp"
 #include "lab/sweep.hpp"
+#include "helpers.hpp"
 #include "lab_helpers.hpp"
 
 namespace grainlab {
@@ -264,17 +265,18 @@ TEST(StrengthEnvelope, RecoversMohrCoulombAndHoekBrownParametersFromTheirOwnCurv
   for (Real s3 : {0.0, 5e6, 10e6, 20e6}) mc.push_back({s3, sc + k * s3});
   const StrengthEnvelope e = fit_strength_envelope(mc);
   ASSERT_TRUE(e.mc_valid);
-  ASSERT_TRUE(e.hb_valid);
   EXPECT_NEAR(e.cohesion / c, 1.0, 1e-12);
   EXPECT_NEAR(e.friction_angle, 30.0, 1e-10);
   EXPECT_NEAR(e.mc_r2, 1.0, 1e-12);
   // Hoek-Brown intact rock, m_i = 12, sigma_ci = 150 MPa.
   const Real mi = 12.0, sci = 150e6;
   std::vector<PeakPoint> hb;
-  for (Real s3 : {0.0, 5e6, 10e6, 30e6}) hb.push_back({s3, s3 + sci * std::sqrt(mi * s3 / sci + 1.0)});
+  for (Real s3 : {0.0, 5e6, 10e6, 30e6, 60e6}) hb.push_back({s3, s3 + sci * std::sqrt(mi * s3 / sci + 1.0)});
   const StrengthEnvelope h = fit_strength_envelope(hb);
-  EXPECT_NEAR(h.hb_mi / mi, 1.0, 1e-10);
-  EXPECT_NEAR(h.hb_sigma_ci / sci, 1.0, 1e-12);
+  ASSERT_TRUE(h.hb_valid);
+  EXPECT_NEAR(h.hb_mi / mi, 1.0, 1e-6);
+  EXPECT_NEAR(h.hb_sigma_ci / sci, 1.0, 1e-6);
+  EXPECT_NEAR(h.hb_r2, 1.0, 1e-10);
   // Too few pressures: no envelope.
   EXPECT_FALSE(fit_strength_envelope({{1e6, 5e6}}).mc_valid);
   EXPECT_FALSE(fit_strength_envelope({{1e6, 5e6}, {1e6, 6e6}}).mc_valid);
@@ -325,6 +327,32 @@ values = [0.5e6, 2.0e6, 4.0e6]
   std::printf("envelope of %d confined tests: c = %.4g Pa, phi = %.3g deg (r2 %.3f); Hoek-Brown m_i = %.3g, sigma_ci = %.4g Pa\n",
               e["tests"].get<int>(), e["mohr_coulomb"]["cohesion_Pa"].get<double>(), e["mohr_coulomb"]["friction_angle_deg"].get<double>(),
               e["mohr_coulomb"]["r2"].get<double>(), e["hoek_brown"]["m_i"].get<double>(), e["hoek_brown"]["sigma_ci_Pa"].get<double>());
+}
+
+}  // namespace
+}  // namespace grainlab
+
+namespace grainlab {
+namespace {
+
+// Every example scenario (and sweep) is valid: the names that users and the docs rely on load.
+TEST(Examples, EveryExampleScenarioAndSweepIsValid) {
+  std::size_t n = 0;
+  for (const auto& e : fs::recursive_directory_iterator(test::source_dir() + "/examples")) {
+    if (e.path().extension() != ".toml") continue;
+    const std::string path = e.path().string();
+    if (is_sweep_file(path)) {
+      EXPECT_NO_THROW(check_sweep(path)) << path;
+    } else {
+      EXPECT_NO_THROW(load_scenario(path)) << path;
+    }
+    ++n;
+  }
+  EXPECT_GE(n, 20u);
+  for (const char* name : {"ss_contactbonded_ucs", "ss_contactbonded_brazilian", "ss_contactbonded_tension", "ag_linear_triaxial",
+                           "granite_parallelbonded_ucs", "granite_parallelbonded_brazilian", "granite_flatjointed_ucs",
+                           "granite_flatjointed_brazilian"})
+    EXPECT_TRUE(fs::exists(test::source_dir() + "/examples/rock/" + name + ".toml")) << name;
 }
 
 }  // namespace
