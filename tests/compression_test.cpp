@@ -2,6 +2,7 @@
 // hexagonal lattice, the confining servo, the termination rule, and the displacement-gradient fit.
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <Eigen/Dense>
 #include <cmath>
@@ -88,15 +89,25 @@ history_every = 100
                                            path);
   const Scenario sc = parse_scenario(scenario, "hex.toml");
   RunOptions opt;
-  opt.write_outputs = false;
+  opt.out_dir = (fs::temp_directory_path() / fmt::format("grainlab_ct_hex_{}", ::getpid())).string();
   const nlohmann::json s = run_scenario(sc, opt);
   Real E, nu;
   hexagonal_constants(emod, emod / krat, E, nu);
   // The peak is the end of loading here (no failure): the moduli come from 25-50% of it.
   EXPECT_NEAR(s["young_modulus_Pa"].get<double>() / E, 1.0, 0.02) << s.dump(1);
   EXPECT_NEAR(s["poisson_ratio"].get<double>() / nu, 1.0, 0.02) << s.dump(1);
-  std::printf("hexagonal lattice: E = %.5g Pa (analytic %.5g), nu = %.4f (analytic %.4f)\n", s["young_modulus_Pa"].get<double>(), E,
-              s["poisson_ratio"].get<double>(), nu);
+  // Gauge grains (Table 8): the gauge strains of the last sample give the lattice's nu too, and
+  // the gauge axial strain is the platens' less the grain-platen contact deformation.
+  const auto rows = read_csv(opt.out_dir + "/history.csv");
+  const auto& h = rows[0];
+  auto col = [&](const char* name) { return static_cast<std::size_t>(std::find(h.begin(), h.end(), name) - h.begin()); };
+  const Real ea = std::stod(rows.back()[col("axial_strain")]), eg = std::stod(rows.back()[col("axial_strain_gauge")]);
+  const Real erg = std::stod(rows.back()[col("radial_strain_gauge")]);
+  // (the gauges span the centres of the end grains, h - 2R, and feel the lattice's free edges)
+  EXPECT_NEAR(eg / ea, 1.0, 0.05);
+  EXPECT_NEAR(-erg / eg / nu, 1.0, 0.1) << erg << " " << eg;
+  std::printf("hexagonal lattice: E = %.5g Pa (analytic %.5g), nu = %.4f (analytic %.4f); gauges: axial %.4g (platens %.4g), nu %.4f\n",
+              s["young_modulus_Pa"].get<double>(), E, s["poisson_ratio"].get<double>(), nu, eg, ea, -erg / eg);
   fs::remove(path);
 }
 

@@ -184,7 +184,8 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
 
   RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots);
   out.history_header({"step", "time", "phase", "axial_strain", "radial_strain", "volumetric_strain", "axial_stress",
-                      "radial_stress", "deviator_stress", "mean_stress", "ratio", "cracks_tensile", "cracks_shear"});
+                      "radial_stress", "deviator_stress", "mean_stress", "ratio", "cracks_tensile", "cracks_shear",
+                      "axial_strain_gauge", "radial_strain_gauge", "porosity_wall", "porosity_measured"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
   CrackLog cracks;
   auto collect_breaks = [&](Real axial_strain) { cracks.collect(sys, axial_strain); };
@@ -225,6 +226,14 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   const GrainGroup& members = mreg.grains;
   const Real region_porosity = mreg.porosity;
   const std::vector<Vec3> x_ref = members.positions(sys);
+  // Gauge grains along the axis and across (x, and y in 3D), and the grains' volume for the
+  // wall-based porosity.
+  const Vec3 centre = 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point);
+  const GaugePair gauge_axial = make_gauges(sys, centre, ax, 0.25 * m0.width);
+  std::vector<GaugePair> gauge_radial{make_gauges(sys, centre, 0, 0.25 * m0.width)};
+  if (dim == 3) gauge_radial.push_back(make_gauges(sys, centre, 1, 0.25 * m0.width));
+  Real grain_vol = 0.0;
+  for (Real r : sys.particles.radius) grain_vol += grain_volume(r, dim);
   // The seated state (confined test): wall-based and measurement-based stresses at rest.
   Real seated_m_axial = 0.0, seated_m_radial = 0.0;
   {
@@ -300,9 +309,14 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
       if (a != ax) sr_m += -sm(a, a) / (dim - 1);
     const Real sd_m = -sm(ax, ax) - sr_m;
     rows.push_back({ea, er, ev, m.sigma_a, m.sigma_r, sd, ratio, cracks.total(), ea_m, er_m, sd_m});
-    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{}", sys.step, sys.time, ea, er,
-                                ev, m.sigma_a, m.sigma_r, sd, (m.sigma_a + (dim == 3 ? 2.0 : 1.0) * m.sigma_r) / (dim == 3 ? 3.0 : 2.0),
-                                ratio, cracks.tensile(), cracks.shear()));
+    Real er_g = 0.0;
+    for (const GaugePair& g : gauge_radial) er_g -= g.strain(sys) / static_cast<Real>(gauge_radial.size());
+    const Real porosity_wall = 1.0 - grain_vol / (m.area * m.h);
+    const Real porosity_measured = measure_region(mreg.region, sys, sys.contacts_per_particle()).porosity;
+    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{},{:.9g},{:.9g},{:.9g},{:.9g}", sys.step,
+                                sys.time, ea, er, ev, m.sigma_a, m.sigma_r, sd,
+                                (m.sigma_a + (dim == 3 ? 2.0 : 1.0) * m.sigma_r) / (dim == 3 ? 3.0 : 2.0), ratio, cracks.tensile(),
+                                cracks.shear(), -gauge_axial.strain(sys), er_g, porosity_wall, porosity_measured));
     out.breaks_rows(cracks.take_rows());
     if (progress)
       std::fprintf(stderr, "\r[grainlab] compression  axial strain %.4g  deviator %.4g Pa (peak %.4g)  cracks %zu/%zu    ", ea, sd,

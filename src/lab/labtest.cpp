@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <algorithm>
 #include <cstdio>
 #include <unordered_map>
 
@@ -282,6 +283,41 @@ MeasurementRegion make_measurement_region(const System& sys, const Vec3& c, bool
   }
   m.porosity = measure_region(reg, sys, sys.contacts_per_particle()).porosity;
   return m;
+}
+
+namespace {
+Real group_mean(const System& sys, const GrainGroup& g, int axis) {
+  Real s = 0.0;
+  g.each(sys, [&](std::size_t, std::size_t i) { s += sys.particles.x[i][axis]; });
+  return g.empty() ? 0.0 : s / static_cast<Real>(g.size());
+}
+}  // namespace
+
+GaugePair make_gauges(const System& sys, const Vec3& c, int axis, Real half_band) {
+  GaugePair g;
+  g.axis = axis;
+  const auto& P = sys.particles;
+  std::vector<std::pair<Real, Gid>> cand;
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    if (P.fix[i]) continue;
+    bool near = true;
+    for (int a = 0; a < sys.dim; ++a)
+      if (a != axis && std::abs(P.x[i][a] - c[a]) > half_band) near = false;
+    if (near) cand.push_back({P.x[i][axis], P.gid[i]});
+  }
+  std::sort(cand.begin(), cand.end());
+  const std::size_t per_side = std::min<std::size_t>(3, cand.size() / 2);
+  for (std::size_t k = 0; k < per_side; ++k) {
+    g.minus.gid.push_back(cand[k].second);
+    g.plus.gid.push_back(cand[cand.size() - 1 - k].second);
+  }
+  g.separation0 = group_mean(sys, g.plus, axis) - group_mean(sys, g.minus, axis);
+  return g;
+}
+
+Real GaugePair::strain(const System& sys) const {
+  if (minus.empty() || !(separation0 > 0)) return 0.0;
+  return (group_mean(sys, plus, axis) - group_mean(sys, minus, axis) - separation0) / separation0;
 }
 
 Real wall_normal_force(const System& sys, std::size_t w) {

@@ -91,6 +91,18 @@ struct MeasurementRegion {
 MeasurementRegion make_measurement_region(const System& sys, const Vec3& center, bool cylinder, Real length, Real across_w,
                                           Real across_d);
 
+// Gauge grains (seed 000, Table 8: gauge-based strain): along axis k, the three free grains
+// nearest each end of the specimen among those within a quarter of its width of the line
+// through the centre along k; the gauge strain is the change of the two groups' mean separation
+// over its value when the gauges were made (tension positive).
+struct GaugePair {
+  int axis = 0;
+  GrainGroup minus, plus;
+  Real separation0 = 0.0;
+  Real strain(const System& sys) const;
+};
+GaugePair make_gauges(const System& sys, const Vec3& center, int axis, Real half_band);
+
 // Sum of the normal contact forces on wall w, and its number of active contacts.
 Real wall_normal_force(const System& sys, std::size_t w);
 int wall_contacts_of(const System& sys, std::size_t w);
