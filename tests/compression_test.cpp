@@ -109,6 +109,7 @@ history_every = 100
   std::printf("hexagonal lattice: E = %.5g Pa (analytic %.5g), nu = %.4f (analytic %.4f); gauges: axial %.4g (platens %.4g), nu %.4f\n",
               s["young_modulus_Pa"].get<double>(), E, s["poisson_ratio"].get<double>(), nu, eg, ea, -erg / eg);
   fs::remove(path);
+  fs::remove_all(opt.out_dir);
 }
 
 nlohmann::json run_test(const std::string& body, const std::string& out) {

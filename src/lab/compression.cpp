@@ -185,7 +185,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots);
   out.history_header({"step", "time", "phase", "axial_strain", "radial_strain", "volumetric_strain", "axial_stress",
                       "radial_stress", "deviator_stress", "mean_stress", "ratio", "cracks_tensile", "cracks_shear",
-                      "axial_strain_gauge", "radial_strain_gauge", "porosity_wall", "porosity_measured"});
+                      "axial_strain_gauge", "radial_strain_gauge", "porosity_wall", "porosity_measured", "deviator_strain"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
   CrackLog cracks;
   auto collect_breaks = [&](Real axial_strain) { cracks.collect(sys, axial_strain); };
@@ -313,10 +313,10 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     for (const GaugePair& g : gauge_radial) er_g -= g.strain(sys) / static_cast<Real>(gauge_radial.size());
     const Real porosity_wall = 1.0 - grain_vol / (m.area * m.h);
     const Real porosity_measured = measure_region(mreg.region, sys, sys.contacts_per_particle()).porosity;
-    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{},{:.9g},{:.9g},{:.9g},{:.9g}", sys.step,
+    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g}", sys.step,
                                 sys.time, ea, er, ev, m.sigma_a, m.sigma_r, sd,
                                 (m.sigma_a + (dim == 3 ? 2.0 : 1.0) * m.sigma_r) / (dim == 3 ? 3.0 : 2.0), ratio, cracks.tensile(),
-                                cracks.shear(), -gauge_axial.strain(sys), er_g, porosity_wall, porosity_measured));
+                                cracks.shear(), -gauge_axial.strain(sys), er_g, porosity_wall, porosity_measured, ea - er));
     out.breaks_rows(cracks.take_rows());
     if (progress)
       std::fprintf(stderr, "\r[grainlab] compression  axial strain %.4g  deviator %.4g Pa (peak %.4g)  cracks %zu/%zu    ", ea, sd,
