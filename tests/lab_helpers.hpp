@@ -86,21 +86,22 @@ inline std::string write_lattice_specimen(int nx, int ny, Real R, Real emod, Rea
   return path;
 }
 
-// A small 2D SS_ContactBonded-like specimen, made once for the tests below.
-inline const std::string& small_specimen() {
-  static const std::string path = [] {
-    const std::string dir = (fs::temp_directory_path() / fmt::format("grainlab_ct_specimen_{}", ::getpid())).string();
-    const std::string genesis = R"(
+// A 2D contact-bonded sandstone-like specimen (SS_ContactBonded's microproperties) made by
+// material genesis in a W x H rectangle of grains of diameters d_lo to d_up; returns the
+// specimen file's path. One folder per process: ctest runs tests in parallel processes.
+inline std::string make_sandstone_2d(const std::string& name, Real W, Real H, Real d_lo, Real d_up) {
+  const std::string dir = (fs::temp_directory_path() / fmt::format("grainlab_{}_{}", name, ::getpid())).string();
+  const std::string genesis = fmt::format(R"(
 [scenario]
-name = "ct_specimen"
+name = "{}"
 dimension = 2
 [material]
 cm_matType = 1
 cm_localDampFac = 0.7
 cm_densityCode = 1
 cm_densityVal = 1960.0
-cm_Dlo = [4.0e-3]
-cm_Dup = [6.0e-3]
+cm_Dlo = [{}]
+cm_Dup = [{}]
 cbm_emod = 3.0e9
 cbm_krat = 1.5
 cbm_fric = 0.4
@@ -110,8 +111,8 @@ lnm_emod = 3.0e9
 lnm_krat = 1.5
 lnm_fric = 0.4
 [vessel]
-mv_H = 50.0e-3
-mv_W = 30.0e-3
+mv_H = {}
+mv_W = {}
 mv_emod = 3.0e9
 [packing]
 pk_Pm = 30.0e6
@@ -120,58 +121,25 @@ pk_stepLimit = 200000
 [output]
 snapshots = false
 report = false
-)";
-    const Scenario g = parse_scenario(genesis, "ct_specimen.toml");
-    RunOptions o;
-    o.out_dir = dir;
-    const nlohmann::json s = run_scenario(g, o);
-    return dir + "/" + s["specimen_file"].get<std::string>();
-  }();
+)",
+                                          name, d_lo, d_up, H, W);
+  const Scenario g = parse_scenario(genesis, name + ".toml");
+  RunOptions o;
+  o.out_dir = dir;
+  const nlohmann::json s = run_scenario(g, o);
+  return dir + "/" + s["specimen_file"].get<std::string>();
+}
+
+// A small specimen, 30 x 50 mm of 4-6 mm grains (70 grains), made once per process.
+inline const std::string& small_specimen() {
+  static const std::string path = make_sandstone_2d("ct_specimen", 30.0e-3, 50.0e-3, 4.0e-3, 6.0e-3);
   return path;
 }
 
-// A 2D block of a contact-bonded sandstone-like material, 40 x 40 mm of 2-3 mm grains (about
-// 250 grains), made once: the block the Brazilian disk is carved from.
+// A block 40 x 40 mm of 2-3 mm grains (about 250 grains), made once per process: the block the
+// Brazilian disk is carved from.
 inline const std::string& block_specimen() {
-  static const std::string path = [] {
-    const std::string dir = (fs::temp_directory_path() / fmt::format("grainlab_block_specimen_{}", ::getpid())).string();
-    const std::string genesis = R"(
-[scenario]
-name = "block_specimen"
-dimension = 2
-[material]
-cm_matType = 1
-cm_localDampFac = 0.7
-cm_densityCode = 1
-cm_densityVal = 1960.0
-cm_Dlo = [2.0e-3]
-cm_Dup = [3.0e-3]
-cbm_emod = 3.0e9
-cbm_krat = 1.5
-cbm_fric = 0.4
-cbm_tens_m = 1.0e6
-cbm_shears_m = 20.0e6
-lnm_emod = 3.0e9
-lnm_krat = 1.5
-lnm_fric = 0.4
-[vessel]
-mv_H = 40.0e-3
-mv_W = 40.0e-3
-mv_emod = 3.0e9
-[packing]
-pk_Pm = 30.0e6
-pk_procCode = 1
-pk_stepLimit = 200000
-[output]
-snapshots = false
-report = false
-)";
-    const Scenario g = parse_scenario(genesis, "block_specimen.toml");
-    RunOptions o;
-    o.out_dir = dir;
-    const nlohmann::json s = run_scenario(g, o);
-    return dir + "/" + s["specimen_file"].get<std::string>();
-  }();
+  static const std::string path = make_sandstone_2d("block_specimen", 40.0e-3, 40.0e-3, 2.0e-3, 3.0e-3);
   return path;
 }
 

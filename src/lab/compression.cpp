@@ -177,7 +177,6 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   sys.build_neighbors();
   sys.integration.dt = sc.safety * sys.critical_time_step();
   sys.start();
-  const Real dt = sys.integration.dt;
   const int ax = st.axis;
   const Real kn_wall = LinearContact::stiffness(LinearContact::Params{st.emod, 1, 0, 0, 0}, 0.5 * d_mean, 0.0, dim).kn;
   const Real vlim = ct.v_limit > 0 ? ct.v_limit : 10.0 * st.h0 * ct.e_rate;
@@ -260,8 +259,10 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     Real sd_m;        // measurement-based deviator stress (compression positive)
   };
   std::vector<Row> rows;
-  Real peak = 0.0, peak_strain = 0.0;
-  std::size_t peak_row = 0, cracks_t_peak = 0, cracks_s_peak = 0;
+  PeakTracker pk;  // of the (wall-based) deviator stress
+  const Real& peak = pk.value;
+  const Real& peak_strain = pk.strain;
+  const std::size_t& peak_row = pk.sample;
   Real ratio_sum = 0.0;
   std::size_t ratio_n = 0;
   std::string stop = "max_strain";
@@ -321,13 +322,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     if (progress)
       std::fprintf(stderr, "\r[grainlab] compression  axial strain %.4g  deviator %.4g Pa (peak %.4g)  cracks %zu/%zu    ", ea, sd,
                    peak, cracks.tensile(), cracks.shear());
-    if (sd > peak) {
-      peak = sd;
-      peak_strain = ea;
-      peak_row = rows.size() - 1;
-      cracks_t_peak = cracks.tensile();
-      cracks_s_peak = cracks.shear();
-    }
+    pk.offer(sd, ea, rows.size() - 1, cracks);
     if (!stages.empty()) {
       if (std::abs(ea - stage_start) >= std::abs(stages[stage])) {
         if (stages[stage] < 0 && !unloading_seen) {
@@ -375,21 +370,12 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   }
   // Crack-initiation stress: the deviator stress when the crack count first reached 1% of its
   // count at the peak (at least one crack).
-  Real crack_init = 0.0;
-  {
-    const std::size_t threshold = std::max<std::size_t>(1, (cracks_t_peak + cracks_s_peak + 99) / 100);
-    for (std::size_t r = 0; r <= peak_row && r < rows.size(); ++r)
-      if (rows[r].cracks >= threshold) {
-        crack_init = rows[r].sd;
-        break;
-      }
-  }
-  nlohmann::json s = summary_header(sc, dim);
-  s["model"] = "compression_test";
-  s["material"] = meta.value("material", "");
-  s["material_type"] = meta.value("material_type", "");
-  s["test"] = ct.test_type == 0 ? "confined" : ct.test_type == 1 ? "unconfined" : "uniaxial strain";
-  s["particles"] = sys.particles.size();
+  std::vector<std::size_t> counts;
+  for (const Row& r : rows) counts.push_back(r.cracks);
+  const std::size_t init_row = pk.crack_initiation(counts);
+  const Real crack_init = init_row < rows.size() ? rows[init_row].sd : 0.0;
+  nlohmann::json s = lab_summary(sc, spec, "compression_test",
+                                 ct.test_type == 0 ? "confined" : ct.test_type == 1 ? "unconfined" : "uniaxial strain");
   s["confining_pressure_Pa"] = ct.Pc;
   s["axial_strain_rate_per_s"] = ct.e_rate;
   s["platen_velocity_m_per_s"] = v_platen;
@@ -412,25 +398,9 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   s["measurement_region_porosity"] = region_porosity;
   if (!stages.empty()) s["resilient_modulus_Pa"] = resilient;
   s["crack_initiation_stress_Pa"] = crack_init;
-  s["cracks_tensile"] = cracks.tensile();
-  s["cracks_shear"] = cracks.shear();
-  s["cracks_tensile_at_peak"] = cracks_t_peak;
-  s["cracks_shear_at_peak"] = cracks_s_peak;
   s["mean_equilibrium_ratio"] = ratio_n ? ratio_sum / static_cast<Real>(ratio_n) : 0.0;
   quasi_static_check(s, sys, ct.e_rate, h_ref, E, m0.area * h_ref, "compression.ct_eRate");
-  s["stop_reason"] = stop;
-  s["steps"] = sys.step;
-  s["time_step"] = dt;
-  add_genesis_summary(s, spec);
-  add_timing(s, loop_s, k + 1, sys.particles.size(), t_begin);
-  if (opt.write_outputs) {
-    out.snapshot(sys, cracks.shapes());
-    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", dim, cracks.shapes());
-    s["crack_file"] = "snapshots/cracks.vtu";
-  }
-  out.finish(s, sc);
-  if (final_state) *final_state = std::move(sys);
-  return s;
+  return finish_lab_test(std::move(s), spec, out, cracks, pk, sc, opt, stop, loop_s, k + 1, t_begin, final_state);
 }
 
 }  // namespace grainlab

@@ -79,9 +79,10 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   visit_interfaces(sys.interfaces, [&](const auto& set) { bonded = set.size() > 0; });
   const Real v_platen = 0.5 * dc.e_rate * g0;
   LoadStages stages{dc.load_code == 1 ? dc.stages : std::vector<Real>{}};
-  Real peak = 0.0, peak_disp = 0.0, peak_strain = 0.0;
-  std::size_t cracks_t_peak = 0, cracks_s_peak = 0, peak_sample = 0;
-  std::vector<Real> f_hist, disp_hist;
+  PeakTracker pk;  // of the axial force
+  const Real& peak = pk.value;
+  Real peak_disp = 0.0;
+  std::vector<Real> f_hist;
   std::vector<std::size_t> crack_hist;
   Real ratio_sum = 0.0;
   std::size_t ratio_n = 0;
@@ -104,7 +105,6 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
     ratio_sum += ratio;
     ++ratio_n;
     f_hist.push_back(F);
-    disp_hist.push_back(disp);
     crack_hist.push_back(cracks.total());
     out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{}", sys.step, sys.time, ea, disp, F,
                                 brazilian_tensile_strength(F, diameter, thickness), ratio, cracks.tensile(), cracks.shear()));
@@ -112,14 +112,7 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
     if (progress)
       std::fprintf(stderr, "\r[grainlab] diametral  strain %.4g  force %.4g N (peak %.4g)  cracks %zu/%zu    ", ea, F, peak,
                    cracks.tensile(), cracks.shear());
-    if (F > peak) {
-      peak = F;
-      peak_disp = disp;
-      peak_strain = ea;
-      peak_sample = f_hist.size() - 1;
-      cracks_t_peak = cracks.tensile();
-      cracks_s_peak = cracks.shear();
-    }
+    if (pk.offer(F, ea, f_hist.size() - 1, cracks)) peak_disp = disp;
     if (stages.active()) {
       if (stages.done_at(ea)) {
         stop = "stages_done";
@@ -140,7 +133,7 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   Real early_tensile = 0.0, early_offset = 0.0;
   std::size_t early_n = 0;
   {
-    const std::size_t want = std::max<std::size_t>(5, (cracks_t_peak + cracks_s_peak) / 10);
+    const std::size_t want = std::max<std::size_t>(5, (pk.tensile + pk.shear) / 10);
     const auto& shapes = cracks.shapes();
     for (std::size_t q = 0; q < shapes.size() && q < want; ++q) {
       early_tensile += shapes[q].mode == 1 ? 1.0 : 0.0;
@@ -153,21 +146,9 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
     }
   }
   // Crack-initiation force: the force when the crack count first reached 1% of its count at the peak.
-  Real crack_init = 0.0;
-  {
-    const std::size_t threshold = std::max<std::size_t>(1, (cracks_t_peak + cracks_s_peak + 99) / 100);
-    for (std::size_t r = 0; r <= peak_sample && r < f_hist.size(); ++r)
-      if (crack_hist[r] >= threshold) {
-        crack_init = f_hist[r];
-        break;
-      }
-  }
-  nlohmann::json s = summary_header(sc, dim);
-  s["model"] = "diametral_compression_test";
-  s["material"] = spec.meta.value("material", "");
-  s["material_type"] = spec.meta.value("material_type", "");
-  s["test"] = "diametral compression (Brazilian)";
-  s["particles"] = sys.particles.size();
+  const std::size_t init_sample = pk.crack_initiation(crack_hist);
+  const Real crack_init = init_sample < f_hist.size() ? f_hist[init_sample] : 0.0;
+  nlohmann::json s = lab_summary(sc, spec, "diametral_compression_test", "diametral compression (Brazilian)");
   s["diameter_m"] = diameter;
   s["thickness_m"] = thickness;
   s["platen_gap_m"] = g0;
@@ -179,33 +160,17 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   s["seating_steps"] = seat_steps;
   s["peak_force_N"] = peak;
   s["axial_displacement_at_peak_m"] = peak_disp;
-  s["axial_strain_at_peak"] = peak_strain;
+  s["axial_strain_at_peak"] = pk.strain;
   s["bts_Pa"] = brazilian_tensile_strength(peak, diameter, thickness);
   s["bts_formula"] = dim == 3 ? "2 F_max / (pi D t)" : "2 F_max / (pi D), per unit thickness";
   s["crack_initiation_force_N"] = crack_init;
-  s["cracks_tensile"] = cracks.tensile();
-  s["cracks_shear"] = cracks.shear();
-  s["cracks_tensile_at_peak"] = cracks_t_peak;
-  s["cracks_shear_at_peak"] = cracks_s_peak;
   s["early_cracks"] = early_n;
   s["early_cracks_tensile_fraction"] = early_tensile;
   s["early_cracks_mean_offset_over_radius"] = early_offset;
   s["mean_equilibrium_ratio"] = ratio_n ? ratio_sum / static_cast<Real>(ratio_n) : 0.0;
   const Real volume = dim == 3 ? 0.25 * kPi * diameter * diameter * thickness : 0.25 * kPi * diameter * diameter;
   quasi_static_check(s, sys, dc.e_rate, diameter, pair_law_modulus(sys), volume, "diametral.dc_eRate");
-  s["stop_reason"] = stop;
-  s["steps"] = sys.step;
-  s["time_step"] = sys.integration.dt;
-  add_genesis_summary(s, spec);
-  add_timing(s, loop_s, k + 1, sys.particles.size(), t_begin);
-  if (opt.write_outputs) {
-    out.snapshot(sys, cracks.shapes());
-    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", dim, cracks.shapes());
-    s["crack_file"] = "snapshots/cracks.vtu";
-  }
-  out.finish(s, sc);
-  if (final_state) *final_state = std::move(sys);
-  return s;
+  return finish_lab_test(std::move(s), spec, out, cracks, pk, sc, opt, stop, loop_s, k + 1, t_begin, final_state);
 }
 
 }  // namespace grainlab

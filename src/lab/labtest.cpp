@@ -401,15 +401,44 @@ Real pair_law_modulus(const System& sys) {
   return 0.0;
 }
 
-void add_genesis_summary(json& s, const LabSpecimen& spec) {
+json lab_summary(const Scenario& sc, const LabSpecimen& spec, const char* model, const std::string& test) {
+  json s = summary_header(sc, spec.sys.dim);
+  s["model"] = model;
+  s["material"] = spec.meta.value("material", "");
+  s["material_type"] = spec.meta.value("material_type", "");
+  s["test"] = test;
+  s["particles"] = spec.sys.particles.size();
+  s["specimen_shape"] = spec.geom.shape;
+  s["specimen_carved"] = spec.geom.carved;
+  if (spec.geom.carved) s["carving_removed_grains"] = spec.removed;
+  return s;
+}
+
+json finish_lab_test(json s, LabSpecimen& spec, RunOutputs& out, const CrackLog& cracks, const PeakTracker& peak, const Scenario& sc,
+                     const RunOptions& opt, const std::string& stop, double loop_s, std::int64_t loop_steps,
+                     std::chrono::steady_clock::time_point t_begin, System* final_state) {
+  System& sys = spec.sys;
+  s["cracks_tensile"] = cracks.tensile();
+  s["cracks_shear"] = cracks.shear();
+  s["cracks_tensile_at_peak"] = peak.tensile;
+  s["cracks_shear_at_peak"] = peak.shear;
+  s["stop_reason"] = stop;
+  s["steps"] = sys.step;
+  s["time_step"] = sys.integration.dt;
   if (!spec.genesis_summary.is_null())
     s["genesis"] = {{"grains", spec.genesis_summary["grains"]},
                     {"porosity", spec.genesis_summary["porosity"]},
                     {"bond_coordination_number", spec.genesis_summary["bond_coordination_number"]},
                     {"genesis_time_s", spec.genesis_summary["genesis_time_s"]}};
-  s["specimen_shape"] = spec.geom.shape;
-  s["specimen_carved"] = spec.geom.carved;
-  if (spec.geom.carved) s["carving_removed_grains"] = spec.removed;
+  add_timing(s, loop_s, loop_steps, sys.particles.size(), t_begin);
+  if (opt.write_outputs) {
+    out.snapshot(sys, cracks.shapes());
+    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", sys.dim, cracks.shapes());
+    s["crack_file"] = "snapshots/cracks.vtu";
+  }
+  out.finish(s, sc);
+  if (final_state) *final_state = std::move(sys);
+  return s;
 }
 
 }  // namespace grainlab

@@ -4,6 +4,8 @@
 // stress of a group of grains, wall forces, the crack log (breaks.csv rows, crack shapes, counts by
 // failure mode) and the least-squares slope used for moduli.
 #include <nlohmann/json.hpp>
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -11,6 +13,7 @@
 #include "io/scenario.hpp"
 #include "io/vtu.hpp"
 #include "measure/regions.hpp"
+#include "lab/outputs.hpp"
 #include "lab/runner.hpp"
 #include "physics/system.hpp"
 
@@ -160,7 +163,39 @@ void quasi_static_check(nlohmann::json& s, const System& sys, Real e_rate, Real 
 // The effective modulus E* of the specimen's linear contacts (its later contacts), 0 if none.
 Real pair_law_modulus(const System& sys);
 
-// The summary of the genesis that made the specimen, if it ran now.
-void add_genesis_summary(nlohmann::json& s, const LabSpecimen& spec);
+// The peak of a test's headline quantity over the history samples, with the crack counts then.
+struct PeakTracker {
+  Real value = 0.0, strain = 0.0;
+  std::size_t sample = 0;
+  std::size_t tensile = 0, shear = 0;  // cracks at the peak
+  // Offers one sample; true when it is the new peak.
+  bool offer(Real v, Real at_strain, std::size_t at_sample, const CrackLog& cracks) {
+    if (!(v > value)) return false;
+    value = v;
+    strain = at_strain;
+    sample = at_sample;
+    tensile = cracks.tensile();
+    shear = cracks.shear();
+    return true;
+  }
+  // The crack-initiation sample: the first, up to the peak, whose crack count (counts[r]) has
+  // reached 1% of the count at the peak (at least one crack); counts.size() if none.
+  std::size_t crack_initiation(const std::vector<std::size_t>& counts) const {
+    const std::size_t threshold = std::max<std::size_t>(1, (tensile + shear + 99) / 100);
+    for (std::size_t r = 0; r <= sample && r < counts.size(); ++r)
+      if (counts[r] >= threshold) return r;
+    return counts.size();
+  }
+};
+
+// The summary keys every lab test starts with.
+nlohmann::json lab_summary(const Scenario& sc, const LabSpecimen& spec, const char* model, const std::string& test);
+
+// What every lab test ends with: crack counts (total and at the peak), stop reason, steps, the
+// genesis summary, timing, the final snapshot and cracks.vtu, summary.json; the final state is
+// handed back if asked for.
+nlohmann::json finish_lab_test(nlohmann::json s, LabSpecimen& spec, RunOutputs& out, const CrackLog& cracks, const PeakTracker& peak,
+                               const Scenario& sc, const RunOptions& opt, const std::string& stop, double loop_s, std::int64_t loop_steps,
+                               std::chrono::steady_clock::time_point t_begin, System* final_state);
 
 }  // namespace grainlab

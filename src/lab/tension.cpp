@@ -75,8 +75,10 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
     Real ea, ea_m, el_m, s_m, s_g, ratio;
   };
   std::vector<Row> rows;
-  Real peak = 0.0, peak_strain = 0.0;
-  std::size_t peak_row = 0, cracks_t_peak = 0, cracks_s_peak = 0;
+  PeakTracker pk;  // of the measurement-based axial stress
+  const Real& peak = pk.value;
+  const Real& peak_strain = pk.strain;
+  const std::size_t& peak_row = pk.sample;
   Real ratio_sum = 0.0;
   std::size_t ratio_n = 0;
   std::string stop = "max_strain";
@@ -111,13 +113,7 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
     if (progress)
       std::fprintf(stderr, "\r[grainlab] tension  axial strain %.4g  stress %.4g Pa (peak %.4g)  cracks %zu/%zu    ", ea, s_m, peak,
                    cracks.tensile(), cracks.shear());
-    if (s_m > peak) {
-      peak = s_m;
-      peak_strain = ea;
-      peak_row = rows.size() - 1;
-      cracks_t_peak = cracks.tensile();
-      cracks_s_peak = cracks.shear();
-    }
+    pk.offer(s_m, ea, rows.size() - 1, cracks);
     if (stages.active()) {
       if (stages.done_at(ea)) {
         stop = "stages_done";
@@ -147,12 +143,7 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
     nu = -least_squares_slope(x, yl);
     for (const Row& r : rows) grip_peak = std::max(grip_peak, r.s_g);
   }
-  nlohmann::json s = summary_header(sc, dim);
-  s["model"] = "direct_tension_test";
-  s["material"] = spec.meta.value("material", "");
-  s["material_type"] = spec.meta.value("material_type", "");
-  s["test"] = "direct tension";
-  s["particles"] = sys.particles.size();
+  nlohmann::json s = lab_summary(sc, spec, "direct_tension_test", "direct tension");
   s["specimen_height_m"] = h0;
   s["specimen_width_m"] = g.W;
   s["cross_section_m2"] = area;
@@ -167,25 +158,9 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
   s["tensile_poisson_ratio"] = nu;
   s["measurement_region_grains"] = members.size();
   s["measurement_region_porosity"] = region_porosity;
-  s["cracks_tensile"] = cracks.tensile();
-  s["cracks_shear"] = cracks.shear();
-  s["cracks_tensile_at_peak"] = cracks_t_peak;
-  s["cracks_shear_at_peak"] = cracks_s_peak;
   s["mean_equilibrium_ratio"] = ratio_n ? ratio_sum / static_cast<Real>(ratio_n) : 0.0;
   quasi_static_check(s, sys, tt.e_rate, h0, E > 0 ? E : pair_law_modulus(sys), area * h0, "tension.tt_eRate");
-  s["stop_reason"] = stop;
-  s["steps"] = sys.step;
-  s["time_step"] = sys.integration.dt;
-  add_genesis_summary(s, spec);
-  add_timing(s, loop_s, k + 1, sys.particles.size(), t_begin);
-  if (opt.write_outputs) {
-    out.snapshot(sys, cracks.shapes());
-    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", dim, cracks.shapes());
-    s["crack_file"] = "snapshots/cracks.vtu";
-  }
-  out.finish(s, sc);
-  if (final_state) *final_state = std::move(sys);
-  return s;
+  return finish_lab_test(std::move(s), spec, out, cracks, pk, sc, opt, stop, loop_s, k + 1, t_begin, final_state);
 }
 
 }  // namespace grainlab
