@@ -17,7 +17,6 @@
 #include "lab/labtest.hpp"
 #include "lab/runner.hpp"
 #include "lab/sweep.hpp"
-#include "helpers.hpp"
 #include "lab_helpers.hpp"
 
 namespace grainlab {
@@ -327,32 +326,6 @@ values = [0.5e6, 2.0e6, 4.0e6]
   std::printf("envelope of %d confined tests: c = %.4g Pa, phi = %.3g deg (r2 %.3f); Hoek-Brown m_i = %.3g, sigma_ci = %.4g Pa\n",
               e["tests"].get<int>(), e["mohr_coulomb"]["cohesion_Pa"].get<double>(), e["mohr_coulomb"]["friction_angle_deg"].get<double>(),
               e["mohr_coulomb"]["r2"].get<double>(), e["hoek_brown"]["m_i"].get<double>(), e["hoek_brown"]["sigma_ci_Pa"].get<double>());
-}
-
-}  // namespace
-}  // namespace grainlab
-
-namespace grainlab {
-namespace {
-
-// Every example scenario (and sweep) is valid: the names that users and the docs rely on load.
-TEST(Examples, EveryExampleScenarioAndSweepIsValid) {
-  std::size_t n = 0;
-  for (const auto& e : fs::recursive_directory_iterator(test::source_dir() + "/examples")) {
-    if (e.path().extension() != ".toml") continue;
-    const std::string path = e.path().string();
-    if (is_sweep_file(path)) {
-      EXPECT_NO_THROW(check_sweep(path)) << path;
-    } else {
-      EXPECT_NO_THROW(load_scenario(path)) << path;
-    }
-    ++n;
-  }
-  EXPECT_GE(n, 20u);
-  for (const char* name : {"ss_contactbonded_ucs", "ss_contactbonded_brazilian", "ss_contactbonded_tension", "ag_linear_triaxial",
-                           "granite_parallelbonded_ucs", "granite_parallelbonded_brazilian", "granite_flatjointed_ucs",
-                           "granite_flatjointed_brazilian"})
-    EXPECT_TRUE(fs::exists(test::source_dir() + "/examples/rock/" + name + ".toml")) << name;
 }
 
 }  // namespace

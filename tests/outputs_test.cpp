@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <fstream>
 #include <sstream>
 
@@ -236,5 +237,36 @@ TEST(Outputs, ExamplesAreValid) {
     EXPECT_EQ(run_cli("check " + e.path().string(), out), 0) << e.path() << "\n" << out;
     ++n;
   }
-  EXPECT_GE(n, 2);
+  EXPECT_GE(n, 20);
+  // The example names the lab-test docs and users rely on (seed 000's example materials).
+  for (const char* name : {"ss_contactbonded_ucs", "ss_contactbonded_brazilian", "ss_contactbonded_tension", "ag_linear_triaxial",
+                           "granite_parallelbonded_ucs", "granite_parallelbonded_brazilian", "granite_flatjointed_ucs",
+                           "granite_flatjointed_brazilian"})
+    EXPECT_TRUE(fs::exists(test::source_dir() + "/examples/rock/" + name + ".toml")) << name;
+}
+
+TEST(Outputs, LabTestReportMarksThePeakOnTheTestsCurve) {
+  // A Brazilian history: the force rises to 5 kN at 0.2 mm and falls; the chart of Figure 16
+  // marks that sample.
+  CsvTable h;
+  h.header = {"step", "time", "phase", "axial_strain", "axial_displacement", "axial_force", "tensile_stress", "ratio",
+              "cracks_tensile", "cracks_shear"};
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (int k = 0; k <= 10; ++k) {
+    const double d = 0.02e-3 * k, f = k <= 10 ? 5000.0 * (1.0 - std::abs(k - 10) / 10.0) : 0.0;
+    h.rows.push_back({double(k), 1e-4 * k, nan, d / 0.05, d, f, 0.0, 1e-3, double(k > 8 ? k - 8 : 0), 0.0});
+  }
+  h.rows.push_back({11, 1.1e-3, nan, 0.22e-3 / 0.05, 0.22e-3, 4000.0, 0.0, 1e-3, 5, 0});
+  nlohmann::json s = {{"model", "diametral_compression_test"}, {"scenario", "bz"}, {"peak_force_N", 5000.0}, {"bts_Pa", 1.27e6}};
+  const std::string html = render_report(s, h, "");
+  EXPECT_NE(html.find("Axial force (Figure 16)"), std::string::npos);
+  EXPECT_NE(html.find("Cracks by failure mode"), std::string::npos);
+  const std::size_t c = html.find("<circle");
+  ASSERT_NE(c, std::string::npos);
+  EXPECT_EQ(html.find("<circle", c + 1), std::string::npos);  // one marker, at the peak
+  EXPECT_NE(html.find("F_max 5000: sigma_t 1.27e+06 Pa"), std::string::npos);
+  // Its position: x = 0.2 mm on an axis 0..0.25 mm (ticks 0.05 mm) spans (560 - 78 - 16) px from 78.
+  const Axis ax = nice_axis({0.0, 0.22e-3, 0.2e-3});
+  const double px = 78 + (0.2e-3 - ax.lo) / (ax.hi - ax.lo) * (560 - 78 - 16);
+  EXPECT_NE(html.find(fmt::format("cx=\"{:.1f}\"", px), c), std::string::npos) << html.substr(c, 80);
 }

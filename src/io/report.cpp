@@ -93,11 +93,15 @@ static std::string esc(const std::string& s) {
 }
 
 std::string svg_line_chart(const std::string& title, const std::string& xlabel, const std::vector<double>& x,
-                           const std::vector<Series>& series, const std::string& ylabel) {
+                           const std::vector<Series>& series, const std::string& ylabel, const std::vector<Marker>& markers) {
   const double W = 560, H = 320, L = 78, R = 16, T = 28, B = 46;
-  std::vector<double> ys;
+  std::vector<double> xs = x, ys;
   for (const auto& s : series) ys.insert(ys.end(), s.y.begin(), s.y.end());
-  const Axis ax = nice_axis(x), ay = nice_axis(ys);
+  for (const Marker& m : markers) {
+    xs.push_back(m.x);
+    ys.push_back(m.y);
+  }
+  const Axis ax = nice_axis(xs), ay = nice_axis(ys);
   auto px = [&](double v) { return L + (v - ax.lo) / (ax.hi - ax.lo) * (W - L - R); };
   auto py = [&](double v) { return H - B - (v - ay.lo) / (ay.hi - ay.lo) * (H - T - B); };
   static const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"};
@@ -129,8 +133,72 @@ std::string svg_line_chart(const std::string& title, const std::string& xlabel, 
       svg += fmt::format("<text x=\"{}\" y=\"{}\" class=\"lg\" fill=\"{}\">{}</text>", W - R - 150, T + 14 + 14 * k,
                          colors[k % 6], esc(series[k].name));
   }
+  for (const Marker& m : markers) {
+    if (!std::isfinite(m.x) || !std::isfinite(m.y)) continue;
+    svg += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"4\" class=\"mk\"/><text x=\"{:.1f}\" y=\"{:.1f}\" class=\"lg\">{}</text>",
+                       px(m.x), py(m.y), px(m.x) + 6, py(m.y) - 6, esc(m.label));
+  }
   svg += "</svg>";
   return svg;
+}
+
+// The lab tests of seed 000: the curves of Figures 2, 13, 14 (compression), 16 (Brazilian) and
+// 18 (direct tension), with the peak marked, and the cracks by failure mode.
+static std::string lab_test_charts(const nlohmann::json& s, const CsvTable& h) {
+  auto col = [&](const std::string& name) {
+    std::vector<double> v;
+    const int c = h.column(name);
+    if (c >= 0)
+      for (const auto& r : h.rows) v.push_back(r[c]);
+    return v;
+  };
+  auto at_peak = [&](const std::vector<double>& x, const std::vector<double>& y, double peak, const std::string& label) {
+    std::vector<Marker> m;
+    for (std::size_t i = 0; i < y.size() && i < x.size(); ++i)
+      if (y[i] == peak || (peak != 0 && std::abs(y[i] - peak) <= 1e-8 * std::abs(peak))) {
+        m.push_back({x[i], y[i], label});
+        break;
+      }
+    return m;
+  };
+  const std::string model = s.value("model", std::string());
+  std::string html = "<div class=\"charts\">";
+  std::vector<double> e;
+  if (model == "compression_test") {
+    e = col("axial_strain");
+    const std::vector<double> sd = col("deviator_stress");
+    const double peak = s.value("peak_deviator_stress_Pa", 0.0);
+    html += svg_line_chart("Deviator stress (Figures 2, 13)", "axial strain (compression positive)", e, {{"sigma_a - sigma_r", sd}},
+                           "deviator stress (Pa)", at_peak(e, sd, peak, fmt::format("peak {:.4g} Pa", peak)));
+    html += svg_line_chart("Radial and volumetric strain (Figure 14)", "axial strain", e,
+                           {{"radial strain", col("radial_strain")}, {"volumetric strain", col("volumetric_strain")},
+                            {"radial (gauges)", col("radial_strain_gauge")}},
+                           "strain (compression positive)");
+    html += svg_line_chart("Confinement", "axial strain", e, {{"radial stress", col("radial_stress")}, {"mean stress", col("mean_stress")}},
+                           "stress (Pa)");
+    html += svg_line_chart("Porosity", "axial strain", e, {{"wall-based", col("porosity_wall")}, {"measurement region", col("porosity_measured")}},
+                           "porosity");
+  } else if (model == "diametral_compression_test") {
+    e = col("axial_strain");
+    const std::vector<double> d = col("axial_displacement"), f = col("axial_force");
+    const double peak = s.value("peak_force_N", 0.0);
+    html += svg_line_chart("Axial force (Figure 16)", "axial displacement (m)", d, {{"F_a", f}}, "force (N; 2D: N/m)",
+                           at_peak(d, f, peak, fmt::format("F_max {:.4g}: sigma_t {:.4g} Pa", peak, s.value("bts_Pa", 0.0))));
+  } else {
+    e = col("axial_strain");
+    const std::vector<double> sm = col("axial_stress_measured");
+    const double peak = s.value("tensile_strength_Pa", 0.0);
+    html += svg_line_chart("Axial stress (Figure 18)", "axial strain (tension positive)", e,
+                           {{"measurement region", sm}, {"grips", col("axial_stress_grips")}}, "axial stress (Pa)",
+                           at_peak(e, sm, peak, fmt::format("tensile strength {:.4g} Pa", peak)));
+  }
+  html += svg_line_chart("Cracks by failure mode", "axial strain", e, {{"tensile", col("cracks_tensile")}, {"shear", col("cracks_shear")}},
+                         "cracks");
+  std::vector<double> ratio = col("ratio");
+  for (double& v : ratio) v = v > 0 && std::isfinite(v) ? std::log10(v) : std::numeric_limits<double>::quiet_NaN();
+  html += svg_line_chart("Equilibrium ratio (quasi-static check)", "axial strain", e, {{"log10 ratio", ratio}}, "log10 ratio");
+  html += "</div>";
+  return html;
 }
 
 std::string render_report(const nlohmann::json& s, const CsvTable& h, const std::string& scenario_text) {
@@ -141,7 +209,7 @@ std::string render_report(const nlohmann::json& s, const CsvTable& h, const std:
           "table{border-collapse:collapse}td,th{padding:2px 10px;border-bottom:1px solid #eee;text-align:left}"
           ".charts{display:flex;flex-wrap:wrap;gap:12px}.chart{width:560px;max-width:100%;background:#fff;border:1px solid #e5e5e5}"
           ".grid{stroke:#eee}.tk{font-size:10px;fill:#555}.al{font-size:11px;fill:#333}.ct{font-size:12px;font-weight:600}"
-          ".lg{font-size:11px}pre{background:#f7f7f7;padding:10px;overflow:auto;font-size:12px}"
+          ".lg{font-size:11px}.mk{fill:none;stroke:#000;stroke-width:1.5}pre{background:#f7f7f7;padding:10px;overflow:auto;font-size:12px}"
           "@media print{.chart{width:48%}}</style></head><body>";
   html += fmt::format("<h1>{}</h1><p>{}</p>", esc(s.value("scenario", std::string())), esc(s.value("description", std::string())));
   html += fmt::format("<p>grainlab {} ({}), {}D, units {}, seed {}, {} thread(s). Stopped: {}.</p>",
@@ -173,6 +241,9 @@ std::string render_report(const nlohmann::json& s, const CsvTable& h, const std:
   const int tc = h.column("time_s") >= 0 ? h.column("time_s") : h.column("time");
   if (tc < 0 || h.rows.size() < 2) {
     html += "<p>The run recorded fewer than two history rows: nothing to plot.</p>";
+  } else if (s.value("model", std::string()) == "compression_test" || s.value("model", std::string()) == "diametral_compression_test" ||
+             s.value("model", std::string()) == "direct_tension_test") {
+    html += lab_test_charts(s, h);
   } else if (h.column("shear_strain") >= 0) {
     // Triaxial test of a periodic specimen (seed 001, Figures 3, 4, 7, 9, 12-14).
     const std::vector<double> e = col("shear_strain");

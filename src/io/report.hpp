@@ -26,8 +26,13 @@ struct Series {
   std::string name;
   std::vector<double> y;
 };
+// A labelled point drawn on a chart (a peak, a fit's end); its coordinates extend the axes.
+struct Marker {
+  double x = 0, y = 0;
+  std::string label;
+};
 std::string svg_line_chart(const std::string& title, const std::string& xlabel, const std::vector<double>& x,
-                           const std::vector<Series>& series, const std::string& ylabel);
+                           const std::vector<Series>& series, const std::string& ylabel, const std::vector<Marker>& markers = {});
 
 std::string render_report(const nlohmann::json& summary, const CsvTable& history, const std::string& scenario_text);
 // Reads summary.json, history.csv and scenario.toml from dir and writes dir/report.html.
