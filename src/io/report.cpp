@@ -20,6 +20,20 @@ int CsvTable::column(const std::string& name) const {
   return -1;
 }
 
+std::vector<double> CsvTable::values(const std::string& name) const {
+  std::vector<double> v;
+  const int c = column(name);
+  if (c >= 0)
+    for (const auto& r : rows) v.push_back(r[c]);
+  return v;
+}
+
+// log10 of the positive finite values, NaN (a gap in the curve) elsewhere.
+static std::vector<double> log10_positive(std::vector<double> v) {
+  for (double& x : v) x = x > 0 && std::isfinite(x) ? std::log10(x) : std::numeric_limits<double>::quiet_NaN();
+  return v;
+}
+
 CsvTable read_csv(const std::string& path) {
   CsvTable t;
   std::ifstream in(path);
@@ -145,13 +159,7 @@ std::string svg_line_chart(const std::string& title, const std::string& xlabel, 
 // The lab tests of seed 000: the curves of Figures 2, 13, 14 (compression), 16 (Brazilian) and
 // 18 (direct tension), with the peak marked, and the cracks by failure mode.
 static std::string lab_test_charts(const nlohmann::json& s, const CsvTable& h) {
-  auto col = [&](const std::string& name) {
-    std::vector<double> v;
-    const int c = h.column(name);
-    if (c >= 0)
-      for (const auto& r : h.rows) v.push_back(r[c]);
-    return v;
-  };
+  auto col = [&](const std::string& name) { return h.values(name); };
   auto at_peak = [&](const std::vector<double>& x, const std::vector<double>& y, double peak, const std::string& label) {
     std::vector<Marker> m;
     for (std::size_t i = 0; i < y.size() && i < x.size(); ++i)
@@ -194,9 +202,8 @@ static std::string lab_test_charts(const nlohmann::json& s, const CsvTable& h) {
   }
   html += svg_line_chart("Cracks by failure mode", "axial strain", e, {{"tensile", col("cracks_tensile")}, {"shear", col("cracks_shear")}},
                          "cracks");
-  std::vector<double> ratio = col("ratio");
-  for (double& v : ratio) v = v > 0 && std::isfinite(v) ? std::log10(v) : std::numeric_limits<double>::quiet_NaN();
-  html += svg_line_chart("Equilibrium ratio (quasi-static check)", "axial strain", e, {{"log10 ratio", ratio}}, "log10 ratio");
+  html += svg_line_chart("Equilibrium ratio (quasi-static check)", "axial strain", e, {{"log10 ratio", log10_positive(col("ratio"))}},
+                         "log10 ratio");
   html += "</div>";
   return html;
 }
@@ -231,13 +238,7 @@ std::string render_report(const nlohmann::json& s, const CsvTable& h, const std:
     html += "</table>";
   }
   html += "<h2>History</h2>";
-  auto col = [&](const std::string& name) {
-    std::vector<double> v;
-    const int c = h.column(name);
-    if (c >= 0)
-      for (const auto& r : h.rows) v.push_back(r[c]);
-    return v;
-  };
+  auto col = [&](const std::string& name) { return h.values(name); };
   const int tc = h.column("time_s") >= 0 ? h.column("time_s") : h.column("time");
   if (tc < 0 || h.rows.size() < 2) {
     html += "<p>The run recorded fewer than two history rows: nothing to plot.</p>";
@@ -270,9 +271,8 @@ std::string render_report(const nlohmann::json& s, const CsvTable& h, const std:
                             {"strain", col("strain_energy_J")}},
                            "energy (J)");
     html += svg_line_chart("Coordination number", "time (s)", t, {{"global", col("coordination_number")}}, "contacts per grain");
-    std::vector<double> ratio = col("equilibrium_ratio");
-    for (double& v : ratio) v = v > 0 && std::isfinite(v) ? std::log10(v) : std::numeric_limits<double>::quiet_NaN();
-    html += svg_line_chart("Equilibrium ratio", "time (s)", t, {{"log10 ratio", ratio}}, "log10(mean unbalanced / mean contact force)");
+    html += svg_line_chart("Equilibrium ratio", "time (s)", t, {{"log10 ratio", log10_positive(col("equilibrium_ratio"))}},
+                           "log10(mean unbalanced / mean contact force)");
     std::vector<Series> por, walls;
     for (const std::string& name : h.header) {
       if (name.size() > 9 && name.rfind("_porosity") == name.size() - 9) por.push_back({name.substr(0, name.size() - 9), col(name)});

@@ -11,6 +11,8 @@ struct CsvTable {
   std::vector<std::string> header;
   std::vector<std::vector<double>> rows;
   int column(const std::string& name) const;
+  // The column's values (empty when there is no such column).
+  std::vector<double> values(const std::string& name) const;
 };
 CsvTable read_csv(const std::string& path);
 
