@@ -2,19 +2,29 @@
 
 #include <fmt/format.h>
 #include <omp.h>
-#include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
+#include <vector>
 
 #include "core/error.hpp"
+#include "core/rng.hpp"
 #include "genesis/generate.hpp"
+#include "genesis/material.hpp"
+#include "io/lammps_data.hpp"
+#include "io/scenario.hpp"
 #include "lab/outputs.hpp"
+#include "lab/triaxial.hpp"
 #include "physics/system.hpp"
 
 namespace grainlab {
 
 namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
 // Dense granular packing with linear contacts in a periodic box under slow isotropic
 // compression (genesis/generate.hpp: dense_cubic_packing).
@@ -25,37 +35,169 @@ System granular_linear(long n) {
   return sys;
 }
 
+// The spring network of seed 001 (bulk binder, elastic_strong bonds) made by grainlab's genesis
+// or read from a LAMMPS data file, loaded in periodic triaxial compression at constant mean
+// pressure (Eq. 4-5) with dt = 0.05 tau: the workload of issue 6's LAMMPS figures.
+System spring_network(long n, const std::string& data_file, const std::string& write_data) {
+  std::string text = fmt::format(
+      "[scenario]\nname = \"bench_spring_network\"\nunits = \"reduced\"\nseed = 1\n"
+      "[spring_network]\nparticles = {}\nmaterial = \"elastic_strong\"\n{}"
+      "[triaxial]\nmode = \"TXC\"\n[integration]\ndt = 0.05\n",
+      std::max(2L, n), data_file.empty() ? std::string() : fmt::format("data_file = \"{}\"\n", data_file));
+  const Scenario sc = parse_scenario(text, "bench spring_network");
+  SpringNetworkInfo info;
+  const auto t0 = Clock::now();
+  Prepared p = prepare_spring_network(sc, &info);
+  if (data_file.empty())
+    fmt::print("genesis: packing {} FIRE iterations (max overlap {:.3g} d), {:.2f} bonds per particle, {:.2f} s\n",
+               info.packing.iterations, info.packing.max_overlap, info.bonds_per_particle, seconds(t0, Clock::now()));
+  System sys = std::move(p.system);
+  if (!write_data.empty()) write_lammps_data(write_data, to_lammps_data(sys, "grainlab bench spring_network"));
+  sys.box.strain_rate = triaxial_rates("TXC", 1e-4);
+  sys.pressure_control = {true, 0.0, 1e-3};
+  return sys;
+}
+
+// A bonded rock block: a jittered cubic lattice of polydisperse spheres (d in [0.9, 1] x 2 mm),
+// every pair within 0.1 d of touching bonded by the material's interface (parallel bond or flat
+// joint with granite's parameters, examples/rock/granite_*), compressed between two platens at
+// a strain rate of 0.1/s (unconfined: the sides are free).
+System bonded_rock(long n, MaterialType type) {
+  const int side = std::max(4, static_cast<int>(std::lround(std::cbrt(static_cast<double>(n)))));
+  const Real d = 2e-3, h = 0.99 * d;
+  System sys;
+  sys.dim = 3;
+  const Real span = side * h;
+  sys.box.lo = Vec3(-0.5 * span, -0.5 * span, -0.1 * span);
+  sys.box.hi = Vec3(1.5 * span, 1.5 * span, 1.1 * span);
+  Rng rng(10000);
+  Gid id = 0;
+  for (int k = 0; k < side; ++k)
+    for (int j = 0; j < side; ++j)
+      for (int i = 0; i < side; ++i) {
+        Vec3 x = (Vec3(i, j, k) + Vec3::Constant(0.5)) * h;
+        for (int a = 0; a < 3; ++a) x[a] += rng.uniform(-0.02, 0.02) * h;
+        sys.particles.add(id++, x, 0.5 * d * rng.uniform(0.9, 1.0), 2630.0, 3);
+      }
+  for (std::size_t i = 0; i < sys.particles.size(); ++i) sys.particles.x0[i] = sys.particles.x[i];
+  MaterialSpec m;
+  m.type = type;
+  m.linear = {62e9, 2.5, 0.5};
+  m.lnm = {62e9, 2.5, 0.5};
+  m.igap = 0.1 * d;
+  m.pb_bemod = 62e9;
+  m.pb_bkrat = 2.5;
+  m.pb_mcf = 1.0;
+  m.pb_ten = {157e6, 36e6};
+  m.pb_coh = {157e6, 36e6};
+  m.fj_B = 1.0;
+  m.fj_ten = {35e6, 0.0};
+  m.fj_coh = {350e6, 0.0};
+  m.fj_fa = 0.0;
+  sys.set_linear({62e9, 2.5, 0.5, 0.0, 0.0});
+  sys.neighbor.skin = 0.12 * d;
+  sys.neighbor.sort_every = 20;
+  sys.build_neighbors();
+  install_interfaces(sys, m, 10001);
+  sys.set_linear({62e9, 2.5, 0.5, 0.0, 0.0});
+  const WallMaterial wm{62e9, 2.5, 0.0, 0.0, 0.0};
+  const Real v = 0.05 * span;  // each platen: half of 0.1/s x H
+  Wall bottom = Wall::plane("bottom", 0, Vec3(0, 0, 0.5 * h - 0.5 * d), Vec3::UnitZ(), wm);
+  Wall top = Wall::plane("top", 1, Vec3(0, 0, span - 0.5 * h + 0.5 * d), -Vec3::UnitZ(), wm);
+  bottom.velocity = Vec3(0, 0, v);
+  top.velocity = Vec3(0, 0, -v);
+  sys.walls = {bottom, top};
+  sys.integration.local_damping = 0.7;
+  sys.build_neighbors();
+  sys.integration.dt = 0.8 * sys.critical_time_step();
+  return sys;
+}
+
+// STREAM-like triad a = b + s c over arrays far larger than the caches: the machine's sustainable
+// memory bandwidth, the denominator of every roofline bound in docs/performance.md.
+int bandwidth(long n_doubles, int repeats) {
+  const std::size_t n = static_cast<std::size_t>(std::max(1L << 20, n_doubles));
+  std::vector<double> a(n), b(n), c(n);
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    a[i] = 0.0;
+    b[i] = 1.0;
+    c[i] = 2.0;
+  }
+  std::vector<double> triad, copy;
+  for (int r = 0; r < repeats; ++r) {
+    auto t0 = Clock::now();
+#pragma omp parallel for schedule(static)
+    for (std::size_t i = 0; i < n; ++i) a[i] = b[i] + 0.5 * c[i];
+    auto t1 = Clock::now();
+#pragma omp parallel for schedule(static)
+    for (std::size_t i = 0; i < n; ++i) c[i] = a[i];
+    auto t2 = Clock::now();
+    triad.push_back(3.0 * 8.0 * n / seconds(t0, t1));  // read b, c; write a
+    copy.push_back(2.0 * 8.0 * n / seconds(t1, t2));
+  }
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  fmt::print("arrays of {} doubles ({:.0f} MiB each), {} repeats, {} thread(s)\n", n, 8.0 * n / (1 << 20), repeats,
+             omp_get_max_threads());
+  fmt::print("triad_bytes_per_s={:.4g} copy_bytes_per_s={:.4g} (medians; write-allocate traffic not counted)\n",
+             median(triad), median(copy));
+  return 0;
+}
+
 }  // namespace
 
 int run_bench(const BenchOptions& opt) {
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
-  const auto t0 = std::chrono::steady_clock::now();
+  const auto t0 = Clock::now();
+  if (opt.name == "bandwidth") return bandwidth(opt.n > 0 ? opt.n : (1L << 26), opt.steps > 0 ? opt.steps : 10);
   System sys;
   long steps = opt.steps;
+  if (!opt.data_file.empty() && opt.name != "spring_network")
+    throw InputError(Diagnostic{opt.data_file, 0, 0, "bench --data", opt.data_file,
+                                "a LAMMPS data file is read only by the spring_network workload"});
   if (opt.name == "granular_linear") {
     sys = granular_linear(opt.n > 0 ? opt.n : 100000);
     if (steps <= 0) steps = 1000;
+  } else if (opt.name == "spring_network") {
+    sys = spring_network(opt.n > 0 ? opt.n : 100000, opt.data_file, opt.write_data);
+    if (steps <= 0) steps = 1000;
+  } else if (opt.name == "bonded_rock") {
+    sys = bonded_rock(opt.n > 0 ? opt.n : 100000, MaterialType::ParallelBonded);
+    if (steps <= 0) steps = 1000;
+  } else if (opt.name == "flat_joint_rock") {
+    sys = bonded_rock(opt.n > 0 ? opt.n : 100000, MaterialType::FlatJointed);
+    if (steps <= 0) steps = 500;
   } else {
     throw InputError(Diagnostic{"", 0, 0, "bench NAME", opt.name,
-                                "unknown workload; available: granular_linear (spring_network, bonded_rock, "
-                                "flat_joint_rock and soft_grains come with their interaction laws)"});
+                                "unknown workload; available: spring_network, bonded_rock, flat_joint_rock, "
+                                "granular_linear, bandwidth (soft_grains comes with the deformable-grain model)"});
   }
   const std::size_t np = sys.particles.size();
-  fmt::print("workload {}: {} particles, {} candidate pairs, dt = {:.4g} s, {} thread(s)\n", opt.name, np,
-             sys.pair_list().pairs(), sys.integration.dt, omp_get_max_threads());
+  const auto t_setup = Clock::now();
+  fmt::print("workload {}: {} particles, {} bonds, {} interfaces, {} candidate pairs, dt = {:.4g}, {} thread(s), "
+             "set-up {:.2f} s\n",
+             opt.name, np, sys.bonds.size(), sys.interface_count(), sys.pair_list().pairs(), sys.integration.dt,
+             omp_get_max_threads(), seconds(t0, t_setup));
   sys.start();
   const long warm = std::max(10L, steps / 10);
   for (long s = 0; s < warm; ++s) sys.advance();
-  const auto t1 = std::chrono::steady_clock::now();
+  const auto t1 = Clock::now();
+  const auto builds0 = sys.neighbor_builds();
   for (long s = 0; s < steps; ++s) sys.advance();
-  const auto t2 = std::chrono::steady_clock::now();
-  const double loop = std::chrono::duration<double>(t2 - t1).count();
-  const double whole = std::chrono::duration<double>(t2 - t0).count();
+  const auto t2 = Clock::now();
+  const double loop = seconds(t1, t2);
+  const double whole = seconds(t0, t2);
   const ContactStats cs = sys.contact_stats();
-  fmt::print("contacts {} ({:.2f} per particle), neighbour builds {}, loop {:.3f} s, whole process {:.3f} s "
-             "({:.4g} particle-steps/s including set-up and warm-up)\n",
-             cs.particle_contacts, 2.0 * cs.particle_contacts / np, sys.neighbor_builds(), loop, whole,
-             static_cast<double>(np) * (steps + warm) / whole);
+  fmt::print("contacts {} ({:.2f} per particle), bonds intact {}, neighbour builds in the loop {}, "
+             "engine memory {:.0f} B/particle\n",
+             cs.particle_contacts, 2.0 * cs.particle_contacts / np, sys.bonds.intact(), sys.neighbor_builds() - builds0,
+             static_cast<double>(sys.memory_bytes()) / np);
+  fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), whole process {:.3f} s ({:.4g} particle-steps/s including "
+             "set-up and warm-up)\n",
+             loop, 1e9 * loop / (static_cast<double>(np) * steps), whole, static_cast<double>(np) * (steps + warm) / whole);
   fmt::print("particle_steps_per_s={:.6g} particles={} steps={} threads={} bytes_per_particle={:.0f}\n",
              static_cast<double>(np) * steps / loop, np, steps, omp_get_max_threads(), peak_rss_bytes() / np);
   return 0;

@@ -8,6 +8,8 @@ struct BenchOptions {
   long n = 0;       // particles (0: the workload's default)
   long steps = 0;   // timed steps (0: default)
   int threads = 0;  // 0: OpenMP default
+  std::string data_file;   // spring_network: read the specimen from this LAMMPS data file
+  std::string write_data;  // spring_network: write the specimen it made to this LAMMPS data file
 };
 
 // Runs a named benchmark workload and prints its set-up and, last, the line

@@ -56,10 +56,13 @@ int main(int argc, char** argv) {
 
   BenchOptions bopt;
   auto* bench = app.add_subcommand("bench", "Run a named benchmark workload");
-  bench->add_option("name", bopt.name, "granular_linear")->required();
+  bench->add_option("name", bopt.name,
+                    "spring_network, bonded_rock, flat_joint_rock, granular_linear or bandwidth")->required();
   bench->add_option("--n", bopt.n, "Particles");
   bench->add_option("--steps", bopt.steps, "Timed steps");
   bench->add_option("--threads", bopt.threads, "OpenMP threads");
+  bench->add_option("--data", bopt.data_file, "spring_network: LAMMPS data file (atom style bond) to run instead");
+  bench->add_option("--write-data", bopt.write_data, "spring_network: write the specimen made to this LAMMPS data file");
 
   auto* report = app.add_subcommand("report", "Regenerate report.html of a run folder");
   report->add_option("dir", report_dir, "Run output folder")->required();

@@ -23,6 +23,21 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
   box.periodic = {true, true, true};
   std::vector<Vec3> x(n), v(n, Vec3::Zero()), f(n, Vec3::Zero());
   for (auto& xi : x) xi = Vec3(rng.uniform(0, L), rng.uniform(0, L), rng.uniform(0, L));
+  // Morton order of cells of about one diameter: partners near in space are near in memory, so
+  // the relaxation (and the specimen made from it) walks memory in order. Particles move less
+  // than a diameter while packing, so the order holds.
+  {
+    const int cells = std::max(1, std::min(1023, static_cast<int>(L / d)));
+    const Real h = L / cells;
+    std::vector<std::pair<std::uint64_t, Vec3>> keyed(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      std::uint32_t c[3];
+      for (int a = 0; a < 3; ++a) c[a] = static_cast<std::uint32_t>(std::min(cells - 1, static_cast<int>(x[i][a] / h)));
+      keyed[i] = {(static_cast<std::uint64_t>(morton3(c[0], c[1], c[2])) << 32) | i, x[i]};
+    }
+    std::sort(keyed.begin(), keyed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (std::size_t i = 0; i < n; ++i) x[i] = keyed[i].second;
+  }
   if (n < 2) {
     out.x = x;
     out.converged = true;

@@ -11,6 +11,21 @@ void BondStore::add(Gid a, Gid b, std::uint32_t ia, std::uint32_t ib, std::uint8
   f.push_back(Vec3::Zero());
 }
 
+void BondStore::permute(const std::vector<std::uint32_t>& order) {
+  permute_links(order);
+  std::vector<std::uint8_t> c(order.size());
+  std::vector<SpringBond::State> st(order.size());
+  std::vector<Vec3> ff(order.size());
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    c[k] = cls[order[k]];
+    st[k] = state[order[k]];
+    ff[k] = f[order[k]];
+  }
+  cls = std::move(c);
+  state = std::move(st);
+  f = std::move(ff);
+}
+
 std::size_t BondStore::intact() const {
   return static_cast<std::size_t>(
       std::count_if(state.begin(), state.end(), [](const SpringBond::State& s) { return !(s.flags & kBondBroken); }));

@@ -23,6 +23,8 @@ struct BondStore : LinkTopology {
 
   void add(Gid a, Gid b, std::uint32_t ia, std::uint32_t ib, std::uint8_t c, Real r0);
   std::size_t intact() const;
+  // Reorders every per-bond array: new bond k is old bond order[k].
+  void permute(const std::vector<std::uint32_t>& order);
 };
 
 }  // namespace grainlab

@@ -18,11 +18,34 @@ std::size_t LinkTopology::add_link(Gid a, Gid b, std::uint32_t ia, std::uint32_t
   return gi.size() - 1;
 }
 
-void LinkTopology::reindex(const std::vector<std::uint32_t>& index_of_gid, std::size_t particles) {
+namespace {
+template <class T>
+void apply(std::vector<T>& v, const std::vector<std::uint32_t>& order) {
+  std::vector<T> out(order.size());
+  for (std::size_t k = 0; k < order.size(); ++k) out[k] = v[order[k]];
+  v = std::move(out);
+}
+}  // namespace
+
+void LinkTopology::permute_links(const std::vector<std::uint32_t>& order) {
+  apply(gi, order);
+  apply(gj, order);
+  apply(i, order);
+  apply(j, order);
+  apply(image, order);
+  apply(pair, order);
+}
+
+void LinkTopology::reindex(const std::vector<std::uint32_t>& index_of_gid, std::size_t particles, bool incidence) {
   const std::size_t n = size();
   for (std::size_t b = 0; b < n; ++b) {
     i[b] = index_of_gid[gi[b]];
     j[b] = index_of_gid[gj[b]];
+  }
+  if (!incidence) {
+    pstart.clear();
+    pbond.clear();
+    return;
   }
   pstart.assign(particles + 1, 0);
   for (std::size_t b = 0; b < n; ++b) {

@@ -26,8 +26,11 @@ struct LinkTopology {
   // Appends a link between a and b (local indices ia, ib) and returns its index; the ends are
   // ordered so that gi < gj.
   std::size_t add_link(Gid a, Gid b, std::uint32_t ia, std::uint32_t ib);
-  // Rebuilds local indices from gid -> index and the per-particle incidence.
-  void reindex(const std::vector<std::uint32_t>& index_of_gid, std::size_t particles);
+  // Reorders the links so that new link k is old link order[k] (the incidence must be rebuilt).
+  void permute_links(const std::vector<std::uint32_t>& order);
+  // Rebuilds local indices from gid -> index and (unless incidence is false: a store with its own
+  // per-particle index, such as the spring-network bonds) the per-particle incidence.
+  void reindex(const std::vector<std::uint32_t>& index_of_gid, std::size_t particles, bool incidence = true);
 };
 
 }  // namespace grainlab

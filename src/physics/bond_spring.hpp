@@ -77,6 +77,35 @@ struct SpringBond {
     return elastic_force(p, r, s.req) - p.gamma * vn;
   }
 
+  // The same law for the bond kernel, with r and 1/r given and no other division: the strain
+  // tests become length tests (r / r_0 - 1 > eps_max <=> r > r_0 (1 + eps_max)) and the tension
+  // force k_b r_eq eps is k_b (r - r_eq). Agrees with evaluate() to round-off
+  // (tests/kernels_test.cpp); the plastic branch keeps its divisions (it moves r_eq).
+  static Real evaluate_fast(const Params& p, State& s, Real r, Real inv_r, Real vn, Real eps_pd) {
+    if (r > s.r0 * (1.0 + p.eps_max)) {
+      s.flags |= kBondBroken;
+      return 0.0;
+    }
+    if (r >= s.r0 * (1.0 + eps_pd)) s.flags |= kBondStretched;
+    if (p.eps_p < p.eps_max) {
+      const Real eps = r / s.req - 1.0;
+      if (eps > p.eps_p) {
+        s.req = r / (1.0 + p.eps_p);
+        s.flags |= kBondPlastic;
+      } else if ((s.flags & kBondPlastic) && eps < -p.eps_p) {
+        s.req = std::max(s.r0, r / (1.0 - p.eps_p));
+      }
+    }
+    // Both branches, then a select: compression and tension alternate from bond to bond, and a
+    // mispredicted branch costs more than the few multiplications.
+    const Real req = s.req;
+    const Real q = req * inv_r;  // r_eq / r
+    const Real fc = 0.5 * p.kb * req * (q * q - 1.0);
+    const Real ft = -p.kb * std::min(r - req, req * p.eps_p);
+    const Real m = static_cast<Real>(r <= req);  // 1 compressed, 0 stretched
+    return ft + m * (fc - ft) - p.gamma * vn;
+  }
+
   // Elastic energy of Eq. 1 at length r (the plateau stores 1/2 k_b (r_eq eps_p)^2).
   static Real energy(const Params& p, const State& s, Real r) {
     const Real req = s.req;

@@ -146,7 +146,8 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
 
   const Real min_cell = 2.0 * max_radius() + neighbor.skin;
   grid_.build(particles.x, box, min_cell);
-  if (neighbor.sort_every > 0 && builds_ % neighbor.sort_every == 0) {
+  const bool sorting = neighbor.sort_every > 0 && builds_ % neighbor.sort_every == 0;
+  if (sorting) {
     // Morton order of the cells, ties by current index: neighbours in space become neighbours
     // in memory.
     std::vector<std::uint64_t> code(n);
@@ -166,8 +167,13 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   index_of_gid_.assign(n ? static_cast<std::size_t>(max_gid) + 1 : 0, 0xffffffffu);
   for (std::size_t i = 0; i < n; ++i) index_of_gid_[particles.gid[i]] = static_cast<std::uint32_t>(i);
 
-  // Bonds and interfaces follow their particles.
-  if (bonds.size()) link_images(bonds);
+  // Bonds and interfaces follow their particles. Bonds are kept sorted by their ends' local
+  // indices (re-sorted whenever the particles are), so the bond kernel walks memory in order and
+  // each particle owns a contiguous range (reported break events are renumbered with them).
+  if (bonds.size()) {
+    link_images(bonds, false);
+    sort_bonds();
+  }
   visit_interfaces(interfaces, [&](auto& set) {
     link_images(set.links);
   });
@@ -274,9 +280,44 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   ++builds_;
 }
 
+void System::sort_bonds() {
+  const std::size_t nb = bonds.size(), n = particles.size();
+  auto before = [&](std::uint32_t a, std::uint32_t b) {
+    if (bonds.i[a] != bonds.i[b]) return bonds.i[a] < bonds.i[b];
+    return bonds.j[a] != bonds.j[b] ? bonds.j[a] < bonds.j[b] : a < b;
+  };
+  bool sorted = true;
+  for (std::size_t b = 1; b < nb && sorted; ++b) sorted = !before(static_cast<std::uint32_t>(b), static_cast<std::uint32_t>(b - 1));
+  if (!sorted) {
+    std::vector<std::uint32_t> order(nb);
+    for (std::size_t b = 0; b < nb; ++b) order[b] = static_cast<std::uint32_t>(b);
+    std::sort(order.begin(), order.end(), before);
+    bonds.permute(order);
+    std::vector<std::uint32_t> new_index(nb);
+    for (std::size_t k = 0; k < nb; ++k) new_index[order[k]] = static_cast<std::uint32_t>(k);
+    for (BreakEvent& e : breaks_) e.bond = new_index[e.bond];
+  }
+  // Owned ranges (by i) and, per particle, the bonds of which it is the j end in bond order.
+  bond_own_start_.assign(n + 1, 0);
+  bond_rstart_.assign(n + 1, 0);
+  for (std::size_t b = 0; b < nb; ++b) {
+    ++bond_own_start_[bonds.i[b] + 1];
+    ++bond_rstart_[bonds.j[b] + 1];
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    bond_own_start_[k + 1] += bond_own_start_[k];
+    bond_rstart_[k + 1] += bond_rstart_[k];
+  }
+  bond_rbond_.resize(nb);
+  std::vector<std::uint32_t> fill(bond_rstart_.begin(), bond_rstart_.end() - 1);
+  for (std::size_t b = 0; b < nb; ++b) bond_rbond_[fill[bonds.j[b]]++] = static_cast<std::uint32_t>(b);
+}
+
+std::size_t System::bond_virial_blocks() const { return bonds.size() ? blocks_of(particles.size(), kPairBlock) : 0; }
+
 // A link's periodic image is the nearest one (links are much shorter than half the box).
-void System::link_images(LinkTopology& links) {
-  links.reindex(index_of_gid_, particles.size());
+void System::link_images(LinkTopology& links, bool incidence) {
+  links.reindex(index_of_gid_, particles.size(), incidence);
   const Vec3 L = box.length();
   for (std::size_t b = 0; b < links.size(); ++b) {
     const Vec3 d = particles.x[links.j[b]] - particles.x[links.i[b]];
@@ -315,7 +356,7 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
   const bool rot = rotation;
   const int d = dim;
   const Real dt_inc = dt_increment_;
-  const std::size_t vblock0 = blocks_of(particles.size(), kPairBlock) + blocks_of(bonds.size(), kBondBlock);
+  const std::size_t vblock0 = blocks_of(particles.size(), kPairBlock) + bond_virial_blocks();
   const std::size_t blocks = blocks_of(ne, kBondBlock);
   interface_events_in_block_.assign(blocks, 0);
 #pragma omp parallel for schedule(static) if (ne >= kParallelMin)
@@ -445,10 +486,15 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
     for (std::size_t i = b * kPairBlock; i < end; ++i) {
       for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
         const std::uint32_t j = list_.j[p];
-        const Vec3 dvec = X[j] + shifts[list_.image[p]] - X[i];
-        const Real reach = R[i] + R[j];
-        const Real dist2 = dvec.squaredNorm();
-        if (excluded_[p] || dist2 >= reach * reach) {
+        const bool excluded = excluded_[p];
+        Vec3 dvec = Vec3::Zero();
+        Real reach = 0.0, dist2 = 0.0;
+        if (!excluded) {  // a bonded pair's partner is not even loaded
+          dvec = X[j] + shifts[list_.image[p]] - X[i];
+          reach = R[i] + R[j];
+          dist2 = dvec.squaredNorm();
+        }
+        if (excluded || dist2 >= reach * reach) {
           if (st.active[p]) {
             st.active[p] = 0;
             st.history[p] = {};
@@ -489,52 +535,84 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
   }
 }
 
+// Bonds are sorted by their i end (rebuild), so the bonds a particle owns are contiguous: the
+// kernel walks particles in blocks, sums the owned bonds' forces on i into particles.f (gather
+// adds the rest) and keeps each bond's force for its j end, which gather subtracts.
 void System::bond_kernel() {
+  const std::size_t n = particles.size();
   const std::size_t nb = bonds.size();
   const auto& X = particles.x;
   const auto& V = particles.v;
   Vec3 shifts[27];
   image_shifts(box, shifts);
   const bool vir = track_stress;
-  const std::size_t pblocks = blocks_of(particles.size(), kPairBlock);
-  const std::size_t blocks = blocks_of(nb, kBondBlock);
-  bond_breaks_in_block_.assign(blocks, 0);
+  const std::size_t pblocks = blocks_of(n, kPairBlock);
+  bond_breaks_in_block_.assign(pblocks, 0);
   const Real eps_pd = plastic_stretch;
+  const std::uint32_t* own = bond_own_start_.data();
+  const std::uint32_t* bj = bonds.j.data();
+  const std::uint8_t* img = bonds.image.data();
+  const std::uint8_t* cls = bonds.cls.data();
+  SpringBond::State* state = bonds.state.data();
+  Vec3* fb = bonds.f.data();
+  // The parameters of each class (the table's diagonal), looked up once.
+  SpringBond::Params prm[256];
+  const int classes = std::min(256, bond_params.types);
+  for (int c = 0; c < classes; ++c) prm[c] = bond_params.at(c, c);
 #pragma omp parallel for schedule(static) if (nb >= kParallelMin)
-  for (std::size_t blk = 0; blk < blocks; ++blk) {
-    Mat3 virial = Mat3::Zero();
+  for (std::size_t blk = 0; blk < pblocks; ++blk) {
+    // The virial of central forces is symmetric: six sums in registers, not a matrix in memory.
+    Real vxx = 0, vyy = 0, vzz = 0, vxy = 0, vxz = 0, vyz = 0;
     std::uint32_t broke = 0;
-    const std::size_t end = std::min(nb, (blk + 1) * kBondBlock);
-    for (std::size_t b = blk * kBondBlock; b < end; ++b) {
-      SpringBond::State& s = bonds.state[b];
-      if (s.flags & kBondBroken) continue;
-      const std::uint32_t i = bonds.i[b], j = bonds.j[b];
-      const Vec3 dvec = X[j] + shifts[bonds.image[b]] - X[i];
-      const Real r = dvec.norm();
-      const Vec3 rhat = dvec / r;
-      const Real vn = rhat.dot(V[j] - V[i]);
-      const SpringBond::Params& prm = bond_params.at(bonds.cls[b], bonds.cls[b]);
-      const Real fs = SpringBond::evaluate(prm, s, r, vn, eps_pd);
-      if (s.flags & kBondBroken) {
-        bonds.f[b].setZero();
-        ++broke;
-        continue;
+    const std::size_t end = std::min(n, (blk + 1) * kPairBlock);
+    for (std::size_t i = blk * kPairBlock; i < end; ++i) {
+      Vec3 fi = Vec3::Zero();
+      const Vec3 xi = X[i], vi = V[i];
+      for (std::uint32_t b = own[i]; b < own[i + 1]; ++b) {
+        SpringBond::State& st = state[b];
+        if (st.flags & kBondBroken) continue;
+        const std::uint32_t j = bj[b];
+        const Vec3 dvec = X[j] + shifts[img[b]] - xi;
+        const Real r2 = dvec.squaredNorm();
+        const Real r = std::sqrt(r2);
+        const Real inv_r = 1.0 / r;
+        const Vec3 rhat = dvec * inv_r;
+        const Real vn = rhat.dot(V[j] - vi);
+        const Real f = SpringBond::evaluate_fast(prm[cls[b]], st, r, inv_r, vn, eps_pd);
+        if (st.flags & kBondBroken) {
+          fb[b].setZero();
+          ++broke;
+          continue;
+        }
+        const Vec3 fj = f * rhat;
+        fb[b] = -fj;
+        fi -= fj;
+        if (vir) {
+          vxx += dvec.x() * fj.x();
+          vyy += dvec.y() * fj.y();
+          vzz += dvec.z() * fj.z();
+          vxy += dvec.x() * fj.y();
+          vxz += dvec.x() * fj.z();
+          vyz += dvec.y() * fj.z();
+        }
       }
-      const Vec3 fj = fs * rhat;
-      bonds.f[b] = -fj;
-      if (vir) virial += outer(dvec, fj);
+      particles.f[i] = fi;
     }
     bond_breaks_in_block_[blk] = broke;
-    if (vir) virial_blocks_[pblocks + blk] = virial;
+    if (vir) {
+      Mat3 virial;
+      virial << vxx, vxy, vxz, vxy, vyy, vyz, vxz, vyz, vzz;
+      virial_blocks_[pblocks + blk] = virial;
+    }
   }
   // Report new breaks in bond order, and let the pair law act across them from the next step.
-  for (std::size_t blk = 0; blk < blocks; ++blk) {
+  for (std::size_t blk = 0; blk < pblocks; ++blk) {
     if (!bond_breaks_in_block_[blk]) continue;
-    const std::size_t end = std::min(nb, (blk + 1) * kBondBlock);
-    for (std::size_t b = blk * kBondBlock; b < end; ++b) {
-      SpringBond::State& s = bonds.state[b];
-      if ((s.flags & kBondBroken) && !(s.flags & kBondRecorded)) {
-        s.flags |= kBondRecorded;
+    const std::size_t end = std::min(n, (blk + 1) * kPairBlock);
+    for (std::size_t b = own[blk * kPairBlock]; b < own[end]; ++b) {
+      SpringBond::State& st = bonds.state[b];
+      if ((st.flags & kBondBroken) && !(st.flags & kBondRecorded)) {
+        st.flags |= kBondRecorded;
         if (bonds.pair[b] != BondStore::kNoPair) excluded_[bonds.pair[b]] = 0;
         breaks_.push_back({static_cast<std::uint32_t>(b), step, time});
       }
@@ -597,29 +675,26 @@ void System::gather() {
       [&](auto& pi) {
         using Law = typename std::decay_t<decltype(pi)>::LawType;
         const auto& st = pi.state;
-        // Fixed order for every particle: gravity, own pairs, reverse pairs, bonds.
+        // Fixed order for every particle: gravity, own pairs, reverse pairs, owned bonds, bonds
+        // of which it is the j end.
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
         for (std::size_t i = 0; i < n; ++i) {
           Vec3 fi = particles.mass[i] * g;
           Vec3 ti = Vec3::Zero();
+          // An inactive pair's force and moments are zero (the kernel clears them), so the sums
+          // need no test.
           for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
-            if (!st.active[p]) continue;
             fi += st.f[p];
             if constexpr (Law::kMoments) ti += st.ti[p];
           }
           for (std::uint32_t k = list_.rstart[i]; k < list_.rstart[i + 1]; ++k) {
             const std::uint32_t p = list_.rpair[k];
-            if (!st.active[p]) continue;
             fi -= st.f[p];
             if constexpr (Law::kMoments) ti += st.tj[p];
           }
           if (has_bonds) {
-            for (std::uint32_t k = bonds.pstart[i]; k < bonds.pstart[i + 1]; ++k) {
-              const std::uint32_t e = bonds.pbond[k];
-              const Vec3& fb = bonds.f[e >> 1];
-              if (e & 1u) fi -= fb;
-              else fi += fb;
-            }
+            fi += particles.f[i];  // the bonds it owns (bond_kernel)
+            for (std::uint32_t k = bond_rstart_[i]; k < bond_rstart_[i + 1]; ++k) fi -= bonds.f[bond_rbond_[k]];
           }
           particles.f[i] = fi;
           particles.t[i] = ti;
@@ -671,12 +746,18 @@ void System::gather() {
 
 void System::compute_forces(Real dt_inc) {
   if (track_stress)
-    virial_blocks_.assign(blocks_of(particles.size(), kPairBlock) + blocks_of(bonds.size(), kBondBlock) +
+    virial_blocks_.assign(blocks_of(particles.size(), kPairBlock) + bond_virial_blocks() +
                               blocks_of(interface_count(), kBondBlock),
                           Mat3::Zero());
   dt_increment_ = dt_inc;
   std::visit([&](auto& pi) { pair_kernel(pi, dt_inc); }, pair_model);
-  if (bonds.size()) bond_kernel();
+  if (bonds.size()) {
+    if (bond_own_start_.size() != particles.size() + 1 || bond_own_start_.back() != bonds.size()) {
+      link_images(bonds, false);  // bonds added since the last neighbour build
+      sort_bonds();
+    }
+    bond_kernel();
+  }
   visit_interfaces(interfaces, [&](auto& set) {
     interface_kernel(set);
   });
@@ -1086,6 +1167,47 @@ Mat3 System::stress() const {
     s.col(2).setZero();
   }
   return s;
+}
+
+}  // namespace grainlab
+
+namespace grainlab {
+
+namespace {
+template <class T>
+std::size_t bytes_of(const std::vector<T>& v) {
+  return v.capacity() * sizeof(T);
+}
+std::size_t bytes_of(const LinkTopology& L) {
+  return bytes_of(L.gi) + bytes_of(L.gj) + bytes_of(L.i) + bytes_of(L.j) + bytes_of(L.image) + bytes_of(L.pair) +
+         bytes_of(L.pstart) + bytes_of(L.pbond);
+}
+}  // namespace
+
+std::size_t System::memory_bytes() const {
+  const ParticleStore& P = particles;
+  std::size_t b = bytes_of(P.x) + bytes_of(P.v) + bytes_of(P.w) + bytes_of(P.f) + bytes_of(P.t) + bytes_of(P.f_damp) +
+                  bytes_of(P.t_damp) + bytes_of(P.radius) + bytes_of(P.inv_mass) + bytes_of(P.inv_inertia) +
+                  bytes_of(P.fix) + bytes_of(P.type) + bytes_of(P.q) + bytes_of(P.mass) + bytes_of(P.inertia) +
+                  bytes_of(P.gid) + bytes_of(P.x0) + bytes_of(P.body);
+  b += bytes_of(static_cast<const LinkTopology&>(bonds)) + bytes_of(bonds.cls) + bytes_of(bonds.state) + bytes_of(bonds.f);
+  visit_interfaces(interfaces, [&](const auto& set) {
+    b += bytes_of(set.links) + bytes_of(set.state) + bytes_of(set.f) + bytes_of(set.ti) + bytes_of(set.tj) + bytes_of(set.fn);
+  });
+  std::visit(
+      [&](const auto& pi) {
+        const auto& st = pi.state;
+        b += bytes_of(st.history) + bytes_of(st.f) + bytes_of(st.ti) + bytes_of(st.tj) + bytes_of(st.fn) + bytes_of(st.active);
+      },
+      pair_model);
+  b += bytes_of(list_.start) + bytes_of(list_.j) + bytes_of(list_.image) + bytes_of(list_.rstart) + bytes_of(list_.rpair);
+  b += bytes_of(grid_.cell_start) + bytes_of(grid_.items) + bytes_of(grid_.cell_of);
+  b += bytes_of(excluded_) + bytes_of(bond_own_start_) + bytes_of(bond_rstart_) + bytes_of(bond_rbond_) +
+       bytes_of(index_of_gid_) + bytes_of(x_build_) + bytes_of(virial_blocks_);
+  for (const WallContacts& wc : wall_contacts_)
+    b += bytes_of(wc.idx) + bytes_of(wc.history) + bytes_of(wc.f) + bytes_of(wc.t) + bytes_of(wc.c) + bytes_of(wc.fn) +
+         bytes_of(wc.active);
+  return b;
 }
 
 }  // namespace grainlab

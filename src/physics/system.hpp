@@ -95,7 +95,8 @@ struct WallContacts {
 };
 
 struct BreakEvent {
-  std::uint32_t bond;  // index in the bond store
+  std::uint32_t bond;  // index in the bond store (the store is re-sorted with the particles; the
+                       // events not yet cleared are renumbered with it)
   std::int64_t step;
   Real time;           // (s)
 };
@@ -207,6 +208,10 @@ class System {
   bool has_interfaces() const { return interfaces.index() != 0; }
   std::size_t interface_count() const;
 
+  // Bytes the engine holds for this system (capacities of every particle, bond, interface, pair,
+  // wall-contact and neighbour array): what a benchmark divides by N.
+  std::size_t memory_bytes() const;
+
   std::int64_t neighbor_builds() const { return builds_; }
   const PairList& pair_list() const { return list_; }
   // Per-pair state of the linear law (valid when pair_model holds it).
@@ -232,7 +237,9 @@ class System {
   void bond_kernel();
   template <class Law>
   void interface_kernel(InterfaceSet<Law>& set);
-  void link_images(LinkTopology& links);
+  void link_images(LinkTopology& links, bool incidence = true);
+  void sort_bonds();
+  std::size_t bond_virial_blocks() const;
   void wall_kernel(Real dt_increment);
   void gather();
   void half_kick();
@@ -244,6 +251,9 @@ class System {
   PairList list_;
   CellGrid grid_;
   std::vector<std::uint8_t> excluded_;  // per pair: bonded, so the pair law does not act
+  std::vector<std::uint32_t> bond_own_start_;  // bonds with i end k: [own_start[k], own_start[k+1])
+  std::vector<std::uint32_t> bond_rstart_;     // bonds with j end k: bond_rbond_[rstart[k] .. rstart[k+1])
+  std::vector<std::uint32_t> bond_rbond_;
   std::vector<WallContacts> wall_contacts_;
   std::vector<std::uint32_t> index_of_gid_;
   std::vector<Vec3> x_build_;

@@ -1,0 +1,189 @@
+// The optimised kernels equal simple reference implementations: the spring bond's division-free
+// evaluation against Eq. 1 as written, and the engine's bond and pair forces (bonds sorted by
+// owner, owned sums, reverse gathers, symmetric virial) against a direct sum over bonds and
+// pairs on random configurations.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "core/rng.hpp"
+#include "genesis/spring_network.hpp"
+#include "physics/bond_spring.hpp"
+#include "physics/pair_spring.hpp"
+#include "physics/system.hpp"
+
+using namespace grainlab;
+
+namespace {
+
+// Round-off agreement of two forces of the scale `scale`.
+void expect_close(double a, double b, double scale, const char* what) {
+  EXPECT_NEAR(a, b, 1e-12 * std::max(1.0, scale)) << what;
+}
+
+}  // namespace
+
+TEST(Kernels, SpringBondFastEvaluationEqualsTheReferenceAlongRandomHistories) {
+  // Elastic and elastic-plastic bonds driven through random lengths (compression, tension,
+  // plateau, plastic flow both ways, breaking): force, r_eq and flags agree at every step.
+  Rng rng(7);
+  int broke = 0, plastic = 0, stretched = 0, compressed = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    SpringBond::Params p;
+    p.kb = rng.uniform(0.5, 20.0);
+    p.eps_max = rng.uniform(0.05, 0.5);
+    p.eps_p = trial % 2 ? p.eps_max : rng.uniform(0.01, 0.9 * p.eps_max);
+    p.gamma = rng.uniform(0.0, 0.2);
+    const double eps_pd = 0.05;
+    SpringBond::State ref{rng.uniform(0.8, 1.5), 0.0, 0};
+    ref.req = ref.r0;
+    SpringBond::State fast = ref;
+    double r = ref.r0;
+    for (int k = 0; k < 60 && !(ref.flags & kBondBroken); ++k) {
+      r = std::max(0.3 * ref.r0, r + ref.r0 * rng.uniform(-0.03, 0.035));
+      const double vn = rng.normal() * 0.1;
+      const double f_ref = SpringBond::evaluate(p, ref, r, vn, eps_pd);
+      const double f_fast = SpringBond::evaluate_fast(p, fast, r, 1.0 / r, vn, eps_pd);
+      expect_close(f_fast, f_ref, p.kb * ref.r0, "bond force");
+      // Ties of a length test (r exactly at a threshold) may round either way; none occur here.
+      ASSERT_EQ(fast.flags, ref.flags) << "trial " << trial << " step " << k;
+      EXPECT_NEAR(fast.req, ref.req, 1e-14 * ref.r0);
+      compressed += r < ref.req;
+    }
+    broke += (ref.flags & kBondBroken) != 0;
+    plastic += (ref.flags & kBondPlastic) != 0;
+    stretched += (ref.flags & kBondStretched) != 0;
+  }
+  // Every branch was exercised.
+  EXPECT_GT(broke, 20);
+  EXPECT_GT(plastic, 20);
+  EXPECT_GT(stretched, 50);
+  EXPECT_GT(compressed, 500);
+}
+
+TEST(Kernels, EngineBondAndPairForcesEqualADirectSumOnARandomNetwork) {
+  // A small spring network (genesis), its particles displaced at random so that bonds are
+  // compressed and stretched, some bonds broken so that the pair law acts across them; the
+  // engine's per-particle forces and virial against a direct sum of Eq. 1-3 over bonds and pairs.
+  SpringNetworkSpec spec;
+  spec.particles = 1500;
+  spec.bond = {SpringBond::Params{1.0, 0.5, 0.5, 0.1}, SpringBond::Params{1.0, 0.5, 0.5, 0.1},
+               SpringBond::Params{10.0, 1e9, 1e9, 0.1}};
+  spec.pair = {SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}};
+  Rng rng(3);
+  SpringNetworkInfo info;
+  System s = make_spring_network(spec, rng, info);
+  for (std::size_t b = 0; b < s.bonds.size(); b += 7) s.bonds.state[b].flags |= kBondBroken;
+  Rng jig(5);
+  for (std::size_t i = 0; i < s.particles.size(); ++i) {
+    s.particles.x[i] += Vec3(jig.normal(), jig.normal(), jig.normal()) * 0.04;
+    s.particles.v[i] = Vec3(jig.normal(), jig.normal(), jig.normal()) * 0.01;
+  }
+  s.integration.dt = 0.01;
+  s.build_neighbors();
+  s.start();
+
+  const std::size_t n = s.particles.size();
+  const Vec3 L = s.box.length();
+  auto min_image = [&](Vec3 d) {
+    for (int a = 0; a < 3; ++a) d[a] -= L[a] * std::round(d[a] / L[a]);
+    return d;
+  };
+  std::vector<Vec3> f(n, Vec3::Zero());
+  Mat3 virial = Mat3::Zero();
+  std::vector<std::vector<std::uint32_t>> bonded(n);
+  for (std::size_t b = 0; b < s.bonds.size(); ++b) {
+    const std::uint32_t i = s.bonds.i[b], j = s.bonds.j[b];
+    if (s.bonds.state[b].flags & kBondBroken) continue;
+    bonded[i].push_back(j);
+    bonded[j].push_back(i);
+    const Vec3 d = min_image(s.particles.x[j] - s.particles.x[i]);
+    const double r = d.norm();
+    const Vec3 rhat = d / r;
+    SpringBond::State st = s.bonds.state[b];
+    st.flags = 0;
+    const double fs = SpringBond::evaluate(s.bond_params.at(s.bonds.cls[b], s.bonds.cls[b]), st, r,
+                                           rhat.dot(s.particles.v[j] - s.particles.v[i]), s.plastic_stretch);
+    f[j] += fs * rhat;
+    f[i] -= fs * rhat;
+    virial += d * (fs * rhat).transpose();
+  }
+  const auto& pp = std::get<PairInteraction<SpringPair>>(s.pair_model).params;
+  std::size_t pairs = 0;
+  for (std::uint32_t i = 0; i < n; ++i)
+    for (std::uint32_t j = i + 1; j < n; ++j) {
+      const Vec3 d = min_image(s.particles.x[j] - s.particles.x[i]);
+      const double reach = s.particles.radius[i] + s.particles.radius[j];
+      if (d.squaredNorm() >= reach * reach) continue;
+      if (std::find(bonded[i].begin(), bonded[i].end(), j) != bonded[i].end()) continue;
+      PairGeom g;
+      g.dist = d.norm();
+      g.n = d / g.dist;
+      g.reach = reach;
+      g.overlap = reach - g.dist;
+      g.v_rel = s.particles.v[j] - s.particles.v[i];
+      SpringPair::History h;
+      const auto& prm = pp.at(s.particles.type[i], s.particles.type[j]);
+      const PairResult res = SpringPair::evaluate(prm, SpringPair::stiffness(prm, 0, 0, 3), g, 0.0, h);
+      f[j] += res.force;
+      f[i] -= res.force;
+      virial += d * res.force.transpose();
+      ++pairs;
+    }
+  EXPECT_GT(pairs, 100u);  // the pair law acts across the broken bonds
+  double scale = 0;
+  for (const Vec3& v : f) scale = std::max(scale, v.norm());
+  ASSERT_GT(scale, 1e-3);
+  for (std::size_t i = 0; i < n; ++i)
+    for (int a = 0; a < 3; ++a) ASSERT_NEAR(s.particles.f[i][a], f[i][a], 1e-12 * scale) << "particle " << i;
+  // The engine's stress includes the kinetic part -sum m v v / V.
+  Mat3 kinetic = Mat3::Zero();
+  for (std::size_t i = 0; i < n; ++i) kinetic += s.particles.mass[i] * s.particles.v[i] * s.particles.v[i].transpose();
+  const Mat3 sigma_ref = -(kinetic + virial) / s.box.volume();
+  const Mat3 sigma = s.stress();
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) EXPECT_NEAR(sigma(a, b), sigma_ref(a, b), 1e-10 * sigma_ref.norm());
+}
+
+TEST(Kernels, BondsStaySortedByOwnerAndBreakEventsFollowARe_sort) {
+  // Particles re-sorted at every build (sort_every = 1): the bond store is re-sorted with them,
+  // and a break reported before the re-sort still names the bond that broke.
+  SpringNetworkSpec spec;
+  spec.particles = 800;
+  spec.bond = {SpringBond::Params{1.0, 0.5, 0.5, 0.1}, SpringBond::Params{1.0, 0.5, 0.5, 0.1},
+               SpringBond::Params{10.0, 1e9, 1e9, 0.1}};
+  spec.pair = {SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}};
+  Rng rng(11);
+  SpringNetworkInfo info;
+  System s = make_spring_network(spec, rng, info);
+  s.neighbor.sort_every = 1;
+  s.integration.dt = 0.02;
+  s.build_neighbors();
+  s.start();
+  // Pull two particles apart until their bond breaks.
+  const std::uint32_t i0 = s.bonds.i[0], j0 = s.bonds.j[0];
+  const Gid gi = s.bonds.gi[0], gj = s.bonds.gj[0];
+  const Vec3 away = (s.particles.x[j0] + s.bond_shift(0) - s.particles.x[i0]).normalized();
+  s.particles.v[i0] = -2.0 * away;
+  s.particles.v[j0] = 2.0 * away;
+  s.particles.fix[i0] = s.particles.fix[j0] = kFixVelocity;
+  for (int k = 0; k < 2000 && s.breaks().empty(); ++k) s.advance();
+  ASSERT_FALSE(s.breaks().empty());
+  // Displace everything so that the Morton order changes, then rebuild (re-sorting).
+  Rng jig(2);
+  for (auto& x : s.particles.x) x += Vec3(jig.normal(), jig.normal(), jig.normal()) * 0.3;
+  s.build_neighbors();
+  bool found = false;
+  for (const BreakEvent& e : s.breaks()) {
+    EXPECT_TRUE(s.bonds.state[e.bond].flags & kBondBroken);
+    found |= s.bonds.gi[e.bond] == gi && s.bonds.gj[e.bond] == gj;
+  }
+  EXPECT_TRUE(found);
+  for (std::size_t b = 1; b < s.bonds.size(); ++b) {
+    ASSERT_LE(s.bonds.i[b - 1], s.bonds.i[b]);
+    if (s.bonds.i[b - 1] == s.bonds.i[b]) {
+      ASSERT_LT(s.bonds.j[b - 1], s.bonds.j[b]);
+    }
+  }
+}
