@@ -6,6 +6,8 @@
 #include "genesis/generate.hpp"
 #include "neighbor/cell_grid.hpp"
 #include "neighbor/pair_list.hpp"
+#include "genesis/spring_network.hpp"
+#include "physics/bond_spring.hpp"
 #include "physics/contact_linear.hpp"
 #include "physics/system.hpp"
 
@@ -35,6 +37,52 @@ void BM_LinearContactEvaluate(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_LinearContactEvaluate);
+
+// The spring bond of Eq. 1 as written (divisions) and as the bond kernel evaluates it.
+template <bool kFast>
+void BM_SpringBond(benchmark::State& state) {
+  const SpringBond::Params p{1.0, 0.5, 0.5, 0.1};
+  Rng rng(4);
+  std::vector<Real> r(1024), vn(1024);
+  for (int i = 0; i < 1024; ++i) {
+    r[i] = rng.uniform(0.9, 1.1);
+    vn[i] = 0.01 * rng.normal();
+  }
+  std::vector<SpringBond::State> st(1024, SpringBond::State{1.0, 1.0, 0});
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const std::size_t k = i & 1023;
+    Real f;
+    if constexpr (kFast) f = SpringBond::evaluate_fast(p, st[k], r[k], 1.0 / r[k], vn[k], 0.05);
+    else f = SpringBond::evaluate(p, st[k], r[k], vn[k], 0.05);
+    benchmark::DoNotOptimize(f);
+    ++i;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_SpringBond<false>)->Name("BM_SpringBondReference");
+BENCHMARK(BM_SpringBond<true>)->Name("BM_SpringBondFast");
+
+// One step of a bulk spring network (seed 001: 64% packing, bonds within 1.5 d), the whole
+// engine: bonds, pair list of bonded neighbours, gather, integration, stress.
+void BM_SpringNetworkStep(benchmark::State& state) {
+  SpringNetworkSpec spec;
+  spec.particles = static_cast<std::size_t>(state.range(0));
+  spec.bond = {SpringBond::Params{1.0, 0.5, 0.5, 0.1}, SpringBond::Params{1.0, 0.5, 0.5, 0.1},
+               SpringBond::Params{10.0, 1e9, 1e9, 0.1}};
+  spec.pair = {SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}};
+  Rng rng(1);
+  SpringNetworkInfo info;
+  System s = make_spring_network(spec, rng, info);
+  s.integration.dt = 0.05;
+  s.box.strain_rate = Vec3(1e-4, 1e-4, -2e-4);
+  s.build_neighbors();
+  s.start();
+  for (auto _ : state) s.advance();
+  state.SetItemsProcessed(state.iterations() * s.particles.size());  // particle-steps
+  state.counters["bonds_per_particle"] = info.bonds_per_particle;
+}
+BENCHMARK(BM_SpringNetworkStep)->Arg(4000)->Arg(32000)->Unit(benchmark::kMillisecond);
 
 void BM_NeighborBuild(benchmark::State& state) {
   System s = packing(static_cast<int>(state.range(0)));

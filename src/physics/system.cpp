@@ -31,6 +31,28 @@ inline std::size_t blocks_of(std::size_t n, std::size_t block) { return (n + blo
 
 inline Mat3 outer(const Vec3& a, const Vec3& b) { return a * b.transpose(); }
 
+// A block's virial sum r (x) f in nine scalars, which the compiler keeps in registers (a local
+// Eigen Mat3 is summed through memory: a store-to-load chain per term).
+struct VirialSum {
+  Real xx = 0, xy = 0, xz = 0, yx = 0, yy = 0, yz = 0, zx = 0, zy = 0, zz = 0;
+  void add(const Vec3& r, const Vec3& f) {
+    xx += r.x() * f.x();
+    xy += r.x() * f.y();
+    xz += r.x() * f.z();
+    yx += r.y() * f.x();
+    yy += r.y() * f.y();
+    yz += r.y() * f.z();
+    zx += r.z() * f.x();
+    zy += r.z() * f.y();
+    zz += r.z() * f.z();
+  }
+  Mat3 matrix() const {
+    Mat3 m;
+    m << xx, xy, xz, yx, yy, yz, zx, zy, zz;
+    return m;
+  }
+};
+
 }  // namespace
 
 Real System::max_radius() const {
@@ -234,6 +256,14 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
     }
   });
 
+  // Particles all of whose pairs are bonded skip the pair kernel and the pair part of gather
+  // (a bulk spring network: every candidate pair is bonded). A pair handed back to the pair law
+  // (a bond breaks, an interface is removed) marks both its particles again.
+  pair_free_.assign(n, 0);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p)
+      if (!excluded_[p]) pair_free_[i] = pair_free_[list_.j[p]] = 1;
+
   // Wall candidates: particles whose surface is within the skin of the wall.
   wall_contacts_.assign(walls.size(), WallContacts{});
   std::vector<std::uint8_t> near(walls.empty() ? 0 : n);
@@ -361,7 +391,7 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
   interface_events_in_block_.assign(blocks, 0);
 #pragma omp parallel for schedule(static) if (ne >= kParallelMin)
   for (std::size_t blk = 0; blk < blocks; ++blk) {
-    Mat3 virial = Mat3::Zero();
+    VirialSum virial;
     std::uint32_t events = 0;
     const std::size_t end = std::min(ne, (blk + 1) * kBondBlock);
     for (std::size_t k = blk * kBondBlock; k < end; ++k) {
@@ -392,10 +422,10 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
       set.ti[k] = ai.cross(-res.force) - res.moment;
       set.tj[k] = aj.cross(res.force) + res.moment;
       set.fn[k] = res.fn;
-      if (vir) virial += outer(dvec, res.force);
+      if (vir) virial.add(dvec, res.force);
     }
     interface_events_in_block_[blk] = events;
-    if (vir) virial_blocks_[vblock0 + blk] = virial;
+    if (vir) virial_blocks_[vblock0 + blk] = virial.matrix();
   }
   // Report breaks in entry order; a removed interface hands its pair back to the pair law.
   for (std::size_t blk = 0; blk < blocks; ++blk) {
@@ -421,7 +451,10 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
       }
       if ((s.flags & kInterfaceDead) && !(s.flags & kInterfaceDeadRecorded)) {
         s.flags |= kInterfaceDeadRecorded;
-        if (L.pair[k] != LinkTopology::kNoPair) excluded_[L.pair[k]] = 0;
+        if (L.pair[k] != LinkTopology::kNoPair) {
+          excluded_[L.pair[k]] = 0;
+          pair_free_[L.i[k]] = pair_free_[L.j[k]] = 1;
+        }
         set.f[k].setZero();
         set.ti[k].setZero();
         set.tj[k].setZero();
@@ -481,9 +514,10 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
   const std::size_t blocks = blocks_of(n, kPairBlock);
 #pragma omp parallel for schedule(dynamic, 1) if (n >= kParallelMin)
   for (std::size_t b = 0; b < blocks; ++b) {
-    Mat3 virial = Mat3::Zero();
+    VirialSum virial;
     const std::size_t end = std::min(n, (b + 1) * kPairBlock);
     for (std::size_t i = b * kPairBlock; i < end; ++i) {
+      if (!pair_free_[i]) continue;  // every pair of i is bonded (and zero since the build)
       for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
         const std::uint32_t j = list_.j[p];
         const bool excluded = excluded_[p];
@@ -528,10 +562,10 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
         }
         st.fn[p] = res.fn;
         st.active[p] = res.sliding ? 2 : 1;
-        if (vir) virial += outer(dvec, res.force);
+        if (vir) virial.add(dvec, res.force);
       }
     }
-    if (vir) virial_blocks_[b] = virial;
+    if (vir) virial_blocks_[b] = virial.matrix();
   }
 }
 
@@ -613,7 +647,10 @@ void System::bond_kernel() {
       SpringBond::State& st = bonds.state[b];
       if ((st.flags & kBondBroken) && !(st.flags & kBondRecorded)) {
         st.flags |= kBondRecorded;
-        if (bonds.pair[b] != BondStore::kNoPair) excluded_[bonds.pair[b]] = 0;
+        if (bonds.pair[b] != BondStore::kNoPair) {
+          excluded_[bonds.pair[b]] = 0;
+          pair_free_[bonds.i[b]] = pair_free_[bonds.j[b]] = 1;
+        }
         breaks_.push_back({static_cast<std::uint32_t>(b), step, time});
       }
     }
@@ -683,14 +720,16 @@ void System::gather() {
           Vec3 ti = Vec3::Zero();
           // An inactive pair's force and moments are zero (the kernel clears them), so the sums
           // need no test.
-          for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
-            fi += st.f[p];
-            if constexpr (Law::kMoments) ti += st.ti[p];
-          }
-          for (std::uint32_t k = list_.rstart[i]; k < list_.rstart[i + 1]; ++k) {
-            const std::uint32_t p = list_.rpair[k];
-            fi -= st.f[p];
-            if constexpr (Law::kMoments) ti += st.tj[p];
+          if (pair_free_[i]) {
+            for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
+              fi += st.f[p];
+              if constexpr (Law::kMoments) ti += st.ti[p];
+            }
+            for (std::uint32_t k = list_.rstart[i]; k < list_.rstart[i + 1]; ++k) {
+              const std::uint32_t p = list_.rpair[k];
+              fi -= st.f[p];
+              if constexpr (Law::kMoments) ti += st.tj[p];
+            }
           }
           if (has_bonds) {
             fi += particles.f[i];  // the bonds it owns (bond_kernel)
@@ -1202,7 +1241,7 @@ std::size_t System::memory_bytes() const {
       pair_model);
   b += bytes_of(list_.start) + bytes_of(list_.j) + bytes_of(list_.image) + bytes_of(list_.rstart) + bytes_of(list_.rpair);
   b += bytes_of(grid_.cell_start) + bytes_of(grid_.items) + bytes_of(grid_.cell_of);
-  b += bytes_of(excluded_) + bytes_of(bond_own_start_) + bytes_of(bond_rstart_) + bytes_of(bond_rbond_) +
+  b += bytes_of(excluded_) + bytes_of(pair_free_) + bytes_of(bond_own_start_) + bytes_of(bond_rstart_) + bytes_of(bond_rbond_) +
        bytes_of(index_of_gid_) + bytes_of(x_build_) + bytes_of(virial_blocks_);
   for (const WallContacts& wc : wall_contacts_)
     b += bytes_of(wc.idx) + bytes_of(wc.history) + bytes_of(wc.f) + bytes_of(wc.t) + bytes_of(wc.c) + bytes_of(wc.fn) +

@@ -251,6 +251,7 @@ class System {
   PairList list_;
   CellGrid grid_;
   std::vector<std::uint8_t> excluded_;  // per pair: bonded, so the pair law does not act
+  std::vector<std::uint8_t> pair_free_;  // per particle: some pair of it is not excluded
   std::vector<std::uint32_t> bond_own_start_;  // bonds with i end k: [own_start[k], own_start[k+1])
   std::vector<std::uint32_t> bond_rstart_;     // bonds with j end k: bond_rbond_[rstart[k] .. rstart[k+1])
   std::vector<std::uint32_t> bond_rbond_;
