@@ -24,6 +24,9 @@ find_package(nlohmann_json REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wno-unknown-pragmas)
+# sqrt without errno: the same results, and loops over square roots can be vectorised (grainlab
+# never reads errno after a math call).
+add_compile_options(-fno-math-errno)
 if(GRAINLAB_NATIVE)
   add_compile_options(-march=native)
 endif()
