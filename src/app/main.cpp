@@ -110,10 +110,10 @@ int main(int argc, char** argv) {
         // it will be without making it.
         const auto& n = *sc.spring_network;
         std::printf("%s: valid; spring network of %s particles%s, %s in %s; the specimen and its time step are made "
-                    "and checked when it runs (about %.1f GB of memory at the 2.6 kB per particle measured for 3e4 particles)\n",
+                    "and checked when it runs (about %.1f GB of memory at the 2.0 kB per particle peak measured for 1e6 particles)\n",
                     check_path.c_str(), n.data_file.empty() ? std::to_string(n.particles).c_str() : "the data file's",
                     n.grains ? fmt::format(" with {} grains", n.grains).c_str() : "", n.material.c_str(),
-                    sc.triaxial ? sc.triaxial->mode.c_str() : "TXC", 2.6e3 * static_cast<double>(n.particles) / 1e9);
+                    sc.triaxial ? sc.triaxial->mode.c_str() : "TXC", 2.0e3 * static_cast<double>(n.particles) / 1e9);
         return 0;
       }
       if (sc.specimen) {
