@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -19,6 +20,7 @@
 #include "helpers.hpp"
 #include "io/report.hpp"
 #include "io/scenario.hpp"
+#include "io/specimen.hpp"
 
 namespace fs = std::filesystem;
 using namespace grainlab;
@@ -269,4 +271,47 @@ TEST(Outputs, LabTestReportMarksThePeakOnTheTestsCurve) {
   const Axis ax = nice_axis({0.0, 0.22e-3, 0.2e-3});
   const double px = 78 + (0.2e-3 - ax.lo) / (ax.hi - ax.lo) * (560 - 78 - 16);
   EXPECT_NE(html.find(fmt::format("cx=\"{:.1f}\"", px), c), std::string::npos) << html.substr(c, 80);
+}
+
+TEST(Outputs, AnalyzeVoidsOfASavedSpecimen) {
+  // A saved 2D state (square lattice of overlapping disks, r/s = 0.56: one closed void per
+  // cell), analysed from its specimen file and from its folder; bad options exit 2.
+  const fs::path dir = fresh_dir("voids");
+  fs::create_directories(dir);
+  System sys;
+  sys.dim = 2;
+  sys.box.dim = 2;
+  const int m = 6;
+  const double s = 1e-3 / 0.56;
+  sys.box.lo = Vec3::Zero();
+  sys.box.hi = Vec3(m * s, m * s, 1.0);
+  sys.box.periodic = {true, true, false};
+  for (int j = 0; j < m; ++j)
+    for (int i = 0; i < m; ++i) sys.particles.add(static_cast<Gid>(j * m + i), Vec3(i * s, j * s, 0), 1e-3, 2650.0, 2);
+  const fs::path file = dir / "lattice.specimen.json";
+  write_specimen(file.string(), sys, nlohmann::json::object());
+  std::string out;
+  ASSERT_EQ(run_cli(fmt::format("analyze voids {} --cell {}", file.string(), s / 60), out), 0) << out;
+  const auto j = nlohmann::json::parse(read(dir / "voids" / "voids.json"));
+  EXPECT_EQ(j["N_v"].get<int>(), m * m) << out;
+  EXPECT_EQ(j["percolating_voids"].get<int>(), 0);
+  // At s/60 the area is within 2% of the exact interstice (s^2 - pi r^2 + 2 lens per cell);
+  // refining from s/30 keeps the count and moves the area by 7% (first-order convergence).
+  const double r = 1e-3, lens = 2 * r * r * std::acos(s / (2 * r)) - 0.5 * s * std::sqrt(4 * r * r - s * s);
+  EXPECT_NEAR(j["a_v"].get<double>() / (s * s - M_PI * r * r + 2 * lens), 1.0, 0.02);
+  EXPECT_EQ(j["resolution_check"]["N_v_change"].get<double>(), 0.0);
+  EXPECT_LT(std::abs(j["resolution_check"]["A_v_change"].get<double>()), 0.1) << j.dump(1);
+  EXPECT_NEAR(j["packing_fraction"].get<double>(), 1.0 - j["A_v"].get<double>() / (m * s * m * s), 1e-9);
+  const std::string csv = read(dir / "voids" / "voids.csv");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), m * m + 1);
+  // The folder works too (its one specimen file), with an output folder of one's choice.
+  ASSERT_EQ(run_cli(fmt::format("analyze voids {} --cell {} --out {}", dir.string(), s / 30, (dir / "v2").string()), out), 0) << out;
+  EXPECT_TRUE(fs::exists(dir / "v2" / "voids.json"));
+  // Bad input: exit 2 with the option named.
+  EXPECT_EQ(run_cli(fmt::format("analyze voids {} --connectivity 6", file.string()), out), 2);
+  EXPECT_NE(out.find("--connectivity"), std::string::npos) << out;
+  EXPECT_EQ(run_cli(fmt::format("analyze voids {}", (dir / "missing.specimen.json").string()), out), 2);
+  EXPECT_NE(out.find("no such file"), std::string::npos) << out;
+  EXPECT_EQ(run_cli(fmt::format("analyze voids {} --a-min -1", file.string()), out), 2);
+  fs::remove_all(dir);
 }

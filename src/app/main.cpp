@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "grainlab/version.hpp"
 #include "io/report.hpp"
+#include "lab/voids_run.hpp"
 #include "io/scenario.hpp"
 #include "io/schema.hpp"
 #include "lab/runner.hpp"
@@ -63,6 +64,20 @@ int main(int argc, char** argv) {
   bench->add_option("--threads", bopt.threads, "OpenMP threads");
   bench->add_option("--data", bopt.data_file, "spring_network: LAMMPS data file (atom style bond) to run instead");
   bench->add_option("--write-data", bopt.write_data, "spring_network: write the specimen made to this LAMMPS data file");
+
+  auto* analyze = app.add_subcommand("analyze", "Analyse a saved state");
+  analyze->require_subcommand(1);
+  std::string voids_path;
+  VoidRunOptions vopt;
+  auto* voids = analyze->add_subcommand("voids", "Void population of a specimen file or a run folder holding one "
+                                                 "(docs/analysis/voids.md)");
+  voids->add_option("path", voids_path, "*.specimen.json, or a folder holding one")->required();
+  voids->add_option("--cell", vopt.voids.cell, "Grid spacing (m); default: --cell-fraction of the smallest radius");
+  voids->add_option("--cell-fraction", vopt.cell_fraction, "Grid spacing as a fraction of the smallest radius (0.1)");
+  voids->add_option("--connectivity", vopt.voids.connectivity, "2D: 4 or 8; 3D: 6 or 26 (default 4 / 6)");
+  voids->add_option("--a-min", vopt.voids.a_min, "Screen voids smaller than this (m^2 in 2D, m^3 in 3D)");
+  voids->add_option("--bins", vopt.bins, "Bins of the PDFs (20)");
+  voids->add_option("--out", vopt.out_dir, "Output folder (default: <state's folder>/voids)");
 
   auto* report = app.add_subcommand("report", "Regenerate report.html of a run folder");
   report->add_option("dir", report_dir, "Run output folder")->required();
@@ -147,6 +162,19 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*bench) return run_bench(bopt);
+    if (*voids) {
+      const auto s = run_void_analysis(voids_path, vopt);
+      std::printf("grainlab: %zu voids (N_v; %zu screened below a_min, %zu percolating), A_v = %.6g, a_v = %.6g, "
+                  "packing fraction %.4f on a %dx%dx%d grid (cell %.4g m, %d-connected); refining from a grid twice "
+                  "as coarse changed N_v by %+.2f%%, A_v by %+.2f%%; results in %s\n",
+                  s["N_v"].get<std::size_t>(), s["screened_voids"].get<std::size_t>(),
+                  s["percolating_voids"].get<std::size_t>(), s["A_v"].get<double>(), s["a_v"].get<double>(),
+                  s["packing_fraction"].get<double>(), s["grid_cells"][0].get<int>(), s["grid_cells"][1].get<int>(),
+                  s["grid_cells"][2].get<int>(), s["cell_m"].get<double>(), s["connectivity"].get<int>(),
+                  100.0 * s["resolution_check"]["N_v_change"].get<double>(),
+                  100.0 * s["resolution_check"]["A_v_change"].get<double>(), s["out_dir"].get<std::string>().c_str());
+      return 0;
+    }
     if (*sweep) {
       const auto summary = run_sweep(sweep_path, {sweep_out, sweep_threads});
       std::printf("grainlab: sweep %s: %d case(s) run, %d already finished; summary in %s\n",
