@@ -511,6 +511,9 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
   const int d = dim;
   const bool rot = rotation;
   const bool vir = track_stress;
+  bool uses_mass = false;  // the linear law's dashpots (beta_n, beta_s) need the reduced mass
+  if constexpr (std::is_same_v<Law, LinearContact>)
+    for (const auto& prm : table.table) uses_mass |= prm.dn > 0.0 || prm.ds > 0.0;
   const std::size_t blocks = blocks_of(n, kPairBlock);
 #pragma omp parallel for schedule(dynamic, 1) if (n >= kParallelMin)
   for (std::size_t b = 0; b < blocks; ++b) {
@@ -550,8 +553,11 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
         const Vec3 aj = -(R[j] - 0.5 * g.overlap) * g.n;  // centre of j -> contact point
         g.v_rel = V[j] - V[i];
         if (rot) g.v_rel += W[j].cross(aj) - W[i].cross(ai);
-        const Real im = IM[i] + IM[j];
-        g.m_c = im > 0 ? 1.0 / im : 0.0;
+        g.m_c = 0.0;  // only the dashpots use it: a division saved per contact without them
+        if (uses_mass) {
+          const Real im = IM[i] + IM[j];
+          g.m_c = im > 0 ? 1.0 / im : 0.0;
+        }
         const auto& prm = table.at(T[i], T[j]);
         const Stiffness k = Law::stiffness(prm, R[i], R[j], d);
         const PairResult res = Law::evaluate(prm, k, g, dt_inc, st.history[p]);
