@@ -26,6 +26,20 @@ void BondStore::permute(const std::vector<std::uint32_t>& order) {
   f = std::move(ff);
 }
 
+void BondStore::shrink_to_fit() {
+  gi.shrink_to_fit();
+  gj.shrink_to_fit();
+  i.shrink_to_fit();
+  j.shrink_to_fit();
+  image.shrink_to_fit();
+  pair.shrink_to_fit();
+  pstart.shrink_to_fit();
+  pbond.shrink_to_fit();
+  cls.shrink_to_fit();
+  state.shrink_to_fit();
+  f.shrink_to_fit();
+}
+
 std::size_t BondStore::intact() const {
   return static_cast<std::size_t>(
       std::count_if(state.begin(), state.end(), [](const SpringBond::State& s) { return !(s.flags & kBondBroken); }));

@@ -25,6 +25,8 @@ struct BondStore : LinkTopology {
   std::size_t intact() const;
   // Reorders every per-bond array: new bond k is old bond order[k].
   void permute(const std::vector<std::uint32_t>& order);
+  // Releases the spare capacity of every array (a store grown bond by bond holds up to twice).
+  void shrink_to_fit();
 };
 
 }  // namespace grainlab

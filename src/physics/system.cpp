@@ -326,6 +326,8 @@ void System::sort_bonds() {
     std::vector<std::uint32_t> new_index(nb);
     for (std::size_t k = 0; k < nb; ++k) new_index[order[k]] = static_cast<std::uint32_t>(k);
     for (BreakEvent& e : breaks_) e.bond = new_index[e.bond];
+  } else {
+    bonds.shrink_to_fit();  // permute() makes exact-size arrays; a store read in order has slack
   }
   // Owned ranges (by i) and, per particle, the bonds of which it is the j end in bond order.
   bond_own_start_.assign(n + 1, 0);
