@@ -22,6 +22,18 @@ void expect_close(double a, double b, double scale, const char* what) {
   EXPECT_NEAR(a, b, 1e-12 * std::max(1.0, scale)) << what;
 }
 
+// A bulk spring network of seed 001 (binder bonds elastic to eps = 0.5, drag 0.1).
+System bulk_network(std::size_t particles, std::uint64_t seed) {
+  SpringNetworkSpec spec;
+  spec.particles = particles;
+  spec.bond = {SpringBond::Params{1.0, 0.5, 0.5, 0.1}, SpringBond::Params{1.0, 0.5, 0.5, 0.1},
+               SpringBond::Params{10.0, 1e9, 1e9, 0.1}};
+  spec.pair = {SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}};
+  Rng rng(seed);
+  SpringNetworkInfo info;
+  return make_spring_network(spec, rng, info);
+}
+
 }  // namespace
 
 TEST(Kernels, SpringBondFastEvaluationEqualsTheReferenceAlongRandomHistories) {
@@ -66,14 +78,7 @@ TEST(Kernels, EngineBondAndPairForcesEqualADirectSumOnARandomNetwork) {
   // A small spring network (genesis), its particles displaced at random so that bonds are
   // compressed and stretched, some bonds broken so that the pair law acts across them; the
   // engine's per-particle forces and virial against a direct sum of Eq. 1-3 over bonds and pairs.
-  SpringNetworkSpec spec;
-  spec.particles = 1500;
-  spec.bond = {SpringBond::Params{1.0, 0.5, 0.5, 0.1}, SpringBond::Params{1.0, 0.5, 0.5, 0.1},
-               SpringBond::Params{10.0, 1e9, 1e9, 0.1}};
-  spec.pair = {SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}};
-  Rng rng(3);
-  SpringNetworkInfo info;
-  System s = make_spring_network(spec, rng, info);
+  System s = bulk_network(1500, 3);
   for (std::size_t b = 0; b < s.bonds.size(); b += 7) s.bonds.state[b].flags |= kBondBroken;
   Rng jig(5);
   for (std::size_t i = 0; i < s.particles.size(); ++i) {
@@ -149,14 +154,7 @@ TEST(Kernels, EngineBondAndPairForcesEqualADirectSumOnARandomNetwork) {
 TEST(Kernels, BondsStaySortedByOwnerAndBreakEventsFollowARe_sort) {
   // Particles re-sorted at every build (sort_every = 1): the bond store is re-sorted with them,
   // and a break reported before the re-sort still names the bond that broke.
-  SpringNetworkSpec spec;
-  spec.particles = 800;
-  spec.bond = {SpringBond::Params{1.0, 0.5, 0.5, 0.1}, SpringBond::Params{1.0, 0.5, 0.5, 0.1},
-               SpringBond::Params{10.0, 1e9, 1e9, 0.1}};
-  spec.pair = {SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}};
-  Rng rng(11);
-  SpringNetworkInfo info;
-  System s = make_spring_network(spec, rng, info);
+  System s = bulk_network(800, 11);
   s.neighbor.sort_every = 1;
   s.integration.dt = 0.02;
   s.build_neighbors();

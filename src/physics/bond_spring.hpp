@@ -55,6 +55,17 @@ struct SpringBond {
     return -p.kb * req * std::min(eps, p.eps_p);
   }
 
+  // Plasticity (eps_p < eps_max): r_eq follows r beyond +-eps_p (see the header).
+  static void plastic_flow(const Params& p, State& s, Real r) {
+    const Real eps = r / s.req - 1.0;
+    if (eps > p.eps_p) {
+      s.req = r / (1.0 + p.eps_p);
+      s.flags |= kBondPlastic;
+    } else if ((s.flags & kBondPlastic) && eps < -p.eps_p) {
+      s.req = std::max(s.r0, r / (1.0 - p.eps_p));
+    }
+  }
+
   // Updates the state for the current length r and returns the force on j along r_hat (positive
   // repulsive), drag included; vn = r_hat . (v_j - v_i). Sets kBondBroken (and returns 0) when the
   // bond breaks. eps_pd: strain from r_0 that marks a bond as plastically stretched (analysis).
@@ -65,15 +76,7 @@ struct SpringBond {
       return 0.0;
     }
     if (e0 >= eps_pd) s.flags |= kBondStretched;
-    if (p.eps_p < p.eps_max) {
-      const Real eps = r / s.req - 1.0;
-      if (eps > p.eps_p) {
-        s.req = r / (1.0 + p.eps_p);
-        s.flags |= kBondPlastic;
-      } else if ((s.flags & kBondPlastic) && eps < -p.eps_p) {
-        s.req = std::max(s.r0, r / (1.0 - p.eps_p));
-      }
-    }
+    if (p.eps_p < p.eps_max) plastic_flow(p, s, r);
     return elastic_force(p, r, s.req) - p.gamma * vn;
   }
 
@@ -87,15 +90,7 @@ struct SpringBond {
       return 0.0;
     }
     if (r >= s.r0 * (1.0 + eps_pd)) s.flags |= kBondStretched;
-    if (p.eps_p < p.eps_max) {
-      const Real eps = r / s.req - 1.0;
-      if (eps > p.eps_p) {
-        s.req = r / (1.0 + p.eps_p);
-        s.flags |= kBondPlastic;
-      } else if ((s.flags & kBondPlastic) && eps < -p.eps_p) {
-        s.req = std::max(s.r0, r / (1.0 - p.eps_p));
-      }
-    }
+    if (p.eps_p < p.eps_max) plastic_flow(p, s, r);
     // Both branches, then a select: compression and tension alternate from bond to bond, and a
     // mispredicted branch costs more than the few multiplications.
     const Real req = s.req;
