@@ -315,3 +315,31 @@ TEST(Outputs, AnalyzeVoidsOfASavedSpecimen) {
   EXPECT_EQ(run_cli(fmt::format("analyze voids {} --a-min -1", file.string()), out), 2);
   fs::remove_all(dir);
 }
+
+TEST(Outputs, BenchPrintsItsContractLineAndRunsALammpsDataFileItWrote) {
+  // The last line is the contract of DESIGN.md; a spring network written as a LAMMPS data file
+  // and read back is the same workload (particles and bonds); bad names exit 2.
+  const fs::path dir = fresh_dir("bench");
+  fs::create_directories(dir);
+  const fs::path data = dir / "network.data";
+  std::string out;
+  ASSERT_EQ(run_cli(fmt::format("bench spring_network --n 400 --steps 20 --threads 1 --write-data {}", data.string()), out), 0) << out;
+  auto last_line = [](const std::string& text) {
+    const std::size_t end = text.find_last_not_of('\n');
+    return text.substr(text.rfind('\n', end) + 1, end - text.rfind('\n', end));
+  };
+  const std::string made = last_line(out);
+  EXPECT_EQ(made.rfind("particle_steps_per_s=", 0), 0u) << out;
+  for (const char* key : {" particles=400 ", " steps=20 ", " threads=1 ", " bytes_per_particle="})
+    EXPECT_NE(made.find(key), std::string::npos) << key << " in " << made;
+  const std::size_t bonds_pos = out.find(" bonds,");
+  ASSERT_NE(bonds_pos, std::string::npos) << out;
+  const std::string bonds_made = out.substr(out.rfind(' ', bonds_pos - 1) + 1, bonds_pos - out.rfind(' ', bonds_pos - 1) - 1);
+  ASSERT_EQ(run_cli(fmt::format("bench spring_network --data {} --steps 20 --threads 2", data.string()), out), 0) << out;
+  EXPECT_NE(last_line(out).find(" particles=400 "), std::string::npos) << out;
+  EXPECT_NE(out.find(" " + bonds_made + " bonds,"), std::string::npos) << bonds_made << " in " << out;
+  EXPECT_EQ(run_cli("bench no_such_workload", out), 2);
+  EXPECT_NE(out.find("unknown workload"), std::string::npos) << out;
+  EXPECT_EQ(run_cli(fmt::format("bench granular_linear --data {}", data.string()), out), 2);
+  fs::remove_all(dir);
+}
