@@ -25,8 +25,8 @@ inline Real sign(Real v) { return (v > 0) - (v < 0); }
 
 // Work blocks of a fixed size (independent of the thread count): each block sums its own virial,
 // and the block sums are added in order, so the stress is the same for any number of threads.
-constexpr std::size_t kPairBlock = 256;   // particles per block of the pair kernel
-constexpr std::size_t kBondBlock = 1024;  // bonds per block of the bond kernel
+constexpr std::size_t kPairBlock = 256;   // particles per block of the pair and bond kernels
+constexpr std::size_t kBondBlock = 1024;  // interfaces per block of the interface kernel
 inline std::size_t blocks_of(std::size_t n, std::size_t block) { return (n + block - 1) / block; }
 
 inline Mat3 outer(const Vec3& a, const Vec3& b) { return a * b.transpose(); }
@@ -49,6 +49,24 @@ struct VirialSum {
   Mat3 matrix() const {
     Mat3 m;
     m << xx, xy, xz, yx, yy, yz, zx, zy, zz;
+    return m;
+  }
+};
+
+// The same for central forces (f parallel to r), whose virial is symmetric: six sums.
+struct CentralVirialSum {
+  Real xx = 0, yy = 0, zz = 0, xy = 0, xz = 0, yz = 0;
+  void add(const Vec3& r, const Vec3& f) {
+    xx += r.x() * f.x();
+    yy += r.y() * f.y();
+    zz += r.z() * f.z();
+    xy += r.x() * f.y();
+    xz += r.x() * f.z();
+    yz += r.y() * f.z();
+  }
+  Mat3 matrix() const {
+    Mat3 m;
+    m << xx, xy, xz, xy, yy, yz, xz, yz, zz;
     return m;
   }
 };
@@ -603,8 +621,7 @@ void System::bond_kernel() {
   for (int c = 0; c < classes; ++c) prm[c] = bond_params.at(c, c);
 #pragma omp parallel for schedule(static) if (nb >= kParallelMin)
   for (std::size_t blk = 0; blk < pblocks; ++blk) {
-    // The virial of central forces is symmetric: six sums in registers, not a matrix in memory.
-    Real vxx = 0, vyy = 0, vzz = 0, vxy = 0, vxz = 0, vyz = 0;
+    CentralVirialSum virial;  // bonds are central
     std::uint32_t broke = 0;
     const std::size_t end = std::min(n, (blk + 1) * kPairBlock);
     for (std::size_t i = blk * kPairBlock; i < end; ++i) {
@@ -629,23 +646,12 @@ void System::bond_kernel() {
         const Vec3 fj = f * rhat;
         fb[b] = -fj;
         fi -= fj;
-        if (vir) {
-          vxx += dvec.x() * fj.x();
-          vyy += dvec.y() * fj.y();
-          vzz += dvec.z() * fj.z();
-          vxy += dvec.x() * fj.y();
-          vxz += dvec.x() * fj.z();
-          vyz += dvec.y() * fj.z();
-        }
+        if (vir) virial.add(dvec, fj);
       }
       particles.f[i] = fi;
     }
     bond_breaks_in_block_[blk] = broke;
-    if (vir) {
-      Mat3 virial;
-      virial << vxx, vxy, vxz, vxy, vyy, vyz, vxz, vyz, vzz;
-      virial_blocks_[pblocks + blk] = virial;
-    }
+    if (vir) virial_blocks_[pblocks + blk] = virial.matrix();
   }
   // Report new breaks in bond order, and let the pair law act across them from the next step.
   for (std::size_t blk = 0; blk < pblocks; ++blk) {
