@@ -7,12 +7,17 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <vector>
 
 #include "core/error.hpp"
 #include "core/rng.hpp"
 #include "genesis/generate.hpp"
 #include "genesis/material.hpp"
+#include "genesis/rock_block.hpp"
+#include "core/archive.hpp"
+#include "grainlab/version.hpp"
+#include "io/checkpoint.hpp"
 #include "io/lammps_data.hpp"
 #include "io/scenario.hpp"
 #include "lab/outputs.hpp"
@@ -55,61 +60,6 @@ System spring_network(long n, const std::string& data_file, const std::string& w
   if (!write_data.empty()) write_lammps_data(write_data, to_lammps_data(sys, "grainlab bench spring_network"));
   sys.box.strain_rate = triaxial_rates("TXC", 1e-4);
   sys.pressure_control = {true, 0.0, 1e-3};
-  return sys;
-}
-
-// A bonded rock block: a jittered cubic lattice of polydisperse spheres (d in [0.9, 1] x 2 mm),
-// every pair within 0.1 d of touching bonded by the material's interface (parallel bond or flat
-// joint with granite's parameters, examples/rock/granite_*), compressed between two platens at
-// a strain rate of 0.1/s (unconfined: the sides are free).
-System bonded_rock(long n, MaterialType type) {
-  const int side = std::max(4, static_cast<int>(std::lround(std::cbrt(static_cast<double>(n)))));
-  const Real d = 2e-3, h = 0.99 * d;
-  System sys;
-  sys.dim = 3;
-  const Real span = side * h;
-  sys.box.lo = Vec3(-0.5 * span, -0.5 * span, -0.1 * span);
-  sys.box.hi = Vec3(1.5 * span, 1.5 * span, 1.1 * span);
-  Rng rng(10000);
-  Gid id = 0;
-  for (int k = 0; k < side; ++k)
-    for (int j = 0; j < side; ++j)
-      for (int i = 0; i < side; ++i) {
-        Vec3 x = (Vec3(i, j, k) + Vec3::Constant(0.5)) * h;
-        for (int a = 0; a < 3; ++a) x[a] += rng.uniform(-0.02, 0.02) * h;
-        sys.particles.add(id++, x, 0.5 * d * rng.uniform(0.9, 1.0), 2630.0, 3);
-      }
-  for (std::size_t i = 0; i < sys.particles.size(); ++i) sys.particles.x0[i] = sys.particles.x[i];
-  MaterialSpec m;
-  m.type = type;
-  m.linear = {62e9, 2.5, 0.5};
-  m.lnm = {62e9, 2.5, 0.5};
-  m.igap = 0.1 * d;
-  m.pb_bemod = 62e9;
-  m.pb_bkrat = 2.5;
-  m.pb_mcf = 1.0;
-  m.pb_ten = {157e6, 36e6};
-  m.pb_coh = {157e6, 36e6};
-  m.fj_B = 1.0;
-  m.fj_ten = {35e6, 0.0};
-  m.fj_coh = {350e6, 0.0};
-  m.fj_fa = 0.0;
-  sys.set_linear({62e9, 2.5, 0.5, 0.0, 0.0});
-  sys.neighbor.skin = 0.12 * d;
-  sys.neighbor.sort_every = 20;
-  sys.build_neighbors();
-  install_interfaces(sys, m, 10001);
-  sys.set_linear({62e9, 2.5, 0.5, 0.0, 0.0});
-  const WallMaterial wm{62e9, 2.5, 0.0, 0.0, 0.0};
-  const Real v = 0.05 * span;  // each platen: half of 0.1/s x H
-  Wall bottom = Wall::plane("bottom", 0, Vec3(0, 0, 0.5 * h - 0.5 * d), Vec3::UnitZ(), wm);
-  Wall top = Wall::plane("top", 1, Vec3(0, 0, span - 0.5 * h + 0.5 * d), -Vec3::UnitZ(), wm);
-  bottom.velocity = Vec3(0, 0, v);
-  top.velocity = Vec3(0, 0, -v);
-  sys.walls = {bottom, top};
-  sys.integration.local_damping = 0.7;
-  sys.build_neighbors();
-  sys.integration.dt = 0.8 * sys.critical_time_step();
   return sys;
 }
 
@@ -165,10 +115,10 @@ int run_bench(const BenchOptions& opt) {
     sys = spring_network(opt.n > 0 ? opt.n : 100000, opt.data_file, opt.write_data);
     if (steps <= 0) steps = 1000;
   } else if (opt.name == "bonded_rock") {
-    sys = bonded_rock(opt.n > 0 ? opt.n : 100000, MaterialType::ParallelBonded);
+    sys = make_rock_block(opt.n > 0 ? opt.n : 100000, MaterialType::ParallelBonded);
     if (steps <= 0) steps = 1000;
   } else if (opt.name == "flat_joint_rock") {
-    sys = bonded_rock(opt.n > 0 ? opt.n : 100000, MaterialType::FlatJointed);
+    sys = make_rock_block(opt.n > 0 ? opt.n : 100000, MaterialType::FlatJointed);
     if (steps <= 0) steps = 500;
   } else {
     throw InputError(Diagnostic{"", 0, 0, "bench NAME", opt.name,
@@ -198,6 +148,29 @@ int run_bench(const BenchOptions& opt) {
   fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), whole process {:.3f} s ({:.4g} particle-steps/s including "
              "set-up and warm-up)\n",
              loop, 1e9 * loop / (static_cast<double>(np) * steps), whole, static_cast<double>(np) * (steps + warm) / whole);
+  if (!opt.checkpoint.empty()) {
+    // The system section of a checkpoint (what a run's checkpoint adds is its curve so far):
+    // encoded, then written atomically (temporary file, fsync, rename), then read back and checked.
+    const auto c0 = Clock::now();
+    Checkpoint c;
+    c.header = {kVersion, kGitRevision, "bench " + opt.name, "bench", 0, sys.step, sys.time, omp_get_max_threads()};
+    ByteWriter w;
+    sys.save_state(w);
+    c.system = w.take();
+    const auto c1 = Clock::now();
+    write_checkpoint(opt.checkpoint, c);
+    const auto c2 = Clock::now();
+    const Checkpoint back = read_checkpoint(opt.checkpoint);
+    System restored;
+    ByteReader r(back.system.data(), back.system.size(), opt.checkpoint);
+    restored.load_state(r);
+    const auto c3 = Clock::now();
+    const double bytes = static_cast<double>(std::filesystem::file_size(opt.checkpoint));
+    fmt::print("checkpoint {}: {:.0f} bytes ({:.0f} B/particle); state encoded in {:.3f} s, file written and synced in "
+               "{:.3f} s ({:.2f} GB/s), read, verified and restored in {:.3f} s\n",
+               opt.checkpoint, bytes, bytes / np, seconds(c0, c1), seconds(c1, c2), bytes / 1e9 / seconds(c1, c2),
+               seconds(c2, c3));
+  }
   fmt::print("particle_steps_per_s={:.6g} particles={} steps={} threads={} bytes_per_particle={:.0f}\n",
              static_cast<double>(np) * steps / loop, np, steps, omp_get_max_threads(), peak_rss_bytes() / np);
   return 0;

@@ -10,6 +10,7 @@ struct BenchOptions {
   int threads = 0;  // 0: OpenMP default
   std::string data_file;   // spring_network: read the specimen from this LAMMPS data file
   std::string write_data;  // spring_network: write the specimen it made to this LAMMPS data file
+  std::string checkpoint;  // write a checkpoint of the final state here and time it (docs/checkpoints.md)
 };
 
 // Runs a named benchmark workload and prints its set-up and, last, the line

@@ -13,6 +13,7 @@
 #include "lab/voids_run.hpp"
 #include "io/scenario.hpp"
 #include "io/schema.hpp"
+#include "lab/checkpointing.hpp"
 #include "lab/runner.hpp"
 #include "lab/sweep.hpp"
 
@@ -48,6 +49,9 @@ int main(int argc, char** argv) {
   run->add_option("--out", out_dir, "Output folder (default: runs/<scenario name>)");
   run->add_option("--threads", threads, "OpenMP threads (default: all cores)")->check(CLI::Range(1, 1024));
   run->add_option("--set", sets, "Override a scenario key: --set key=value (TOML value)");
+  std::string restart_file, resume_dir;
+  run->add_option("--restart", restart_file, "Continue from this checkpoint file (docs/checkpoints.md)");
+  run->add_option("--resume", resume_dir, "Continue the run in this output folder from its newest intact checkpoint");
 
   std::string check_path;
   std::vector<std::string> check_sets;
@@ -64,6 +68,7 @@ int main(int argc, char** argv) {
   bench->add_option("--threads", bopt.threads, "OpenMP threads");
   bench->add_option("--data", bopt.data_file, "spring_network: LAMMPS data file (atom style bond) to run instead");
   bench->add_option("--write-data", bopt.write_data, "spring_network: write the specimen made to this LAMMPS data file");
+  bench->add_option("--checkpoint", bopt.checkpoint, "Write a checkpoint of the final state to this file and time it");
 
   auto* analyze = app.add_subcommand("analyze", "Analyse a saved state");
   analyze->require_subcommand(1);
@@ -106,6 +111,17 @@ int main(int argc, char** argv) {
       RunOptions opt;
       opt.out_dir = out_dir.empty() ? "runs/" + sc.name : out_dir;
       opt.threads = threads;
+      opt.restart_file = restart_file;
+      if (!resume_dir.empty()) {
+        if (!out_dir.empty() && out_dir != resume_dir)
+          throw InputError(Diagnostic{"--resume", 0, 0, "--resume", resume_dir,
+                                      fmt::format("continues the run in its own folder; --out {} names another", out_dir)});
+        if (!restart_file.empty())
+          throw InputError(Diagnostic{"--resume", 0, 0, "--resume", resume_dir, "give --resume DIR or --restart FILE, not both"});
+        opt.out_dir = resume_dir;
+        opt.resume = true;
+      }
+      install_stop_handlers();
       const auto summary = run_scenario(sc, opt);
       std::printf("grainlab: %s finished: %lld steps (%s) in %.2f s, %.4g steps/s; results in %s\n", sc.name.c_str(),
                   static_cast<long long>(summary["steps"].get<long long>()),
@@ -195,6 +211,10 @@ int main(int argc, char** argv) {
   } catch (const InputError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 2;
+  } catch (const Interrupted& e) {
+    std::fprintf(stderr, "grainlab: %s; outputs flushed%s\n", e.what(),
+                 e.checkpoint().empty() ? "" : "; continue with: grainlab run SCENARIO --resume <its output folder>");
+    return 128 + e.signal();
   } catch (const RunError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 1;

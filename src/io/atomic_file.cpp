@@ -56,6 +56,35 @@ void StreamingFile::open(std::string path) {
   if (!file_) fail("create", part);
 }
 
+void StreamingFile::reopen(std::string path, std::uint64_t length) {
+  path_ = std::move(path);
+  const std::string part = path_ + ".part";
+  std::error_code ec;
+  if (!std::filesystem::exists(part, ec) && std::filesystem::exists(path_, ec)) std::filesystem::rename(path_, part, ec);
+  const auto size = std::filesystem::file_size(part, ec);
+  if (ec)
+    throw RunError(fmt::format("cannot continue '{}': it is missing ({}); resume in the output folder of the run "
+                               "that wrote the checkpoint",
+                               part, ec.message()));
+  if (size < length)
+    throw RunError(fmt::format("cannot continue '{}': it holds {} bytes and the checkpoint records {}; resume in the "
+                               "output folder of the run that wrote the checkpoint",
+                               part, size, length));
+  std::filesystem::resize_file(part, length, ec);
+  if (ec) throw RunError(fmt::format("cannot cut '{}' to {} bytes: {}", part, length, ec.message()));
+  file_ = std::fopen(part.c_str(), "ab");
+  if (!file_ || std::fseek(file_, 0, SEEK_END) != 0) fail("open", part);
+}
+
+std::uint64_t StreamingFile::sync() {
+  if (!file_) return 0;
+  if (std::fflush(file_) != 0) fail("write", path_ + ".part");
+  ::fsync(::fileno(file_));
+  const long at = std::ftell(file_);
+  if (at < 0) fail("tell", path_ + ".part");
+  return static_cast<std::uint64_t>(at);
+}
+
 void StreamingFile::write(const std::string& text) {
   if (!file_) return;
   if (std::fwrite(text.data(), 1, text.size(), file_) != text.size()) fail("write", path_ + ".part");

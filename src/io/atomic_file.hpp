@@ -22,7 +22,14 @@ class StreamingFile {
   StreamingFile& operator=(const StreamingFile&) = delete;
 
   void open(std::string path);
+  // Continues a file of an interrupted run: its "<name>.part" (or, for a run that had finished,
+  // its final file, taken back under the partial name) cut to `length` bytes, the length that
+  // sync() returned when the checkpoint being resumed was written. RunError if that file is
+  // missing or shorter: it is not the output of the run the checkpoint belongs to.
+  void reopen(std::string path, std::uint64_t length);
   void write(const std::string& text);
+  // Flushes to disk; returns the bytes written so far.
+  std::uint64_t sync();
   // Flushes and renames the partial file to its final name. Further writes are refused.
   void finish();
   bool is_open() const { return file_ != nullptr; }

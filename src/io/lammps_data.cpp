@@ -34,6 +34,10 @@ std::vector<std::string> words(const std::string& s) {
 LammpsData read_lammps_data(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw InputError(Diagnostic{path, 0, 0, "", "", "no such LAMMPS data file"});
+  return parse_lammps_data(in, path);
+}
+
+LammpsData parse_lammps_data(std::istream& in, const std::string& path) {
   LammpsData d;
   int line_no = 0;
   auto fail = [&](const std::string& msg) { throw InputError(Diagnostic{path, line_no, 0, "", "", msg}); };

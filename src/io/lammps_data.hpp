@@ -4,6 +4,7 @@
 // or "bpm/sphere": atom-ID molecule-ID atom-type diameter density x y z, optional image flags),
 // and Bonds (bond-ID bond-type atom-1 atom-2). grainlab writes style "bond" with full precision.
 #include <cstdint>
+#include <istream>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,8 @@ struct LammpsData {
 
 // Throws InputError naming the file and line on malformed input.
 LammpsData read_lammps_data(const std::string& path);
+// The same from a stream; `path` names it in messages (InputError for anything malformed).
+LammpsData parse_lammps_data(std::istream& in, const std::string& path);
 std::string lammps_data_text(const LammpsData& d);
 void write_lammps_data(const std::string& path, const LammpsData& d);
 

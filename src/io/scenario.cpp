@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "io/checkpoint.hpp"
 #include "io/schema.hpp"
 
 namespace grainlab {
@@ -1003,6 +1004,17 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
     s.triaxial = TriaxialScenario{};  // a specimen alone is loaded in TXC at P = 0 by default
   }
 
+  const toml::table& ck = sect(root, "checkpoint");
+  s.checkpoint.every_steps = rd.integer(ck, "checkpoint.every_steps");
+  s.checkpoint.every_seconds = rd.num(ck, "checkpoint.every_seconds");
+  s.checkpoint.keep = static_cast<int>(rd.integer(ck, "checkpoint.keep"));
+  s.checkpoint.at_end = rd.boolean(ck, "checkpoint.at_end");
+  if (root.get("checkpoint") && !spring && !(lab && !subtable(root, "diametral") && !subtable(root, "tension")))
+    val.error(root.get("checkpoint"), "checkpoint",
+              "checkpoints are written by compression tests ([compression]) and spring-network tests "
+              "([spring_network]) so far; remove [checkpoint] from this scenario",
+              false);
+
   const toml::table& out = sect(root, "output");
   s.history_every = rd.integer(out, "output.history_every");
   s.snapshot_every = rd.integer(out, "output.snapshot_every");
@@ -1066,6 +1078,14 @@ Scenario build(toml::table root, const std::string& name, const std::string& tex
   val.table(root, "", "");
   Scenario s;
   s = convert(root, name, val, dim);  // cross-field checks, robust to values already reported
+  {
+    toml::table canonical = root;
+    canonical.erase("checkpoint");
+    std::ostringstream os;
+    os << toml::toml_formatter(canonical);
+    const std::string text_run = os.str();
+    s.fingerprint = checksum64(text_run.data(), text_run.size());
+  }
   std::stable_sort(val.diags.begin(), val.diags.end(), [](const Diagnostic& a, const Diagnostic& b) {
     return a.file != b.file ? a.file < b.file : a.line < b.line;
   });

@@ -128,6 +128,14 @@ struct TensionSpec {
   Real max_strain = 0.02;     // guard
 };
 
+// [checkpoint]: when a run writes checkpoints (docs/checkpoints.md).
+struct CheckpointSettings {
+  std::int64_t every_steps = 0;  // 0: off
+  Real every_seconds = 0.0;      // wall-clock (s); 0: off
+  int keep = 2;
+  bool at_end = false;
+};
+
 struct Scenario {
   std::string file;  // path as given
   std::string name, description;
@@ -171,6 +179,11 @@ struct Scenario {
   std::optional<DiametralSpec> diametral;       // [diametral]
   std::optional<TensionSpec> tension;           // [tension]
   bool lammps_data = false;
+
+  CheckpointSettings checkpoint;
+  // Hash of the scenario as run (overrides applied, [checkpoint] left out): a checkpoint is
+  // continued only under the scenario that wrote it.
+  std::uint64_t fingerprint = 0;
 
   std::string source_text;  // the scenario file as read, for the report
 };

@@ -309,6 +309,10 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
 
 void PvdSeries::add(double time, const std::vector<std::string>& files) {
   for (std::size_t k = 0; k < files.size(); ++k) entries_.push_back({time, static_cast<int>(k), files[k]});
+  write();
+}
+
+void PvdSeries::write() const {
   std::string xml = "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"1.0\" byte_order=\"LittleEndian\">\n  <Collection>\n";
   for (const Entry& e : entries_)
     xml += fmt::format("    <DataSet timestep=\"{:.17g}\" group=\"\" part=\"{}\" file=\"{}\"/>\n", e.time, e.part, e.file);

@@ -35,12 +35,16 @@ class PvdSeries {
   explicit PvdSeries(std::string path) : path_(std::move(path)) {}
   void add(double time, const std::vector<std::string>& files);
 
- private:
   struct Entry {
     double time;
     int part;
     std::string file;
   };
+  // The series so far (a checkpoint stores it); write() rewrites the .pvd from it.
+  std::vector<Entry>& entries() { return entries_; }
+  void write() const;
+
+ private:
   std::string path_;
   std::vector<Entry> entries_;
 };

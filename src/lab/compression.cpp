@@ -8,8 +8,10 @@
 #include <cmath>
 #include <filesystem>
 
+#include "core/archive.hpp"
 #include "core/error.hpp"
 #include "io/vtu.hpp"
+#include "lab/checkpointing.hpp"
 #include "lab/labtest.hpp"
 #include "lab/outputs.hpp"
 #include "measure/regions.hpp"
@@ -163,37 +165,96 @@ Setup make_walls(System& sys, const SpecimenGeometry& geom, const nlohmann::json
   return st;
 }
 
+
+// What the loop of a compression test carries from step to step (a checkpoint stores it).
+struct Row {
+  Real ea, er, ev, sa, sr, sd, ratio;
+  std::size_t cracks;
+  Real ea_m, er_m;  // measurement-based axial and radial strain
+  Real sd_m;        // measurement-based deviator stress (compression positive)
+};
+
+struct LoopState {
+  int phase = 0;                 // 0 seating, 1 loading
+  std::int64_t seat_steps = 0;
+  bool seated = false;
+  std::int64_t k = 0;            // loading steps done
+  // Fixed when the loading starts: the reference state of the strains.
+  Measure m0;
+  MeasurementRegion mreg;
+  std::vector<Vec3> x_ref;
+  GaugePair gauge_axial;
+  std::vector<GaugePair> gauge_radial;
+  Real grain_vol = 0.0, seated_m_axial = 0.0, seated_m_radial = 0.0;
+  // The curve so far.
+  std::vector<Row> rows;
+  PeakTracker pk;  // of the (wall-based) deviator stress
+  Real ratio_sum = 0.0;
+  std::size_t ratio_n = 0;
+  std::string stop = "max_strain";
+  std::size_t stage = 0;
+  Real stage_start = 0.0;
+  int direction = 1;
+  Real resilient = 0.0, unload_start_sd = 0.0, unload_start_ea = 0.0;
+  bool unloading_seen = false;
+  CrackLog cracks;
+};
+
+template <class Ar>
+void archive(Ar& ar, LoopState& L) {
+  ar(L.phase, L.seat_steps, L.seated, L.k, L.m0, L.mreg, L.x_ref, L.gauge_axial, L.gauge_radial, L.grain_vol,
+     L.seated_m_axial, L.seated_m_radial, L.rows, L.pk, L.ratio_sum, L.ratio_n, L.stop, L.stage, L.stage_start,
+     L.direction, L.resilient, L.unload_start_sd, L.unload_start_ea, L.unloading_seen, L.cracks);
+}
+
+std::string loop_bytes(LoopState& L) {
+  ByteWriter w;
+  w(L);
+  return w.take();
+}
+
 }  // namespace
 
 nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System* final_state) {
   const auto t_begin = std::chrono::steady_clock::now();
   const CompressionSpec& ct = *sc.compression;
+  RunCheckpoints ck(sc, opt, "compression");
   LabSpecimen spec = load_lab_specimen(sc, opt);
   System& sys = spec.sys;
   const nlohmann::json& meta = spec.meta;
   const int dim = sys.dim;
   Setup st = make_walls(sys, spec.geom, meta["vessel"], ct.test_type, sc.file);
   const Real d_mean = 2.0 * mean_radius(sys);
-  sys.build_neighbors();
-  sys.integration.dt = sc.safety * sys.critical_time_step();
-  sys.start();
+  LoopState L;
+  if (ck.resuming()) {
+    ck.restore_system(sys);
+    const std::string& d = ck.resume_point().driver;
+    ByteReader r(d.data(), d.size(), "the checkpoint's compression-test section");
+    try {
+      r(L);
+    } catch (const ArchiveError& e) {
+      throw InputError(Diagnostic{opt.restart_file.empty() ? opt.out_dir + "/checkpoints" : opt.restart_file, 0, 0, "", "", e.what()});
+    }
+  } else {
+    sys.build_neighbors();
+    sys.integration.dt = sc.safety * sys.critical_time_step();
+    sys.start();
+  }
   const int ax = st.axis;
   const Real kn_wall = LinearContact::stiffness(LinearContact::Params{st.emod, 1, 0, 0, 0}, 0.5 * d_mean, 0.0, dim).kn;
   const Real vlim = ct.v_limit > 0 ? ct.v_limit : 10.0 * st.h0 * ct.e_rate;
 
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots);
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state());
   out.history_header({"step", "time", "phase", "axial_strain", "radial_strain", "volumetric_strain", "axial_stress",
                       "radial_stress", "deviator_stress", "mean_stress", "ratio", "cracks_tensile", "cracks_shear",
                       "axial_strain_gauge", "radial_strain_gauge", "porosity_wall", "porosity_measured", "deviator_strain"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
-  CrackLog cracks;
+  CrackLog& cracks = L.cracks;
   auto collect_breaks = [&](Real axial_strain) { cracks.collect(sys, axial_strain); };
 
   // ---------------------------------------------------------------- seating
-  std::int64_t seat_steps = 0;
-  if (ct.test_type == 0) {
-    bool seated = false;
-    for (; seat_steps < ct.step_limit && !seated; ++seat_steps) {
+  if (ct.test_type == 0 && L.phase == 0) {
+    while (L.seat_steps < ct.step_limit && !L.seated) {
       const Measure m = measure(sys, st, dim);
       for (std::size_t k = 0; k < 2; ++k)
         set_wall_inward_velocity(sys.walls[st.platen[k]], servo(sys, st.platen[k], m.area, m.sigma_a, ct.Pc, kn_wall, vlim));
@@ -202,10 +263,11 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
         set_wall_inward_velocity(sys.walls[w], servo(sys, w, ra, m.sigma_r, ct.Pc, kn_wall, vlim));
       sys.advance();
       collect_breaks(0.0);
-      if (seat_steps % 100 == 99) {
+      if (++L.seat_steps % 100 == 0) {
         const Measure m2 = measure(sys, st, dim);
-        seated = std::abs(m2.sigma_a - ct.Pc) <= ct.PTol * ct.Pc && std::abs(m2.sigma_r - ct.Pc) <= ct.PTol * ct.Pc &&
-                 sys.equilibrium_ratio() <= ct.ratio_limit;
+        L.seated = std::abs(m2.sigma_a - ct.Pc) <= ct.PTol * ct.Pc && std::abs(m2.sigma_r - ct.Pc) <= ct.PTol * ct.Pc &&
+                   sys.equilibrium_ratio() <= ct.ratio_limit;
+        if (!L.seated && ck.due(sys)) ck.write(sys, out, loop_bytes(L));
       }
     }
     for (Wall& w : sys.walls) {
@@ -215,82 +277,68 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   }
 
   // ---------------------------------------------------------------- loading
-  // Strains reset: reference height, width and grain positions in the measurement region.
-  const Measure m0 = measure(sys, st, dim);
+  if (L.phase == 0) {
+    // Strains reset: reference height, width and grain positions in the measurement region.
+    L.m0 = measure(sys, st, dim);
+    const Real inset_l = meta["vessel"].value("mv_insetLFac", 0.8), inset_d = meta["vessel"].value("mv_insetDFac", 0.8);
+    L.mreg = make_measurement_region(sys, 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point),
+                                     st.shape == 1, inset_l * L.m0.h, inset_d * L.m0.width, inset_d * L.m0.depth);
+    L.x_ref = L.mreg.grains.positions(sys);
+    // Gauge grains along the axis and across (x, and y in 3D), and the grains' volume for the
+    // wall-based porosity.
+    const Vec3 centre = 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point);
+    L.gauge_axial = make_gauges(sys, centre, ax, 0.25 * L.m0.width);
+    L.gauge_radial = {make_gauges(sys, centre, 0, 0.25 * L.m0.width)};
+    if (dim == 3) L.gauge_radial.push_back(make_gauges(sys, centre, 1, 0.25 * L.m0.width));
+    for (Real r : sys.particles.radius) L.grain_vol += grain_volume(r, dim);
+    // The seated state (confined test): wall-based and measurement-based stresses at rest.
+    const Mat3 sm = grain_group_stress(sys, L.mreg.grains.flags(sys), L.mreg.porosity);
+    L.seated_m_axial = -sm(ax, ax);
+    for (int a = 0; a < dim; ++a)
+      if (a != ax) L.seated_m_radial += -sm(a, a) / (dim - 1);
+    L.phase = 1;
+    out.snapshot(sys, cracks.shapes());  // the start of loading
+  }
+  const Measure& m0 = L.m0;
   const Real h_ref = m0.h;
-  const Real inset_l = meta["vessel"].value("mv_insetLFac", 0.8), inset_d = meta["vessel"].value("mv_insetDFac", 0.8);
-  const MeasurementRegion mreg =
-      make_measurement_region(sys, 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point), st.shape == 1,
-                              inset_l * m0.h, inset_d * m0.width, inset_d * m0.depth);
+  const MeasurementRegion& mreg = L.mreg;
   const GrainGroup& members = mreg.grains;
   const Real region_porosity = mreg.porosity;
-  const std::vector<Vec3> x_ref = members.positions(sys);
-  // Gauge grains along the axis and across (x, and y in 3D), and the grains' volume for the
-  // wall-based porosity.
-  const Vec3 centre = 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point);
-  const GaugePair gauge_axial = make_gauges(sys, centre, ax, 0.25 * m0.width);
-  std::vector<GaugePair> gauge_radial{make_gauges(sys, centre, 0, 0.25 * m0.width)};
-  if (dim == 3) gauge_radial.push_back(make_gauges(sys, centre, 1, 0.25 * m0.width));
-  Real grain_vol = 0.0;
-  for (Real r : sys.particles.radius) grain_vol += grain_volume(r, dim);
-  // The seated state (confined test): wall-based and measurement-based stresses at rest.
-  Real seated_m_axial = 0.0, seated_m_radial = 0.0;
-  {
-    const Mat3 sm = grain_group_stress(sys, members.flags(sys), region_porosity);
-    seated_m_axial = -sm(ax, ax);
-    for (int a = 0; a < dim; ++a)
-      if (a != ax) seated_m_radial += -sm(a, a) / (dim - 1);
-  }
   // Measurement-based strains of the grains in the measurement region (compression positive,
   // from the small-strain tensor sym(G), tension positive).
   auto region_strain = [&](Real& axial, Real& volumetric) {
     const std::vector<Vec3> x_now = members.positions(sys);
-    const Mat3 G = fit_displacement_gradient(x_ref, x_now, dim);
+    const Mat3 G = fit_displacement_gradient(L.x_ref, x_now, dim);
     axial = -G(ax, ax);
     volumetric = -(G.trace());
     return dim == 3 ? -0.5 * (G(0, 0) + G(1, 1)) : -G(0, 0);
   };
 
   const Real v_platen = 0.5 * ct.e_rate * h_ref;
-  struct Row {
-    Real ea, er, ev, sa, sr, sd, ratio;
-    std::size_t cracks;
-    Real ea_m, er_m;  // measurement-based axial and radial strain
-    Real sd_m;        // measurement-based deviator stress (compression positive)
-  };
-  std::vector<Row> rows;
-  PeakTracker pk;  // of the (wall-based) deviator stress
+  std::vector<Row>& rows = L.rows;
+  PeakTracker& pk = L.pk;
   const Real& peak = pk.value;
   const Real& peak_strain = pk.strain;
   const std::size_t& peak_row = pk.sample;
-  Real ratio_sum = 0.0;
-  std::size_t ratio_n = 0;
-  std::string stop = "max_strain";
   const std::vector<Real> stages = ct.load_code == 1 ? ct.stages : std::vector<Real>{};
-  std::size_t stage = 0;
-  Real stage_start = 0.0;
-  int direction = 1;
-  Real resilient = 0.0;
-  Real unload_start_sd = 0.0, unload_start_ea = 0.0;
-  bool unloading_seen = false;
-  out.snapshot(sys, cracks.shapes());  // the start of loading
   const auto t_loop = std::chrono::steady_clock::now();
-  std::int64_t k = 0;
-  for (;; ++k) {
-    if (!stages.empty()) direction = stages[stage] >= 0 ? 1 : -1;
-    const Real ramp = load_ramp(k);
-    sys.walls[st.platen[0]].velocity = ramp * direction * v_platen * sys.walls[st.platen[0]].normal;
-    sys.walls[st.platen[1]].velocity = ramp * direction * v_platen * sys.walls[st.platen[1]].normal;
+  const std::int64_t k_start = L.k;
+  while (true) {
+    if (!stages.empty()) L.direction = stages[L.stage] >= 0 ? 1 : -1;
+    const Real ramp = load_ramp(L.k);
+    sys.walls[st.platen[0]].velocity = ramp * L.direction * v_platen * sys.walls[st.platen[0]].normal;
+    sys.walls[st.platen[1]].velocity = ramp * L.direction * v_platen * sys.walls[st.platen[1]].normal;
     if (ct.test_type == 0) {
       const Measure m = measure(sys, st, dim);
       const Real ra = st.shape == 1 ? kPi * m.width * m.h : m.h * m.depth;
       for (std::size_t w : st.radial) set_wall_inward_velocity(sys.walls[w], servo(sys, w, ra, m.sigma_r, ct.Pc, kn_wall, vlim));
     }
     sys.advance();
+    ++L.k;
     const Real ea = (h_ref - (sys.walls[st.platen[1]].point[ax] - sys.walls[st.platen[0]].point[ax])) / h_ref;
     collect_breaks(ea);
-    if (sc.snapshot_every > 0 && (k + 1) % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
-    const bool sample = (k + 1) % std::max<std::int64_t>(1, sc.history_every) == 0;
+    if (sc.snapshot_every > 0 && L.k % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
+    const bool sample = L.k % std::max<std::int64_t>(1, sc.history_every) == 0;
     if (!sample) continue;
     const Measure m = measure(sys, st, dim);
     Real ev = 0.0, ea_m = 0.0;
@@ -302,8 +350,8 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     }
     const Real sd = m.sigma_a - m.sigma_r;
     const Real ratio = sys.equilibrium_ratio();
-    ratio_sum += ratio;
-    ++ratio_n;
+    L.ratio_sum += ratio;
+    ++L.ratio_n;
     const Mat3 sm = grain_group_stress(sys, members.flags(sys), region_porosity);
     Real sr_m = 0.0;
     for (int a = 0; a < dim; ++a)
@@ -311,42 +359,44 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     const Real sd_m = -sm(ax, ax) - sr_m;
     rows.push_back({ea, er, ev, m.sigma_a, m.sigma_r, sd, ratio, cracks.total(), ea_m, er_m, sd_m});
     Real er_g = 0.0;
-    for (const GaugePair& g : gauge_radial) er_g -= g.strain(sys) / static_cast<Real>(gauge_radial.size());
-    const Real porosity_wall = 1.0 - grain_vol / (m.area * m.h);
+    for (const GaugePair& g : L.gauge_radial) er_g -= g.strain(sys) / static_cast<Real>(L.gauge_radial.size());
+    const Real porosity_wall = 1.0 - L.grain_vol / (m.area * m.h);
     const Real porosity_measured = measure_region(mreg.region, sys, sys.contacts_per_particle()).porosity;
     out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g}", sys.step,
                                 sys.time, ea, er, ev, m.sigma_a, m.sigma_r, sd,
                                 (m.sigma_a + (dim == 3 ? 2.0 : 1.0) * m.sigma_r) / (dim == 3 ? 3.0 : 2.0), ratio, cracks.tensile(),
-                                cracks.shear(), -gauge_axial.strain(sys), er_g, porosity_wall, porosity_measured, ea - er));
+                                cracks.shear(), -L.gauge_axial.strain(sys), er_g, porosity_wall, porosity_measured, ea - er));
     out.breaks_rows(cracks.take_rows());
     if (progress)
       std::fprintf(stderr, "\r[grainlab] compression  axial strain %.4g  deviator %.4g Pa (peak %.4g)  cracks %zu/%zu    ", ea, sd,
                    peak, cracks.tensile(), cracks.shear());
     pk.offer(sd, ea, rows.size() - 1, cracks);
     if (!stages.empty()) {
-      if (std::abs(ea - stage_start) >= std::abs(stages[stage])) {
-        if (stages[stage] < 0 && !unloading_seen) {
-          unloading_seen = true;
-          if (std::abs(unload_start_ea - ea) > 0) resilient = (unload_start_sd - sd) / (unload_start_ea - ea);
+      if (std::abs(ea - L.stage_start) >= std::abs(stages[L.stage])) {
+        if (stages[L.stage] < 0 && !L.unloading_seen) {
+          L.unloading_seen = true;
+          if (std::abs(L.unload_start_ea - ea) > 0) L.resilient = (L.unload_start_sd - sd) / (L.unload_start_ea - ea);
         }
-        stage_start = ea;
-        ++stage;
-        if (stage == stages.size()) {
-          stop = "stages_done";
+        L.stage_start = ea;
+        ++L.stage;
+        if (L.stage == stages.size()) {
+          L.stop = "stages_done";
           break;
         }
-        if (stages[stage] < 0) {
-          unload_start_sd = sd;
-          unload_start_ea = ea;
+        if (stages[L.stage] < 0) {
+          L.unload_start_sd = sd;
+          L.unload_start_ea = ea;
         }
       }
     } else if (peak > 0 && ea > peak_strain && sd <= ct.load_fac * peak) {
-      stop = "post_peak";
+      L.stop = "post_peak";
       break;
     }
     if (ea >= ct.max_strain) break;
     if (sys.step > 2000000000) break;
+    if (ck.due(sys)) ck.write(sys, out, loop_bytes(L));
   }
+  if (ck.at_end()) ck.write(sys, out, loop_bytes(L));
   if (progress) std::fprintf(stderr, "\n");
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
 
@@ -381,12 +431,12 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   s["platen_velocity_m_per_s"] = v_platen;
   s["specimen_height_m"] = h_ref;
   s["specimen_width_m"] = m0.width;
-  s["seating_steps"] = seat_steps;
+  s["seating_steps"] = L.seat_steps;
   if (ct.test_type == 0) {
     s["seated_wall_axial_stress_Pa"] = m0.sigma_a;
     s["seated_wall_radial_stress_Pa"] = m0.sigma_r;
-    s["seated_measurement_axial_stress_Pa"] = seated_m_axial;
-    s["seated_measurement_radial_stress_Pa"] = seated_m_radial;
+    s["seated_measurement_axial_stress_Pa"] = L.seated_m_axial;
+    s["seated_measurement_radial_stress_Pa"] = L.seated_m_radial;
   }
   s["peak_deviator_stress_Pa"] = peak;
   if (ct.test_type == 1) s["ucs_Pa"] = peak;
@@ -396,11 +446,12 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   s["modulus_range"] = "least-squares slope between 25% and 50% of the peak deviator stress; measurement-based stress and strains";
   s["measurement_region_grains"] = members.size();
   s["measurement_region_porosity"] = region_porosity;
-  if (!stages.empty()) s["resilient_modulus_Pa"] = resilient;
+  if (!stages.empty()) s["resilient_modulus_Pa"] = L.resilient;
   s["crack_initiation_stress_Pa"] = crack_init;
-  s["mean_equilibrium_ratio"] = ratio_n ? ratio_sum / static_cast<Real>(ratio_n) : 0.0;
+  s["mean_equilibrium_ratio"] = L.ratio_n ? L.ratio_sum / static_cast<Real>(L.ratio_n) : 0.0;
   quasi_static_check(s, sys, ct.e_rate, h_ref, E, m0.area * h_ref, "compression.ct_eRate");
-  return finish_lab_test(std::move(s), spec, out, cracks, pk, sc, opt, stop, loop_s, k + 1, t_begin, final_state);
+  if (ck.resuming()) s["resumed_from_step"] = ck.resume_point().header.step;
+  return finish_lab_test(std::move(s), spec, out, cracks, pk, sc, opt, L.stop, loop_s, L.k - k_start, t_begin, final_state);
 }
 
 }  // namespace grainlab

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <unordered_map>
 
 #include "core/error.hpp"
@@ -177,7 +179,19 @@ LabSpecimen load_lab_specimen(const Scenario& sc, const RunOptions& opt) {
     RunOptions gopt = opt;
     gopt.out_dir = opt.out_dir + "/genesis";
     gopt.write_outputs = true;
-    L.genesis_summary = run_material_genesis(g, gopt, nullptr);
+    gopt.restart_file.clear();
+    gopt.resume = false;
+    // A resumed test takes the specimen its first run made (the genesis is deterministic).
+    const std::string made = gopt.out_dir + "/summary.json";
+    if ((opt.resume || !opt.restart_file.empty()) && std::filesystem::exists(made)) {
+      std::ifstream in(made);
+      L.genesis_summary = json::parse(in, nullptr, false);
+      if (L.genesis_summary.is_discarded() || !L.genesis_summary.contains("specimen_file") ||
+          !std::filesystem::exists(gopt.out_dir + "/" + L.genesis_summary.value("specimen_file", std::string())))
+        L.genesis_summary = run_material_genesis(g, gopt, nullptr);
+    } else {
+      L.genesis_summary = run_material_genesis(g, gopt, nullptr);
+    }
     L.path = gopt.out_dir + "/" + L.genesis_summary["specimen_file"].get<std::string>();
   }
   json j = read_specimen_json(L.path);

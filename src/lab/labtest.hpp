@@ -126,12 +126,38 @@ class CrackLog {
   std::size_t shear() const { return shear_; }
   std::size_t total() const { return tensile_ + shear_; }
   const std::vector<CrackShape>& shapes() const { return shapes_; }
+  template <class Ar>
+  void archive_fields(Ar& ar) {
+    ar(tensile_, shear_, rows_, shapes_);
+  }
 
  private:
   std::size_t tensile_ = 0, shear_ = 0;
   std::string rows_;
   std::vector<CrackShape> shapes_;
 };
+
+// Checkpoint fields of the lab-test helpers (core/archive.hpp, docs/checkpoints.md).
+template <class Ar>
+void archive(Ar& ar, Region& r) {
+  ar(r.name, r.sphere, r.cylinder, r.lo, r.hi, r.center, r.radius, r.dim);
+}
+template <class Ar>
+void archive(Ar& ar, GrainGroup& g) {
+  ar(g.gid);
+}
+template <class Ar>
+void archive(Ar& ar, MeasurementRegion& m) {
+  ar(m.region, m.grains, m.porosity);
+}
+template <class Ar>
+void archive(Ar& ar, GaugePair& g) {
+  ar(g.axis, g.minus, g.plus, g.separation0);
+}
+template <class Ar>
+void archive(Ar& ar, CrackLog& c) {
+  c.archive_fields(ar);
+}
 
 // The loading starts smoothly: a half-cosine ramp of the platen (grip) speed over the first
 // kLoadRampSteps steps, so that the start sends no stress wave a first peak could be taken for.

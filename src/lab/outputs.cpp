@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "core/archive.hpp"
 #include "core/error.hpp"
 #include "grainlab/version.hpp"
 #include "io/report.hpp"
@@ -27,19 +28,47 @@ nlohmann::json summary_header(const Scenario& sc, int dimension) {
   return s;
 }
 
-RunOutputs::RunOutputs(std::string dir, bool enabled, bool snapshots)
+template <class Ar>
+void archive(Ar& ar, PvdSeries::Entry& e) {
+  ar(e.time, e.part, e.file);
+}
+
+RunOutputs::RunOutputs(std::string dir, bool enabled, bool snapshots, const std::string* resume)
     : dir_(std::move(dir)), enabled_(enabled), snapshots_on_(snapshots), pvd_(dir_ + "/snapshots/series.pvd") {
+  resumed_ = resume != nullptr;
+  std::uint64_t history_bytes = 0, breaks_bytes = 0;
+  if (resume) {
+    ByteReader r(resume->data(), resume->size(), "the checkpoint's outputs section");
+    bool was_enabled = false;
+    r(was_enabled, history_bytes, breaks_bytes, snapshots_, last_snapshot_step_, pvd_.entries());
+    if (was_enabled != enabled_)
+      throw RunError(fmt::format("cannot continue: the checkpoint was written by a run {} outputs", was_enabled ? "with" : "without"));
+  }
   if (!enabled_) return;
   std::error_code ec;
   std::filesystem::create_directories(dir_ + "/snapshots", ec);
   if (ec) throw RunError(fmt::format("cannot create output folder '{}/snapshots': {}", dir_, ec.message()));
+  if (resume) {
+    // The rows written after the checkpoint are cut: the continued run writes them again.
+    history_.reopen(dir_ + "/history.csv", history_bytes);
+    breaks_.reopen(dir_ + "/breaks.csv", breaks_bytes);
+    if (!pvd_.entries().empty()) pvd_.write();
+    return;
+  }
   history_.open(dir_ + "/history.csv");
   breaks_.open(dir_ + "/breaks.csv");
   breaks_.write(kBreaksHeader);
 }
 
+std::string RunOutputs::save_state() {
+  ByteWriter w;
+  const std::uint64_t history_bytes = history_.sync(), breaks_bytes = breaks_.sync();
+  w(enabled_, history_bytes, breaks_bytes, snapshots_, last_snapshot_step_, pvd_.entries());
+  return w.take();
+}
+
 void RunOutputs::history_header(const std::vector<std::string>& columns) {
-  if (!enabled_) return;
+  if (!enabled_ || resumed_) return;
   std::string h;
   for (std::size_t k = 0; k < columns.size(); ++k) h += (k ? "," : "") + columns[k];
   history_.write(h + "\n");

@@ -29,9 +29,14 @@ void add_timing(nlohmann::json& summary, double loop_seconds, std::int64_t steps
 // The keys every summary.json starts with: version, scenario, units, seed, threads.
 nlohmann::json summary_header(const Scenario& sc, int dimension);
 
+class ByteWriter;
+class ByteReader;
+
 class RunOutputs {
  public:
-  RunOutputs(std::string dir, bool enabled, bool snapshots);
+  // `resume`: the outputs state of a checkpoint (save_state), to continue the streams of the run
+  // that wrote it (cut to their lengths then) instead of starting new ones; null for a new run.
+  RunOutputs(std::string dir, bool enabled, bool snapshots, const std::string* resume = nullptr);
   bool enabled() const { return enabled_; }
   const std::string& dir() const { return dir_; }
 
@@ -46,6 +51,9 @@ class RunOutputs {
   // scenario.toml and (if asked) report.html.
   void finish(nlohmann::json& summary, const Scenario& sc);
   std::int64_t snapshots() const { return snapshots_; }
+  bool resumed() const { return resumed_; }
+  // Flushes the streams to disk and records their lengths and the snapshot series.
+  std::string save_state();
   std::int64_t last_snapshot_step() const { return last_snapshot_step_; }
 
  private:
@@ -54,6 +62,7 @@ class RunOutputs {
   StreamingFile history_, breaks_;
   PvdSeries pvd_;
   std::int64_t snapshots_ = 0, last_snapshot_step_ = -1;
+  bool resumed_ = false;
 };
 
 }  // namespace grainlab

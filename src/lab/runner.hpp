@@ -14,6 +14,10 @@ struct RunOptions {
   std::string out_dir;   // created if missing
   int threads = 0;       // 0: leave OpenMP's default
   bool write_outputs = true;
+  // Continue from a checkpoint (docs/checkpoints.md): this file, or with `resume` the newest good
+  // one in out_dir/checkpoints.
+  std::string restart_file;
+  bool resume = false;
 };
 
 struct Prepared {

@@ -9,10 +9,12 @@
 #include "analysis/cracks.hpp"
 #include "analysis/invariants.hpp"
 #include "analysis/mesostructure.hpp"
+#include "core/archive.hpp"
 #include "core/error.hpp"
 #include "grainlab/version.hpp"
 #include "io/atomic_file.hpp"
 #include "io/lammps_data.hpp"
+#include "lab/checkpointing.hpp"
 #include "lab/outputs.hpp"
 
 namespace grainlab {
@@ -88,6 +90,34 @@ std::vector<Vec3> break_points(const System& s, const Vec3& L0) {
   return pts;
 }
 
+// One history sample of the loading curve.
+struct Sample {
+  Real strain, shear, lode, pressure, broken_bb, broken_bg, cracks, crack_length, crack_area;
+  Real log_volume;  // ln(V / V0)
+};
+
+// What the test carries from step to step (a checkpoint stores it).
+struct TriaxialLoop {
+  int phase = 0;                // 0 preload, 1 hold, 2 loading
+  std::int64_t hold_done = 0;   // hold steps done
+  std::int64_t steps_start = 0;
+  std::size_t particles = 0;
+  std::string summary;          // summary.json's keys so far (as JSON text)
+  BondCounts c0;
+  Vec3 L_genesis = Vec3::Zero(), L0 = Vec3::Zero();
+  Real t0 = 0.0, strain_rate = 0.0, peak = 0.0;
+  bool loading = false;
+  std::vector<Sample> samples;
+  std::vector<int> last_labels;
+  std::string stop_reason = "max_strain";
+};
+
+template <class Ar>
+void archive(Ar& ar, TriaxialLoop& T) {
+  ar(T.phase, T.hold_done, T.steps_start, T.particles, T.summary, T.c0, T.L_genesis, T.L0, T.t0, T.strain_rate, T.peak,
+     T.loading, T.samples, T.last_labels, T.stop_reason);
+}
+
 }  // namespace
 
 Prepared prepare_spring_network(const Scenario& sc, SpringNetworkInfo* info_out) {
@@ -107,20 +137,22 @@ Prepared prepare_spring_network(const Scenario& sc, SpringNetworkInfo* info_out)
   return p;
 }
 
-nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, System* final_state) {
-  const auto t_begin = std::chrono::steady_clock::now();
+// A new test: the specimen by genesis (or a data file), the summary's description of it, the
+// mesostructure statistics, and the initial forces.
+static void begin_spring_network(const Scenario& sc, const RunOptions& opt, const TriaxialScenario& tx, System& sys, TriaxialLoop& T,
+                          nlohmann::json& s) {
   SpringNetworkInfo info;
   Prepared prep = prepare_spring_network(sc, &info);
-  System& sys = prep.system;
-  const TriaxialScenario tx = sc.triaxial.value_or(TriaxialScenario{});
+  sys = std::move(prep.system);
   const Real B = tx.bulk_modulus;
   const Real dt = sys.integration.dt;
   const Vec3 L_genesis = sys.box.length();
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots);
+  T.L_genesis = L_genesis;
+  T.particles = info.particles;
   if (opt.write_outputs && sc.lammps_data)
     write_lammps_data(opt.out_dir + "/specimen.data", to_lammps_data(sys, "grainlab specimen " + sc.name));
 
-  nlohmann::json s = summary_header(sc, 3);
+  s = summary_header(sc, 3);
   s["model"] = "spring_network";
   s["material"] = sc.spring_network->material;
   s["test"] = tx.mode;
@@ -170,8 +202,37 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   }
 
   sys.start();
-  const BondCounts c0 = count_bonds(sys.bonds);
-  std::string stop_reason = "max_strain";
+  T.c0 = count_bonds(sys.bonds);
+  T.steps_start = sys.step;
+}
+
+nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, System* final_state) {
+  const auto t_begin = std::chrono::steady_clock::now();
+  const TriaxialScenario tx = sc.triaxial.value_or(TriaxialScenario{});
+  const Real B = tx.bulk_modulus;
+  RunCheckpoints ck(sc, opt, "spring_network");
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state());
+  System sys;
+  TriaxialLoop T;
+  nlohmann::json s;
+  if (ck.resuming()) {
+    // The specimen, its genesis summary and the loop come from the checkpoint: no genesis again.
+    ck.restore_system(sys);
+    const std::string& d = ck.resume_point().driver;
+    ByteReader r(d.data(), d.size(), "the checkpoint's spring-network section");
+    try {
+      r(T);
+    } catch (const ArchiveError& e) {
+      throw InputError(Diagnostic{opt.restart_file.empty() ? opt.out_dir + "/checkpoints" : opt.restart_file, 0, 0, "", "", e.what()});
+    }
+    s = nlohmann::json::parse(T.summary);
+  } else {
+    begin_spring_network(sc, opt, tx, sys, T, s);
+  }
+  const Real dt = sys.integration.dt;
+  const Vec3 L_genesis = T.L_genesis;
+  const BondCounts& c0 = T.c0;
+  std::string& stop_reason = T.stop_reason;
 
   // ------------------------------------------------------------------ history and breaks
   std::vector<std::string> cols = {"step", "time", "shear_strain", "strain_x", "strain_y", "strain_z",
@@ -180,16 +241,22 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
                                    "broken_fraction_bg", "broken_fraction_gg", "plastic_fraction",
                                    "plastic_broken_fraction", "cracks", "crack_length", "crack_area", "kinetic_energy"};
   out.history_header(cols);
-  struct Sample {
-    Real strain, shear, lode, pressure, broken_bb, broken_bg, cracks, crack_length, crack_area;
-    Real log_volume;  // ln(V / V0)
+  std::vector<Sample>& samples = T.samples;
+  if (!ck.resuming()) T.L0 = sys.box.length();
+  Vec3& L0 = T.L0;
+  Real& t0 = T.t0;
+  Real& strain_rate = T.strain_rate;
+  bool& loading = T.loading;
+  std::vector<int>& last_labels = T.last_labels;
+  auto save = [&]() {
+    T.summary = s.dump();
+    ByteWriter w;
+    w(T);
+    ck.write(sys, out, w.take());
   };
-  std::vector<Sample> samples;
-  Vec3 L0 = sys.box.length();
-  Real t0 = 0;
-  Real strain_rate = 0;
-  bool loading = false;
-  std::vector<int> last_labels;
+  auto checkpoint = [&]() {
+    if (ck.due(sys)) save();
+  };
   auto stress_row = [&]() {
     const Mat3 sig = sys.stress();
     const StressInvariants inv = invariants(sig);
@@ -244,8 +311,9 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   };
 
   const auto t_loop = std::chrono::steady_clock::now();
-  const std::int64_t steps_start = sys.step;
-  out.snapshot(sys);
+  const std::int64_t steps_start = T.steps_start;
+  const std::int64_t steps_resumed = sys.step;
+  if (!ck.resuming()) out.snapshot(sys);
 
   if (tx.mode == "moduli") {
     // Small hydrostatic, then (from the same reference state) uniaxial strain: ramp, hold, read
@@ -302,30 +370,40 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
     const Real PT = tx.pressure * B;
     const Real gain = tx.gain > 0 ? tx.gain : std::min(0.2, 1e-3 * std::max(1.0, tx.strain_rate / 1e-6));
     s["pressure_gain"] = gain;
-    if (tx.mode != "hydrostatic") {
+    if (tx.mode != "hydrostatic" && T.phase == 0) {
       // Preload to P_T by the pressure control, then hold.
       sys.pressure_control = {true, PT, gain};
-      const std::int64_t limit = sys.step + std::llround(tx.preload_time / dt);
+      const std::int64_t limit = steps_start + std::llround(tx.preload_time / dt);
       while (std::abs(sys.pressure() - PT) > tx.pressure_tolerance * B) {
         if (!step_once()) break;
         if (sys.step >= limit)
           throw RunError(fmt::format("the pressure control did not bring the specimen to P_T = {:g} B within {:g} tau "
                                      "(P = {:.4g} B); raise triaxial.gain or triaxial.preload_time",
                                      tx.pressure, tx.preload_time, sys.pressure() / B));
+        checkpoint();
       }
+      T.phase = 1;
+    }
+    if (tx.mode != "hydrostatic" && T.phase == 1) {
       const std::int64_t hold = std::llround(tx.relax_time / dt);
-      for (std::int64_t k = 0; k < hold && step_once(); ++k) {
+      while (T.hold_done < hold && step_once()) {
+        ++T.hold_done;
+        checkpoint();
       }
     }
-    s["preload_steps"] = sys.step - steps_start;
-    // Loading: strains and time reset.
-    L0 = sys.box.length();
-    t0 = sys.time;
-    strain_rate = tx.strain_rate;
-    loading = true;
-    sys.box.strain_rate = triaxial_rates(tx.mode, tx.strain_rate);
-    Real peak = 0;
-    samples.push_back(stress_row());
+    if (T.phase < 2) {
+      s["preload_steps"] = sys.step - steps_start;
+      // Loading: strains and time reset.
+      L0 = sys.box.length();
+      t0 = sys.time;
+      strain_rate = tx.strain_rate;
+      loading = true;
+      sys.box.strain_rate = triaxial_rates(tx.mode, tx.strain_rate);
+      T.peak = 0;
+      samples.push_back(stress_row());
+      T.phase = 2;
+    }
+    Real& peak = T.peak;
     while (true) {
       if (!step_once()) break;
       if ((sys.step - steps_start) % tx.sample_every == 0) {
@@ -340,8 +418,10 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
         }
         if (sc.snapshot_every > 0 && (sys.step - steps_start) % sc.snapshot_every < tx.sample_every)
           out.snapshot(sys, &last_labels);
+        checkpoint();
       }
     }
+    if (ck.at_end()) save();
     if (samples.size() < 2 || (sys.step - steps_start) % tx.sample_every != 0) samples.push_back(stress_row());
     s["steps"] = sys.step;
 
@@ -403,7 +483,8 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   s["time_tau"] = sys.time;
   s["neighbor_builds"] = sys.neighbor_builds();
   s["snapshots"] = out.snapshots();
-  add_timing(s, loop_s, s["steps"].get<std::int64_t>(), info.particles, t_begin);
+  if (ck.resuming()) s["resumed_from_step"] = ck.resume_point().header.step;
+  add_timing(s, loop_s, s["steps"].get<std::int64_t>() - (ck.resuming() ? steps_resumed : 0), T.particles, t_begin);
   out.finish(s, sc);
   if (final_state) *final_state = std::move(sys);
   return s;

@@ -33,6 +33,9 @@
 
 namespace grainlab {
 
+class ByteWriter;
+class ByteReader;
+
 struct IntegrationSettings {
   Real dt = 0.0;             // time step (s)
   Real local_damping = 0.0;  // alpha, fistPkg cm_localDampFac, [0, 0.7]
@@ -212,6 +215,13 @@ class System {
   // wall-contact and neighbour array): what a benchmark divides by N.
   std::size_t memory_bytes() const;
 
+  // The complete state (every array a step reads, the Verlet list and the positions of its last
+  // build included), for checkpoints: a system restored by load_state takes the same next steps,
+  // bit for bit, as the one saved. load_state throws ArchiveError on a truncated or inconsistent
+  // archive and leaves the system unchanged then. See docs/checkpoints.md.
+  void save_state(ByteWriter& w) const;
+  void load_state(ByteReader& r);
+
   std::int64_t neighbor_builds() const { return builds_; }
   const PairList& pair_list() const { return list_; }
   // Per-pair state of the linear law (valid when pair_model holds it).
@@ -228,6 +238,8 @@ class System {
   const std::vector<std::uint32_t>& index_of_gid() const { return index_of_gid_; }
 
  private:
+  template <class Ar>
+  void archive_fields(Ar& ar);
   void rebuild();
   template <class Law>
   void rebuild_with(PairInteraction<Law>& pi);

@@ -1,0 +1,61 @@
+#pragma once
+// Checkpoint files (docs/checkpoints.md): the complete state of a run at one step, in a
+// versioned little-endian binary format with a header and a checksum.
+//
+//   offset  bytes  field
+//   0       16     magic "GRAINLAB-CKPT\0\0\0"
+//   16      4      format version (kCheckpointFormat)
+//   20      ...    header: grainlab version, git revision, scenario name, driver (strings as
+//                  u64 length + bytes), scenario fingerprint (u64), step (i64), time (f64),
+//                  threads of the writer (i32)
+//   ...     ...    sections, each u64 length + bytes: system, outputs, driver
+//   end-16  8      checksum (64-bit, word-wise FNV-1a) of every byte before it
+//   end-8   8      end mark "CKPT-END"
+//
+// A file is written to a temporary name, flushed to disk and renamed (complete or absent). A
+// reader checks the magic, the format version, the size, the end mark and the checksum before it
+// reads a section, so a truncated, bit-flipped or foreign file is refused whole, never loaded
+// half-way.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace grainlab {
+
+inline constexpr std::uint32_t kCheckpointFormat = 1;
+
+struct CheckpointHeader {
+  std::string version;   // grainlab version that wrote it
+  std::string revision;  // its git revision
+  std::string scenario;  // scenario name
+  std::string driver;    // "compression", "spring_network", ...
+  std::uint64_t fingerprint = 0;  // of the scenario (checkpoint settings excluded)
+  std::int64_t step = 0;
+  double time = 0.0;
+  std::int32_t threads = 0;
+};
+
+struct Checkpoint {
+  CheckpointHeader header;
+  std::string system;   // System::save_state
+  std::string outputs;  // RunOutputs' state: stream lengths, snapshot series
+  std::string driver;   // the lab test's own loop state
+};
+
+std::string encode_checkpoint(const Checkpoint& c);
+// Throws InputError naming `path` for a file that is not a complete, intact checkpoint of this
+// format version.
+Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path);
+
+// Atomic write; RunError when the file system refuses.
+void write_checkpoint(const std::string& path, const Checkpoint& c);
+// InputError for a missing, unreadable or damaged file.
+Checkpoint read_checkpoint(const std::string& path);
+
+// The checkpoint files of a run folder (DIR/checkpoints/ckpt_<step>.grainlab), oldest first.
+std::vector<std::string> list_checkpoints(const std::string& run_dir);
+std::string checkpoint_path(const std::string& run_dir, std::int64_t step);
+
+std::uint64_t checksum64(const char* data, std::size_t n);
+
+}  // namespace grainlab

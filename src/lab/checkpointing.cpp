@@ -1,0 +1,140 @@
+#include "lab/checkpointing.hpp"
+
+#include <fmt/format.h>
+#include <omp.h>
+
+#include <atomic>
+#include <cstdio>
+#include <filesystem>
+
+#include "core/archive.hpp"
+#include "core/error.hpp"
+#include "grainlab/version.hpp"
+
+namespace grainlab {
+
+namespace {
+
+// The only process-wide state: what a signal handler may touch.
+volatile std::sig_atomic_t g_stop_signal = 0;
+std::atomic<int> g_checkpointing_drivers{0};
+
+extern "C" void on_stop_signal(int sig) {
+  if (g_checkpointing_drivers.load() == 0 || g_stop_signal != 0) {
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+    return;
+  }
+  g_stop_signal = sig;
+}
+
+InputError foreign(const std::string& path, const std::string& why) {
+  Diagnostic d;
+  d.file = path;
+  d.message = why;
+  return InputError(d);
+}
+
+}  // namespace
+
+void install_stop_handlers() {
+  std::signal(SIGINT, on_stop_signal);
+  std::signal(SIGTERM, on_stop_signal);
+}
+
+RunCheckpoints::RunCheckpoints(const Scenario& sc, const RunOptions& opt, std::string driver)
+    : settings_(sc.checkpoint), dir_(opt.write_outputs ? opt.out_dir : ""), driver_(std::move(driver)),
+      scenario_name_(sc.name), fingerprint_(sc.fingerprint) {
+  enabled_ = !dir_.empty() && (settings_.every_steps > 0 || settings_.every_seconds > 0 || settings_.at_end);
+  ++g_checkpointing_drivers;
+  last_time_ = std::chrono::steady_clock::now();
+  std::string path = opt.restart_file;
+  if (opt.resume && path.empty()) {
+    const auto files = list_checkpoints(opt.out_dir);
+    for (auto it = files.rbegin(); it != files.rend(); ++it) {
+      try {
+        resume_ = read_checkpoint(*it);
+        path = *it;
+        break;
+      } catch (const InputError& e) {
+        std::fprintf(stderr, "grainlab: warning: skipping %s\n", e.what());
+      }
+    }
+    if (!resume_) {
+      --g_checkpointing_drivers;
+      throw foreign(opt.out_dir + "/checkpoints", "no intact checkpoint to resume from (run without --resume to start anew)");
+    }
+  } else if (!path.empty()) {
+    resume_ = read_checkpoint(path);
+  }
+  if (!resume_) return;
+  const CheckpointHeader& h = resume_->header;
+  std::string why;
+  if (h.driver != driver_)
+    why = fmt::format("it is a checkpoint of a {} run, and this scenario runs a {} test", h.driver, driver_);
+  else if (h.fingerprint != fingerprint_)
+    why = fmt::format("it was written by scenario '{}' as it was then; this scenario ('{}') differs from it in some key "
+                      "outside [checkpoint] (or in a --set override), so its physics would not continue",
+                      h.scenario, sc.name);
+  else if (h.version != kVersion)
+    why = fmt::format("it was written by grainlab {}, and this is grainlab {}", h.version, kVersion);
+  if (!why.empty()) {
+    --g_checkpointing_drivers;
+    throw foreign(path, "cannot be continued: " + why);
+  }
+  if (h.revision != kGitRevision)
+    std::fprintf(stderr, "grainlab: note: %s was written by revision %s; this is %s\n", path.c_str(), h.revision.c_str(),
+                 kGitRevision);
+  last_step_ = h.step;
+}
+
+RunCheckpoints::~RunCheckpoints() { --g_checkpointing_drivers; }
+
+void RunCheckpoints::restore_system(System& sys) const {
+  ByteReader r(resume_->system.data(), resume_->system.size(), "the checkpoint's system section");
+  try {
+    sys.load_state(r);
+  } catch (const ArchiveError& e) {
+    throw foreign(r.what(), e.what());
+  }
+}
+
+bool RunCheckpoints::due(const System& sys) const {
+  if (g_stop_signal != 0) return true;
+  if (!enabled_) return false;
+  if (settings_.every_steps > 0 && sys.step - last_step_ >= settings_.every_steps) return true;
+  return settings_.every_seconds > 0 &&
+         std::chrono::duration<double>(std::chrono::steady_clock::now() - last_time_).count() >= settings_.every_seconds;
+}
+
+void RunCheckpoints::write(const System& sys, RunOutputs& out, const std::string& driver_state) {
+  std::string path;
+  if (!dir_.empty()) {
+    Checkpoint c;
+    c.header = {kVersion, kGitRevision, scenario_name_, driver_, fingerprint_, sys.step, sys.time, omp_get_max_threads()};
+    ByteWriter w;
+    sys.save_state(w);
+    c.system = w.take();
+    c.outputs = out.save_state();
+    c.driver = driver_state;
+    path = checkpoint_path(dir_, sys.step);
+    write_checkpoint(path, c);
+    ++written_;
+    // Older checkpoints beyond the last `keep` go once the new one is complete.
+    const auto files = list_checkpoints(dir_);
+    for (std::size_t k = 0; k + static_cast<std::size_t>(settings_.keep) < files.size(); ++k) {
+      std::error_code ec;
+      std::filesystem::remove(files[k], ec);
+    }
+  }
+  last_step_ = sys.step;
+  last_time_ = std::chrono::steady_clock::now();
+  if (const int sig = g_stop_signal; sig != 0) {
+    g_stop_signal = 0;
+    throw Interrupted(fmt::format("stopped by {} at step {}{}", sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "a signal",
+                                  sys.step, path.empty() ? "" : "; checkpoint " + path),
+                      sig, path);
+  }
+}
+
+}  // namespace grainlab

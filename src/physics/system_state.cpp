@@ -1,0 +1,150 @@
+// The complete state of a System, for checkpoints (docs/checkpoints.md).
+//
+// Everything a step reads is stored, derived arrays included (the Verlet list with its pair
+// order, the bond index, the positions of the last neighbour build, the virial of the last force
+// evaluation): a restored system takes the same next step as the one saved, bit for bit, because
+// nothing is rebuilt at a different moment or summed in a different order. Only scratch is left
+// out (the cell grid, per-block partial sums), which every step rebuilds before reading.
+#include <fmt/format.h>
+
+#include <utility>
+
+#include "core/archive.hpp"
+#include "physics/system.hpp"
+
+namespace grainlab {
+
+template <class Ar>
+void archive(Ar& ar, ParticleStore& p) {
+  ar(p.x, p.v, p.w, p.f, p.t, p.f_damp, p.t_damp, p.radius, p.inv_mass, p.inv_inertia, p.fix, p.type, p.q, p.mass,
+     p.inertia, p.gid, p.x0, p.body);
+}
+
+template <class Ar>
+void archive(Ar& ar, Box& b) {
+  ar(b.lo, b.hi, b.periodic[0], b.periodic[1], b.periodic[2], b.strain_rate, b.dim);
+  if constexpr (Ar::kLoading)
+    if (b.dim != 2 && b.dim != 3) ar.fail("a box of dimension other than 2 or 3");
+}
+
+template <class Ar>
+void archive(Ar& ar, PressureControl& p) {
+  ar(p.enabled, p.target, p.gain);
+}
+
+template <class Ar>
+void archive(Ar& ar, LinkTopology& l) {
+  ar(l.gi, l.gj, l.i, l.j, l.image, l.pair, l.pstart, l.pbond);
+}
+
+template <class Ar>
+void archive(Ar& ar, BondStore& b) {
+  archive(ar, static_cast<LinkTopology&>(b));
+  ar(b.cls, b.state, b.f);
+}
+
+template <class Ar>
+void archive(Ar& ar, Wall& w) {
+  ar(w.name, w.gid, w.type, w.point, w.normal, w.p1, w.p2, w.axis, w.radius, w.height, w.tangent, w.half_width,
+     w.half_depth, w.velocity, w.radial_velocity, w.material, w.force, w.moment);
+  if constexpr (Ar::kLoading)
+    if (static_cast<unsigned>(w.type) > static_cast<unsigned>(WallType::Sphere)) ar.fail("a wall of unknown type");
+}
+
+template <class Ar>
+void archive(Ar& ar, WallContacts& c) {
+  ar(c.idx, c.history, c.f, c.t, c.c, c.fn, c.active);
+}
+
+template <class Ar>
+void archive(Ar& ar, PairList& l) {
+  ar(l.start, l.j, l.image, l.rstart, l.rpair);
+}
+
+template <class Ar, class P>
+void archive(Ar& ar, ParamTable<P>& t) {
+  ar(t.types, t.table);
+}
+
+template <class Ar>
+void archive(Ar& ar, FlatJoint::Params& p) {
+  ar(p.emod, p.krat, p.fric, p.tan_fa, p.nr, p.nal, p.dim, p.shape);
+}
+
+template <class Ar>
+void archive(Ar& ar, FlatJoint::State& s) {
+  ar(s.rbar, s.t1, s.ten, s.coh, s.type, s.flags, s.el);
+}
+
+template <class Ar, class Law>
+void archive(Ar& ar, InterfaceSet<Law>& s) {
+  ar(s.params, s.links, s.state, s.f, s.ti, s.tj, s.fn);
+}
+
+template <class Ar, class Law>
+void archive(Ar& ar, PairInteraction<Law>& pi) {
+  PairArrays<Law>& a = pi.state;
+  ar(pi.params, a.history, a.f, a.ti, a.tj, a.fn, a.active);
+}
+
+namespace {
+
+// A std::variant as its alternative's index and that alternative's fields.
+template <class Ar, class... T>
+void archive_variant(Ar& ar, std::variant<T...>& v, const char* what) {
+  std::uint32_t index = static_cast<std::uint32_t>(v.index());
+  ar(index);
+  if constexpr (Ar::kLoading) {
+    if (index >= sizeof...(T)) ar.fail(fmt::format("{} of kind {}, which this grainlab does not know", what, index));
+    [&]<std::size_t... K>(std::index_sequence<K...>) {
+      ((index == K ? (void)v.template emplace<K>() : (void)0), ...);
+    }(std::index_sequence_for<T...>{});
+  }
+  std::visit([&](auto& alt) { ar(alt); }, v);
+}
+
+}  // namespace
+
+template <class Ar>
+void System::archive_fields(Ar& ar) {
+  ar(dim, particles, box, walls);
+  archive_variant(ar, pair_model, "a pair law");
+  ar(bonds);
+  archive_variant(ar, interfaces, "an interface law");
+  ar(bond_params, plastic_stretch, rotation, track_stress, pressure_control, integration, neighbor, step, time,
+     saved_contacts);
+  ar(list_, excluded_, pair_free_, bond_own_start_, bond_rstart_, bond_rbond_, wall_contacts_, index_of_gid_, x_build_,
+     box_length_build_, wall_point_build_, wall_radius_build_, virial_, breaks_, interface_breaks_, dt_increment_,
+     max_disp2_, builds_, started_);
+  if constexpr (Ar::kLoading) {
+    // What the next step reads from the stores must fit them: a consistent file always does, so a
+    // mismatch means a damaged one that passed its checksum by chance, or a bug.
+    const std::size_t n = particles.size();
+    auto need = [&](bool ok, const char* what) {
+      if (!ok) ar.fail(fmt::format("inconsistent state: {}", what));
+    };
+    for (const auto* a : {&particles.v, &particles.w, &particles.f, &particles.t, &particles.x0, &particles.f_damp,
+                          &particles.t_damp})
+      need(a->size() == n, "particle arrays of different lengths");
+    need(particles.radius.size() == n && particles.gid.size() == n && particles.inv_mass.size() == n &&
+             particles.q.size() == n && particles.type.size() == n && particles.fix.size() == n,
+         "particle arrays of different lengths");
+    need(list_.start.empty() || list_.start.size() == n + 1, "a neighbour list of another particle count");
+    need(bonds.state.size() == bonds.size() && bonds.i.size() == bonds.size() && bonds.cls.size() == bonds.size(),
+         "bond arrays of different lengths");
+    for (std::size_t b = 0; b < bonds.size(); ++b)
+      need(bonds.i[b] < n && bonds.j[b] < n, "a bond naming a particle that does not exist");
+    for (std::uint32_t j : list_.j) need(j < n, "a pair naming a particle that does not exist");
+    for (const BreakEvent& e : breaks_) need(e.bond < bonds.size(), "a break of a bond that does not exist");
+  }
+}
+
+void System::save_state(ByteWriter& w) const { const_cast<System*>(this)->archive_fields(w); }
+
+void System::load_state(ByteReader& r) {
+  System loaded;
+  loaded.archive_fields(r);
+  *this = std::move(loaded);
+}
+
+}  // namespace grainlab
