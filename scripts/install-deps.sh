@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs, from Debian's packages, whatever grainlab needs to build and test and is missing.
-# Safe to run repeatedly: it asks apt only for the packages that are not installed yet.
+# Arguments name further packages to install. Safe to run repeatedly: it asks apt only for the packages that are not installed yet.
 set -euo pipefail
 
 packages=(
@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libbenchmark-dev libomp-dev
 )
+packages+=("$@")  # further packages a script needs (scripts/fuzz.sh: clang and its runtime)
 
 missing=()
 for p in "${packages[@]}"; do

@@ -152,6 +152,8 @@ TEST(Checkpoint, ARestoredRockOfEveryInterfaceLawContinuesBitForBit) {
                             MaterialType::FlatJointed}) {
     System s = make_rock_block(343, type);
     s.neighbor.sort_every = 1;
+    s.neighbor.skin = 2e-6;  // lists rebuilt (and re-sorted) every few dozen steps
+    s.build_neighbors();
     for (Wall& w : s.walls) w.velocity *= 400.0;  // fast enough to break bonds within the test
     check_continuation(std::move(s), 200, 3000, material_type_name(type));
   }
@@ -170,6 +172,23 @@ TEST(Checkpoint, DamagedTruncatedAndForeignFilesAreRefusedWhole) {
   c.driver = "driver";
   const std::string bytes = encode_checkpoint(c);
   const Checkpoint back = decode_checkpoint(bytes, "ok.grainlab");
+  // The file written in pieces is the encoded file; the checksum fed in pieces of any size is the
+  // checksum of the whole.
+  const std::string path = (fs::temp_directory_path() / fmt::format("grainlab_ck_{}.grainlab", ::getpid())).string();
+  write_checkpoint(path, c);
+  EXPECT_TRUE(read(path) == bytes);
+  EXPECT_EQ(read_checkpoint(path).system_bytes(), c.system);
+  fs::remove(path);
+  {
+    Rng cut(9);
+    Checksum64 pieces;
+    for (std::size_t at = 0; at < bytes.size();) {
+      const std::size_t n = std::min<std::size_t>(bytes.size() - at, cut.below(70));
+      pieces.update(bytes.data() + at, n);
+      at += n;
+    }
+    EXPECT_EQ(pieces.value(), checksum64(bytes.data(), bytes.size()));
+  }
   EXPECT_EQ(back.header.fingerprint, 42u);
   EXPECT_EQ(back.header.step, s.step);
   EXPECT_EQ(back.system, c.system);
@@ -331,4 +350,16 @@ keep = 2
               "history, breaks, %zu snapshot files and summary identical\n",
               full_s, landed, resumed, vtus);
   fs::remove_all(base);
+}
+
+TEST(Faults, ASpecimenTooLargeForTheMachineIsRefusedBeforeAllocationWithItsEstimate) {
+  const Scenario sc = parse_scenario("[scenario]\nunits = \"reduced\"\n[spring_network]\nparticles = 1000000000\n", "huge.toml");
+  try {
+    prepare_spring_network(sc, nullptr);
+    FAIL() << "a 10^9-particle genesis was not refused";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("spring_network.particles"), std::string::npos) << m;
+    EXPECT_NE(m.find("2000.0 GB"), std::string::npos) << m;
+  }
 }

@@ -5,6 +5,7 @@
 
 #include "core/rng.hpp"
 #include "helpers.hpp"
+#include "genesis/rock_block.hpp"
 #include "physics/contact_linear.hpp"
 
 using namespace grainlab;
@@ -73,4 +74,57 @@ TEST(LawSymmetry, ShearHistorySurvivesRebuildsAndResorting) {
   EXPECT_LT((once - many).norm(), 1e-12 * once.norm());
   EXPECT_NEAR(many.norm() / expect, 1.0, 1e-3);
   EXPECT_LT(many.x(), 0.0);  // opposes the sliding
+}
+
+TEST(LawSymmetry, EveryInterfaceLawGivesTheSameForcesWithEveryLinkReversed) {
+  // The same bonded block twice, the second with its global ids reversed, so that every
+  // interface has its i and j ends exchanged (links are stored with gi < gj) and every pair is
+  // seen from the other grain. Stepped side by side while the platens load it, up to its first
+  // break (after which round-off decides which of two nearly critical bonds goes first), the
+  // forces and moments on each grain must agree to round-off: the sums run in another order.
+  // Without local damping: its force -alpha |F| sign(v) jumps where a velocity component
+  // changes sign, which turns round-off into differences that grow (by e every ~30 steps here).
+  // Measured: 1e-14 for the parallel bond, soft bond and flat joint; 5e-8 for the contact bond,
+  // where a grain's contact with a platen starts at zero gap a step apart in the two runs (a
+  // threshold that round-off decides; the difference then stays constant, it does not grow).
+  for (MaterialType type : {MaterialType::ContactBonded, MaterialType::ParallelBonded, MaterialType::SoftBonded,
+                            MaterialType::FlatJointed}) {
+    System a = make_rock_block(216, type, false, true), b = make_rock_block(216, type, true, true);
+    for (System* s : {&a, &b}) {
+      for (Wall& w : s->walls) w.velocity *= 10.0;  // a strain rate of 1/s
+      s->integration.local_damping = 0.0;
+      s->start();
+    }
+    const std::size_t n = a.particles.size();
+    ASSERT_EQ(b.particles.size(), n);
+    Real worst_f = 0.0, worst_t = 0.0, fmax = 0.0, tmax = 0.0;
+    int steps = 0;
+    for (; steps < 3000; ++steps) {
+      a.advance();
+      b.advance();
+      if (!a.interface_breaks().empty() || !b.interface_breaks().empty()) break;
+      if (steps % 10) continue;
+      Real fm = 0.0, tm = 0.0, df = 0.0, dt = 0.0;
+      for (std::size_t i = 0; i < n; ++i) {
+        const std::size_t j = b.index_of_gid()[static_cast<Gid>(n - 1) - a.particles.gid[i]];
+        fm = std::max(fm, a.particles.f[i].norm());
+        tm = std::max(tm, a.particles.t[i].norm());
+        df = std::max(df, (a.particles.f[i] - b.particles.f[j]).norm());
+        dt = std::max(dt, (a.particles.t[i] - b.particles.t[j]).norm());
+      }
+      worst_f = std::max(worst_f, df);
+      worst_t = std::max(worst_t, dt);
+      fmax = std::max(fmax, fm);
+      tmax = std::max(tmax, tm);
+    }
+    worst_f /= fmax;
+    worst_t /= tmax;
+    EXPECT_GT(steps, 1000) << material_type_name(type);
+    EXPECT_GT(fmax, 0.0) << material_type_name(type);
+    EXPECT_LT(worst_f, 1e-6) << material_type_name(type);
+    EXPECT_LT(worst_t, 1e-6) << material_type_name(type);
+    std::printf("%s: %d steps to the first break; with every link reversed the forces agree to %.2g and the moments "
+                "to %.2g (relative)\n",
+                material_type_name(type), steps, worst_f, worst_t);
+  }
 }

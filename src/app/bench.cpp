@@ -150,25 +150,22 @@ int run_bench(const BenchOptions& opt) {
              loop, 1e9 * loop / (static_cast<double>(np) * steps), whole, static_cast<double>(np) * (steps + warm) / whole);
   if (!opt.checkpoint.empty()) {
     // The system section of a checkpoint (what a run's checkpoint adds is its curve so far):
-    // encoded, then written atomically (temporary file, fsync, rename), then read back and checked.
+    // written atomically (streamed, temporary file, fsync, rename), then read back, verified and
+    // restored into a new system.
     const auto c0 = Clock::now();
-    Checkpoint c;
-    c.header = {kVersion, kGitRevision, "bench " + opt.name, "bench", 0, sys.step, sys.time, omp_get_max_threads()};
-    ByteWriter w;
-    sys.save_state(w);
-    c.system = w.take();
+    write_checkpoint(opt.checkpoint, {kVersion, kGitRevision, "bench " + opt.name, "bench", 0, sys.step, sys.time, omp_get_max_threads()},
+                     sys, "", "");
     const auto c1 = Clock::now();
-    write_checkpoint(opt.checkpoint, c);
-    const auto c2 = Clock::now();
     const Checkpoint back = read_checkpoint(opt.checkpoint);
+    const auto c2 = Clock::now();
     System restored;
-    ByteReader r(back.system.data(), back.system.size(), opt.checkpoint);
+    ByteReader r(back.system_bytes().data(), back.system_bytes().size(), opt.checkpoint);
     restored.load_state(r);
     const auto c3 = Clock::now();
     const double bytes = static_cast<double>(std::filesystem::file_size(opt.checkpoint));
-    fmt::print("checkpoint {}: {:.0f} bytes ({:.0f} B/particle); state encoded in {:.3f} s, file written and synced in "
-               "{:.3f} s ({:.2f} GB/s), read, verified and restored in {:.3f} s\n",
-               opt.checkpoint, bytes, bytes / np, seconds(c0, c1), seconds(c1, c2), bytes / 1e9 / seconds(c1, c2),
+    fmt::print("checkpoint {}: {:.0f} bytes ({:.0f} B/particle); written and synced in {:.3f} s ({:.2f} GB/s); read and "
+               "verified in {:.3f} s, restored in {:.3f} s\n",
+               opt.checkpoint, bytes, bytes / np, seconds(c0, c1), bytes / 1e9 / seconds(c0, c1), seconds(c1, c2),
                seconds(c2, c3));
   }
   fmt::print("particle_steps_per_s={:.6g} particles={} steps={} threads={} bytes_per_particle={:.0f}\n",

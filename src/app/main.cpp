@@ -16,6 +16,7 @@
 #include "lab/checkpointing.hpp"
 #include "lab/runner.hpp"
 #include "lab/sweep.hpp"
+#include "lab/triaxial.hpp"
 
 #include <fmt/format.h>
 
@@ -140,6 +141,7 @@ int main(int argc, char** argv) {
         // The specimen is made when the test runs (its genesis is part of the run): report what
         // it will be without making it.
         const auto& n = *sc.spring_network;
+        check_spring_network_memory(sc);
         std::printf("%s: valid; spring network of %s particles%s, %s in %s; the specimen and its time step are made "
                     "and checked when it runs (about %.1f GB of memory at the 2.0 kB per particle peak measured for 1e6 particles)\n",
                     check_path.c_str(), n.data_file.empty() ? std::to_string(n.particles).c_str() : "the data file's",

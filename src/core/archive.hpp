@@ -18,6 +18,7 @@
 #include <bit>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -51,6 +52,21 @@ struct IsVector<std::vector<T, A>> : std::true_type {};
 class ByteWriter {
  public:
   static constexpr bool kLoading = false;
+  struct CountOnly {};
+
+  using Sink = std::function<void(const char*, std::size_t)>;
+
+  ByteWriter() = default;
+  // A writer that only counts the bytes it would write (to reserve them before the real pass).
+  explicit ByteWriter(CountOnly) : counting_(true) {}
+  // A writer that hands its bytes to `sink` in pieces of about `chunk` bytes (a large state
+  // streamed to a file without a copy of it in memory); flush() hands over the rest.
+  ByteWriter(Sink sink, std::size_t chunk) : sink_(std::move(sink)), chunk_(chunk) { out_.reserve(chunk); }
+  void flush() {
+    if (sink_ && !out_.empty()) sink_(out_.data(), out_.size());
+    streamed_ += out_.size();
+    out_.clear();
+  }
 
   template <class... T>
   void operator()(T&... v) {
@@ -58,7 +74,25 @@ class ByteWriter {
   }
   const std::string& bytes() const { return out_; }
   std::string take() { return std::move(out_); }
-  void raw(const void* p, std::size_t n) { out_.append(static_cast<const char*>(p), n); }
+  std::size_t size() const { return counting_ ? count_ : streamed_ + out_.size(); }
+  void reserve(std::size_t n) {
+    if (!sink_) out_.reserve(n);
+  }
+  void raw(const void* p, std::size_t n) {
+    if (counting_) {
+      count_ += n;
+    } else if (sink_ && out_.size() + n > chunk_) {
+      flush();
+      if (n >= chunk_) {
+        sink_(static_cast<const char*>(p), n);
+        streamed_ += n;
+      } else {
+        out_.append(static_cast<const char*>(p), n);
+      }
+    } else {
+      out_.append(static_cast<const char*>(p), n);
+    }
+  }
 
  private:
   template <class T>
@@ -93,6 +127,10 @@ class ByteWriter {
   }
 
   std::string out_;
+  bool counting_ = false;
+  std::size_t count_ = 0;
+  Sink sink_;
+  std::size_t chunk_ = 0, streamed_ = 0;
 };
 
 class ByteReader {
@@ -110,6 +148,10 @@ class ByteReader {
   void raw(void* dst, std::size_t n) {
     if (n > remaining()) fail("ends early");
     std::memcpy(dst, p_, n);
+    p_ += n;
+  }
+  void skip(std::size_t n) {
+    if (n > remaining()) fail("ends early");
     p_ += n;
   }
   [[noreturn]] void fail(const std::string& why) const { throw ArchiveError(what_ + ": " + why); }

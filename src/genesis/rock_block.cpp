@@ -8,9 +8,9 @@
 
 namespace grainlab {
 
-System make_rock_block(long n, MaterialType type) {
+System make_rock_block(long n, MaterialType type, bool reverse_ids, bool loose) {
   const int side = std::max(4, static_cast<int>(std::lround(std::cbrt(static_cast<double>(n)))));
-  const Real d = 2e-3, h = 0.99 * d;
+  const Real d = 2e-3, h = (loose ? 1.1 : 0.99) * d;
   System sys;
   sys.dim = 3;
   const Real span = side * h;
@@ -23,14 +23,16 @@ System make_rock_block(long n, MaterialType type) {
       for (int i = 0; i < side; ++i) {
         Vec3 x = (Vec3(i, j, k) + Vec3::Constant(0.5)) * h;
         for (int a = 0; a < 3; ++a) x[a] += rng.uniform(-0.02, 0.02) * h;
-        sys.particles.add(id++, x, 0.5 * d * rng.uniform(0.9, 1.0), 2630.0, 3);
+        const Gid count = static_cast<Gid>(side) * side * side;
+        sys.particles.add(reverse_ids ? count - 1 - id : id, x, 0.5 * d * rng.uniform(0.9, 1.0), 2630.0, 3);
+        ++id;
       }
   for (std::size_t i = 0; i < sys.particles.size(); ++i) sys.particles.x0[i] = sys.particles.x[i];
   MaterialSpec m;
   m.type = type;
   m.linear = {62e9, 2.5, 0.5};
   m.lnm = {62e9, 2.5, 0.5};
-  m.igap = 0.1 * d;
+  m.igap = (loose ? 0.3 : 0.1) * d;
   m.pb_bemod = 62e9;
   m.pb_bkrat = 2.5;
   m.pb_mcf = 1.0;
@@ -60,8 +62,14 @@ System make_rock_block(long n, MaterialType type) {
   sys.set_linear({62e9, 2.5, 0.5, 0.0, 0.0});
   const WallMaterial wm{62e9, 2.5, 0.0, 0.0, 0.0};
   const Real v = 0.05 * span;  // each platen: half of 0.1/s x H
-  Wall bottom = Wall::plane("bottom", 0, Vec3(0, 0, 0.5 * h - 0.5 * d), Vec3::UnitZ(), wm);
-  Wall top = Wall::plane("top", 1, Vec3(0, 0, span - 0.5 * h + 0.5 * d), -Vec3::UnitZ(), wm);
+  // The platens touch the lowest and the highest grain surfaces (no overlap: a quiet start).
+  Real zlo = span, zhi = 0.0;
+  for (std::size_t i = 0; i < sys.particles.size(); ++i) {
+    zlo = std::min(zlo, sys.particles.x[i].z() - sys.particles.radius[i]);
+    zhi = std::max(zhi, sys.particles.x[i].z() + sys.particles.radius[i]);
+  }
+  Wall bottom = Wall::plane("bottom", 0, Vec3(0, 0, zlo), Vec3::UnitZ(), wm);
+  Wall top = Wall::plane("top", 1, Vec3(0, 0, zhi), -Vec3::UnitZ(), wm);
   bottom.velocity = Vec3(0, 0, v);
   top.velocity = Vec3(0, 0, -v);
   sys.walls = {bottom, top};

@@ -9,7 +9,7 @@
 //                  u64 length + bytes), scenario fingerprint (u64), step (i64), time (f64),
 //                  threads of the writer (i32)
 //   ...     ...    sections, each u64 length + bytes: system, outputs, driver
-//   end-16  8      checksum (64-bit, word-wise FNV-1a) of every byte before it
+//   end-16  8      checksum (Checksum64) of every byte before it
 //   end-8   8      end mark "CKPT-END"
 //
 // A file is written to a temporary name, flushed to disk and renamed (complete or absent). A
@@ -17,10 +17,14 @@
 // reads a section, so a truncated, bit-flipped or foreign file is refused whole, never loaded
 // half-way.
 #include <cstdint>
+#include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace grainlab {
+
+class System;
 
 inline constexpr std::uint32_t kCheckpointFormat = 1;
 
@@ -37,18 +41,26 @@ struct CheckpointHeader {
 
 struct Checkpoint {
   CheckpointHeader header;
-  std::string system;   // System::save_state
+  std::string system;   // System::save_state (empty when read from a file: see system_bytes())
   std::string outputs;  // RunOutputs' state: stream lengths, snapshot series
   std::string driver;   // the lab test's own loop state
+  // A checkpoint read from a file keeps the file mapped and its system section in place.
+  std::shared_ptr<const void> storage;
+  std::string_view system_view;
+  std::string_view system_bytes() const { return storage ? system_view : std::string_view(system); }
 };
 
 std::string encode_checkpoint(const Checkpoint& c);
 // Throws InputError naming `path` for a file that is not a complete, intact checkpoint of this
 // format version.
-Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path);
+Checkpoint decode_checkpoint(std::string bytes, const std::string& path);
 
 // Atomic write; RunError when the file system refuses.
 void write_checkpoint(const std::string& path, const Checkpoint& c);
+// The same with the system section streamed from `sys` as it is written: no copy of a large
+// state in memory.
+void write_checkpoint(const std::string& path, const CheckpointHeader& header, const System& sys,
+                      const std::string& outputs, const std::string& driver);
 // InputError for a missing, unreadable or damaged file.
 Checkpoint read_checkpoint(const std::string& path);
 
@@ -56,6 +68,20 @@ Checkpoint read_checkpoint(const std::string& path);
 std::vector<std::string> list_checkpoints(const std::string& run_dir);
 std::string checkpoint_path(const std::string& run_dir, std::int64_t step);
 
+// The checksum of the format: FNV-1a over 8-byte little-endian words in four interleaved chains
+// (word k of each 32-byte block into chain k, started at the FNV offset basis), the bytes after
+// the last whole block into chain 0 one at a time, then chains 1-3 folded into chain 0 the same
+// way. Fed in pieces of any size, it gives the value of the concatenation.
+class Checksum64 {
+ public:
+  void update(const char* data, std::size_t n);
+  std::uint64_t value() const;
+
+ private:
+  std::uint64_t h_[4] = {0xcbf29ce484222325ull, 0xcbf29ce484222325ull, 0xcbf29ce484222325ull, 0xcbf29ce484222325ull};
+  char block_[32] = {};
+  std::size_t fill_ = 0;
+};
 std::uint64_t checksum64(const char* data, std::size_t n);
 
 }  // namespace grainlab

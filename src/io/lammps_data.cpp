@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -45,7 +46,7 @@ LammpsData parse_lammps_data(std::istream& in, const std::string& path) {
     try {
       std::size_t used = 0;
       const double v = std::stod(t, &used);
-      if (used != t.size()) fail(fmt::format("'{}' is not a number", t));
+      if (used != t.size() || !std::isfinite(v)) fail(fmt::format("'{}' is not a finite number", t));
       return v;
     } catch (const std::exception&) {
       fail(fmt::format("'{}' is not a number", t));
@@ -76,12 +77,18 @@ LammpsData parse_lammps_data(std::istream& in, const std::string& path) {
     const std::string t = strip(line);
     if (t.empty()) continue;
     const auto w = words(t);
+    if (w.empty()) continue;  // only whitespace that strip() keeps (\v, \f)
     if (expect == 0) {
       // Header keywords or a section name.
-      if (w.size() == 2 && w[1] == "atoms") natoms = integer(w[0]);
-      else if (w.size() == 2 && w[1] == "bonds") nbonds = integer(w[0]);
-      else if (w.size() == 3 && w[1] == "atom" && w[2] == "types") d.atom_types = static_cast<int>(integer(w[0]));
-      else if (w.size() == 3 && w[1] == "bond" && w[2] == "types") d.bond_types = static_cast<int>(integer(w[0]));
+      auto count = [&](const std::string& token, std::int64_t lo, std::int64_t hi, const char* what) {
+        const std::int64_t v = integer(token);
+        if (v < lo || v > hi) fail(fmt::format("{} {} outside {}..{}", what, v, lo, hi));
+        return v;
+      };
+      if (w.size() == 2 && w[1] == "atoms") natoms = count(w[0], 0, std::int64_t{1} << 40, "atom count");
+      else if (w.size() == 2 && w[1] == "bonds") nbonds = count(w[0], 0, std::int64_t{1} << 42, "bond count");
+      else if (w.size() == 3 && w[1] == "atom" && w[2] == "types") d.atom_types = static_cast<int>(count(w[0], 1, 1000000, "atom types"));
+      else if (w.size() == 3 && w[1] == "bond" && w[2] == "types") d.bond_types = static_cast<int>(count(w[0], 0, 1000000, "bond types"));
       else if (w.size() == 4 && w[2] == "xlo" && w[3] == "xhi") d.lo.x() = num(w[0]), d.hi.x() = num(w[1]);
       else if (w.size() == 4 && w[2] == "ylo" && w[3] == "yhi") d.lo.y() = num(w[0]), d.hi.y() = num(w[1]);
       else if (w.size() == 4 && w[2] == "zlo" && w[3] == "zhi") d.lo.z() = num(w[0]), d.hi.z() = num(w[1]);
@@ -126,7 +133,7 @@ LammpsData parse_lammps_data(std::istream& in, const std::string& path) {
     } else if (section == "Atoms") {
       LammpsAtom a;
       if (d.atom_style == "bpm/sphere") {
-        if (w.size() != 7 && w.size() != 10) fail("bpm/sphere Atoms line needs: id molecule type diameter density x y z [ix iy iz]");
+        if (w.size() != 8 && w.size() != 11) fail("bpm/sphere Atoms line needs: id molecule type diameter density x y z [ix iy iz]");
         a.id = integer(w[0]);
         a.molecule = integer(w[1]);
         a.type = static_cast<int>(integer(w[2]));
@@ -140,7 +147,7 @@ LammpsData parse_lammps_data(std::istream& in, const std::string& path) {
         a.type = static_cast<int>(integer(w[2]));
         a.x = Vec3(num(w[3]), num(w[4]), num(w[5]));
       }
-      if (w.size() == 9 || w.size() == 10) {
+      if (w.size() == (d.atom_style == "bpm/sphere" ? 11u : 9u)) {
         const std::size_t o = w.size() - 3;
         const Vec3 L = d.hi - d.lo;
         a.x += Vec3(integer(w[o]) * L.x(), integer(w[o + 1]) * L.y(), integer(w[o + 2]) * L.z());

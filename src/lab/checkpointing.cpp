@@ -46,7 +46,6 @@ RunCheckpoints::RunCheckpoints(const Scenario& sc, const RunOptions& opt, std::s
     : settings_(sc.checkpoint), dir_(opt.write_outputs ? opt.out_dir : ""), driver_(std::move(driver)),
       scenario_name_(sc.name), fingerprint_(sc.fingerprint) {
   enabled_ = !dir_.empty() && (settings_.every_steps > 0 || settings_.every_seconds > 0 || settings_.at_end);
-  ++g_checkpointing_drivers;
   last_time_ = std::chrono::steady_clock::now();
   std::string path = opt.restart_file;
   if (opt.resume && path.empty()) {
@@ -61,7 +60,6 @@ RunCheckpoints::RunCheckpoints(const Scenario& sc, const RunOptions& opt, std::s
       }
     }
     if (!resume_) {
-      --g_checkpointing_drivers;
       throw foreign(opt.out_dir + "/checkpoints", "no intact checkpoint to resume from (run without --resume to start anew)");
     }
   } else if (!path.empty()) {
@@ -78,20 +76,25 @@ RunCheckpoints::RunCheckpoints(const Scenario& sc, const RunOptions& opt, std::s
                       h.scenario, sc.name);
   else if (h.version != kVersion)
     why = fmt::format("it was written by grainlab {}, and this is grainlab {}", h.version, kVersion);
-  if (!why.empty()) {
-    --g_checkpointing_drivers;
-    throw foreign(path, "cannot be continued: " + why);
-  }
+  if (!why.empty()) throw foreign(path, "cannot be continued: " + why);
   if (h.revision != kGitRevision)
     std::fprintf(stderr, "grainlab: note: %s was written by revision %s; this is %s\n", path.c_str(), h.revision.c_str(),
                  kGitRevision);
   last_step_ = h.step;
 }
 
-RunCheckpoints::~RunCheckpoints() { --g_checkpointing_drivers; }
+RunCheckpoints::~RunCheckpoints() {
+  if (armed_) --g_checkpointing_drivers;
+}
+
+void RunCheckpoints::accept_stop_requests() {
+  if (!armed_) ++g_checkpointing_drivers;
+  armed_ = true;
+}
 
 void RunCheckpoints::restore_system(System& sys) const {
-  ByteReader r(resume_->system.data(), resume_->system.size(), "the checkpoint's system section");
+  const std::string_view bytes = resume_->system_bytes();
+  ByteReader r(bytes.data(), bytes.size(), "the checkpoint's system section");
   try {
     sys.load_state(r);
   } catch (const ArchiveError& e) {
@@ -110,15 +113,10 @@ bool RunCheckpoints::due(const System& sys) const {
 void RunCheckpoints::write(const System& sys, RunOutputs& out, const std::string& driver_state) {
   std::string path;
   if (!dir_.empty()) {
-    Checkpoint c;
-    c.header = {kVersion, kGitRevision, scenario_name_, driver_, fingerprint_, sys.step, sys.time, omp_get_max_threads()};
-    ByteWriter w;
-    sys.save_state(w);
-    c.system = w.take();
-    c.outputs = out.save_state();
-    c.driver = driver_state;
+    const CheckpointHeader header{kVersion, kGitRevision, scenario_name_, driver_, fingerprint_, sys.step, sys.time,
+                                  omp_get_max_threads()};
     path = checkpoint_path(dir_, sys.step);
-    write_checkpoint(path, c);
+    write_checkpoint(path, header, sys, out.save_state(), driver_state);
     ++written_;
     // Older checkpoints beyond the last `keep` go once the new one is complete.
     const auto files = list_checkpoints(dir_);

@@ -57,6 +57,9 @@ class RunCheckpoints {
   // Restores the checkpoint's system.
   void restore_system(System& sys) const;
 
+  // From now on (the test's loop), SIGINT and SIGTERM ask for a checkpoint and a stop instead of
+  // ending the process (before: the specimen's genesis, which a signal simply ends).
+  void accept_stop_requests();
   // Whether a checkpoint is due now: by steps or wall time since the last one, or a stop request.
   bool due(const System& sys) const;
   // Writes a checkpoint (and deletes those beyond the last `keep`); throws Interrupted after it
@@ -74,6 +77,7 @@ class RunCheckpoints {
   std::int64_t last_step_ = 0;
   std::chrono::steady_clock::time_point last_time_;
   std::int64_t written_ = 0;
+  bool armed_ = false;
 };
 
 }  // namespace grainlab

@@ -250,6 +250,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
                       "axial_strain_gauge", "radial_strain_gauge", "porosity_wall", "porosity_measured", "deviator_strain"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
   CrackLog& cracks = L.cracks;
+  ck.accept_stop_requests();
   auto collect_breaks = [&](Real axial_strain) { cracks.collect(sys, axial_strain); };
 
   // ---------------------------------------------------------------- seating

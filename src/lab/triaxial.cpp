@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 #include <omp.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -120,7 +121,20 @@ void archive(Ar& ar, TriaxialLoop& T) {
 
 }  // namespace
 
+void check_spring_network_memory(const Scenario& sc) {
+  if (sc.spring_network->data_file.empty()) {
+    const double need = 2.0e3 * static_cast<double>(sc.spring_network->particles);
+    const double have = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
+    if (have > 0 && need > 0.9 * have)
+      throw InputError(Diagnostic{sc.file, 0, 0, "spring_network.particles", std::to_string(sc.spring_network->particles),
+                                  fmt::format("needs about {:.1f} GB of memory (2.0 kB per particle at the peak of "
+                                              "genesis), and this machine has {:.1f} GB; at most about {:.3g} particles fit",
+                                              need / 1e9, have / 1e9, 0.9 * have / 2.0e3)});
+  }
+}
+
 Prepared prepare_spring_network(const Scenario& sc, SpringNetworkInfo* info_out) {
+  check_spring_network_memory(sc);
   SpringNetworkInfo info;
   Rng rng(sc.seed);
   Prepared p{make_spring_network(spec_of(*sc.spring_network), rng, info), 0.0};
@@ -231,6 +245,7 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   }
   const Real dt = sys.integration.dt;
   const Vec3 L_genesis = T.L_genesis;
+  ck.accept_stop_requests();
   const BondCounts& c0 = T.c0;
   std::string& stop_reason = T.stop_reason;
 

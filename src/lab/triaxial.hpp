@@ -12,6 +12,11 @@
 
 namespace grainlab {
 
+// InputError (naming spring_network.particles, with the estimate) when the machine's memory
+// cannot hold the genesis: its peak is 2.0 kB per particle (measured at 10^6 particles,
+// docs/performance.md). Checked before anything is allocated.
+void check_spring_network_memory(const Scenario& sc);
+
 // The specimen of a [spring_network] scenario with its time step set (InputError if the given
 // dt exceeds the critical estimate).
 Prepared prepare_spring_network(const Scenario& sc, SpringNetworkInfo* info);

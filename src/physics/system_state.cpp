@@ -139,7 +139,13 @@ void System::archive_fields(Ar& ar) {
   }
 }
 
-void System::save_state(ByteWriter& w) const { const_cast<System*>(this)->archive_fields(w); }
+void System::save_state(ByteWriter& w) const {
+  // Counted first, so the bytes are reserved once (a state of 10^6 particles is over 1 GB).
+  ByteWriter counter{ByteWriter::CountOnly{}};
+  const_cast<System*>(this)->archive_fields(counter);
+  w.reserve(w.size() + counter.size());
+  const_cast<System*>(this)->archive_fields(w);
+}
 
 void System::load_state(ByteReader& r) {
   System loaded;
