@@ -363,3 +363,40 @@ TEST(Faults, ASpecimenTooLargeForTheMachineIsRefusedBeforeAllocationWithItsEstim
     EXPECT_NE(m.find("2000.0 GB"), std::string::npos) << m;
   }
 }
+
+TEST(Checkpoint, BrazilianAndDirectTensionTestsContinueFromACheckpointToTheSameOutputs) {
+  const fs::path base = fs::temp_directory_path() / fmt::format("grainlab_ck_labs_{}", ::getpid());
+  fs::remove_all(base);
+  const std::string tests[2] = {
+      fmt::format("[scenario]\nname = \"bz\"\ndimension = 2\n[specimen]\nfile = \"{}\"\ncarve = \"disk\"\ncarve_W = 36.0e-3\n"
+                  "[diametral]\ndc_eRate = 0.5\n",
+                  test::block_specimen()),
+      fmt::format("[scenario]\nname = \"tt\"\ndimension = 2\n[specimen]\nfile = \"{}\"\n[tension]\ntt_eRate = 0.5\n",
+                  test::small_specimen())};
+  for (const std::string& body : tests) {
+    const Scenario sc =
+        parse_scenario(body + "[output]\nhistory_every = 100\nreport = false\n[checkpoint]\nevery_steps = 1000\nkeep = 100\n", "lab.toml");
+    RunOptions o;
+    o.out_dir = (base / "a").string();
+    const nlohmann::json full = run_scenario(sc, o);
+    const auto files = list_checkpoints(o.out_dir);
+    ASSERT_GE(files.size(), 2u) << sc.name;
+    // Continue from the middle checkpoint in a copy of the folder, on 1 thread.
+    fs::remove_all(base / "b");
+    fs::copy(base / "a", base / "b", fs::copy_options::recursive);
+    fs::remove(base / "b" / "summary.json");
+    RunOptions r;
+    r.out_dir = (base / "b").string();
+    r.restart_file = (base / "b" / "checkpoints" / fs::path(files[files.size() / 2]).filename()).string();
+    r.threads = 1;
+    const nlohmann::json cont = run_scenario(sc, r);
+    omp_set_num_threads(omp_get_num_procs());
+    for (const char* f : {"history.csv", "breaks.csv", "snapshots/series.pvd"})
+      EXPECT_TRUE(read(base / "a" / f) == read(base / "b" / f)) << sc.name << " " << f;
+    EXPECT_EQ(summary_without_timing(base / "a"), summary_without_timing(base / "b")) << sc.name;
+    EXPECT_GT(cont["resumed_from_step"].get<std::int64_t>(), 0) << sc.name;
+    std::printf("%s: %lld steps, continued from %s: the same history, breaks and summary\n", sc.name.c_str(),
+                static_cast<long long>(full["steps"].get<long long>()), fs::path(r.restart_file).filename().c_str());
+    fs::remove_all(base);
+  }
+}

@@ -189,9 +189,10 @@ class ByteReader {
         v.resize(n);
         if (n) raw(v.data(), n * sizeof(E));
       } else {
-        // Empty records take no bytes: their count is bounded by 2^32 instead.
+        // Empty records take no bytes: their count is bounded by 2^30 instead (a vector of them
+        // still holds a byte each).
         const std::uint64_t n = count(std::is_empty_v<E> ? 0 : 1);
-        if (std::is_empty_v<E> && n > 0xffffffffull) fail("a record count exceeds 2^32");
+        if (std::is_empty_v<E> && n > (std::uint64_t{1} << 30)) fail("a count of empty records above 2^30");
         v.clear();
         v.resize(n);
         for (auto& e : v) get(e);

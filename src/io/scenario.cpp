@@ -1009,10 +1009,10 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   s.checkpoint.every_seconds = rd.num(ck, "checkpoint.every_seconds");
   s.checkpoint.keep = static_cast<int>(rd.integer(ck, "checkpoint.keep"));
   s.checkpoint.at_end = rd.boolean(ck, "checkpoint.at_end");
-  if (root.get("checkpoint") && !spring && !(lab && !subtable(root, "diametral") && !subtable(root, "tension")))
+  if (root.get("checkpoint") && !spring && !lab)
     val.error(root.get("checkpoint"), "checkpoint",
-              "checkpoints are written by compression tests ([compression]) and spring-network tests "
-              "([spring_network]) so far; remove [checkpoint] from this scenario",
+              "checkpoints are written by the lab tests ([compression], [diametral], [tension]) and spring-network "
+              "tests ([spring_network]) so far, not by material genesis or plain runs; remove [checkpoint]",
               false);
 
   const toml::table& out = sect(root, "output");

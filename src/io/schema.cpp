@@ -372,7 +372,7 @@ std::vector<KeyDef> make_schema() {
 
   // ---------------------------------------------------------------- checkpoint
   add(B("checkpoint", K::Table).meaning("Checkpoints of the run, for exact restarts (docs/checkpoints.md). Written "
-                                        "by compression tests and spring-network tests; changing this table does "
+                                        "by the lab tests and spring-network tests; changing this table does "
                                         "not make a checkpoint foreign to its scenario."));
   add(B("checkpoint.every_steps", K::Int).def("0").range(closed(0, 1e15))
           .meaning("Write a checkpoint at the first history sample at least this many steps after the last one (0: off)."));

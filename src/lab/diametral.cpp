@@ -8,14 +8,44 @@
 
 #include "core/error.hpp"
 #include "io/vtu.hpp"
+#include "core/archive.hpp"
+#include "lab/checkpointing.hpp"
 #include "lab/labtest.hpp"
 #include "lab/outputs.hpp"
 
 namespace grainlab {
 
+namespace {
+
+// What the loading loop carries from step to step (a checkpoint stores it; the platens are made
+// again from the specimen, the seating comes from the checkpoint's state).
+struct DiametralLoop {
+  std::int64_t seat_steps = 0;
+  Real gap_ref = 0.0;  // platen gap at the start of loading (m)
+  std::int64_t k = 0;  // loading steps done
+  LoadStages stages;
+  PeakTracker pk;  // of the axial force
+  Real peak_disp = 0.0;
+  std::vector<Real> f_hist;
+  std::vector<std::size_t> crack_hist;
+  Real ratio_sum = 0.0;
+  std::size_t ratio_n = 0;
+  std::string stop = "max_strain";
+  CrackLog cracks;
+};
+
+template <class Ar>
+void archive(Ar& ar, DiametralLoop& L) {
+  ar(L.seat_steps, L.gap_ref, L.k, L.stages, L.pk, L.peak_disp, L.f_hist, L.crack_hist, L.ratio_sum, L.ratio_n, L.stop,
+     L.cracks);
+}
+
+}  // namespace
+
 nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* final_state) {
   const auto t_begin = std::chrono::steady_clock::now();
   const DiametralSpec& dc = *sc.diametral;
+  RunCheckpoints ck(sc, opt, "diametral");
   LabSpecimen spec = load_lab_specimen(sc, opt);
   System& sys = spec.sys;
   const SpecimenGeometry& g = spec.geom;
@@ -47,15 +77,28 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
     w.half_depth = dim == 3 ? 0.5 * dc.d : 0.0;
     sys.walls.push_back(w);
   }
-  sys.build_neighbors();
-  sys.integration.dt = sc.safety * sys.critical_time_step();
-  sys.start();
+  DiametralLoop L;
+  L.stages = LoadStages{dc.load_code == 1 ? dc.stages : std::vector<Real>{}};
+  if (ck.resuming()) {
+    ck.restore_system(sys);
+    const std::string& d = ck.resume_point().driver;
+    ByteReader r(d.data(), d.size(), "the checkpoint's diametral-test section");
+    try {
+      r(L);
+    } catch (const ArchiveError& e) {
+      throw InputError(Diagnostic{opt.restart_file.empty() ? opt.out_dir + "/checkpoints" : opt.restart_file, 0, 0, "", "", e.what()});
+    }
+  } else {
+    sys.build_neighbors();
+    sys.integration.dt = sc.safety * sys.critical_time_step();
+    sys.start();
+  }
 
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots);
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state());
   out.history_header({"step", "time", "phase", "axial_strain", "axial_displacement", "axial_force", "tensile_stress", "ratio",
                       "cracks_tensile", "cracks_shear"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
-  CrackLog cracks;
+  CrackLog& cracks = L.cracks;
   auto gap = [&]() { return sys.walls[1].point.y() - sys.walls[0].point.y(); };
   auto force = [&]() { return 0.5 * (wall_normal_force(sys, 0) + wall_normal_force(sys, 1)); };
 
@@ -63,43 +106,54 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   // until the equilibrium ratio is below eps_lim, or the specimen carries no force to speak of
   // (mean contact force below 1e-9 E* d^2, or E* d per unit thickness in 2D: a stress-free
   // bonded specimen, whose ratio is one of round-off noise over round-off noise).
-  std::int64_t seat_steps = 0;
+  std::int64_t& seat_steps = L.seat_steps;
   const Real d_mean = 2.0 * mean_radius(sys);
   const Real f_floor = 1e-9 * emod * d_mean * (dim == 3 ? d_mean : 1.0);
-  for (; seat_steps < dc.step_limit; ++seat_steps) {
-    if (seat_steps % 100 == 0 && (!(sys.equilibrium_ratio() > dc.ratio_limit) || sys.mean_contact_force() < f_floor)) break;
-    sys.advance();
-    cracks.collect(sys, 0.0);
+  if (!ck.resuming()) {  // (a checkpoint is written only while loading)
+    for (; seat_steps < dc.step_limit; ++seat_steps) {
+      if (seat_steps % 100 == 0 && (!(sys.equilibrium_ratio() > dc.ratio_limit) || sys.mean_contact_force() < f_floor)) break;
+      sys.advance();
+      cracks.collect(sys, 0.0);
+    }
+    L.gap_ref = gap();
+    out.snapshot(sys, cracks.shapes());  // the start of loading
   }
-  const Real gap_ref = gap();
+  const Real gap_ref = L.gap_ref;
+  ck.accept_stop_requests();
   // A bonded disk has failed only once it has cracked: a drop of the force with every bond intact
   // is the disk turning on the frictionless platens (a coarse disk touches each at one or two
   // grains, rarely on one line), and the loading goes on until it seats again.
   bool bonded = false;
   visit_interfaces(sys.interfaces, [&](const auto& set) { bonded = set.size() > 0; });
   const Real v_platen = 0.5 * dc.e_rate * g0;
-  LoadStages stages{dc.load_code == 1 ? dc.stages : std::vector<Real>{}};
-  PeakTracker pk;  // of the axial force
+  LoadStages& stages = L.stages;
+  PeakTracker& pk = L.pk;
   const Real& peak = pk.value;
-  Real peak_disp = 0.0;
-  std::vector<Real> f_hist;
-  std::vector<std::size_t> crack_hist;
-  Real ratio_sum = 0.0;
-  std::size_t ratio_n = 0;
-  std::string stop = "max_strain";
-  out.snapshot(sys, cracks.shapes());  // the start of loading
+  Real& peak_disp = L.peak_disp;
+  std::vector<Real>& f_hist = L.f_hist;
+  std::vector<std::size_t>& crack_hist = L.crack_hist;
+  Real& ratio_sum = L.ratio_sum;
+  std::size_t& ratio_n = L.ratio_n;
+  std::string& stop = L.stop;
   const auto t_loop = std::chrono::steady_clock::now();
-  std::int64_t k = 0;
-  for (;; ++k) {
+  const std::int64_t k_start = L.k;
+  std::int64_t& k = L.k;  // loading steps done
+  auto loop_bytes = [&]() {
+    ByteWriter w;
+    w(L);
+    return w.take();
+  };
+  while (true) {
     const Real v = load_ramp(k) * stages.direction() * v_platen;
     sys.walls[0].velocity = v * sys.walls[0].normal;
     sys.walls[1].velocity = v * sys.walls[1].normal;
     sys.advance();
+    ++k;
     const Real disp = gap_ref - gap();
     const Real ea = disp / g0;
     cracks.collect(sys, ea);
-    if (sc.snapshot_every > 0 && (k + 1) % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
-    if ((k + 1) % std::max<std::int64_t>(1, sc.history_every) != 0) continue;
+    if (sc.snapshot_every > 0 && k % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
+    if (k % std::max<std::int64_t>(1, sc.history_every) != 0) continue;
     const Real F = force();
     const Real ratio = sys.equilibrium_ratio();
     ratio_sum += ratio;
@@ -123,7 +177,9 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
       break;
     }
     if (ea >= dc.max_strain) break;
+    if (ck.due(sys)) ck.write(sys, out, loop_bytes());
   }
+  if (ck.at_end()) ck.write(sys, out, loop_bytes());
   if (progress) std::fprintf(stderr, "\n");
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
 
@@ -170,7 +226,8 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   s["mean_equilibrium_ratio"] = ratio_n ? ratio_sum / static_cast<Real>(ratio_n) : 0.0;
   const Real volume = dim == 3 ? 0.25 * kPi * diameter * diameter * thickness : 0.25 * kPi * diameter * diameter;
   quasi_static_check(s, sys, dc.e_rate, diameter, pair_law_modulus(sys), volume, "diametral.dc_eRate");
-  return finish_lab_test(std::move(s), spec, out, cracks, pk, sc, opt, stop, loop_s, k + 1, t_begin, final_state);
+  if (ck.resuming()) s["resumed_from_step"] = ck.resume_point().header.step;
+  return finish_lab_test(std::move(s), spec, out, cracks, pk, sc, opt, stop, loop_s, k - k_start, t_begin, final_state);
 }
 
 }  // namespace grainlab

@@ -159,6 +159,7 @@ void archive(Ar& ar, CrackLog& c) {
   c.archive_fields(ar);
 }
 
+
 // The loading starts smoothly: a half-cosine ramp of the platen (grip) speed over the first
 // kLoadRampSteps steps, so that the start sends no stress wave a first peak could be taken for.
 inline constexpr std::int64_t kLoadRampSteps = 2000;
@@ -180,6 +181,12 @@ struct LoadStages {
     return ++stage == stages.size();
   }
 };
+template <class Ar>
+void archive(Ar& ar, LoadStages& s) {
+  ar(s.stages, s.stage, s.stage_start);
+  if constexpr (Ar::kLoading)
+    if (s.stage > s.stages.size()) ar.fail("a load stage beyond the last");
+}
 
 // Quasi-static check: the strain applied while a compression wave (speed sqrt(E/rho)) crosses the
 // length L; above 1e-4 a warning. Records strain_per_wave_transit in s.

@@ -115,10 +115,10 @@ class Progress {
 
 nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* final_state) {
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
-  if ((opt.resume || !opt.restart_file.empty()) && !sc.compression && !sc.spring_network)
+  if ((opt.resume || !opt.restart_file.empty()) && !sc.compression && !sc.spring_network && !sc.diametral && !sc.tension)
     throw InputError(Diagnostic{opt.resume ? "--resume" : "--restart", 0, 0, "", opt.resume ? opt.out_dir : opt.restart_file,
-                                "checkpoints are written and continued by compression tests and spring-network tests so "
-                                "far; run this scenario from its start"});
+                                "checkpoints are written and continued by the lab tests and spring-network tests so far, "
+                                "not by material genesis or plain runs; run this scenario from its start"});
   if (sc.spring_network) return run_spring_network(sc, opt, final_state);
   if (sc.genesis) return run_material_genesis(sc, opt, final_state);
   if (sc.compression) return run_compression(sc, opt, final_state);

@@ -8,13 +8,42 @@
 
 #include "core/error.hpp"
 #include "lab/compression.hpp"
+#include "core/archive.hpp"
+#include "lab/checkpointing.hpp"
 #include "lab/labtest.hpp"
 #include "lab/outputs.hpp"
 
 namespace grainlab {
 
+namespace {
+
+struct TensionRow {
+  Real ea, ea_m, el_m, s_m, s_g, ratio;
+};
+
+// What the loading loop carries from step to step (a checkpoint stores it; the grips, the
+// measurement region and the reference separation are made again from the specimen).
+struct TensionLoop {
+  std::int64_t k = 0;  // loading steps done
+  std::vector<TensionRow> rows;
+  PeakTracker pk;  // of the measurement-based axial stress
+  Real ratio_sum = 0.0;
+  std::size_t ratio_n = 0;
+  std::string stop = "max_strain";
+  LoadStages stages;
+  CrackLog cracks;
+};
+
+template <class Ar>
+void archive(Ar& ar, TensionLoop& L) {
+  ar(L.k, L.rows, L.pk, L.ratio_sum, L.ratio_n, L.stop, L.stages, L.cracks);
+}
+
+}  // namespace
+
 nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* final_state) {
   const auto t_begin = std::chrono::steady_clock::now();
+  RunCheckpoints ck(sc, opt, "tension");
   const TensionSpec& tt = *sc.tension;
   LabSpecimen spec = load_lab_specimen(sc, opt);
   System& sys = spec.sys;
@@ -57,12 +86,14 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
   const Real region_porosity = mreg.porosity;
   const std::vector<Vec3> x_ref = members.positions(sys);
 
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots);
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state());
   out.history_header({"step", "time", "phase", "axial_strain", "axial_strain_measured", "lateral_strain_measured", "axial_stress_measured",
                       "axial_stress_grips", "ratio", "cracks_tensile", "cracks_shear"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
-  CrackLog cracks;
-  out.snapshot(sys, cracks.shapes());
+  TensionLoop L;
+  L.stages = LoadStages{tt.load_code == 1 ? tt.stages : std::vector<Real>{}};
+  CrackLog& cracks = L.cracks;
+  if (!ck.resuming()) out.snapshot(sys, cracks.shapes());
   auto mean_pos = [&](const GrainGroup& grip) {
     Real s = 0.0;
     grip.each(sys, [&](std::size_t, std::size_t i) { s += P.x[i][ax]; });
@@ -70,29 +101,41 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
   };
   const Real sep_ref = mean_pos(grip_hi) - mean_pos(grip_lo);
   const Real v_grip = 0.5 * tt.e_rate * h0;
-  LoadStages stages{tt.load_code == 1 ? tt.stages : std::vector<Real>{}};
-  struct Row {
-    Real ea, ea_m, el_m, s_m, s_g, ratio;
-  };
-  std::vector<Row> rows;
-  PeakTracker pk;  // of the measurement-based axial stress
+  if (ck.resuming()) {
+    // Everything above is made again from the specimen as the first run made it; the state and
+    // the loop come from the checkpoint.
+    ck.restore_system(sys);
+    const std::string& d = ck.resume_point().driver;
+    ByteReader r(d.data(), d.size(), "the checkpoint's tension-test section");
+    try {
+      r(L);
+    } catch (const ArchiveError& e) {
+      throw InputError(Diagnostic{opt.restart_file.empty() ? opt.out_dir + "/checkpoints" : opt.restart_file, 0, 0, "", "", e.what()});
+    }
+  }
+  ck.accept_stop_requests();
+  LoadStages& stages = L.stages;
+  std::vector<TensionRow>& rows = L.rows;
+  PeakTracker& pk = L.pk;
   const Real& peak = pk.value;
   const Real& peak_strain = pk.strain;
   const std::size_t& peak_row = pk.sample;
-  Real ratio_sum = 0.0;
-  std::size_t ratio_n = 0;
-  std::string stop = "max_strain";
+  Real& ratio_sum = L.ratio_sum;
+  std::size_t& ratio_n = L.ratio_n;
+  std::string& stop = L.stop;
   const auto t_loop = std::chrono::steady_clock::now();
-  std::int64_t k = 0;
-  for (;; ++k) {
+  const std::int64_t k_start = L.k;
+  std::int64_t& k = L.k;  // loading steps done
+  while (true) {
     const Real v = load_ramp(k) * stages.direction() * v_grip;
     grip_lo.each(sys, [&](std::size_t, std::size_t i) { P.v[i][ax] = -v; });
     grip_hi.each(sys, [&](std::size_t, std::size_t i) { P.v[i][ax] = v; });
     sys.advance();
+    ++k;
     const Real ea = (mean_pos(grip_hi) - mean_pos(grip_lo) - sep_ref) / h0;  // grip-based, tension positive
     cracks.collect(sys, ea);
-    if (sc.snapshot_every > 0 && (k + 1) % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
-    if ((k + 1) % std::max<std::int64_t>(1, sc.history_every) != 0) continue;
+    if (sc.snapshot_every > 0 && k % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
+    if (k % std::max<std::int64_t>(1, sc.history_every) != 0) continue;
     const std::vector<Vec3> x_now = members.positions(sys);
     const Mat3 G = fit_displacement_gradient(x_ref, x_now, dim);
     const Real ea_m = G(ax, ax);
@@ -124,6 +167,16 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
       break;
     }
     if (ea >= tt.max_strain) break;
+    if (ck.due(sys)) {
+      ByteWriter w;
+      w(L);
+      ck.write(sys, out, w.take());
+    }
+  }
+  if (ck.at_end()) {
+    ByteWriter w;
+    w(L);
+    ck.write(sys, out, w.take());
   }
   if (progress) std::fprintf(stderr, "\n");
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
@@ -141,7 +194,7 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
       }
     E = least_squares_slope(x, ys);
     nu = -least_squares_slope(x, yl);
-    for (const Row& r : rows) grip_peak = std::max(grip_peak, r.s_g);
+    for (const TensionRow& r : rows) grip_peak = std::max(grip_peak, r.s_g);
   }
   nlohmann::json s = lab_summary(sc, spec, "direct_tension_test", "direct tension");
   s["specimen_height_m"] = h0;
@@ -160,7 +213,8 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
   s["measurement_region_porosity"] = region_porosity;
   s["mean_equilibrium_ratio"] = ratio_n ? ratio_sum / static_cast<Real>(ratio_n) : 0.0;
   quasi_static_check(s, sys, tt.e_rate, h0, E > 0 ? E : pair_law_modulus(sys), area * h0, "tension.tt_eRate");
-  return finish_lab_test(std::move(s), spec, out, cracks, pk, sc, opt, stop, loop_s, k + 1, t_begin, final_state);
+  if (ck.resuming()) s["resumed_from_step"] = ck.resume_point().header.step;
+  return finish_lab_test(std::move(s), spec, out, cracks, pk, sc, opt, stop, loop_s, k - k_start, t_begin, final_state);
 }
 
 }  // namespace grainlab
