@@ -400,3 +400,55 @@ TEST(Checkpoint, BrazilianAndDirectTensionTestsContinueFromACheckpointToTheSameO
     fs::remove_all(base);
   }
 }
+
+TEST(Checkpoint, ASpringNetworkTestContinuesFromItsPreloadAndFromItsLoadingToTheSameOutputs) {
+  const fs::path base = fs::temp_directory_path() / fmt::format("grainlab_ck_sn_{}", ::getpid());
+  fs::remove_all(base);
+  const Scenario sc = parse_scenario(R"(
+[scenario]
+name = "sn"
+units = "reduced"
+seed = 8
+[spring_network]
+particles = 2000
+grains = 8
+material = "elastic_plastic_weak"
+[triaxial]
+pressure = 0.05
+strain_rate = 4e-4
+max_strain = 0.03
+sample_every = 50
+relax_time = 20.0
+[integration]
+dt = 0.05
+[output]
+report = false
+snapshot_every = 1000
+[checkpoint]
+every_steps = 200
+keep = 100
+)",
+                                     "sn.toml");
+  RunOptions o;
+  o.out_dir = (base / "a").string();
+  o.threads = 2;
+  const nlohmann::json full = run_scenario(sc, o);
+  const std::int64_t preload = full["preload_steps"].get<std::int64_t>();
+  ASSERT_GT(preload, 200);
+  EXPECT_GT(full["bonds_broken"]["BG"].get<int>() + full["bonds_broken"]["BB"].get<int>(), 0);
+  for (std::int64_t step : {std::int64_t{200}, (preload / 200 + 2) * 200}) {  // preload phase, loading phase
+    fs::remove_all(base / "b");
+    fs::copy(base / "a", base / "b", fs::copy_options::recursive);
+    fs::remove(base / "b" / "summary.json");
+    RunOptions r;
+    r.out_dir = (base / "b").string();
+    r.restart_file = checkpoint_path(r.out_dir, step);
+    r.threads = 1;
+    run_scenario(sc, r);
+    for (const char* f : {"history.csv", "breaks.csv", "snapshots/series.pvd"})
+      EXPECT_TRUE(read(base / "a" / f) == read(base / "b" / f)) << "from step " << step << ": " << f;
+    EXPECT_EQ(summary_without_timing(base / "a"), summary_without_timing(base / "b")) << "from step " << step;
+  }
+  omp_set_num_threads(omp_get_num_procs());
+  fs::remove_all(base);
+}

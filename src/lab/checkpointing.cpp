@@ -66,6 +66,7 @@ RunCheckpoints::RunCheckpoints(const Scenario& sc, const RunOptions& opt, std::s
     resume_ = read_checkpoint(path);
   }
   if (!resume_) return;
+  source_ = path;
   const CheckpointHeader& h = resume_->header;
   std::string why;
   if (h.driver != driver_)
@@ -92,13 +93,15 @@ void RunCheckpoints::accept_stop_requests() {
   armed_ = true;
 }
 
+void RunCheckpoints::refuse_damaged(const std::string& why) const { throw foreign(source_, "not a usable checkpoint: " + why); }
+
 void RunCheckpoints::restore_system(System& sys) const {
   const std::string_view bytes = resume_->system_bytes();
   ByteReader r(bytes.data(), bytes.size(), "the checkpoint's system section");
   try {
     sys.load_state(r);
   } catch (const ArchiveError& e) {
-    throw foreign(r.what(), e.what());
+    refuse_damaged(e.what());
   }
 }
 
@@ -117,7 +120,6 @@ void RunCheckpoints::write(const System& sys, RunOutputs& out, const std::string
                                   omp_get_max_threads()};
     path = checkpoint_path(dir_, sys.step);
     write_checkpoint(path, header, sys, out.save_state(), driver_state);
-    ++written_;
     // Older checkpoints beyond the last `keep` go once the new one is complete.
     const auto files = list_checkpoints(dir_);
     for (std::size_t k = 0; k + static_cast<std::size_t>(settings_.keep) < files.size(); ++k) {

@@ -3,15 +3,17 @@
 // the last K), finding the one to continue from, and the stop requests of SIGINT and SIGTERM.
 //
 // A driver that supports checkpoints describes its loop state with one archive function and
-// calls, at each history sample, `if (ck.due(sys)) ck.write(sys, out, state)`. A resumed driver
-// first rebuilds what the scenario alone determines (its walls, its constants), then takes the
-// system, the outputs and its loop state from resume_point() and goes on from there.
+// calls ck.sample(sys, out, loop) at each history sample. A resumed driver first rebuilds what
+// the scenario and the specimen alone determine (its walls, its constants), then takes the
+// system and its loop state from ck.restore(sys, loop), the outputs from outputs_state(), and
+// goes on from there.
 #include <chrono>
 #include <csignal>
 #include <optional>
 #include <stdexcept>
 #include <string>
 
+#include "core/archive.hpp"
 #include "core/error.hpp"
 #include "io/checkpoint.hpp"
 #include "io/scenario.hpp"
@@ -56,6 +58,18 @@ class RunCheckpoints {
   const std::string* outputs_state() const { return resume_ ? &resume_->outputs : nullptr; }
   // Restores the checkpoint's system.
   void restore_system(System& sys) const;
+  // Restores the system and the driver's loop state (one archive() describes it).
+  template <class Loop>
+  void restore(System& sys, Loop& loop) const {
+    restore_system(sys);
+    const std::string& d = resume_->driver;
+    ByteReader r(d.data(), d.size(), "the checkpoint's " + driver_ + " section");
+    try {
+      r(loop);
+    } catch (const ArchiveError& e) {
+      refuse_damaged(e.what());
+    }
+  }
 
   // From now on (the test's loop), SIGINT and SIGTERM ask for a checkpoint and a stop instead of
   // ending the process (before: the specimen's genesis, which a signal simply ends).
@@ -65,18 +79,34 @@ class RunCheckpoints {
   // Writes a checkpoint (and deletes those beyond the last `keep`); throws Interrupted after it
   // when a stop was requested.
   void write(const System& sys, RunOutputs& out, const std::string& driver_state);
+  template <class Loop>
+  void write_loop(const System& sys, RunOutputs& out, Loop& loop) {
+    ByteWriter w;
+    w(loop);
+    write(sys, out, w.take());
+  }
+  // At a history sample: a checkpoint if one is due.
+  template <class Loop>
+  void sample(const System& sys, RunOutputs& out, Loop& loop) {
+    if (due(sys)) write_loop(sys, out, loop);
+  }
+  // After the loop: the final checkpoint if [checkpoint] asks for one.
+  template <class Loop>
+  void finish(const System& sys, RunOutputs& out, Loop& loop) {
+    if (at_end()) write_loop(sys, out, loop);
+  }
   bool at_end() const { return settings_.at_end && enabled_; }
-  std::int64_t written() const { return written_; }
 
  private:
+  [[noreturn]] void refuse_damaged(const std::string& why) const;
+
   CheckpointSettings settings_;
-  std::string dir_, driver_, scenario_name_;
+  std::string dir_, driver_, scenario_name_, source_;  // source_: the checkpoint file resumed
   std::uint64_t fingerprint_ = 0;
   bool enabled_ = false;
   std::optional<Checkpoint> resume_;
   std::int64_t last_step_ = 0;
   std::chrono::steady_clock::time_point last_time_;
-  std::int64_t written_ = 0;
   bool armed_ = false;
 };
 

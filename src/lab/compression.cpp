@@ -8,7 +8,6 @@
 #include <cmath>
 #include <filesystem>
 
-#include "core/archive.hpp"
 #include "core/error.hpp"
 #include "io/vtu.hpp"
 #include "lab/checkpointing.hpp"
@@ -165,7 +164,6 @@ Setup make_walls(System& sys, const SpecimenGeometry& geom, const nlohmann::json
   return st;
 }
 
-
 // What the loop of a compression test carries from step to step (a checkpoint stores it).
 struct Row {
   Real ea, er, ev, sa, sr, sd, ratio;
@@ -207,12 +205,6 @@ void archive(Ar& ar, LoopState& L) {
      L.direction, L.resilient, L.unload_start_sd, L.unload_start_ea, L.unloading_seen, L.cracks);
 }
 
-std::string loop_bytes(LoopState& L) {
-  ByteWriter w;
-  w(L);
-  return w.take();
-}
-
 }  // namespace
 
 nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System* final_state) {
@@ -227,14 +219,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   const Real d_mean = 2.0 * mean_radius(sys);
   LoopState L;
   if (ck.resuming()) {
-    ck.restore_system(sys);
-    const std::string& d = ck.resume_point().driver;
-    ByteReader r(d.data(), d.size(), "the checkpoint's compression-test section");
-    try {
-      r(L);
-    } catch (const ArchiveError& e) {
-      throw InputError(Diagnostic{opt.restart_file.empty() ? opt.out_dir + "/checkpoints" : opt.restart_file, 0, 0, "", "", e.what()});
-    }
+    ck.restore(sys, L);
   } else {
     sys.build_neighbors();
     sys.integration.dt = sc.safety * sys.critical_time_step();
@@ -268,7 +253,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
         const Measure m2 = measure(sys, st, dim);
         L.seated = std::abs(m2.sigma_a - ct.Pc) <= ct.PTol * ct.Pc && std::abs(m2.sigma_r - ct.Pc) <= ct.PTol * ct.Pc &&
                    sys.equilibrium_ratio() <= ct.ratio_limit;
-        if (!L.seated && ck.due(sys)) ck.write(sys, out, loop_bytes(L));
+        if (!L.seated) ck.sample(sys, out, L);
       }
     }
     for (Wall& w : sys.walls) {
@@ -395,9 +380,9 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     }
     if (ea >= ct.max_strain) break;
     if (sys.step > 2000000000) break;
-    if (ck.due(sys)) ck.write(sys, out, loop_bytes(L));
+    ck.sample(sys, out, L);
   }
-  if (ck.at_end()) ck.write(sys, out, loop_bytes(L));
+  ck.finish(sys, out, L);
   if (progress) std::fprintf(stderr, "\n");
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
 

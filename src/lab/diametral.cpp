@@ -8,7 +8,6 @@
 
 #include "core/error.hpp"
 #include "io/vtu.hpp"
-#include "core/archive.hpp"
 #include "lab/checkpointing.hpp"
 #include "lab/labtest.hpp"
 #include "lab/outputs.hpp"
@@ -80,14 +79,7 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   DiametralLoop L;
   L.stages = LoadStages{dc.load_code == 1 ? dc.stages : std::vector<Real>{}};
   if (ck.resuming()) {
-    ck.restore_system(sys);
-    const std::string& d = ck.resume_point().driver;
-    ByteReader r(d.data(), d.size(), "the checkpoint's diametral-test section");
-    try {
-      r(L);
-    } catch (const ArchiveError& e) {
-      throw InputError(Diagnostic{opt.restart_file.empty() ? opt.out_dir + "/checkpoints" : opt.restart_file, 0, 0, "", "", e.what()});
-    }
+    ck.restore(sys, L);
   } else {
     sys.build_neighbors();
     sys.integration.dt = sc.safety * sys.critical_time_step();
@@ -138,11 +130,6 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   const auto t_loop = std::chrono::steady_clock::now();
   const std::int64_t k_start = L.k;
   std::int64_t& k = L.k;  // loading steps done
-  auto loop_bytes = [&]() {
-    ByteWriter w;
-    w(L);
-    return w.take();
-  };
   while (true) {
     const Real v = load_ramp(k) * stages.direction() * v_platen;
     sys.walls[0].velocity = v * sys.walls[0].normal;
@@ -177,9 +164,9 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
       break;
     }
     if (ea >= dc.max_strain) break;
-    if (ck.due(sys)) ck.write(sys, out, loop_bytes());
+    ck.sample(sys, out, L);
   }
-  if (ck.at_end()) ck.write(sys, out, loop_bytes());
+  ck.finish(sys, out, L);
   if (progress) std::fprintf(stderr, "\n");
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
 

@@ -8,7 +8,6 @@
 
 #include "core/error.hpp"
 #include "lab/compression.hpp"
-#include "core/archive.hpp"
 #include "lab/checkpointing.hpp"
 #include "lab/labtest.hpp"
 #include "lab/outputs.hpp"
@@ -104,14 +103,7 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
   if (ck.resuming()) {
     // Everything above is made again from the specimen as the first run made it; the state and
     // the loop come from the checkpoint.
-    ck.restore_system(sys);
-    const std::string& d = ck.resume_point().driver;
-    ByteReader r(d.data(), d.size(), "the checkpoint's tension-test section");
-    try {
-      r(L);
-    } catch (const ArchiveError& e) {
-      throw InputError(Diagnostic{opt.restart_file.empty() ? opt.out_dir + "/checkpoints" : opt.restart_file, 0, 0, "", "", e.what()});
-    }
+    ck.restore(sys, L);
   }
   ck.accept_stop_requests();
   LoadStages& stages = L.stages;
@@ -167,17 +159,9 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
       break;
     }
     if (ea >= tt.max_strain) break;
-    if (ck.due(sys)) {
-      ByteWriter w;
-      w(L);
-      ck.write(sys, out, w.take());
-    }
+    ck.sample(sys, out, L);
   }
-  if (ck.at_end()) {
-    ByteWriter w;
-    w(L);
-    ck.write(sys, out, w.take());
-  }
+  ck.finish(sys, out, L);
   if (progress) std::fprintf(stderr, "\n");
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
 

@@ -10,7 +10,6 @@
 #include "analysis/cracks.hpp"
 #include "analysis/invariants.hpp"
 #include "analysis/mesostructure.hpp"
-#include "core/archive.hpp"
 #include "core/error.hpp"
 #include "grainlab/version.hpp"
 #include "io/atomic_file.hpp"
@@ -231,14 +230,7 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   nlohmann::json s;
   if (ck.resuming()) {
     // The specimen, its genesis summary and the loop come from the checkpoint: no genesis again.
-    ck.restore_system(sys);
-    const std::string& d = ck.resume_point().driver;
-    ByteReader r(d.data(), d.size(), "the checkpoint's spring-network section");
-    try {
-      r(T);
-    } catch (const ArchiveError& e) {
-      throw InputError(Diagnostic{opt.restart_file.empty() ? opt.out_dir + "/checkpoints" : opt.restart_file, 0, 0, "", "", e.what()});
-    }
+    ck.restore(sys, T);
     s = nlohmann::json::parse(T.summary);
   } else {
     begin_spring_network(sc, opt, tx, sys, T, s);
@@ -263,14 +255,10 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   Real& strain_rate = T.strain_rate;
   bool& loading = T.loading;
   std::vector<int>& last_labels = T.last_labels;
-  auto save = [&]() {
-    T.summary = s.dump();
-    ByteWriter w;
-    w(T);
-    ck.write(sys, out, w.take());
-  };
   auto checkpoint = [&]() {
-    if (ck.due(sys)) save();
+    if (!ck.due(sys)) return;
+    T.summary = s.dump();
+    ck.write_loop(sys, out, T);
   };
   auto stress_row = [&]() {
     const Mat3 sig = sys.stress();
@@ -436,7 +424,10 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
         checkpoint();
       }
     }
-    if (ck.at_end()) save();
+    if (ck.at_end()) {
+      T.summary = s.dump();
+      ck.write_loop(sys, out, T);
+    }
     if (samples.size() < 2 || (sys.step - steps_start) % tx.sample_every != 0) samples.push_back(stress_row());
     s["steps"] = sys.step;
 
