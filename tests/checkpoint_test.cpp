@@ -34,12 +34,7 @@ using namespace grainlab;
 
 namespace {
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+std::string read(const fs::path& p) { return test::read_bytes(p); }
 
 template <class T>
 bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {

@@ -1,5 +1,8 @@
 #pragma once
 // Small builders shared by the tests.
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include "physics/system.hpp"
@@ -33,5 +36,12 @@ inline double slope(const std::vector<double>& t, const std::vector<double>& y) 
 
 inline std::string source_dir() { return GRAINLAB_SOURCE_DIR; }
 inline std::string binary() { return GRAINLAB_BINARY; }
+// A whole file, as bytes (empty when it cannot be read).
+inline std::string read_bytes(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
 
 }  // namespace grainlab::test

@@ -27,12 +27,7 @@ using namespace grainlab;
 
 namespace {
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+std::string read(const fs::path& p) { return test::read_bytes(p); }
 
 // Runs the grainlab binary; returns the exit status and fills out with stdout+stderr.
 int run_cli(const std::string& args, std::string& out) {

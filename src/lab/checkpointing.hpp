@@ -71,6 +71,19 @@ class RunCheckpoints {
     }
   }
 
+  // A new run's start: neighbour lists, the time step (safety x the critical estimate) and the
+  // initial forces; a resumed run's: the checkpoint's system and loop state.
+  template <class Loop>
+  void start(System& sys, Loop& loop, Real safety) const {
+    if (resuming()) {
+      restore(sys, loop);
+      return;
+    }
+    sys.build_neighbors();
+    sys.integration.dt = safety * sys.critical_time_step();
+    sys.start();
+  }
+
   // From now on (the test's loop), SIGINT and SIGTERM ask for a checkpoint and a stop instead of
   // ending the process (before: the specimen's genesis, which a signal simply ends).
   void accept_stop_requests();

@@ -218,13 +218,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   Setup st = make_walls(sys, spec.geom, meta["vessel"], ct.test_type, sc.file);
   const Real d_mean = 2.0 * mean_radius(sys);
   LoopState L;
-  if (ck.resuming()) {
-    ck.restore(sys, L);
-  } else {
-    sys.build_neighbors();
-    sys.integration.dt = sc.safety * sys.critical_time_step();
-    sys.start();
-  }
+  ck.start(sys, L, sc.safety);
   const int ax = st.axis;
   const Real kn_wall = LinearContact::stiffness(LinearContact::Params{st.emod, 1, 0, 0, 0}, 0.5 * d_mean, 0.0, dim).kn;
   const Real vlim = ct.v_limit > 0 ? ct.v_limit : 10.0 * st.h0 * ct.e_rate;

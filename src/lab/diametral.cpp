@@ -78,13 +78,7 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   }
   DiametralLoop L;
   L.stages = LoadStages{dc.load_code == 1 ? dc.stages : std::vector<Real>{}};
-  if (ck.resuming()) {
-    ck.restore(sys, L);
-  } else {
-    sys.build_neighbors();
-    sys.integration.dt = sc.safety * sys.critical_time_step();
-    sys.start();
-  }
+  ck.start(sys, L, sc.safety);
 
   RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state());
   out.history_header({"step", "time", "phase", "axial_strain", "axial_displacement", "axial_force", "tensile_stress", "ratio",
