@@ -221,7 +221,7 @@ TEST(Checkpoint, DamagedTruncatedAndForeignFilesAreRefusedWhole) {
   System target = s;
   for (int k = 0; k < 300; ++k) {
     std::string junk = c.system.substr(0, rng.below(c.system.size()));
-    if (k % 2) junk[rng.below(junk.size() + 1) % std::max<std::size_t>(1, junk.size())] ^= 0x5a;
+    if (k % 2 && !junk.empty()) junk[rng.below(junk.size())] ^= 0x5a;
     ByteReader r(junk.data(), junk.size(), "junk");
     EXPECT_THROW(target.load_state(r), ArchiveError);
   }

@@ -75,7 +75,7 @@ std::uint64_t checksum64(const char* data, std::size_t n) {
 namespace {
 
 // The file as pieces in order: header, then each section's length and bytes, then the trailer.
-// `scratch` holds the small pieces the views point into.
+// `head`, `lengths` and `trailer` hold the small pieces the views point into.
 std::vector<std::string_view> file_pieces(const Checkpoint& c, std::string& head, std::array<std::uint64_t, 3>& lengths,
                                           std::string& trailer) {
   ByteWriter w;
