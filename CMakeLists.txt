@@ -23,6 +23,7 @@ find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(PNG REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wno-unknown-pragmas)
 # sqrt without errno: the same results, and loops over square roots can be vectorised (grainlab
@@ -53,11 +54,11 @@ configure_file(src/core/version.hpp.in ${CMAKE_BINARY_DIR}/generated/grainlab/ve
 
 file(GLOB_RECURSE GRAINLAB_LIB_SOURCES CONFIGURE_DEPENDS
   src/core/*.cpp src/model/*.cpp src/neighbor/*.cpp src/physics/*.cpp
-  src/measure/*.cpp src/genesis/*.cpp src/io/*.cpp src/lab/*.cpp src/analysis/*.cpp)
+  src/measure/*.cpp src/genesis/*.cpp src/io/*.cpp src/lab/*.cpp src/analysis/*.cpp src/report/*.cpp)
 add_library(grainlab_lib STATIC ${GRAINLAB_LIB_SOURCES})
 target_include_directories(grainlab_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(grainlab_lib PUBLIC Eigen3::Eigen tomlplusplus::tomlplusplus fmt::fmt
-  nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+  nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX PNG::PNG)
 
 file(GLOB GRAINLAB_APP_SOURCES CONFIGURE_DEPENDS src/app/*.cpp)
 add_executable(grainlab ${GRAINLAB_APP_SOURCES})

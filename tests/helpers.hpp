@@ -1,5 +1,9 @@
 #pragma once
 // Small builders shared by the tests.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -42,6 +46,17 @@ inline std::string read_bytes(const std::filesystem::path& p) {
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+// Runs the grainlab binary with args; returns its exit status and fills out with stdout+stderr.
+inline int run_cli(const std::string& args, std::string& out) {
+  const std::filesystem::path log =
+      std::filesystem::temp_directory_path() / ("grainlab-cli-" + std::to_string(::getpid()) + ".log");
+  const std::string cmd = binary() + " " + args + " > " + log.string() + " 2>&1";
+  const int rc = std::system(cmd.c_str());
+  out = read_bytes(log);
+  std::filesystem::remove(log);
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
 }  // namespace grainlab::test

@@ -18,7 +18,8 @@
 #include <unistd.h>
 
 #include "helpers.hpp"
-#include "io/report.hpp"
+#include "report/plot.hpp"
+#include "report/report.hpp"
 #include "io/scenario.hpp"
 #include "io/specimen.hpp"
 
@@ -29,15 +30,7 @@ namespace {
 
 std::string read(const fs::path& p) { return test::read_bytes(p); }
 
-// Runs the grainlab binary; returns the exit status and fills out with stdout+stderr.
-int run_cli(const std::string& args, std::string& out) {
-  const fs::path log = fs::temp_directory_path() / fmt::format("grainlab-test-{}.log", ::getpid());
-  const std::string cmd = test::binary() + " " + args + " > " + log.string() + " 2>&1";
-  const int rc = std::system(cmd.c_str());
-  out = read(log);
-  fs::remove(log);
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
+using test::run_cli;
 
 fs::path fresh_dir(const std::string& name) {
   const fs::path d = fs::temp_directory_path() / fmt::format("grainlab-{}-{}", name, ::getpid());
@@ -299,6 +292,13 @@ TEST(Outputs, AnalyzeVoidsOfASavedSpecimen) {
   EXPECT_NEAR(j["packing_fraction"].get<double>(), 1.0 - j["A_v"].get<double>() / (m * s * m * s), 1e-9);
   const std::string csv = read(dir / "voids" / "voids.csv");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), m * m + 1);
+  // Its page: the labelled voids and the three PDFs, each also a figure file.
+  const std::string page = read(dir / "voids" / "report.html");
+  for (const char* id : {"void_labels", "void_size_pdf", "void_aspect_pdf", "void_orientation_pdf"}) {
+    EXPECT_NE(page.find(fmt::format("id=\"{}\"", id)), std::string::npos) << id;
+    EXPECT_TRUE(fs::exists(dir / "voids" / "figures" / (std::string(id) + ".svg"))) << id;
+  }
+  EXPECT_NE(page.find(fmt::format("{} voids (one colour each)", m * m)), std::string::npos);
   // The folder works too (its one specimen file), with an output folder of one's choice.
   ASSERT_EQ(run_cli(fmt::format("analyze voids {} --cell {} --out {}", dir.string(), s / 30, (dir / "v2").string()), out), 0) << out;
   EXPECT_TRUE(fs::exists(dir / "v2" / "voids.json"));

@@ -69,6 +69,15 @@ values = ["TXC", "TXE"]
   EXPECT_EQ(s["ran"].get<int>(), 1);
   EXPECT_TRUE(fs::exists(dir / "out" / "sweep_summary.json"));
   EXPECT_TRUE(fs::exists(dir / "out" / "sweep.csv"));
+  // The sweep page: peak and yield against pressure per mode, the TXE/TXC ratios, a link per case.
+  std::ifstream page(dir / "out" / "sweep_report.html");
+  const std::string html((std::istreambuf_iterator<char>(page)), {});
+  for (const char* id : {"sweep_peak_shear_stress", "sweep_yield_shear_stress", "sweep_txe_txc"}) {
+    EXPECT_NE(html.find(fmt::format("id=\"{}\"", id)), std::string::npos) << id;
+    EXPECT_TRUE(fs::exists(dir / "out" / "figures" / (std::string(id) + ".svg"))) << id;
+  }
+  for (const auto& c : s["cases"]) EXPECT_NE(html.find(c["folder"].get<std::string>() + "/report.html"), std::string::npos);
+  EXPECT_NE(html.find("mode TXC"), std::string::npos);
   // A bad value in any case fails the whole sweep before anything runs.
   std::ofstream(dir / "bad.toml") << "[sweep]\nscenario = \"base.toml\"\n[[sweep.parameter]]\nkey = \"triaxial.pressure\"\nvalues = [0.0, -1.0]\n";
   EXPECT_THROW(check_sweep((dir / "bad.toml").string()), InputError);

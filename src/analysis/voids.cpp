@@ -72,7 +72,7 @@ std::vector<std::uint8_t> rasterise_grains(const std::vector<Vec3>& centres, con
 
 VoidStats analyze_void_mask(const std::vector<std::uint8_t>& solid, const std::array<int, 3>& n, const Vec3& h,
                             const Vec3& origin, const std::array<bool, 3>& periodic, int dim, int connectivity,
-                            Real a_min) {
+                            Real a_min, bool keep_labels) {
   if (connectivity == 0) connectivity = dim == 2 ? 4 : 6;
   if ((dim == 2 && connectivity != 4 && connectivity != 8) || (dim == 3 && connectivity != 6 && connectivity != 26))
     throw InputError(Diagnostic{"", 0, 0, "voids.connectivity", std::to_string(connectivity),
@@ -92,6 +92,7 @@ VoidStats analyze_void_mask(const std::vector<std::uint8_t>& solid, const std::a
   std::vector<std::size_t> queue;
   std::size_t void_cells = 0;
   std::int32_t next = 0;
+  std::vector<std::int32_t> counted_as;  // per component: its index in out.voids, or kScreenedCell
   for (std::size_t seed = 0; seed < cells; ++seed) {
     if (solid[seed] || label[seed] != kNone) continue;
     const std::int32_t id = next++;
@@ -140,8 +141,10 @@ VoidStats analyze_void_mask(const std::vector<std::uint8_t>& solid, const std::a
     const Real size = m * cell_size;
     if (size < a_min) {
       ++out.screened;
+      counted_as.push_back(VoidStats::kScreenedCell);
       continue;
     }
+    counted_as.push_back(static_cast<std::int32_t>(out.voids.size()));
     VoidShape v;
     v.cells = m;
     v.size = size;
@@ -175,6 +178,10 @@ VoidStats analyze_void_mask(const std::vector<std::uint8_t>& solid, const std::a
     out.total += size;
   }
   out.mean = out.voids.empty() ? 0.0 : out.total / static_cast<Real>(out.voids.size());
+  if (keep_labels) {
+    for (std::int32_t& l : label) l = l == kNone ? VoidStats::kSolidCell : counted_as[l];
+    out.labels = std::move(label);
+  }
   out.void_fraction = cells ? static_cast<Real>(void_cells) / static_cast<Real>(cells) : 0.0;
   return out;
 }
@@ -199,7 +206,7 @@ VoidStats analyze_voids(const std::vector<Vec3>& centres, const std::vector<Real
   Vec3 hv = Vec3::Ones();
   for (int a = 0; a < dim; ++a) hv[a] = L[a] / n[a];
   const auto solid = rasterise_grains(centres, radii, box, dim, n);
-  return analyze_void_mask(solid, n, hv, box.lo, box.periodic, dim, opt.connectivity, opt.a_min);
+  return analyze_void_mask(solid, n, hv, box.lo, box.periodic, dim, opt.connectivity, opt.a_min, opt.keep_labels);
 }
 
 std::vector<Real> density_histogram(const std::vector<Real>& values, Real lo, Real hi, int bins) {

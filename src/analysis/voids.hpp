@@ -17,6 +17,7 @@ struct VoidOptions {
   Real cell = 0.0;       // grid spacing (m); <= 0: a tenth of the smallest grain radius
   int connectivity = 0;  // 2D: 4 (edges) or 8 (edges and corners); 3D: 6 (faces) or 26; 0: 4 / 6
   Real a_min = 0.0;      // voids smaller than this (m^2 in 2D, m^3 in 3D) are screened
+  bool keep_labels = false;  // fill VoidStats::labels (a picture of the labelled voids)
 };
 
 struct VoidShape {
@@ -38,6 +39,10 @@ struct VoidStats {
   std::array<int, 3> n{1, 1, 1}; // cells per axis
   Vec3 cell = Vec3::Zero();      // cell edge per axis (the box length over the count)
   int connectivity = 0;
+  // With keep_labels, per cell (the mask's order): the index of its void in `voids`,
+  // kSolidCell or kScreenedCell.
+  std::vector<std::int32_t> labels;
+  static constexpr std::int32_t kSolidCell = -1, kScreenedCell = -2;
   std::size_t count() const { return voids.size(); }  // N_v
 };
 
@@ -45,7 +50,7 @@ struct VoidStats {
 // = solid), cell edges h, lower corner `origin`.
 VoidStats analyze_void_mask(const std::vector<std::uint8_t>& solid, const std::array<int, 3>& n, const Vec3& h,
                             const Vec3& origin, const std::array<bool, 3>& periodic, int dim, int connectivity,
-                            Real a_min);
+                            Real a_min, bool keep_labels = false);
 
 // Rasterises disks (dim 2, in the x-y plane) or spheres on the box (a cell is solid when its
 // centre lies inside a grain; periodic axes wrap) and analyses the mask.

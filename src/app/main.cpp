@@ -9,7 +9,7 @@
 #include "app/bench.hpp"
 #include "core/error.hpp"
 #include "grainlab/version.hpp"
-#include "io/report.hpp"
+#include "report/report.hpp"
 #include "lab/voids_run.hpp"
 #include "io/scenario.hpp"
 #include "io/schema.hpp"
@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
   voids->add_option("--bins", vopt.bins, "Bins of the PDFs (20)");
   voids->add_option("--out", vopt.out_dir, "Output folder (default: <state's folder>/voids)");
 
-  auto* report = app.add_subcommand("report", "Regenerate report.html of a run folder");
+  auto* report = app.add_subcommand("report", "Regenerate report.html and figures/ of a run folder (sweep_report.html of a sweep folder)");
   report->add_option("dir", report_dir, "Run output folder")->required();
 
   std::string sweep_path, sweep_out;
@@ -195,15 +195,20 @@ int main(int argc, char** argv) {
     }
     if (*sweep) {
       const auto summary = run_sweep(sweep_path, {sweep_out, sweep_threads});
-      std::printf("grainlab: sweep %s: %d case(s) run, %d already finished; summary in %s\n",
+      std::printf("grainlab: sweep %s: %d case(s) run, %d already finished; summary and sweep_report.html in %s\n",
                   summary["sweep"].get<std::string>().c_str(), summary["ran"].get<int>(),
                   summary["skipped_finished"].get<int>(),
                   (sweep_out.empty() ? "runs/" + summary["sweep"].get<std::string>() : sweep_out).c_str());
       return 0;
     }
     if (*report) {
-      write_report(report_dir);
-      std::printf("%s/report.html\n", report_dir.c_str());
+      if (std::filesystem::exists(report_dir + "/sweep_summary.json") && !std::filesystem::exists(report_dir + "/summary.json")) {
+        write_sweep_report(report_dir);
+        std::printf("%s/sweep_report.html\n", report_dir.c_str());
+      } else {
+        write_report(report_dir);
+        std::printf("%s/report.html\n", report_dir.c_str());
+      }
       return 0;
     }
     if (*docs) {

@@ -26,7 +26,7 @@ namespace grainlab {
 
 class System;
 
-inline constexpr std::uint32_t kCheckpointFormat = 1;
+inline constexpr std::uint32_t kCheckpointFormat = 2;  // 2: cracks carry the grains they separate
 
 struct CheckpointHeader {
   std::string version;   // grainlab version that wrote it

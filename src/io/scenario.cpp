@@ -1019,6 +1019,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   s.history_every = rd.integer(out, "output.history_every");
   s.snapshot_every = rd.integer(out, "output.snapshot_every");
   s.snapshots = rd.boolean(out, "output.snapshots");
+  s.snapshot_bonds = rd.boolean(out, "output.snapshot_bonds");
   s.report = rd.boolean(out, "output.report");
   s.progress = rd.str(out, "output.progress");
   s.lammps_data = rd.boolean(out, "output.lammps_data");

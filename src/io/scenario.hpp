@@ -167,6 +167,7 @@ struct Scenario {
 
   std::int64_t history_every = 100, snapshot_every = 0;
   bool snapshots = true, report = true;
+  bool snapshot_bonds = true;  // output.snapshot_bonds: the bonds block of each snapshot
   std::string progress = "auto";
 
   std::vector<MeasureSpec> measures;

@@ -364,6 +364,9 @@ std::vector<KeyDef> make_schema() {
   add(B("output.snapshot_every", K::Int).def("0").range(closed(0, 1e12))
           .meaning("Steps between VTU snapshots; 0: the initial and final states only."));
   add(B("output.snapshots", K::Bool).def("true").meaning("Write VTU snapshots and the .pvd series."));
+  add(B("output.snapshot_bonds", K::Bool).def("true")
+          .meaning("Write the bonds block of each snapshot (a line per bond or interface, broken ones flagged; about 90 "
+                   "bytes per bond: 5 MB for an 8000-particle spring network). false keeps the snapshots small."));
   add(B("output.report", K::Bool).def("true").meaning("Write report.html at the end of the run."));
   add(B("output.lammps_data", K::Bool).def("false")
           .meaning("Write the specimen as specimen.data (LAMMPS data file, atom style bond) before the test."));

@@ -76,7 +76,7 @@ static void put3(std::vector<double>& out, const Vec3& v) {
 }
 
 std::vector<std::string> write_snapshot(const System& sys, const std::string& folder, std::int64_t index,
-                                        const std::vector<int>* crack_label) {
+                                        const std::vector<int>* crack_label, bool bonds_block) {
   const auto& P = sys.particles;
   const std::size_t n = P.size();
   std::vector<std::string> files;
@@ -164,22 +164,6 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
         gj.push_back(P.gid[wc.idx[e]]);
       }
     }
-    // Bonded interfaces of a rock material: kind 2 bonded, 3 broken (still in contact).
-    visit_interfaces(sys.interfaces, [&](const auto& set) {
-      using Law = typename std::decay_t<decltype(set)>::LawType;
-      for (std::size_t k = 0; k < set.size(); ++k) {
-        if (set.state[k].flags & kInterfaceDead) continue;
-        const std::uint32_t i = set.links.i[k], j = set.links.j[k];
-        put3(xyz, P.x[i]);
-        put3(xyz, P.x[j] + sys.interface_shift(k));
-        put3(force, Vec3(-set.f[k]));
-        fn.push_back(set.fn[k]);
-        kind.push_back(Law::bonded(set.state[k]) ? 2 : 3);
-        sliding.push_back(0);
-        gi.push_back(set.links.gi[k]);
-        gj.push_back(set.links.gj[k]);
-      }
-    });
     const std::size_t m = kind.size();
     std::vector<std::int64_t> conn(2 * m), offs(m);
     std::vector<std::uint8_t> types(m, 3);  // VTK_LINE
@@ -197,6 +181,74 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
     doc.cell_array("id1", "UInt32", 1, gi.data(), gi.size() * sizeof(std::uint32_t));
     doc.cell_array("id2", "UInt32", 1, gj.data(), gj.size() * sizeof(std::uint32_t));
     const std::string name = fmt::format("interactions_{:09d}.vtu", index);
+    write_file_atomic(folder + "/" + name, doc.str());
+    files.push_back(name);
+  }
+
+  // bonds: a rock material's interfaces (contact, parallel and soft bonds, flat joints) or the
+  // spring network's bonds, as lines between the centres; broken ones flagged.
+  if (bonds_block && (sys.bonds.size() || !std::holds_alternative<std::monostate>(sys.interfaces))) {
+    VtuDocument doc;
+    std::vector<double> xyz, force, fn, strain;
+    std::vector<std::uint8_t> law, broken, cls, plastic, stretched;
+    std::vector<std::uint32_t> gi, gj;
+    visit_interfaces(sys.interfaces, [&](const auto& set) {
+      using Law = typename std::decay_t<decltype(set)>::LawType;
+      std::uint8_t code = 0;
+      if constexpr (std::is_same_v<Law, ParallelBond>) code = 1;
+      if constexpr (std::is_same_v<Law, SoftBond>) code = 2;
+      if constexpr (std::is_same_v<Law, FlatJoint>) code = 3;
+      for (std::size_t k = 0; k < set.size(); ++k) {
+        if (set.state[k].flags & kInterfaceDead) continue;
+        const std::uint32_t i = set.links.i[k], j = set.links.j[k];
+        put3(xyz, P.x[i]);
+        put3(xyz, P.x[j] + sys.interface_shift(k));
+        put3(force, Vec3(-set.f[k]));
+        fn.push_back(set.fn[k]);
+        law.push_back(code);
+        broken.push_back(Law::bonded(set.state[k]) ? 0 : 1);  // 1: broken, the grains still in contact
+        gi.push_back(set.links.gi[k]);
+        gj.push_back(set.links.gj[k]);
+      }
+    });
+    const BondStore& B = sys.bonds;
+    for (std::size_t b = 0; b < B.size(); ++b) {
+      const Vec3 xi = P.x[B.i[b]], xj = P.x[B.j[b]] + sys.bond_shift(b);
+      put3(xyz, xi);
+      put3(xyz, xj);
+      const auto fl = B.state[b].flags;
+      broken.push_back(fl & kBondBroken ? 1 : 0);
+      plastic.push_back(fl & kBondPlastic ? 1 : 0);
+      stretched.push_back(fl & kBondStretched ? 1 : 0);
+      cls.push_back(B.cls[b]);
+      strain.push_back(B.state[b].r0 > 0 ? (xj - xi).norm() / B.state[b].r0 - 1.0 : 0.0);
+      gi.push_back(B.gi[b]);
+      gj.push_back(B.gj[b]);
+    }
+    const std::size_t m = broken.size();
+    std::vector<std::int64_t> conn(2 * m), offs(m);
+    std::vector<std::uint8_t> types(m, 3);  // VTK_LINE
+    for (std::size_t c = 0; c < m; ++c) {
+      conn[2 * c] = static_cast<std::int64_t>(2 * c);
+      conn[2 * c + 1] = static_cast<std::int64_t>(2 * c + 1);
+      offs[c] = static_cast<std::int64_t>(2 * c + 2);
+    }
+    doc.set_points(xyz);
+    doc.set_cells(conn, offs, types);
+    doc.cell_array("broken", "UInt8", 1, broken.data(), broken.size());
+    if (!law.empty()) {
+      doc.cell_array("law", "UInt8", 1, law.data(), law.size());
+      doc.cell_array("force", "Float64", 3, force.data(), force.size() * sizeof(double));
+      doc.cell_array("normal_force", "Float64", 1, fn.data(), fn.size() * sizeof(double));
+    } else {
+      doc.cell_array("bond_class", "UInt8", 1, cls.data(), cls.size());
+      doc.cell_array("plastic", "UInt8", 1, plastic.data(), plastic.size());
+      doc.cell_array("stretched", "UInt8", 1, stretched.data(), stretched.size());
+      doc.cell_array("strain", "Float64", 1, strain.data(), strain.size() * sizeof(double));
+    }
+    doc.cell_array("id1", "UInt32", 1, gi.data(), gi.size() * sizeof(std::uint32_t));
+    doc.cell_array("id2", "UInt32", 1, gj.data(), gj.size() * sizeof(std::uint32_t));
+    const std::string name = fmt::format("bonds_{:09d}.vtu", index);
     write_file_atomic(folder + "/" + name, doc.str());
     files.push_back(name);
   }
@@ -320,11 +372,12 @@ void PvdSeries::write() const {
   write_file_atomic(path_, xml);
 }
 
-void write_cracks_vtu(const std::string& path, int dim, const std::vector<CrackShape>& cracks) {
+void write_cracks_vtu(const std::string& path, int dim, const std::vector<CrackShape>& cracks, const System* sys) {
   VtuDocument doc;
   std::vector<double> xyz, time;
   std::vector<std::int64_t> conn, offs;
   std::vector<std::uint8_t> types, mode, law;
+  std::vector<std::uint32_t> gi, gj;
   const int sides = 12;
   for (const CrackShape& c : cracks) {
     const std::int64_t first = static_cast<std::int64_t>(xyz.size() / 3);
@@ -348,12 +401,28 @@ void write_cracks_vtu(const std::string& path, int dim, const std::vector<CrackS
     mode.push_back(c.mode);
     law.push_back(c.law);
     time.push_back(c.time);
+    gi.push_back(c.gi);
+    gj.push_back(c.gj);
   }
   doc.set_points(xyz);
   doc.set_cells(conn, offs, types);
   doc.cell_array("failure_mode", "UInt8", 1, mode.data(), mode.size());
   doc.cell_array("law", "UInt8", 1, law.data(), law.size());
   doc.cell_array("time", "Float64", 1, time.data(), time.size() * sizeof(double));
+  doc.cell_array("id1", "UInt32", 1, gi.data(), gi.size() * sizeof(std::uint32_t));
+  doc.cell_array("id2", "UInt32", 1, gj.data(), gj.size() * sizeof(std::uint32_t));
+  if (sys) {
+    const auto& index = sys->index_of_gid();
+    const auto& P = sys->particles;
+    std::vector<double> gap(cracks.size(), 0.0);
+    for (std::size_t c = 0; c < cracks.size(); ++c) {
+      if (cracks[c].gi >= index.size() || cracks[c].gj >= index.size()) continue;
+      const std::uint32_t i = index[cracks[c].gi], j = index[cracks[c].gj];
+      if (i >= P.size() || j >= P.size()) continue;
+      gap[c] = std::max(0.0, (P.x[j] - P.x[i]).norm() - P.radius[i] - P.radius[j]);
+    }
+    doc.cell_array("gap", "Float64", 1, gap.data(), gap.size() * sizeof(double));
+  }
   write_file_atomic(path, doc.str());
 }
 

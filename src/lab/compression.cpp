@@ -223,7 +223,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   const Real kn_wall = LinearContact::stiffness(LinearContact::Params{st.emod, 1, 0, 0, 0}, 0.5 * d_mean, 0.0, dim).kn;
   const Real vlim = ct.v_limit > 0 ? ct.v_limit : 10.0 * st.h0 * ct.e_rate;
 
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state());
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   out.history_header({"step", "time", "phase", "axial_strain", "radial_strain", "volumetric_strain", "axial_stress",
                       "radial_stress", "deviator_stress", "mean_stress", "ratio", "cracks_tensile", "cracks_shear",
                       "axial_strain_gauge", "radial_strain_gauge", "porosity_wall", "porosity_measured", "deviator_strain"});

@@ -80,7 +80,7 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   L.stages = LoadStages{dc.load_code == 1 ? dc.stages : std::vector<Real>{}};
   ck.start(sys, L, sc.safety);
 
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state());
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   out.history_header({"step", "time", "phase", "axial_strain", "axial_displacement", "axial_force", "tensile_stress", "ratio",
                       "cracks_tensile", "cracks_shear"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));

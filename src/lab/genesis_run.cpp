@@ -84,7 +84,7 @@ nlohmann::json run_material_genesis(const Scenario& sc, const RunOptions& opt, S
   GenesisSpec spec = *sc.genesis;
   spec.safety = sc.safety;
   const int dim = sc.dim;
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots);
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, nullptr, sc.snapshot_bonds);
   out.history_header({"step", "time", "phase", "pressure", "ratio", "size_x", "size_y", "size_z", "grain_scale"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
   auto sample = [&](const GenesisSample& g, const System& sys) {

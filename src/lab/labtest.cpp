@@ -388,7 +388,8 @@ void CrackLog::collect(System& sys, Real strain) {
       if constexpr (std::is_same_v<Law, ParallelBond>) law = 1;
       if constexpr (std::is_same_v<Law, SoftBond>) law = 2;
       if constexpr (std::is_same_v<Law, FlatJoint>) law = 3;
-      shapes_.push_back({xc, n, size, static_cast<std::uint8_t>(b.mode == kInterfaceBrokeTension ? 1 : 2), law, b.time});
+      shapes_.push_back({xc, n, size, static_cast<std::uint8_t>(b.mode == kInterfaceBrokeTension ? 1 : 2), law, b.time,
+                         set.links.gi[b.entry], set.links.gj[b.entry]});
       rows_ += fmt::format("{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{},{},{:.6g},{:.6g}\n", b.step, b.time, xc.x(), xc.y(),
                            xc.z(), x0.x(), x0.y(), x0.z(), Law::kName, b.mode == kInterfaceBrokeTension ? "tensile" : "shear", size,
                            strain);
@@ -447,7 +448,7 @@ json finish_lab_test(json s, LabSpecimen& spec, RunOutputs& out, const CrackLog&
   add_timing(s, loop_s, loop_steps, sys.particles.size(), t_begin);
   if (opt.write_outputs) {
     out.snapshot(sys, cracks.shapes());
-    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", sys.dim, cracks.shapes());
+    write_cracks_vtu(opt.out_dir + "/snapshots/cracks.vtu", sys.dim, cracks.shapes(), &sys);
     s["crack_file"] = "snapshots/cracks.vtu";
   }
   out.finish(s, sc);

@@ -7,7 +7,7 @@
 #include "core/archive.hpp"
 #include "core/error.hpp"
 #include "grainlab/version.hpp"
-#include "io/report.hpp"
+#include "report/report.hpp"
 
 #include <omp.h>
 #include <sys/resource.h>
@@ -33,8 +33,8 @@ void archive(Ar& ar, PvdSeries::Entry& e) {
   ar(e.time, e.part, e.file);
 }
 
-RunOutputs::RunOutputs(std::string dir, bool enabled, bool snapshots, const std::string* resume)
-    : dir_(std::move(dir)), enabled_(enabled), snapshots_on_(snapshots), pvd_(dir_ + "/snapshots/series.pvd") {
+RunOutputs::RunOutputs(std::string dir, bool enabled, bool snapshots, const std::string* resume, bool bonds)
+    : dir_(std::move(dir)), enabled_(enabled), snapshots_on_(snapshots), bonds_on_(bonds), pvd_(dir_ + "/snapshots/series.pvd") {
   resumed_ = resume != nullptr;
   std::uint64_t history_bytes = 0, breaks_bytes = 0;
   if (resume) {
@@ -84,16 +84,16 @@ void RunOutputs::breaks_rows(const std::string& rows) {
 
 void RunOutputs::snapshot(const System& sys, const std::vector<int>* crack_label) {
   if (!enabled_ || !snapshots_on_ || last_snapshot_step_ == sys.step) return;
-  pvd_.add(sys.time, write_snapshot(sys, dir_ + "/snapshots", sys.step, crack_label));
+  pvd_.add(sys.time, write_snapshot(sys, dir_ + "/snapshots", sys.step, crack_label, bonds_on_));
   ++snapshots_;
   last_snapshot_step_ = sys.step;
 }
 
 void RunOutputs::snapshot(const System& sys, const std::vector<CrackShape>& cracks) {
   if (!enabled_ || !snapshots_on_ || last_snapshot_step_ == sys.step) return;
-  std::vector<std::string> files = write_snapshot(sys, dir_ + "/snapshots", sys.step, nullptr);
+  std::vector<std::string> files = write_snapshot(sys, dir_ + "/snapshots", sys.step, nullptr, bonds_on_);
   const std::string name = fmt::format("cracks_{:09d}.vtu", sys.step);
-  write_cracks_vtu(dir_ + "/snapshots/" + name, sys.dim, cracks);
+  write_cracks_vtu(dir_ + "/snapshots/" + name, sys.dim, cracks, &sys);
   files.push_back(name);
   pvd_.add(sys.time, files);
   ++snapshots_;
@@ -123,7 +123,13 @@ void RunOutputs::finish(nlohmann::json& summary, const Scenario& sc) {
   breaks_.finish();
   write_file_atomic(dir_ + "/summary.json", summary.dump(2) + "\n");
   if (!sc.source_text.empty()) write_file_atomic(dir_ + "/scenario.toml", sc.source_text);
-  if (sc.report) write_report(dir_);
+  // The run's results are written: a report that cannot be drawn costs the page, not the run.
+  if (sc.report) try {
+      write_report(dir_);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "grainlab: warning: report.html not written (%s); the results are in %s (grainlab report %s retries)\n",
+                   e.what(), dir_.c_str(), dir_.c_str());
+    }
 }
 
 }  // namespace grainlab

@@ -36,7 +36,8 @@ class RunOutputs {
  public:
   // `resume`: the outputs state of a checkpoint (save_state), to continue the streams of the run
   // that wrote it (cut to their lengths then) instead of starting new ones; null for a new run.
-  RunOutputs(std::string dir, bool enabled, bool snapshots, const std::string* resume = nullptr);
+  // snapshots: sc.snapshots; bonds: sc.snapshot_bonds (the bonds block of each snapshot).
+  RunOutputs(std::string dir, bool enabled, bool snapshots, const std::string* resume = nullptr, bool bonds = true);
   bool enabled() const { return enabled_; }
   const std::string& dir() const { return dir_; }
 
@@ -58,7 +59,7 @@ class RunOutputs {
 
  private:
   std::string dir_;
-  bool enabled_, snapshots_on_;
+  bool enabled_, snapshots_on_, bonds_on_;
   StreamingFile history_, breaks_;
   PvdSeries pvd_;
   std::int64_t snapshots_ = 0, last_snapshot_step_ = -1;

@@ -12,7 +12,7 @@
 #include "genesis/generate.hpp"
 #include "grainlab/version.hpp"
 #include "io/atomic_file.hpp"
-#include "io/report.hpp"
+#include "report/report.hpp"
 #include "io/vtu.hpp"
 #include "lab/compression.hpp"
 #include "lab/diametral.hpp"
@@ -130,7 +130,7 @@ nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* f
   const std::vector<Region> regions = make_regions(sc);
 
   const bool out = opt.write_outputs;
-  RunOutputs outputs(opt.out_dir, out, sc.snapshots);
+  RunOutputs outputs(opt.out_dir, out, sc.snapshots, nullptr, sc.snapshot_bonds);
 
   // history.csv columns
   std::vector<std::string> cols = {"step", "time_s", "kinetic_energy_J", "rotational_energy_J", "strain_energy_J",

@@ -13,6 +13,7 @@
 #include "io/atomic_file.hpp"
 #include "io/scenario.hpp"
 #include "lab/runner.hpp"
+#include "report/report.hpp"
 
 namespace grainlab {
 
@@ -223,6 +224,7 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
     nlohmann::json j;
     j["parameters"] = group;
     j["tests"] = e.points;
+    for (const PeakPoint& q : pts) j["sigma3_sigma1_Pa"].push_back({q.sigma3, q.sigma1});
     j["mohr_coulomb"] = {{"cohesion_Pa", e.cohesion}, {"friction_angle_deg", e.friction_angle}, {"ucs_Pa", e.mc_ucs},
                          {"slope_k", e.mc_slope}, {"r2", e.mc_r2}, {"valid", e.mc_valid}};
     j["hoek_brown"] = {{"m_i", e.hb_mi}, {"sigma_ci_Pa", e.hb_sigma_ci}, {"r2", e.hb_r2}, {"valid", e.hb_valid}};
@@ -232,6 +234,7 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
   summary["skipped_finished"] = skipped;
   write_file_atomic(out + "/sweep_summary.json", summary.dump(2) + "\n");
   write_file_atomic(out + "/sweep.csv", csv);
+  write_sweep_report(out);
   return summary;
 }
 

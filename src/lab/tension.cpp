@@ -85,7 +85,7 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
   const Real region_porosity = mreg.porosity;
   const std::vector<Vec3> x_ref = members.positions(sys);
 
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state());
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   out.history_header({"step", "time", "phase", "axial_strain", "axial_strain_measured", "lateral_strain_measured", "axial_stress_measured",
                       "axial_stress_grips", "ratio", "cracks_tensile", "cracks_shear"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));

@@ -224,7 +224,7 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   const TriaxialScenario tx = sc.triaxial.value_or(TriaxialScenario{});
   const Real B = tx.bulk_modulus;
   RunCheckpoints ck(sc, opt, "spring_network");
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state());
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   System sys;
   TriaxialLoop T;
   nlohmann::json s;

@@ -10,6 +10,8 @@
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
 #include "io/specimen.hpp"
+#include "report/pictures.hpp"
+#include "report/report.hpp"
 
 namespace grainlab {
 
@@ -92,10 +94,12 @@ json run_void_analysis(const std::string& path, const VoidRunOptions& opt) {
   }
   VoidOptions vo = opt.voids;
   if (!(vo.cell > 0)) vo.cell = opt.cell_fraction * rmin;
+  vo.keep_labels = true;  // for the picture
   const VoidStats st = analyze_voids(centres, radii, window, dim, vo);
   // Resolution check: the same analysis on a grid twice as coarse.
   VoidOptions coarse = vo;
   coarse.cell = 2.0 * vo.cell;
+  coarse.keep_labels = false;
   const VoidStats sc = analyze_voids(centres, radii, window, dim, coarse);
 
   std::vector<Real> sizes, aspect, orient;
@@ -161,6 +165,11 @@ json run_void_analysis(const std::string& path, const VoidRunOptions& opt) {
   }
   write_file_atomic(out + "/voids.csv", csv);
   write_file_atomic(out + "/voids.json", s.dump(2) + "\n");
+  // The page: labelled voids and the distributions (figures/ beside it).
+  std::vector<Figure> figures;
+  const std::string html = render_voids_report(s, void_labels_svg(st, dim, "Labelled voids", "void_labels"), &figures);
+  write_figures(out, figures);
+  write_file_atomic(out + "/report.html", html);
   s["out_dir"] = out;
   return s;
 }
