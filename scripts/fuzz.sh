@@ -3,14 +3,14 @@
 # (default 60) from its seed corpus (fuzz/corpus/<target>, plus the examples). A crash, a hang
 # (over 10 s for one input), a leak or a sanitizer report fails the script and leaves the input
 # that caused it in build-fuzz/findings/<target>/; such an input becomes a regression test.
-# Usage: scripts/fuzz.sh [SECONDS] [TARGET...]   (targets: scenario checkpoint lammps_data)
+# Usage: scripts/fuzz.sh [SECONDS] [TARGET...]   (targets: scenario checkpoint lammps_data vtu)
 # GRAINLAB_FUZZ_SEED=N fixes libFuzzer's random seed (CI uses 1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-60}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(scenario checkpoint lammps_data)
+[ ${#targets[@]} -eq 0 ] && targets=(scenario checkpoint lammps_data vtu)
 ./scripts/install-deps.sh clang libclang-rt-14-dev
 cmake --preset fuzz >/dev/null
 cmake --build build-fuzz -j"$(nproc 2>/dev/null || echo 2)" --target $(printf 'fuzz_%s ' "${targets[@]}")

@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <cstring>
+#include <type_traits>
 
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
@@ -59,6 +61,10 @@ VtuGrid read_vtu(const std::string& path) {
   } catch (const RunError&) {
     throw InputError(Diagnostic{path, 0, 0, "", "", "cannot read this snapshot file"});
   }
+  return parse_vtu(text, path);
+}
+
+VtuGrid parse_vtu(const std::string& text, const std::string& path) {
   auto fail = [&](const std::string& why) { return InputError(Diagnostic{path, 0, 0, "", "", "not a grainlab VTU file: " + why}); };
   const std::string mark = "<AppendedData encoding=\"raw\">";
   const std::size_t am = text.find(mark);
@@ -115,11 +121,21 @@ VtuGrid read_vtu(const std::string& path) {
         case Section::PointData: g.point_data.push_back(std::move(a)); break;
         case Section::CellData: g.cell_data.push_back(std::move(a)); break;
         case Section::Points: g.points = std::move(a.values); break;
-        case Section::Cells:
-          if (name == "connectivity") g.connectivity.assign(a.values.begin(), a.values.end());
-          else if (name == "offsets") g.offsets.assign(a.values.begin(), a.values.end());
-          else if (name == "types") g.types.assign(a.values.begin(), a.values.end());
+        case Section::Cells: {
+          // Integers of any declared type, range-checked before conversion.
+          auto integers = [&](auto& out, double lo, double hi) {
+            out.clear();
+            out.reserve(a.values.size());
+            for (double v : a.values) {
+              if (!(v >= lo && v <= hi) || v != std::floor(v)) throw fail(fmt::format("'{}' holds {} (not a valid index)", name, v));
+              out.push_back(static_cast<typename std::decay_t<decltype(out)>::value_type>(v));
+            }
+          };
+          if (name == "connectivity") integers(g.connectivity, 0.0, 9.0e15);
+          else if (name == "offsets") integers(g.offsets, 0.0, 9.0e15);
+          else if (name == "types") integers(g.types, 0.0, 255.0);
           break;
+        }
         case Section::None: throw fail(fmt::format("DataArray '{}' outside a section", name));
       }
     }
@@ -147,6 +163,10 @@ std::vector<PvdDataSet> read_pvd(const std::string& path) {
   } catch (const RunError&) {
     throw InputError(Diagnostic{path, 0, 0, "", "", "cannot read this series file"});
   }
+  return parse_pvd(text, path);
+}
+
+std::vector<PvdDataSet> parse_pvd(const std::string& text, const std::string& path) {
   std::vector<PvdDataSet> out;
   for (std::size_t p = 0; (p = text.find("<DataSet", p)) != std::string::npos;) {
     const std::size_t e = text.find('>', p);

@@ -32,6 +32,8 @@ struct VtuGrid {
 
 // InputError naming the file when it is missing, not a VTU of this layout, or truncated.
 VtuGrid read_vtu(const std::string& path);
+// The same for the file's bytes (`name` goes into the messages).
+VtuGrid parse_vtu(const std::string& text, const std::string& name);
 
 struct PvdDataSet {
   double time = 0;
@@ -39,5 +41,6 @@ struct PvdDataSet {
   std::string file;  // relative to the .pvd's folder
 };
 std::vector<PvdDataSet> read_pvd(const std::string& path);
+std::vector<PvdDataSet> parse_pvd(const std::string& text, const std::string& name);
 
 }  // namespace grainlab

@@ -116,11 +116,15 @@ struct Canvas {
   }
 };
 
+// An id or label read from a file as a double: itself when it is a whole number in range, else
+// a value no particle or crack has.
+std::uint32_t as_id(double v) { return v >= 0 && v < 4294967295.0 ? static_cast<std::uint32_t>(v) : 0xffffffffu; }
+
 // Indices of the particles by global id.
 std::unordered_map<std::uint32_t, std::size_t> index_by_id(const SpecimenState& s) {
   std::unordered_map<std::uint32_t, std::size_t> m;
   if (const VtuArray* id = s.particles.point("id"))
-    for (std::size_t i = 0; i < id->values.size(); ++i) m[static_cast<std::uint32_t>(id->values[i])] = i;
+    for (std::size_t i = 0; i < id->values.size(); ++i) m[as_id(id->values[i])] = i;
   return m;
 }
 
@@ -130,7 +134,7 @@ double crack_gap(const SpecimenState& s, const std::unordered_map<std::uint32_t,
   if (const VtuArray* gap = s.cracks.cell("gap")) return gap->values[c];  // written with the snapshot
   const VtuArray *a = s.cracks.cell("id1"), *b = s.cracks.cell("id2"), *r = s.particles.point("radius");
   if (!a || !b || !r) return 0;
-  auto ia = idx.find(static_cast<std::uint32_t>(a->values[c])), ib = idx.find(static_cast<std::uint32_t>(b->values[c]));
+  auto ia = idx.find(as_id(a->values[c])), ib = idx.find(as_id(b->values[c]));
   if (ia == idx.end() || ib == idx.end()) return 0;
   const double* p = &s.particles.points[3 * ia->second];
   const double* q = &s.particles.points[3 * ib->second];
@@ -189,10 +193,10 @@ PictureCounts picture_counts(const SpecimenState& s) {
   const auto idx = index_by_id(s);
   for (std::size_t k = 0; k < c.cracks; ++k) c.max_gap = std::max(c.max_gap, crack_gap(s, idx, k));
   c.breaks = s.breaks.num_cells();
-  std::set<int> labels;
+  std::set<std::uint32_t> labels;
   if (const VtuArray* crack = s.breaks.cell("crack"))
     for (double l : crack->values)
-      if (l >= 0) labels.insert(static_cast<int>(l));
+      if (l >= 0) labels.insert(as_id(l));
   c.clusters = labels.size();
   return c;
 }
@@ -221,7 +225,7 @@ std::string specimen_svg(const SpecimenState& s, const Frame& f, const PictureOp
     if (a && b)
       for (std::size_t c = 0; c < a->values.size(); ++c)
         for (const VtuArray* ab : {a, b})
-          if (auto it = idx.find(static_cast<std::uint32_t>(ab->values[c])); it != idx.end()) value[it->second] += 1;
+          if (auto it = idx.find(as_id(ab->values[c])); it != idx.end()) value[it->second] += 1;
   } else if (opt.color != GrainColor::Plain) {
     if (const VtuArray* v = s.particles.point(opt.color == GrainColor::BrokenBonds ? "broken_bonds" : "stretched_bonds"))
       value = v->values;
@@ -330,7 +334,7 @@ std::string specimen_svg(const SpecimenState& s, const Frame& f, const PictureOp
       if (dim == 3 && std::abs(p[s.n] - yc) > 2 * rmean) continue;  // a slab two diameters thick
       const double l = crack ? crack->values[c] : -1;
       svg += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"{}\" fill=\"{}\"/>", cv.px(s.pu(p)), cv.py(s.pv(p)), l >= 0 ? 1.6 : 1.0,
-                         l >= 0 ? category_color(static_cast<std::size_t>(l)) : "#aaa");
+                         l >= 0 ? category_color(as_id(l)) : "#aaa");
       ++breaks_drawn;
     }
   }

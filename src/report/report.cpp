@@ -478,7 +478,7 @@ std::string specimen_pictures(const std::string& dir, const json& s, std::vector
     o.force_chains = !network;
     o.bonds = !network;  // the spring network's bonds are too many to draw: colours show their state
     o.cracks = false;
-    o.title = (cracks ? "Initial state (start of loading), " : "Initial state, ") + at0;
+    o.title = series.size() == 1 ? "State at " + at0 : (cracks ? "Initial state (start of loading), " : "Initial state, ") + at0;
     o.id = "specimen_initial";
     add(specimen_svg(first, frame, o, &note));
     if (series.size() > 1) {
