@@ -42,7 +42,7 @@ std::vector<SnapshotFiles> snapshot_series(const std::string& dir) {
   return out;
 }
 
-SpecimenState load_snapshot(const std::string& dir, const SnapshotFiles& f, int dim) {
+SpecimenState load_snapshot(const std::string& dir, const SnapshotFiles& f, int dim, bool bonds) {
   SpecimenState s;
   s.set_view(dim, 1);
   s.time = f.time;
@@ -51,7 +51,7 @@ SpecimenState load_snapshot(const std::string& dir, const SnapshotFiles& f, int 
   };
   load(f.particles, s.particles);
   load(f.interactions, s.interactions);
-  load(f.bonds, s.bonds);
+  if (bonds) load(f.bonds, s.bonds);
   load(f.walls, s.walls);
   load(f.breaks, s.breaks);
   load(f.cracks, s.cracks);

@@ -40,7 +40,8 @@ struct SpecimenState {
   double pu(const double* p) const { return dim == 2 ? p[0] : p[u]; }
   double pv(const double* p) const { return dim == 2 ? p[1] : p[v]; }
 };
-SpecimenState load_snapshot(const std::string& snapshots_dir, const SnapshotFiles& files, int dim);
+// bonds = false skips the bonds block (a spring network's, which its pictures do not draw).
+SpecimenState load_snapshot(const std::string& snapshots_dir, const SnapshotFiles& files, int dim, bool bonds = true);
 
 // What the grains' colour shows.
 enum class GrainColor {

@@ -454,8 +454,9 @@ std::string specimen_pictures(const std::string& dir, const json& s, std::vector
   const std::string model = s.value("model", std::string());
   std::string html;
   try {
-    SpecimenState first = load_snapshot(snaps, series.front(), dim);
-    SpecimenState last = series.size() > 1 ? load_snapshot(snaps, series.back(), dim) : first;
+    const bool network = !series.back().breaks.empty() || model == "spring_network";
+    SpecimenState first = load_snapshot(snaps, series.front(), dim, !network);
+    SpecimenState last = series.size() > 1 ? load_snapshot(snaps, series.back(), dim, !network) : first;
     // A Brazilian disk's axis is z: draw its face (the slab normal to z, the loading axis y up).
     if (model == "diametral_compression_test") {
       first.set_view(dim, 2);
@@ -463,7 +464,6 @@ std::string specimen_pictures(const std::string& dir, const json& s, std::vector
     }
     const Frame frame = picture_frame({&first, &last});
     const bool cracks = !last.cracks.points.empty() || !series.back().cracks.empty();
-    const bool network = !series.back().breaks.empty() || model == "spring_network";
     std::string note;
     auto add = [&](const std::string& svg) {
       // The id is the svg's id attribute.
