@@ -209,6 +209,53 @@ VoidStats analyze_voids(const std::vector<Vec3>& centres, const std::vector<Real
   return analyze_void_mask(solid, n, hv, box.lo, box.periodic, dim, opt.connectivity, opt.a_min, opt.keep_labels);
 }
 
+std::vector<std::uint8_t> rasterise_polygons(const std::vector<std::vector<Vec3>>& polygons, const Box& box,
+                                             const std::array<int, 3>& n) {
+  const Vec3 L = box.length();
+  const Real hx = L[0] / n[0], hy = L[1] / n[1];
+  std::vector<std::uint8_t> solid(static_cast<std::size_t>(n[0]) * n[1], 0);
+  for (const auto& poly : polygons) {
+    if (poly.size() < 3) continue;
+    Real x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+    for (const Vec3& p : poly) x0 = std::min(x0, p.x()), x1 = std::max(x1, p.x()), y0 = std::min(y0, p.y()), y1 = std::max(y1, p.y());
+    const int i0 = static_cast<int>(std::ceil((x0 - box.lo[0]) / hx - 0.5)), i1 = static_cast<int>(std::floor((x1 - box.lo[0]) / hx - 0.5));
+    const int j0 = static_cast<int>(std::ceil((y0 - box.lo[1]) / hy - 0.5)), j1 = static_cast<int>(std::floor((y1 - box.lo[1]) / hy - 0.5));
+    for (int j = j0; j <= j1; ++j) {
+      if (!box.periodic[1] && (j < 0 || j >= n[1])) continue;
+      const Real y = box.lo[1] + (j + 0.5) * hy;
+      // Crossings of the row with the polygon's edges, sorted: inside between pairs.
+      std::vector<Real> xs;
+      for (std::size_t k = 0; k < poly.size(); ++k) {
+        const Vec3 &a = poly[k], &b = poly[(k + 1) % poly.size()];
+        if ((a.y() > y) == (b.y() > y)) continue;
+        xs.push_back(a.x() + (y - a.y()) / (b.y() - a.y()) * (b.x() - a.x()));
+      }
+      std::sort(xs.begin(), xs.end());
+      const int jj = ((j % n[1]) + n[1]) % n[1];
+      for (std::size_t q = 0; q + 1 < xs.size(); q += 2)
+        for (int i = std::max(i0, static_cast<int>(std::ceil((xs[q] - box.lo[0]) / hx - 0.5)));
+             i <= std::min(i1, static_cast<int>(std::floor((xs[q + 1] - box.lo[0]) / hx - 0.5))); ++i) {
+          if (!box.periodic[0] && (i < 0 || i >= n[0])) continue;
+          const int ii = ((i % n[0]) + n[0]) % n[0];
+          solid[static_cast<std::size_t>(jj) * n[0] + ii] = 1;
+        }
+    }
+  }
+  return solid;
+}
+
+VoidStats analyze_polygon_voids(const std::vector<std::vector<Vec3>>& polygons, const Box& box, const VoidOptions& opt) {
+  if (!(opt.cell > 0)) throw InputError(Diagnostic{"", 0, 0, "voids.cell", std::to_string(opt.cell), "the grid spacing must be positive"});
+  const Vec3 L = box.length();
+  std::array<int, 3> n{1, 1, 1};
+  for (int a = 0; a < 2; ++a) n[a] = std::max(1, static_cast<int>(std::lround(L[a] / opt.cell)));
+  if (static_cast<double>(n[0]) * n[1] > 2.0e9)
+    throw InputError(Diagnostic{"", 0, 0, "voids.cell", std::to_string(opt.cell), "the grid would have more than 2e9 cells; choose a coarser spacing"});
+  const Vec3 hv(L[0] / n[0], L[1] / n[1], 1.0);
+  return analyze_void_mask(rasterise_polygons(polygons, box, n), n, hv, box.lo, box.periodic, 2, opt.connectivity, opt.a_min,
+                           opt.keep_labels);
+}
+
 std::vector<Real> density_histogram(const std::vector<Real>& values, Real lo, Real hi, int bins) {
   std::vector<Real> pdf(static_cast<std::size_t>(std::max(bins, 1)), 0.0);
   if (!(hi > lo) || values.empty()) return pdf;

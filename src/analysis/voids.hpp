@@ -61,6 +61,14 @@ VoidStats analyze_voids(const std::vector<Vec3>& centres, const std::vector<Real
 std::vector<std::uint8_t> rasterise_grains(const std::vector<Vec3>& centres, const std::vector<Real>& radii,
                                            const Box& box, int dim, const std::array<int, 3>& n);
 
+// The solid mask of 2D polygons (deformable grains: their boundary loops) on the box's grid: a
+// cell is solid when its centre lies inside a polygon (even-odd rule); periodic axes wrap, so a
+// polygon may extend past the box.
+std::vector<std::uint8_t> rasterise_polygons(const std::vector<std::vector<Vec3>>& polygons, const Box& box,
+                                             const std::array<int, 3>& n);
+// Voids of an assembly of 2D polygons (as analyze_voids for disks); opt.cell must be positive.
+VoidStats analyze_polygon_voids(const std::vector<std::vector<Vec3>>& polygons, const Box& box, const VoidOptions& opt);
+
 // Histogram as a probability density over [lo, hi] with `bins` equal bins (integrates to 1 over
 // the values inside the range).
 std::vector<Real> density_histogram(const std::vector<Real>& values, Real lo, Real hi, int bins);

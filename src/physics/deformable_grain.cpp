@@ -178,63 +178,12 @@ void DeformableGrain::set_boundary_stress(Real sxx, Real syy, Real sxy) {
   }
 }
 
-DeformableGrain::RelaxResult DeformableGrain::relax(Real tol, int max_iterations) {
+FireResult DeformableGrain::relax(Real tol, int max_iterations) {
   // The explicit stable step of the stiffest element: h / c with c the P-wave speed.
   Real hmin = std::numeric_limits<Real>::infinity();
   for (const TriangleRef& r : ref) hmin = std::min(hmin, std::sqrt(2.0 * r.area));
-  const Real c = std::sqrt((material.lambda + 2.0 * material.mu + plate_k) / density);
-  const Real dt_max = 0.5 * hmin / c;
-  Real dt = 0.25 * dt_max, alpha = 0.1;
-  int since_negative = 0;
-  RelaxResult res;
-  compute_forces();
-  for (auto& vi : v) vi.setZero();
-  const std::size_t n = x.size();
-  std::vector<Vec3> x_prev(n);
-  for (res.iterations = 0; res.iterations < max_iterations; ++res.iterations) {
-    Real fmax = 0.0;
-    for (const Vec3& fi : f) fmax = std::max(fmax, fi.norm());
-    res.max_force = fmax;
-    if (fmax < tol) {
-      res.converged = true;
-      break;
-    }
-    // FIRE: mix the velocity towards the force; restart when the power turns negative.
-    Real power = 0, vnorm2 = 0, fnorm2 = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      power += f[i].dot(v[i]);
-      vnorm2 += v[i].squaredNorm();
-      fnorm2 += f[i].squaredNorm();
-    }
-    if (power > 0) {
-      const Real s = fnorm2 > 0 ? std::sqrt(vnorm2 / fnorm2) : 0.0;
-      for (std::size_t i = 0; i < n; ++i) v[i] = (1 - alpha) * v[i] + alpha * s * f[i];
-      if (++since_negative > 5) {
-        dt = std::min(1.1 * dt, dt_max);
-        alpha *= 0.99;
-      }
-    } else {
-      for (auto& vi : v) vi.setZero();
-      dt *= 0.5;
-      alpha = 0.1;
-      since_negative = 0;
-    }
-    // Semi-implicit Euler; a step that inverts an element is undone with half the step.
-    x_prev = x;
-    for (std::size_t i = 0; i < n; ++i) {
-      v[i] += dt * f[i] / mass[i];
-      x[i] += dt * v[i];
-    }
-    if (!(min_J() > 0.0)) {
-      x = x_prev;
-      for (auto& vi : v) vi.setZero();
-      dt *= 0.5;
-      alpha = 0.1;
-      since_negative = 0;
-    }
-    compute_forces();
-  }
-  return res;
+  const Real dt_max = 0.5 * hmin / std::sqrt((material.lambda + 2.0 * material.mu + plate_k) / density);
+  return fire_relax(x, v, f, mass, dt_max, tol, max_iterations, [&] { compute_forces(); }, [&] { return min_J() > 0.0; });
 }
 
 }  // namespace grainlab

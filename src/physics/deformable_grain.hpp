@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/types.hpp"
+#include "physics/fire.hpp"
 #include "physics/neo_hookean.hpp"
 
 namespace grainlab {
@@ -52,14 +53,9 @@ struct DeformableGrain {
   Real plate_lo = 0, plate_hi = 0, plate_k = 0;
   Real plate_force_lo = 0, plate_force_hi = 0;
 
-  struct RelaxResult {
-    int iterations = 0;
-    Real max_force = 0;  // largest nodal force at the end (N per m)
-    bool converged = false;
-  };
-  // FIRE (Bitzek et al. 2006) to static equilibrium: until the largest nodal force is below tol
+  // FIRE (physics/fire.hpp) to static equilibrium: until the largest nodal force is below tol
   // or max_iterations. A step that would invert an element is undone and the step halved.
-  RelaxResult relax(Real tol, int max_iterations);
+  FireResult relax(Real tol, int max_iterations);
 };
 
 }  // namespace grainlab
