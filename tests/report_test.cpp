@@ -398,3 +398,27 @@ TEST(Pictures, LabelledVoidsGetOneColourEachAndTheGrainsStayGrey) {
   EXPECT_EQ(colours.size(), 37u);
   EXPECT_TRUE(colours.count((205 << 16) | (205 << 8) | 205));
 }
+
+TEST(Report, ASoftGrainCompactionMarksThePeakAndThePsiThreshold) {
+  // The history the compaction driver writes (docs/report.md): N_v / N_v^0 rises to 1.3 at
+  // psi 0.9 and falls to 0; psi_th = 0.96.
+  CsvTable h;
+  h.header = {"step", "delta_bar", "sigma_bar", "psi", "N_v", "N_v_ratio", "A_v_fraction", "a_v", "grain_stress_variance"};
+  for (int k = 0; k <= 20; ++k) {
+    const double psi = 0.8 + 0.01 * k, r = psi <= 0.9 ? 1.0 + 3.0 * (psi - 0.8) : std::max(0.0, 1.3 - 13.0 * (psi - 0.9));
+    h.rows.push_back({double(k), 0.01 * k, -0.02 * k * k, psi, 10 * r, r, 1 - psi, 1e-6, 1e-4 * k});
+  }
+  const nlohmann::json s = {{"model", "soft_grain_compaction"}, {"psi_th", 0.96}, {"void_peak_ratio", 1.3}};
+  std::vector<Figure> figs;
+  const std::string html = render_report(s, h, "", "", &figs);
+  EXPECT_NE(html.find("peak N_v/N_v^0 = 1.3"), std::string::npos);
+  EXPECT_NE(html.find("psi_th = 0.96"), std::string::npos);
+  EXPECT_NE(html.find("threshold packing fraction psi_th"), std::string::npos);
+  std::set<std::string> ids;
+  for (const Figure& f : figs) ids.insert(f.id);
+  for (const char* id : {"void_count", "compaction_stress", "compaction_psi", "void_area", "grain_stress_variance"}) EXPECT_TRUE(ids.count(id)) << id;
+  // The peak marker sits at psi = 0.9 on an axis 0.8 .. 1.0 (ticks 0.05): half way across.
+  using F = ChartFrame;
+  const std::string& vc = std::find_if(figs.begin(), figs.end(), [](const Figure& f) { return f.id == "void_count"; })->svg;
+  EXPECT_NE(vc.find(fmt::format("cx=\"{:.1f}\"", F::L + 0.5 * (F::W - F::L - F::R))), std::string::npos) << vc;
+}

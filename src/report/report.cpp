@@ -171,6 +171,9 @@ std::vector<std::pair<std::string, std::string>> headline_keys(const std::string
     return {{"tensile_strength_Pa", "direct tensile strength"}, {"axial_strain_at_peak", "axial strain at the peak"},
             {"tensile_young_modulus_Pa", "Young's modulus (tension)"}, {"tensile_poisson_ratio", "Poisson's ratio (tension)"},
             {"cracks_tensile", "tensile cracks"}, {"cracks_shear", "shear cracks"}};
+  if (model == "soft_grain_compaction")
+    return {{"psi_th", "threshold packing fraction psi_th"}, {"void_peak_ratio", "peak N_v / N_v^0"}, {"psi_final", "final packing fraction"},
+            {"realisations", "realisations"}};
   if (model == "spring_network")
     return {{"yield_shear_stress", "yield shear stress sqrt(J2)"}, {"yield_strain", "yield shear strain"},
             {"peak_shear_stress", "peak shear stress sqrt(J2)"}, {"peak_strain", "shear strain at the peak"},
@@ -306,6 +309,48 @@ void triaxial_charts(const json& s, const CsvTable& h, Charts& c) {
   c.add("lode_angle", svg_line_chart("Lode angle", "shear strain", e, {{"theta", col("lode_angle")}}, "rad", {}, "lode_angle"));
 }
 
+// Soft-grain compaction (seed 002): the history the compaction driver writes, one row per
+// analysed state: delta_bar, sigma_bar, psi, N_v, N_v_ratio, A_v_fraction (A_v / A_cell), a_v,
+// grain_stress_variance (and K_ratio when the permeability is computed); summary psi_th and
+// void_peak_ratio.
+void compaction_charts(const json& s, const CsvTable& h, Charts& c) {
+  auto col = [&](const std::string& name) { return h.values(name); };
+  const std::vector<double> psi = col("psi"), ratio = col("N_v_ratio"), delta = col("delta_bar"), sigma = col("sigma_bar");
+  std::vector<Marker> m;
+  std::size_t peak = 0;
+  for (std::size_t i = 0; i < ratio.size(); ++i)
+    if (std::isfinite(ratio[i]) && (!std::isfinite(ratio[peak]) || ratio[i] > ratio[peak])) peak = i;
+  if (!ratio.empty() && peak < psi.size()) m.push_back({psi[peak], ratio[peak], fmt::format("peak N_v/N_v^0 = {:.3g}", ratio[peak])});
+  const double psi_th = number(s, "psi_th", NAN);
+  // psi_th and the first state at or beyond it.
+  std::size_t th = psi.size();
+  for (std::size_t i = 0; i < psi.size(); ++i)
+    if (std::isfinite(psi_th) && psi[i] >= psi_th) {
+      th = i;
+      break;
+    }
+  if (th < psi.size() && th < ratio.size()) m.push_back({psi[th], ratio[th], fmt::format("psi_th = {:.4g}", psi_th)});
+  c.add("void_count", svg_line_chart("Voids against packing fraction (Figure 4)", "packing fraction psi", psi, {{"N_v / N_v^0", ratio}}, "N_v / N_v^0",
+                                     m, "void_count"));
+  std::vector<double> abs_sigma = sigma;
+  for (double& v : abs_sigma) v = std::abs(v);
+  std::vector<Marker> ms;
+  if (th < delta.size() && th < abs_sigma.size()) ms.push_back({delta[th], abs_sigma[th], "Delta_th"});
+  c.add("compaction_stress", svg_line_chart("Normalised stress (Figure 5b)", "normalised displacement Delta_bar", delta, {{"|sigma_bar|", abs_sigma}},
+                                            "|sigma_bar| = |<sigma_yy>| / E*", ms, "compaction_stress"));
+  std::vector<Marker> mp;
+  if (th < delta.size() && th < psi.size()) mp.push_back({delta[th], psi[th], "psi_th"});
+  c.add("compaction_psi", svg_line_chart("Packing fraction (Figure 5a)", "normalised displacement Delta_bar", delta, {{"psi", psi}}, "psi", mp,
+                                         "compaction_psi"));
+  c.add("void_area", svg_line_chart("Void area", "packing fraction psi", psi, {{"A_v / A_cell", col("A_v_fraction")}}, "void area fraction", {},
+                                    "void_area"));
+  if (h.column("K_ratio") >= 0)
+    c.add("permeability", svg_line_chart("Permeability (Figure 6d, Eq. 15)", "packing fraction psi", psi, {{"K / K_0", col("K_ratio")}}, "K / K_0",
+                                         {}, "permeability"));
+  c.add("grain_stress_variance", svg_line_chart("Variance of the grain stresses", "normalised displacement Delta_bar", delta,
+                                                {{"var(sigma_yy) / E*^2", col("grain_stress_variance")}}, "variance", {}, "grain_stress_variance"));
+}
+
 void granular_charts(const CsvTable& h, Charts& c) {
   auto col = [&](const std::string& name) { return h.values(name); };
   const std::string tname = h.column("time_s") >= 0 ? "time_s" : "time";
@@ -420,6 +465,7 @@ std::string render_report(const json& s, const CsvTable& h, const std::string& s
   } else {
     if (model == "compression_test" || model == "diametral_compression_test" || model == "direct_tension_test") lab_test_charts(s, h, c);
     else if (h.column("shear_strain") >= 0) triaxial_charts(s, h, c);
+    else if (model == "soft_grain_compaction" || h.column("N_v_ratio") >= 0) compaction_charts(s, h, c);
     else granular_charts(h, c);
     html += c.html + "</div>";
   }
