@@ -138,8 +138,11 @@ TEST_P(GrainSqueeze, SqueezedToHalfItsDiameterItNeitherInvertsNorTangles) {
   std::printf("nu %.3f squeezed to 50%%: min J %.3f, area ratio %.4f, plate force %.4g N/m (= %.3g E R)\n", nu, g.min_J(), J, force,
               force / (E * R));
   EXPECT_GT(g.min_J(), 0.05);
-  if (nu > 0.49) EXPECT_NEAR(J, 1.0, 0.05);  // nearly incompressible: the area is kept
-  else EXPECT_LT(J, 0.97);                    // compressible: it loses area
+  if (nu > 0.49) {
+    EXPECT_NEAR(J, 1.0, 0.05);  // nearly incompressible: the area is kept
+  } else {
+    EXPECT_LT(J, 0.97);  // compressible: it loses area
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Seed002, GrainSqueeze, ::testing::Values(0.495, 0.20));

@@ -95,8 +95,11 @@ TEST(GrainAssembly, ASquarePackingCompactsInUniaxialStrainWithOneShrinkingVoidPe
         std::printf("nu %.3f: psi %.4f after %d steps (height %.4f of the initial), sigma_yy %.3f E, sigma_xx %.3f E, A_v/A %.4f\n", nu, psi,
                     step, a.Ly / (2 * R), s[1] / E, s[0] / E, st.total / A);
     }
-    if (nu > 0.49) EXPECT_GE(psi, 0.97);
-    else EXPECT_GT(psi, 0.84);
+    if (nu > 0.49) {
+      EXPECT_GE(psi, 0.97);
+    } else {
+      EXPECT_GT(psi, 0.84);
+    }
   }
 }
 

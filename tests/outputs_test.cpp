@@ -254,7 +254,7 @@ TEST(Outputs, LabTestReportMarksThePeakOnTheTestsCurve) {
   const std::size_t c = html.find("<circle");
   ASSERT_NE(c, std::string::npos);
   EXPECT_EQ(html.find("<circle", c + 1), std::string::npos);  // one marker, at the peak
-  EXPECT_NE(html.find("F_max 5000: sigma_t 1.27e+06 Pa"), std::string::npos);
+  EXPECT_NE(html.find("F_max 5 kN: sigma_t 1.27 MPa"), std::string::npos);
   // Its position: x = 0.2 mm on an axis 0..0.25 mm (ticks 0.05 mm) spans (560 - 78 - 16) px from 78.
   const Axis ax = nice_axis({0.0, 0.22e-3, 0.2e-3});
   const double px = 78 + (0.2e-3 - ax.lo) / (ax.hi - ax.lo) * (560 - 78 - 16);

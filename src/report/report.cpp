@@ -251,10 +251,12 @@ std::string lab_test_charts(const json& s, const CsvTable& h, Charts& c) {
   } else if (model == "diametral_compression_test") {
     const std::vector<double> d = col("axial_displacement"), f = col("axial_force");
     const double peak = number(s, "peak_force_N", 0.0);
-    std::vector<Marker> m = at_value(d, f, peak, fmt::format("F_max {:.4g}: sigma_t {:.4g} Pa", peak, number(s, "bts_Pa", 0.0)));
+    const bool plane = static_cast<int>(number(s, "dimension", 3)) == 2;
+    std::vector<Marker> m = at_value(d, f, peak, fmt::format("F_max {}: sigma_t {}", with_unit(peak, plane ? "N/m" : "N"),
+                                                             with_unit(number(s, "bts_Pa", 0.0), "Pa")));
     if (number(s, "crack_initiation_force_N", 0.0) > 0) m = join(m, first_reaching(d, f, number(s, "crack_initiation_force_N", 0.0), "first cracks"));
     c.add("axial_force", svg_line_chart("Axial force (Figure 16)", "axial displacement (m)", d, {{"F_a", f}},
-                                        static_cast<int>(number(s, "dimension", 3)) == 2 ? "force per unit thickness (N/m)" : "force (N)", m, "axial_force"));
+                                        plane ? "force per unit thickness (N/m)" : "force (N)", m, "axial_force"));
   } else {
     const std::vector<double> sm = col("axial_stress_measured");
     const double peak = number(s, "tensile_strength_Pa", 0.0);
