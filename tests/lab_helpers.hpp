@@ -143,6 +143,18 @@ inline const std::string& block_specimen() {
   return path;
 }
 
+// A 2D unconfined compression test of small_specimen() into `out`, with snapshots and the
+// report (the report tests' run).
+inline nlohmann::json run_small_ucs_with_report(const std::string& out) {
+  const std::string text = fmt::format(
+      "[scenario]\nname = \"report_ucs\"\ndimension = 2\n[specimen]\nfile = \"{}\"\n[compression]\nct_eRate = 0.2\n"
+      "[integration]\nsafety = 0.2\n[output]\nhistory_every = 100\nreport = true\nsnapshots = true\n",
+      small_specimen());
+  RunOptions o;
+  o.out_dir = out;
+  return run_scenario(parse_scenario(text, "report_ucs.toml"), o);
+}
+
 inline std::vector<std::vector<std::string>> read_csv(const std::string& path) {
   std::ifstream in(path);
   std::vector<std::vector<std::string>> rows;

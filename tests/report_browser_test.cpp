@@ -35,13 +35,7 @@ TEST(ReportBrowser, HeadlessChromiumLoadsTheReportWithEveryChartDrawn) {
                     "apt-get install chromium); the browser check of report.html is skipped";
   const fs::path out = fs::temp_directory_path() / fmt::format("grainlab_browser_{}", ::getpid());
   fs::remove_all(out);
-  const std::string text = fmt::format(
-      "[scenario]\nname = \"browser_ucs\"\ndimension = 2\n[specimen]\nfile = \"{}\"\n[compression]\nct_eRate = 0.2\n"
-      "[integration]\nsafety = 0.2\n[output]\nhistory_every = 100\nreport = true\nsnapshots = true\n",
-      test::small_specimen());
-  RunOptions o;
-  o.out_dir = out.string();
-  run_scenario(parse_scenario(text, "browser_ucs.toml"), o);
+  test::run_small_ucs_with_report(out.string());
   const fs::path page = out / "report.html";
   ASSERT_TRUE(fs::exists(page));
   const fs::path profile = out / "chromium-profile", shot = out / "screenshot.png", dom = out / "dom.html", log = out / "chromium.log";

@@ -296,13 +296,7 @@ TEST(Report, SweepPageAveragesRealisationsAndLinksEveryCase) {
 TEST(Report, ACompressionTestReportShowsItsCurvesAndSpecimenPictures) {
   const std::string out = (fs::temp_directory_path() / fmt::format("grainlab_report_ucs_{}", ::getpid())).string();
   fs::remove_all(out);
-  const std::string text = fmt::format(
-      "[scenario]\nname = \"report_ucs\"\ndimension = 2\n[specimen]\nfile = \"{}\"\n[compression]\nct_eRate = 0.2\n"
-      "[integration]\nsafety = 0.2\n[output]\nhistory_every = 100\nreport = true\nsnapshots = true\n",
-      test::small_specimen());
-  RunOptions o;
-  o.out_dir = out;
-  const nlohmann::json s = run_scenario(parse_scenario(text, "report_ucs.toml"), o);
+  const nlohmann::json s = test::run_small_ucs_with_report(out);
   ASSERT_GT(s["cracks_tensile"].get<int>() + s["cracks_shear"].get<int>(), 0) << s.dump(1);
   const std::string html = slurp(fs::path(out) / "report.html");
   for (const char* id : {"deviator_stress", "strains", "cracks", "specimen_initial", "specimen_final"}) {

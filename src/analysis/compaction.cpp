@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "analysis/fit.hpp"
+
 namespace grainlab {
 
 std::vector<Real> pchip(const std::vector<Real>& x, const std::vector<Real>& y, const std::vector<Real>& xq) {
@@ -65,27 +67,6 @@ VoidPeak void_peak(const std::vector<Real>& psi, const std::vector<Real>& n_v) {
   return p;
 }
 
-namespace {
-
-// Least-squares line b = c0 + c1 a; false with fewer than two distinct a.
-bool line_fit(const std::vector<Real>& a, const std::vector<Real>& b, Real& c0, Real& c1) {
-  const Real n = static_cast<Real>(a.size());
-  if (a.size() < 2) return false;
-  Real sa = 0, sb = 0, saa = 0, sab = 0;
-  for (std::size_t k = 0; k < a.size(); ++k) {
-    sa += a[k];
-    sb += b[k];
-    saa += a[k] * a[k];
-    sab += a[k] * b[k];
-  }
-  const Real den = n * saa - sa * sa;
-  if (!(std::abs(den) > 1e-300)) return false;
-  c1 = (n * sab - sa * sb) / den;
-  c0 = (sb - c1 * sa) / n;
-  return true;
-}
-
-}  // namespace
 
 Eq13Fit fit_eq13(const std::vector<Real>& delta, const std::vector<Real>& psi, Real psi0) {
   Eq13Fit fit;
@@ -98,7 +79,7 @@ Eq13Fit fit_eq13(const std::vector<Real>& delta, const std::vector<Real>& psi, R
     }
   }
   Real c0, c1;
-  if (!line_fit(la, lb, c0, c1)) return fit;
+  if (!least_squares_line(la, lb, c0, c1)) return fit;
   Real alpha = std::exp(c0), n = c1;
   // Gauss-Newton on r_k = psi_k - psi0 (1 - alpha D^n) / (1 - D).
   auto model = [&](Real a, Real e, Real D) { return psi0 * (1.0 - a * std::pow(D, e)) / (1.0 - D); };
@@ -158,7 +139,7 @@ Eq14Fit fit_eq14(const std::vector<Real>& delta, const std::vector<Real>& sigma,
       (before ? b0 : b1).push_back(ls[k]);
     }
     Real c0, c1, e0, e1;
-    if (!line_fit(a0, b0, c0, c1) || !line_fit(a1, b1, e0, e1)) return f;
+    if (!least_squares_line(a0, b0, c0, c1) || !least_squares_line(a1, b1, e0, e1)) return f;
     f.S0 = std::exp(c0);
     f.beta0 = c1;
     f.S1 = std::exp(e0);

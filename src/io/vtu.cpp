@@ -69,6 +69,17 @@ std::string VtuDocument::str() const {
   return xml;
 }
 
+// m line cells over points 2c, 2c + 1 (VTK_LINE).
+static void set_line_cells(VtuDocument& doc, std::size_t m) {
+  std::vector<std::int64_t> conn(2 * m), offs(m);
+  for (std::size_t c = 0; c < m; ++c) {
+    conn[2 * c] = static_cast<std::int64_t>(2 * c);
+    conn[2 * c + 1] = static_cast<std::int64_t>(2 * c + 1);
+    offs[c] = static_cast<std::int64_t>(2 * c + 2);
+  }
+  doc.set_cells(conn, offs, std::vector<std::uint8_t>(m, 3));
+}
+
 static void put3(std::vector<double>& out, const Vec3& v) {
   out.push_back(v.x());
   out.push_back(v.y());
@@ -164,16 +175,8 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
         gj.push_back(P.gid[wc.idx[e]]);
       }
     }
-    const std::size_t m = kind.size();
-    std::vector<std::int64_t> conn(2 * m), offs(m);
-    std::vector<std::uint8_t> types(m, 3);  // VTK_LINE
-    for (std::size_t c = 0; c < m; ++c) {
-      conn[2 * c] = static_cast<std::int64_t>(2 * c);
-      conn[2 * c + 1] = static_cast<std::int64_t>(2 * c + 1);
-      offs[c] = static_cast<std::int64_t>(2 * c + 2);
-    }
     doc.set_points(xyz);
-    doc.set_cells(conn, offs, types);
+    set_line_cells(doc, kind.size());
     doc.cell_array("force", "Float64", 3, force.data(), force.size() * sizeof(double));
     doc.cell_array("normal_force", "Float64", 1, fn.data(), fn.size() * sizeof(double));
     doc.cell_array("kind", "UInt8", 1, kind.data(), kind.size());
@@ -225,16 +228,8 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
       gi.push_back(B.gi[b]);
       gj.push_back(B.gj[b]);
     }
-    const std::size_t m = broken.size();
-    std::vector<std::int64_t> conn(2 * m), offs(m);
-    std::vector<std::uint8_t> types(m, 3);  // VTK_LINE
-    for (std::size_t c = 0; c < m; ++c) {
-      conn[2 * c] = static_cast<std::int64_t>(2 * c);
-      conn[2 * c + 1] = static_cast<std::int64_t>(2 * c + 1);
-      offs[c] = static_cast<std::int64_t>(2 * c + 2);
-    }
     doc.set_points(xyz);
-    doc.set_cells(conn, offs, types);
+    set_line_cells(doc, broken.size());
     doc.cell_array("broken", "UInt8", 1, broken.data(), broken.size());
     if (!law.empty()) {
       doc.cell_array("law", "UInt8", 1, law.data(), law.size());

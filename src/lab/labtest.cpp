@@ -9,6 +9,7 @@
 #include <fstream>
 #include <unordered_map>
 
+#include "analysis/fit.hpp"
 #include "core/error.hpp"
 #include "io/specimen.hpp"
 #include "lab/genesis_run.hpp"
@@ -358,17 +359,8 @@ Real mean_radius(const System& sys) {
 }
 
 Real least_squares_slope(const std::vector<Real>& a, const std::vector<Real>& b) {
-  if (a.size() < 2) return 0.0;
-  const Real n = static_cast<Real>(a.size());
-  Real sa = 0, sb = 0, saa = 0, sab = 0;
-  for (std::size_t q = 0; q < a.size(); ++q) {
-    sa += a[q];
-    sb += b[q];
-    saa += a[q] * a[q];
-    sab += a[q] * b[q];
-  }
-  const Real den = n * saa - sa * sa;
-  return den != 0 ? (n * sab - sa * sb) / den : 0.0;
+  Real c0 = 0.0, c1 = 0.0;
+  return least_squares_line(a, b, c0, c1) ? c1 : 0.0;
 }
 
 void CrackLog::collect(System& sys, Real strain) {

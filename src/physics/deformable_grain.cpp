@@ -72,13 +72,7 @@ DeformableGrain DeformableGrain::disk(const Vec3& c, Real R, int rings, Real E, 
 
 Real DeformableGrain::compute_forces() {
   for (std::size_t i = 0; i < x.size(); ++i) f[i] = load[i];
-  Real energy = 0.0;
-  for (std::size_t e = 0; e < tri.size(); ++e) {
-    const auto& t = tri[e];
-    const TriangleResult r = neo_hookean_triangle(material, ref[e], x[t[0]], x[t[1]], x[t[2]]);
-    energy += r.energy;
-    for (int q = 0; q < 3; ++q) f[t[q]] += r.f[q];
-  }
+  Real energy = add_triangle_forces(material, tri, ref, x, f);
   plate_force_lo = plate_force_hi = 0.0;
   if (plates)
     for (std::uint32_t b : boundary) {
@@ -98,14 +92,7 @@ Real DeformableGrain::compute_forces() {
   return energy;
 }
 
-Real DeformableGrain::min_J() const {
-  Real m = std::numeric_limits<Real>::infinity();
-  for (std::size_t e = 0; e < tri.size(); ++e) {
-    const auto& t = tri[e];
-    m = std::min(m, 0.5 * orient(x[t[0]], x[t[1]], x[t[2]]) / ref[e].area);
-  }
-  return m;
-}
+Real DeformableGrain::min_J() const { return min_triangle_J(tri, ref, x); }
 
 Real DeformableGrain::area() const {
   Real a = 0.0;

@@ -19,7 +19,7 @@ struct DeformableGrain {
   Real density = 1000.0;                   // kg/m^3 (lumped into the nodes; statics do not depend on it)
   std::vector<Vec3> X, x, v, f, load;      // reference and current positions, velocities, forces, applied loads
   std::vector<Real> mass;                  // per node (kg per m of thickness)
-  std::vector<std::array<std::uint32_t, 3>> tri;  // counter-clockwise node triples
+  std::vector<Triangle> tri;  // counter-clockwise node triples
   std::vector<TriangleRef> ref;
   std::vector<std::uint32_t> boundary;     // the outer ring, counter-clockwise
 

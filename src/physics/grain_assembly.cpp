@@ -33,13 +33,7 @@ void GrainAssembly::add(const DeformableGrain& g) {
 Real GrainAssembly::compute_forces() {
   const std::size_t n = x.size();
   for (std::size_t i = 0; i < n; ++i) f[i].setZero();
-  Real energy = 0.0;
-  for (std::size_t e = 0; e < tri.size(); ++e) {
-    const auto& t = tri[e];
-    const TriangleResult r = neo_hookean_triangle(material, ref[e], x[t[0]], x[t[1]], x[t[2]]);
-    energy += r.energy;
-    for (int q = 0; q < 3; ++q) f[t[q]] += r.f[q];
-  }
+  Real energy = add_triangle_forces(material, tri, ref, x, f);
   // Boundary segments binned by their midpoints (wrapped into the cell) on a grid of cells at
   // least a segment plus the capture depth wide: a node meets every segment it can overlap in
   // its own and the 8 neighbouring cells.
@@ -129,15 +123,7 @@ Real GrainAssembly::compute_forces() {
   return energy;
 }
 
-Real GrainAssembly::min_J() const {
-  Real m = std::numeric_limits<Real>::infinity();
-  for (std::size_t e = 0; e < tri.size(); ++e) {
-    const auto& t = tri[e];
-    const Vec3 a = x[t[1]] - x[t[0]], b = x[t[2]] - x[t[0]];
-    m = std::min(m, 0.5 * (a.x() * b.y() - a.y() * b.x()) / ref[e].area);
-  }
-  return m;
-}
+Real GrainAssembly::min_J() const { return min_triangle_J(tri, ref, x); }
 
 FireResult GrainAssembly::relax(Real tol, int max_iterations) {
   Real hmin = std::numeric_limits<Real>::infinity();

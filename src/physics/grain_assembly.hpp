@@ -23,7 +23,7 @@ struct GrainAssembly {
 
   std::vector<Vec3> X, x, v, f;
   std::vector<Real> mass;
-  std::vector<std::array<std::uint32_t, 3>> tri;
+  std::vector<Triangle> tri;
   std::vector<TriangleRef> ref;
   struct Grain {
     std::uint32_t node0 = 0, nodes = 0;

@@ -9,7 +9,11 @@
 //   P = mu (F - F^-T) + lambda ln J F^-T,  lambda = 2 mu nu / (1 - 2 nu).
 // The ln J terms make the energy grow without bound as J -> 0: an element cannot be inverted by
 // a finite force. Small strains give linear elasticity with E and nu (plane strain).
+#include <array>
 #include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
 
 #include "core/types.hpp"
 
@@ -91,6 +95,33 @@ inline TriangleResult neo_hookean_triangle(const NeoHookean& m, const TriangleRe
   r.stress[1] = (P[1][0] * F[1][0] + P[1][1] * F[1][1]) / J;
   r.stress[2] = (P[0][0] * F[1][0] + P[0][1] * F[1][1]) / J;
   return r;
+}
+
+using Triangle = std::array<std::uint32_t, 3>;  // counter-clockwise node indices
+
+// Adds the forces of every triangle of a mesh into f; returns their energy (+inf if one is
+// inverted).
+inline Real add_triangle_forces(const NeoHookean& m, const std::vector<Triangle>& tri, const std::vector<TriangleRef>& ref,
+                                const std::vector<Vec3>& x, std::vector<Vec3>& f) {
+  Real energy = 0.0;
+  for (std::size_t e = 0; e < tri.size(); ++e) {
+    const Triangle& t = tri[e];
+    const TriangleResult r = neo_hookean_triangle(m, ref[e], x[t[0]], x[t[1]], x[t[2]]);
+    energy += r.energy;
+    for (int q = 0; q < 3; ++q) f[t[q]] += r.f[q];
+  }
+  return energy;
+}
+
+// The smallest J = current / reference area over the triangles.
+inline Real min_triangle_J(const std::vector<Triangle>& tri, const std::vector<TriangleRef>& ref, const std::vector<Vec3>& x) {
+  Real m = std::numeric_limits<Real>::infinity();
+  for (std::size_t e = 0; e < tri.size(); ++e) {
+    const Triangle& t = tri[e];
+    const Vec3 a = x[t[1]] - x[t[0]], b = x[t[2]] - x[t[0]];
+    m = std::min(m, 0.5 * (a.x() * b.y() - a.y() * b.x()) / ref[e].area);
+  }
+  return m;
 }
 
 }  // namespace grainlab

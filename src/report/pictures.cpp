@@ -144,16 +144,22 @@ double crack_gap(const SpecimenState& s, const std::unordered_map<std::uint32_t,
 
 const char* mode_color(double mode) { return mode == 1 ? "#d62728" : "#1f77b4"; }
 
+// The "x,y x,y ..." of points connectivity[b, e) of a grid, in picture pixels.
+std::string polygon_points(const VtuGrid& g, std::int64_t b, std::int64_t e, const SpecimenState& s, const Canvas& cv) {
+  std::string pts;
+  for (std::int64_t k = b; k < e; ++k) {
+    const double* p = &g.points[3 * g.connectivity[k]];
+    pts += fmt::format("{:.1f},{:.1f} ", cv.px(s.pu(p)), cv.py(s.pv(p)));
+  }
+  return pts;
+}
+
 std::string walls_svg(const SpecimenState& s, const Canvas& cv) {
   std::string out;
   const VtuGrid& w = s.walls;
   for (std::size_t c = 0; c < w.num_cells(); ++c) {
     const auto [b, e] = w.cell_range(c);
-    std::string pts;
-    for (std::int64_t k = b; k < e; ++k) {
-      const double* p = &w.points[3 * w.connectivity[k]];
-      pts += fmt::format("{:.1f},{:.1f} ", cv.px(s.pu(p)), cv.py(s.pv(p)));
-    }
+    const std::string pts = polygon_points(w, b, e, s, cv);
     out += fmt::format("<polygon points=\"{}\" fill=\"none\" stroke=\"#222\" stroke-width=\"{}\"/>", pts, s.dim == 2 ? 2.5 : 1.0);
   }
   return out;
@@ -312,11 +318,7 @@ std::string specimen_svg(const SpecimenState& s, const Frame& f, const PictureOp
         for (std::int64_t k = b; k < e; ++k) yc_c += C.points[3 * C.connectivity[k] + s.n];
         yc_c /= static_cast<double>(e - b);
         if (std::abs(yc_c - yc) > rmean) continue;
-        std::string pts;
-        for (std::int64_t k = b; k < e; ++k) {
-          const double* p = &C.points[3 * C.connectivity[k]];
-          pts += fmt::format("{:.1f},{:.1f} ", cv.px(s.pu(p)), cv.py(s.pv(p)));
-        }
+        const std::string pts = polygon_points(C, b, e, s, cv);
         svg += fmt::format("<polygon points=\"{}\" fill=\"{}\" fill-opacity=\"0.7\" stroke=\"{}\" stroke-width=\"{:.2f}\"/>", pts, color, color,
                            std::max(0.6, crack_gap(s, idx, c) * cv.scale));
         ++cracks_drawn;
@@ -376,11 +378,7 @@ std::string crack_projection_svg(const SpecimenState& s, const Frame& f, const s
   std::size_t t = 0, sh = 0;
   for (std::size_t c = 0; c < C.num_cells(); ++c) {
     const auto [b, e] = C.cell_range(c);
-    std::string pts;
-    for (std::int64_t k = b; k < e; ++k) {
-      const double* p = &C.points[3 * C.connectivity[k]];
-      pts += fmt::format("{:.1f},{:.1f} ", cv.px(s.pu(p)), cv.py(s.pv(p)));
-    }
+    const std::string pts = polygon_points(C, b, e, s, cv);
     const double m = mode ? mode->values[c] : 1;
     (m == 1 ? t : sh)++;
     svg += fmt::format("<polygon points=\"{}\" fill=\"{}\" fill-opacity=\"0.45\" stroke=\"none\"/>", pts, mode_color(m));
