@@ -103,26 +103,95 @@ TEST(GrainAssembly, ASquarePackingCompactsInUniaxialStrainWithOneShrinkingVoidPe
   }
 }
 
-TEST(GrainAssembly, AFrictionlessSquareLatticeShearsIntoStaggeredRows) {
-  // Three by three frictionless grains (nu = 0.2): the rows slide half a spacing across each
-  // other once the vertical contacts carry enough (seed 002's square packing needs its
-  // friction): the row of grains 0-2 ends offset from the others by R.
+TEST(GrainAssembly, AThreeByThreeSquareLatticeCompactsAlikeWithAndWithoutFriction) {
+  // Nine equal grains (nu = 0.2) in a periodic cell, compacted 16 steps of 1% (psi 0.785 to
+  // 0.85): every cell stays alike (the rows aligned, the grains' areas equal, one void per cell),
+  // frictionless and with the seed's mu = 0.2. (Before contacts at corners were pushed along the
+  // bisector, a vertex meeting a vertex got a sideways push of tan 7.5 degrees of its normal
+  // force and the frictionless lattice sheared into staggered rows at psi 0.835.)
   const double R = 5e-3, E = 0.45e6;
-  GrainAssembly a = square_lattice(3, R, 4, 0.2);
-  double psi_prev = a.packing_fraction();
-  bool staggered = false;
-  for (int step = 1; step <= 16 && !staggered; ++step) {
-    a.compress_to(a.Ly * 0.99);
-    ASSERT_TRUE(a.relax(1e-6 * E * R, 400000).converged);
-    EXPECT_GT(a.packing_fraction(), psi_prev);
-    psi_prev = a.packing_fraction();
-    double c0 = 0, c1 = 0;  // mean x of the first and second rows' centre nodes
-    for (int g = 0; g < 3; ++g) {
-      c0 += a.x[a.grains[g].node0].x() / 3;
-      c1 += a.x[a.grains[g + 3].node0].x() / 3;
+  for (double mu : {0.0, 0.2}) {
+    GrainAssembly a = square_lattice(3, R, 4, 0.2);
+    a.mu = mu;
+    Box box;
+    box.dim = 2;
+    box.lo = Vec3::Zero();
+    box.periodic = {true, true, false};
+    VoidOptions o;
+    o.cell = R / 40;
+    for (int step = 1; step <= 16; ++step) {
+      a.compress_to(a.Ly * 0.99);
+      const auto res = a.relax(1e-6 * E * R, 400000);
+      ASSERT_TRUE(res.converged) << "mu " << mu << " step " << step << " max force " << res.max_force;
+      double c0 = 0, c1 = 0;
+      for (int g = 0; g < 3; ++g) {
+        c0 += a.x[a.grains[g].node0].x() / 3;
+        c1 += a.x[a.grains[g + 3].node0].x() / 3;
+      }
+      EXPECT_LT(std::abs(std::remainder(c0 - c1, 2 * R)), 1e-3 * R) << "mu " << mu << " step " << step;
+      const auto polys = a.polygons();
+      std::vector<double> areas;
+      for (const auto& poly : polys) {
+        double ar = 0;
+        for (std::size_t k = 0; k < poly.size(); ++k)
+          ar += 0.5 * (poly[k].x() * poly[(k + 1) % poly.size()].y() - poly[(k + 1) % poly.size()].x() * poly[k].y());
+        areas.push_back(ar);
+      }
+      const auto [lo, hi] = std::minmax_element(areas.begin(), areas.end());
+      EXPECT_LT(*hi - *lo, 1e-5 * *hi) << "mu " << mu << " step " << step;  // FIRE stops at forces of 1e-6 E R
+      box.hi = Vec3(a.Lx, a.Ly, 1.0);
+      EXPECT_EQ(analyze_polygon_voids(polys, box, o).count(), 9u) << "mu " << mu << " step " << step;
+      if (mu > 0) EXPECT_EQ(a.sliding, 0u) << "step " << step;  // alike cells: nothing to slide
     }
-    const double shift = std::remainder(c0 - c1, 2 * R);
-    staggered = std::abs(std::abs(shift) - R) < 0.2 * R;
+    std::printf("3 x 3 lattice, mu %.1f: psi %.4f after 16 steps, sigma_yy %.4f E\n", mu, a.packing_fraction(), a.mean_stress()[1] / E);
   }
-  EXPECT_TRUE(staggered);
+}
+
+TEST(GrainAssembly, FrictionIsATangentialSpringCappedAtMuTimesTheNormalForce) {
+  // Grain A rests on grain B overlapping by 0.1 mm; the first contact sets the anchor. Moving A
+  // sideways by delta along B's flat top: a small delta is resisted in proportion (stick), a
+  // large one by mu times the normal force (sliding).
+  const double R = 5e-3, E = 0.45e6;
+  GrainAssembly base;
+  base.Lx = base.Ly = 100e-3;
+  base.add(DeformableGrain::disk(Vec3(40e-3, 50e-3, 0), R, 4, E, 0.34));
+  // B turned by half a facet (7.5 degrees of its 24-gon) so that its top is a flat facet: A's
+  // lowest node presses on it and the contact normal is vertical (a rigid turn leaves B unstressed).
+  DeformableGrain b = DeformableGrain::disk(Vec3(40e-3, 50e-3 - 2 * R + 0.1e-3, 0), R, 4, E, 0.34);
+  const Vec3 c = b.x[0];
+  const double turn = kPi / 24;
+  for (Vec3& q : b.x) {
+    const Vec3 r = q - c;
+    q = c + Vec3(std::cos(turn) * r.x() - std::sin(turn) * r.y(), std::sin(turn) * r.x() + std::cos(turn) * r.y(), 0.0);
+  }
+  base.add(b);
+  base.contact_k = 100 * E;
+  base.capture = 0.5 * R / 4;
+  base.mu = 0.2;
+  base.compute_forces();
+  ASSERT_GT(base.contacts, 0u);
+  auto force_on_a = [](const GrainAssembly& g) {
+    Vec3 F = Vec3::Zero();
+    for (std::size_t i = 0; i < g.nodes(); ++i)
+      if (g.grain_of[i] == 0) F += g.f[i];
+    return F;
+  };
+  const Vec3 F0 = force_on_a(base);
+  EXPECT_GT(F0.y(), 0.0);                      // pushed up, off B
+  EXPECT_NEAR(F0.x(), 0.0, 1e-9 * F0.y());     // no tangential force before any slip
+  auto shifted = [&](double delta) {
+    GrainAssembly g = base;
+    for (std::size_t i = 0; i < g.nodes(); ++i)
+      if (g.grain_of[i] == 0) g.x[i].x() += delta;
+    g.compute_forces();
+    return g;
+  };
+  const GrainAssembly s1 = shifted(1e-8), s2 = shifted(2e-8), big = shifted(2e-4);
+  const Vec3 F1 = force_on_a(s1), F2 = force_on_a(s2), Fb = force_on_a(big);
+  EXPECT_LT(F1.x(), 0.0);  // opposes the motion
+  EXPECT_EQ(s1.sliding, 0u);
+  EXPECT_NEAR(F2.x() / F1.x(), 2.0, 1e-3);  // a spring
+  EXPECT_EQ(big.sliding, big.contacts);
+  EXPECT_LT(Fb.x(), 0.0);
+  EXPECT_NEAR(-Fb.x() / Fb.y(), 0.2, 1e-9);  // the Coulomb cap
 }

@@ -19,6 +19,7 @@ void GrainAssembly::add(const DeformableGrain& g) {
     x.push_back(g.x[i]);
     v.push_back(Vec3::Zero());
     f.push_back(Vec3::Zero());
+    load.push_back(Vec3::Zero());
     mass.push_back(g.mass[i]);
     grain_of.push_back(static_cast<std::uint32_t>(grains.size()));
   }
@@ -32,20 +33,21 @@ void GrainAssembly::add(const DeformableGrain& g) {
 
 Real GrainAssembly::compute_forces() {
   const std::size_t n = x.size();
-  for (std::size_t i = 0; i < n; ++i) f[i].setZero();
+  for (std::size_t i = 0; i < n; ++i) f[i] = load[i];
   Real energy = add_triangle_forces(material, tri, ref, x, f);
   // Boundary segments binned by their midpoints (wrapped into the cell) on a grid of cells at
   // least a segment plus the capture depth wide: a node meets every segment it can overlap in
   // its own and the 8 neighbouring cells.
   struct Segment {
-    std::uint32_t a, b, grain;
+    std::uint32_t a, b, grain, prev, next;  // prev / next: the neighbouring segments of the loop
   };
   std::vector<Segment> segs;
   Real longest = 0;
   for (std::uint32_t g = 0; g < grains.size(); ++g) {
     const auto& B = grains[g].boundary;
-    for (std::size_t k = 0; k < B.size(); ++k) {
-      segs.push_back({B[k], B[(k + 1) % B.size()], g});
+    const auto base = static_cast<std::uint32_t>(segs.size()), m = static_cast<std::uint32_t>(B.size());
+    for (std::uint32_t k = 0; k < m; ++k) {
+      segs.push_back({B[k], B[(k + 1) % m], g, base + (k + m - 1) % m, base + (k + 1) % m});
       longest = std::max(longest, (x[B[(k + 1) % B.size()]] - x[B[k]]).norm());
     }
   }
@@ -68,7 +70,10 @@ Real GrainAssembly::compute_forces() {
     return d;
   };
   contacts = 0;
+  sliding = 0;
   max_overlap = 0;
+  std::unordered_map<std::uint64_t, Anchor> next_anchors;
+  const Real kt = friction_k > 0 ? friction_k : contact_k;
   std::vector<int> cells;
   std::vector<Real> best_d;
   std::vector<std::uint32_t> best_s;
@@ -108,18 +113,67 @@ Real GrainAssembly::compute_forces() {
         const Segment& sg = segs[best_s[h]];
         const Vec3 e = x[sg.b] - x[sg.a];
         const Real len = e.norm();
-        const Vec3 nrm(e.y() / len, -e.x() / len, 0.0);
+        Vec3 nrm(e.y() / len, -e.x() / len, 0.0);
         const Vec3 ap = min_image(x[p] - x[sg.a]);
-        const Real t = ap.dot(e) / (len * len), d = best_d[h];
-        const Vec3 fp = contact_k * (-d) * nrm;
+        Real t = ap.dot(e) / (len * len), d = best_d[h];
+        // At a corner (the node also overlaps the neighbouring segment that shares the nearer
+        // end) the push is along the bisector of the two normals, from the corner node, which
+        // takes the whole reaction: a vertex meeting a vertex is pushed straight apart.
+        std::uint32_t corner = 0xffffffffu;
+        {
+          const Segment& nb = segs[t < 0.5 ? sg.prev : sg.next];
+          const std::uint32_t v = t < 0.5 ? sg.a : sg.b;
+          const Vec3 e2 = x[nb.b] - x[nb.a];
+          const Real len2 = e2.squaredNorm();
+          const Vec3 ap2 = min_image(x[p] - x[nb.a]);
+          const Real t2 = len2 > 0 ? ap2.dot(e2) / len2 : -1.0;
+          const Real d2 = len2 > 0 ? (ap2.x() * e2.y() - ap2.y() * e2.x()) / std::sqrt(len2) : 0.0;
+          if (t2 >= 0 && t2 <= 1 && d2 < 0 && d2 > -capture) {
+            Vec3 nc = nrm + Vec3(e2.y(), -e2.x(), 0.0) / std::sqrt(len2);
+            nc.normalize();
+            const Real dc = min_image(x[p] - x[v]).dot(nc);
+            if (dc < 0) {
+              nrm = nc;
+              d = dc;
+              corner = v;
+              t = v == sg.a ? 0.0 : 1.0;
+            }
+          }
+        }
+        Vec3 fp = contact_k * (-d) * nrm;
+        if (mu > 0) {
+          // The tangential spring from the anchor's material point, capped at mu |f_n|.
+          const std::uint64_t key = (static_cast<std::uint64_t>(p) << 32) | h;
+          const auto it = anchors.find(key);
+          Anchor an = it != anchors.end() ? it->second : Anchor{sg.a, sg.b, t};
+          const Vec3 tau(-nrm.y(), nrm.x(), 0.0);
+          const Vec3 at = x[an.a] + an.t * (x[an.b] - x[an.a]);
+          const Real gt = min_image(x[p] - at).dot(tau);
+          Real ft = -kt * gt;
+          const Real cap = mu * contact_k * (-d);
+          if (std::abs(ft) > cap) {
+            ft = ft > 0 ? cap : -cap;
+            ++sliding;
+            // Slip: the anchor moves to where the spring carries exactly the cap.
+            // p projects at t on the current segment; the anchor sits cap / kt behind it along tau.
+            an = Anchor{sg.a, sg.b, std::clamp(t - std::copysign(cap / kt, gt) / len, 0.0, 1.0)};
+          }
+          next_anchors[key] = an;
+          fp += ft * tau;
+        }
         f[p] += fp;
-        f[sg.a] -= (1.0 - t) * fp;
-        f[sg.b] -= t * fp;
+        if (corner != 0xffffffffu) {
+          f[corner] -= fp;
+        } else {
+          f[sg.a] -= (1.0 - t) * fp;
+          f[sg.b] -= t * fp;
+        }
         energy += 0.5 * contact_k * d * d;
         ++contacts;
         max_overlap = std::max(max_overlap, -d);
       }
     }
+  if (mu > 0) anchors = std::move(next_anchors);
   return energy;
 }
 

@@ -1,12 +1,14 @@
 #pragma once
 // Many deformable grains (physics/deformable_grain.hpp) in a periodic rectangular cell: the
-// soft-granular assemblies of seed 002. Grains touch through frictionless node-to-segment
-// penalty contact (every boundary node of a grain against the boundary segments of the others,
-// both ways, minimum image); the cell is compacted in uniaxial strain (eps_xx = 0) by an affine
-// shortening of its height, each increment relaxed to static equilibrium by FIRE.
+// soft-granular assemblies of seed 002. Grains touch through node-to-segment penalty contact
+// (every boundary node of a grain against the boundary segments of the others and of its own
+// periodic images, both ways, minimum image; at a corner along the bisector) with Coulomb
+// friction; the cell is compacted in uniaxial strain (eps_xx = 0) by an affine shortening of
+// its height, each increment relaxed to static equilibrium by FIRE.
 // docs/models/deformable_grain.md.
 #include <array>
 #include <cstdint>
+#include <unordered_map>
 #include <vector>
 
 #include "core/types.hpp"
@@ -20,8 +22,13 @@ struct GrainAssembly {
   Real Lx = 1.0, Ly = 1.0;     // the periodic cell [0, Lx) x [0, Ly)
   Real contact_k = 0.0;        // penalty stiffness (Pa: N per m of thickness per m of overlap)
   Real capture = 0.0;          // deepest overlap a node is pushed back from (m); deeper ones are missed
+  // Coulomb friction at the contacts: a tangential spring of stiffness friction_k (Pa; 0: the
+  // normal penalty's) from the material point of the segment where the node first touched (or
+  // last slipped), capped at mu times the normal force; the anchor slides when the cap is reached.
+  Real mu = 0.0, friction_k = 0.0;
 
   std::vector<Vec3> X, x, v, f;
+  std::vector<Vec3> load;  // external nodal forces (N per m), zero unless set
   std::vector<Real> mass;
   std::vector<Triangle> tri;
   std::vector<TriangleRef> ref;
@@ -55,8 +62,16 @@ struct GrainAssembly {
   std::vector<std::vector<Vec3>> polygons() const;
 
   // Contacts found in the last compute_forces (node-segment pairs with overlap).
-  std::size_t contacts = 0;
+  std::size_t contacts = 0, sliding = 0;  // sliding: at the Coulomb limit
   Real max_overlap = 0;  // deepest overlap of the last compute_forces (m)
+
+  // The friction anchors: per contact (node, other grain), the segment and its parameter where
+  // the tangential spring is attached. Contacts that open are forgotten.
+  struct Anchor {
+    std::uint32_t a = 0, b = 0;  // the segment's nodes
+    Real t = 0.0;
+  };
+  std::unordered_map<std::uint64_t, Anchor> anchors;
 };
 
 }  // namespace grainlab
