@@ -52,17 +52,18 @@ std::size_t type_size(const std::string& t) {
   return 0;
 }
 
+// The file's bytes, or InputError naming it.
+std::string read_or_refuse(const std::string& path, const char* what) {
+  try {
+    return read_file(path);
+  } catch (const RunError&) {
+    throw InputError(Diagnostic{path, 0, 0, "", "", std::string("cannot read this ") + what});
+  }
+}
+
 }  // namespace
 
-VtuGrid read_vtu(const std::string& path) {
-  std::string text;
-  try {
-    text = read_file(path);
-  } catch (const RunError&) {
-    throw InputError(Diagnostic{path, 0, 0, "", "", "cannot read this snapshot file"});
-  }
-  return parse_vtu(text, path);
-}
+VtuGrid read_vtu(const std::string& path) { return parse_vtu(read_or_refuse(path, "snapshot file"), path); }
 
 VtuGrid parse_vtu(const std::string& text, const std::string& path) {
   auto fail = [&](const std::string& why) { return InputError(Diagnostic{path, 0, 0, "", "", "not a grainlab VTU file: " + why}); };
@@ -156,15 +157,7 @@ VtuGrid parse_vtu(const std::string& text, const std::string& path) {
   return g;
 }
 
-std::vector<PvdDataSet> read_pvd(const std::string& path) {
-  std::string text;
-  try {
-    text = read_file(path);
-  } catch (const RunError&) {
-    throw InputError(Diagnostic{path, 0, 0, "", "", "cannot read this series file"});
-  }
-  return parse_pvd(text, path);
-}
+std::vector<PvdDataSet> read_pvd(const std::string& path) { return parse_pvd(read_or_refuse(path, "series file"), path); }
 
 std::vector<PvdDataSet> parse_pvd(const std::string& text, const std::string& path) {
   std::vector<PvdDataSet> out;

@@ -75,8 +75,13 @@ Real GrainAssembly::compute_forces() {
   std::unordered_map<std::uint64_t, Anchor> next_anchors;
   const Real kt = friction_k > 0 ? friction_k : contact_k;
   std::vector<int> cells;
-  std::vector<Real> best_d;
-  std::vector<std::uint32_t> best_s;
+  // Per node, the grains it overlaps: the nearest overlapped segment of each (a few entries, not
+  // one per grain of the assembly).
+  struct Candidate {
+    std::uint32_t grain, seg;
+    Real d;
+  };
+  std::vector<Candidate> best;
   for (std::uint32_t g = 0; g < grains.size(); ++g)
     for (std::uint32_t p : grains[g].boundary) {
       int cx, cy;
@@ -88,8 +93,7 @@ Real GrainAssembly::compute_forces() {
           if (std::find(cells.begin(), cells.end(), c) == cells.end()) cells.push_back(c);
         }
       // Per other grain (or its own periodic image), the segment the node overlaps least deeply.
-      best_d.assign(grains.size(), -std::numeric_limits<Real>::infinity());
-      best_s.assign(grains.size(), 0);
+      best.clear();
       for (int c : cells)
         for (std::uint32_t s : bins[static_cast<std::size_t>(c)]) {
           const Segment& sg = segs[s];
@@ -103,19 +107,19 @@ Real GrainAssembly::compute_forces() {
           if (t < 0 || t > 1) continue;
           const Real d = (ap.x() * e.y() - ap.y() * e.x()) / std::sqrt(len2);  // outward normal (e.y, -e.x)
           if (d >= 0 || d < -capture) continue;
-          if (d > best_d[sg.grain]) {
-            best_d[sg.grain] = d;
-            best_s[sg.grain] = s;
-          }
+          auto it = std::find_if(best.begin(), best.end(), [&](const Candidate& c) { return c.grain == sg.grain; });
+          if (it == best.end()) best.push_back({sg.grain, s, d});
+          else if (d > it->d) *it = {sg.grain, s, d};
         }
-      for (std::uint32_t h = 0; h < grains.size(); ++h) {
-        if (!std::isfinite(best_d[h])) continue;
-        const Segment& sg = segs[best_s[h]];
+      std::sort(best.begin(), best.end(), [](const Candidate& a, const Candidate& b) { return a.grain < b.grain; });
+      for (const Candidate& cand : best) {
+        const std::uint32_t h = cand.grain;
+        const Segment& sg = segs[cand.seg];
         const Vec3 e = x[sg.b] - x[sg.a];
         const Real len = e.norm();
         Vec3 nrm(e.y() / len, -e.x() / len, 0.0);
         const Vec3 ap = min_image(x[p] - x[sg.a]);
-        Real t = ap.dot(e) / (len * len), d = best_d[h];
+        Real t = ap.dot(e) / (len * len), d = cand.d;
         // At a corner (the node also overlaps the neighbouring segment that shares the nearer
         // end) the push is along the bisector of the two normals, from the corner node, which
         // takes the whole reaction: a vertex meeting a vertex is pushed straight apart.
