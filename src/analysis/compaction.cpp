@@ -78,12 +78,35 @@ Eq13Fit fit_eq13(const std::vector<Real>& delta, const std::vector<Real>& psi, R
       lb.push_back(std::log(y));
     }
   }
+  // The start: the log-linear fit where 1 - psi (1 - D) / psi0 > 0 at two or more states, else
+  // alpha = the mean of that quantity over D, n = 1.
+  Real alpha = 0.0, n = 1.0;
   Real c0, c1;
-  if (!least_squares_line(la, lb, c0, c1)) return fit;
-  Real alpha = std::exp(c0), n = c1;
-  // Gauss-Newton on r_k = psi_k - psi0 (1 - alpha D^n) / (1 - D).
+  if (least_squares_line(la, lb, c0, c1) && std::isfinite(c0) && std::isfinite(c1)) {
+    alpha = std::exp(c0);
+    n = c1;
+  } else {
+    Real sy = 0, sd = 0;
+    for (std::size_t k = 0; k < delta.size() && k < psi.size(); ++k)
+      if (delta[k] > 0 && delta[k] < 1) {
+        sy += 1.0 - psi[k] * (1.0 - delta[k]) / psi0;
+        sd += delta[k];
+      }
+    if (!(sd > 0)) return fit;
+    alpha = sy / sd;
+  }
+  // Levenberg-Marquardt on r_k = psi_k - psi0 (1 - alpha D^n) / (1 - D): a step is taken only
+  // if it lowers the sum of squares (the data of nearly incompressible grains, alpha << 1, make
+  // plain Gauss-Newton overshoot in n).
   auto model = [&](Real a, Real e, Real D) { return psi0 * (1.0 - a * std::pow(D, e)) / (1.0 - D); };
-  for (int it = 0; it < 50; ++it) {
+  auto sum_sq = [&](Real a, Real e) {
+    Real ss = 0;
+    for (std::size_t k = 0; k < delta.size() && k < psi.size(); ++k)
+      if (delta[k] > 0 && delta[k] < 1) ss += std::pow(psi[k] - model(a, e, delta[k]), 2);
+    return ss;
+  };
+  Real lambda = 1e-3, current = sum_sq(alpha, n);
+  for (int it = 0; it < 200 && std::isfinite(current); ++it) {
     Real jtj[2][2] = {{0, 0}, {0, 0}}, jtr[2] = {0, 0};
     for (std::size_t k = 0; k < delta.size() && k < psi.size(); ++k) {
       const Real D = delta[k];
@@ -96,13 +119,26 @@ Eq13Fit fit_eq13(const std::vector<Real>& delta, const std::vector<Real>& psi, R
         for (int q = 0; q < 2; ++q) jtj[p][q] += j[p] * j[q];
       }
     }
-    const Real det = jtj[0][0] * jtj[1][1] - jtj[0][1] * jtj[1][0];
-    if (!(std::abs(det) > 0)) break;
-    // r = psi - model, d(model)/d(theta) = -j: the step is -(J^T J)^-1 J^T r in terms of j.
-    const Real da = -(jtj[1][1] * jtr[0] - jtj[0][1] * jtr[1]) / det, dn = -(jtj[0][0] * jtr[1] - jtj[1][0] * jtr[0]) / det;
-    alpha += da;
-    n += dn;
-    if (std::abs(da) < 1e-14 * std::abs(alpha) && std::abs(dn) < 1e-14 * std::abs(n)) break;
+    bool improved = false, converged = false;
+    for (int tries = 0; tries < 30 && !improved; ++tries) {
+      const Real a00 = jtj[0][0] * (1 + lambda), a11 = jtj[1][1] * (1 + lambda), a01 = jtj[0][1];
+      const Real det = a00 * a11 - a01 * a01;
+      if (!(std::abs(det) > 0)) break;
+      // r = psi - model, d(model)/d(theta) = -j: the step is -(J^T J)^-1 J^T r in terms of j.
+      const Real da = -(a11 * jtr[0] - a01 * jtr[1]) / det, dn = -(a00 * jtr[1] - a01 * jtr[0]) / det;
+      const Real trial = sum_sq(alpha + da, n + dn);
+      if (std::isfinite(trial) && trial <= current) {
+        converged = std::abs(da) <= 1e-14 * std::abs(alpha) && std::abs(dn) <= 1e-14 * std::abs(n);
+        alpha += da;
+        n += dn;
+        current = trial;
+        lambda = std::max(lambda / 10, 1e-12);
+        improved = true;
+      } else {
+        lambda *= 10;
+      }
+    }
+    if (!improved || converged) break;
   }
   Real ss = 0, st = 0, mean = 0;
   std::size_t m = 0;

@@ -618,6 +618,21 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
       lab_name = t;
     }
   const bool lab = lab_tests > 0;
+  const bool soft = subtable(root, "soft_grains") != nullptr || subtable(root, "compaction") != nullptr;
+  if (soft) {
+    for (const char* other : {"domain", "particles", "contact", "walls", "measure", "run", "neighbor", "integration", "spring_network",
+                              "triaxial", "material", "vessel", "packing", "specimen", "compression", "diametral", "tension",
+                              "checkpoint"})
+      if (root.get(other))
+        val.error(root.get(other), other,
+                  "not used with [soft_grains] and [compaction], which make the deformable grains, their contacts and "
+                  "the loading (docs/lab/compaction.md)",
+                  false);
+    for (const char* need : {"soft_grains", "compaction"})
+      if (!subtable(root, need))
+        val.error(&root, need, fmt::format("missing; [soft_grains] and [compaction] go together"), false);
+    if (dim != 2) val.error(&root, "scenario.dimension", "must be 2 with [soft_grains] (the seed's grains are 2D, plane strain)", false);
+  }
   if (lab_tests > 1)
     val.error(&root, lab_name, "one lab test per scenario: give one of [compression], [diametral] and [tension]", false);
   if (lab) {
@@ -630,7 +645,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   } else if (root.get("specimen")) {
     val.error(root.get("specimen"), "specimen", "used only with a lab test ([compression], [diametral] or [tension])", false);
   }
-  if (lab) {
+  if (lab || soft) {
     // nothing else is required
   } else if (!spring && !genesis) {
     for (const char* need : {"domain", "particles", "contact"})
@@ -827,7 +842,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   const toml::table& rn = sect(root, "run");
   s.steps = rd.integer(rn, "run.steps");
   if (!rn.contains("steps")) {
-    if (spring || genesis || lab) s.steps = 1000000000000000LL;
+    if (spring || genesis || lab || soft) s.steps = 1000000000000000LL;
     else val.error(subtable(root, "run") ? &rn : &root, "run.steps", "missing; required (integer, [1, 1e+15])", false);
   }
   s.end_time = rd.num(rn, "run.end_time");
@@ -877,6 +892,64 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
         if (pt2->contains(keys[c])) n.pair_k[c] = rd.num(*pt2, std::string("spring_network.pairs.") + keys[c]);
     }
     s.spring_network = n;
+  }
+  if (soft) {
+    static const toml::table none;
+    const toml::table& st = subtable(root, "soft_grains") ? *subtable(root, "soft_grains") : none;
+    const toml::table& ct = subtable(root, "compaction") ? *subtable(root, "compaction") : none;
+    SoftGrainsSpec g;
+    const std::string P = "soft_grains.";
+    g.distribution = rd.str(st, P + "distribution");
+    // Table 1 / Appendix A presets.
+    if (g.distribution == "narrow_gaussian") {
+      g.r_min = 4e-3, g.r_max = 6e-3, g.beta_a = g.beta_b = 3.0, g.sve_size = 0.050;
+    } else if (g.distribution == "wide_gaussian") {
+      g.r_min = 2e-3, g.r_max = 8e-3, g.beta_a = 1.5, g.beta_b = 2.8, g.sve_size = 0.050;
+    } else if (g.distribution == "square_lattice") {
+      g.r_min = g.r_max = 6.25e-3;
+    }
+    if (g.distribution == "beta")
+      for (const char* need : {"r_min", "r_max", "beta_a", "beta_b", "sve_size"})
+        if (!rd.has(st, P + need)) rd.error(st, P + "distribution", P + need, "missing; required with distribution = \"beta\"");
+    if (rd.has(st, P + "r_min")) g.r_min = rd.num(st, P + "r_min");
+    if (rd.has(st, P + "r_max")) g.r_max = rd.num(st, P + "r_max");
+    if (g.distribution == "square_lattice") g.r_min = g.r_max;
+    if (rd.has(st, P + "beta_a")) g.beta_a = rd.num(st, P + "beta_a");
+    if (rd.has(st, P + "beta_b")) g.beta_b = rd.num(st, P + "beta_b");
+    if (rd.has(st, P + "sve_size")) g.sve_size = rd.num(st, P + "sve_size");
+    if (g.r_max < g.r_min) rd.error(st, P + "r_max", P + "r_max", fmt::format("must be >= r_min ({:g} m)", g.r_min));
+    if (g.distribution != "square_lattice" && g.r_max > 0 && g.sve_size < 4 * g.r_max)
+      rd.error(st, P + "sve_size", P + "sve_size", fmt::format("must be at least 4 r_max ({:g} m): a grain must not meet its own image", 4 * g.r_max));
+    g.packing_fraction = rd.num(st, P + "packing_fraction");
+    g.realisation = static_cast<int>(rd.integer(st, P + "realisation"));
+    g.parent_size = rd.num(st, P + "parent_size");
+    g.sve_samples = static_cast<int>(rd.integer(st, P + "sve_samples"));
+    g.gap = rd.num(st, P + "gap");
+    g.lattice_count = static_cast<int>(rd.integer(st, P + "lattice_count"));
+    g.E = rd.num(st, P + "E");
+    g.nu = rd.num(st, P + "nu");
+    g.density = rd.num(st, P + "density");
+    g.rings = static_cast<int>(rd.integer(st, P + "rings"));
+    g.mu = rd.num(st, P + "mu");
+    g.contact_stiffness = rd.num(st, P + "contact_stiffness");
+    s.soft_grains = g;
+    CompactionSpec c;
+    const std::string C = "compaction.";
+    c.increment = rd.num(ct, C + "increment");
+    c.max_delta = rd.num(ct, C + "max_delta");
+    c.end_psi = rd.num(ct, C + "end_psi");
+    c.force_tolerance = rd.num(ct, C + "force_tolerance");
+    c.max_iterations = static_cast<int>(rd.integer(ct, C + "max_iterations"));
+    c.analyse_every = static_cast<int>(rd.integer(ct, C + "analyse_every"));
+    c.void_resolution = rd.num(ct, C + "void_resolution");
+    c.connectivity = static_cast<int>(rd.integer(ct, C + "connectivity"));
+    if (c.connectivity != 4 && c.connectivity != 8) rd.error(ct, C + "connectivity", C + "connectivity", "must be 4 or 8");
+    c.screen_a_min = rd.num(ct, C + "screen_a_min");
+    c.birth_death_a_min = rd.num(ct, C + "birth_death_a_min");
+    c.permeability_classes = static_cast<int>(rd.integer(ct, C + "permeability_classes"));
+    c.pdf_bins = static_cast<int>(rd.integer(ct, C + "pdf_bins"));
+    c.fit_sigma_min = rd.num(ct, C + "fit_sigma_min");
+    s.compaction = c;
   }
   if (genesis) s.genesis = convert_genesis(root, rd, val, dim);
   if (lab) {
@@ -1009,7 +1082,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   s.checkpoint.every_seconds = rd.num(ck, "checkpoint.every_seconds");
   s.checkpoint.keep = static_cast<int>(rd.integer(ck, "checkpoint.keep"));
   s.checkpoint.at_end = rd.boolean(ck, "checkpoint.at_end");
-  if (root.get("checkpoint") && !spring && !lab)
+  if (root.get("checkpoint") && !spring && !lab && !soft)
     val.error(root.get("checkpoint"), "checkpoint",
               "checkpoints are written by the lab tests ([compression], [diametral], [tension]) and spring-network "
               "tests ([spring_network]) so far, not by material genesis or plain runs; remove [checkpoint]",

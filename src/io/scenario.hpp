@@ -128,6 +128,22 @@ struct TensionSpec {
   Real max_strain = 0.02;     // guard
 };
 
+// [soft_grains]: the SVE of deformable grains of seed 002 (docs/models/deformable_grain.md).
+struct SoftGrainsSpec {
+  std::string distribution = "uniform";
+  Real r_min = 5e-3, r_max = 7.5e-3, beta_a = 1.0, beta_b = 1.0;  // Eq. (16), by number
+  Real sve_size = 0.110, packing_fraction = 0.80, parent_size = 3.0, gap = 0.01;
+  int realisation = 1, sve_samples = 500, lattice_count = 1, rings = 6;
+  Real E = 0.45e6, nu = 0.495, density = 1000.0, mu = 0.2, contact_stiffness = 100.0;
+};
+
+// [compaction]: the uniaxial-strain compaction of the soft grains (docs/lab/compaction.md).
+struct CompactionSpec {
+  Real increment = 0.005, max_delta = 0.6, end_psi = 0.99, force_tolerance = 1e-6;
+  int max_iterations = 200000, analyse_every = 1, connectivity = 4, permeability_classes = 10, pdf_bins = 20;
+  Real void_resolution = 40.0, screen_a_min = 1e-3, birth_death_a_min = 0.05, fit_sigma_min = 1e-3;
+};
+
 // [checkpoint]: when a run writes checkpoints (docs/checkpoints.md).
 struct CheckpointSettings {
   std::int64_t every_steps = 0;  // 0: off
@@ -179,6 +195,8 @@ struct Scenario {
   std::optional<CompressionSpec> compression;   // [compression]
   std::optional<DiametralSpec> diametral;       // [diametral]
   std::optional<TensionSpec> tension;           // [tension]
+  std::optional<SoftGrainsSpec> soft_grains;    // [soft_grains]
+  std::optional<CompactionSpec> compaction;     // [compaction]
   bool lammps_data = false;
 
   CheckpointSettings checkpoint;

@@ -359,6 +359,84 @@ std::vector<KeyDef> make_schema() {
   add(B("run.check_every", K::Int).def("100").range(closed(1, 1e9)).meaning("Steps between checks of the stop conditions."));
 
   // ---------------------------------------------------------------- output
+  // ---------------------------------------------------------------- soft grains (seed 002)
+  add(B("soft_grains", K::Table).meaning(
+      "A periodic 2D statistical volume element of deformable grains (seed 002; docs/models/deformable_grain.md): "
+      "radii from a beta size distribution (Eq. 16), a parent assembly packed to the initial packing fraction, "
+      "sub-cells sampled from it as Appendix A describes, each grain a disk of plane-strain neo-Hookean triangles "
+      "(Eq. 1). Needs scenario.dimension = 2 and [compaction]. SI units."));
+  add(B("soft_grains.distribution", K::Choice).def("\"uniform\"")
+          .choices({"uniform", "narrow_gaussian", "wide_gaussian", "beta", "square_lattice"}).symbol("PSD (seed 002, Table 1)")
+          .meaning("uniform: 5-7.5 mm, a = b = 1; narrow_gaussian: 4-6 mm, a = b = 3; wide_gaussian: 2-8 mm, a = 1.5, "
+                   "b = 2.8 (mean radius 4.09 mm as Table 1); beta: r_min, r_max, beta_a and beta_b as given; "
+                   "square_lattice: lattice_count^2 equal grains of radius r_max touching in a square lattice "
+                   "(the seed's square-packing limit, psi_0 = pi/4). Keys given override the preset."));
+  add(B("soft_grains.r_min", K::Float).range(positive()).units("m").symbol("r_0 lower bound (Appendix A)")
+          .meaning("Smallest grain radius (default by distribution)."));
+  add(B("soft_grains.r_max", K::Float).range(positive()).units("m").symbol("r_0 upper bound (Appendix A)")
+          .meaning("Largest grain radius (default by distribution; square_lattice: 6.25e-3)."));
+  add(B("soft_grains.beta_a", K::Float).range(positive()).symbol("a (Eq. 16)")
+          .meaning("First shape parameter of the beta distribution of x = (r - r_min)/(r_max - r_min), by number."));
+  add(B("soft_grains.beta_b", K::Float).range(positive()).symbol("b (Eq. 16)").meaning("Second shape parameter."));
+  add(B("soft_grains.sve_size", K::Float).range(positive()).units("m").symbol("l_sve (Table 1)")
+          .meaning("Side of the square SVE (default 0.110 uniform, 0.050 Gaussian, as Table 1)."));
+  add(B("soft_grains.packing_fraction", K::Float).def("0.80").range(closed(0.3, 0.84)).symbol("psi_0 (Table 1)")
+          .meaning("Packing fraction of the parent assembly (the grains' area over the cell's)."));
+  add(B("soft_grains.realisation", K::Int).def("1").range(closed(1, 1e6)).symbol("N_sve (Appendix A)")
+          .meaning("Which SVE: the k-th kept sub-cell, closest to the parent's packing fraction first. "
+                   "Realisations of one study share scenario.seed (one parent) and differ in this key."));
+  add(B("soft_grains.parent_size", K::Float).def("3.0").range(closed(1.0, 100.0)).units("l_sve")
+          .meaning("Side of the periodic parent assembly (L_0, Appendix A) in SVE sides."));
+  add(B("soft_grains.sve_samples", K::Int).def("500").range(closed(1, 1e7))
+          .meaning("Sub-cells sampled at random positions of the parent (O(10^2-10^3), Appendix A)."));
+  add(B("soft_grains.gap", K::Float).def("0.01").range(closed(0.0, 0.2)).units("r")
+          .meaning("The parent is packed with radii (1 + gap) r, so that neighbouring grains start at least 2 gap r apart "
+                   "(stress-free, Fig. 2)."));
+  add(B("soft_grains.lattice_count", K::Int).def("1").range(closed(1, 1000))
+          .meaning("square_lattice: grains per side of the periodic cell."));
+  add(B("soft_grains.E", K::Float).def("0.45e6").range(positive()).units("Pa").symbol("E (Eq. 1)").meaning("Young's modulus of the grains."));
+  add(B("soft_grains.nu", K::Float).def("0.495").range(half_open(-0.99, 0.5)).symbol("nu (Eq. 1)")
+          .meaning("Poisson's ratio of the grains (the seed: 0.495, 0.34, 0.20)."));
+  add(B("soft_grains.density", K::Float).def("1000").range(positive()).units("kg/m^3")
+          .meaning("Grain density (lumped into the nodes; the quasi-static results do not depend on it)."));
+  add(B("soft_grains.rings", K::Int).def("6").range(closed(2, 100))
+          .meaning("Mesh rings of a grain of the mean radius (6 rings^2 triangles; other grains scale with their radius, at least 3)."));
+  add(B("soft_grains.mu", K::Float).def("0.2").range(nonneg()).symbol("mu (seed 002, section 2)").meaning("Coulomb friction between grains."));
+  add(B("soft_grains.contact_stiffness", K::Float).def("100").range(closed(1.0, 1e6)).units("E")
+          .meaning("Penalty stiffness of the grain contacts in units of E (per m of overlap, per m of thickness); "
+                   "the seed's hard contact is its limit."));
+
+  add(B("compaction", K::Table).meaning(
+      "Uniaxial-strain compaction (eps_xx = 0) of [soft_grains] by increments of the cell height, each relaxed "
+      "to static equilibrium (the seed's quasi-static constant-velocity loading), with the void analysis of every "
+      "state (docs/lab/compaction.md)."));
+  add(B("compaction.increment", K::Float).def("0.005").range(open_closed(0.0, 0.1)).units("l_sve").symbol("d Delta_bar")
+          .meaning("Displacement of the top boundary per state."));
+  add(B("compaction.max_delta", K::Float).def("0.6").range(open_closed(0.0, 0.9)).units("l_sve")
+          .meaning("The run ends at this normalised displacement Delta_bar if psi has not reached end_psi."));
+  add(B("compaction.end_psi", K::Float).def("0.99").range(open_closed(0.5, 1.0)).symbol("psi")
+          .meaning("The run ends at this packing fraction (the seed compacts to psi -> 1)."));
+  add(B("compaction.force_tolerance", K::Float).def("1e-6").range(positive()).units("E r_mean")
+          .meaning("A state is in equilibrium when the largest nodal force is below this."));
+  add(B("compaction.max_iterations", K::Int).def("200000").range(closed(1, 1e9))
+          .meaning("FIRE iterations allowed per state (a state that does not converge is kept and counted)."));
+  add(B("compaction.analyse_every", K::Int).def("1").range(closed(1, 1e6)).meaning("States between void analyses."));
+  add(B("compaction.void_resolution", K::Float).def("40").range(closed(2.0, 2000.0)).units("cells per r_mean")
+          .meaning("Grid of the void analysis: the mean radius over the cell edge (summary.void_grid reports the counts "
+                   "at half and twice this)."));
+  add(B("compaction.connectivity", K::Int).def("4").range(closed(4, 8))
+          .meaning("4: void cells join through edges; 8: also through corners."));
+  add(B("compaction.screen_a_min", K::Float).def("1e-3").range(nonneg()).units("pi r_mean^2")
+          .meaning("Voids smaller than this are screened (not counted)."));
+  add(B("compaction.birth_death_a_min", K::Float).def("0.05").range(positive()).units("pi r_mean^2").symbol("a_min (Eq. 4, Table 2)")
+          .meaning("The smallest distinct void of the birth-death capacity K = A_v / a_min."));
+  add(B("compaction.permeability_classes", K::Int).def("10").range(closed(1, 1000)).symbol("n (Eq. 15)")
+          .meaning("Classes of equal void area of Marshall's permeability."));
+  add(B("compaction.fit_sigma_min", K::Float).def("1e-3").range(nonneg()).units("E*")
+          .meaning("Eq. (14) is fitted to the states with |sigma_bar| at least this (the first contacts of a loose "
+                   "assembly carry stresses of the order of the equilibrium tolerance)."));
+  add(B("compaction.pdf_bins", K::Int).def("20").range(closed(2, 1000)).meaning("Bins of the void PDFs (void_pdfs.csv)."));
+
   add(B("output", K::Table).meaning("What the run writes (docs/outputs.md)."));
   add(B("output.history_every", K::Int).def("100").range(closed(1, 1e12)).meaning("Steps between rows of history.csv."));
   add(B("output.snapshot_every", K::Int).def("0").range(closed(0, 1e12))

@@ -14,6 +14,7 @@
 #include "io/atomic_file.hpp"
 #include "report/report.hpp"
 #include "io/vtu.hpp"
+#include "lab/compaction_run.hpp"
 #include "lab/compression.hpp"
 #include "lab/diametral.hpp"
 #include "lab/tension.hpp"
@@ -118,7 +119,8 @@ nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* f
   if ((opt.resume || !opt.restart_file.empty()) && !sc.compression && !sc.spring_network && !sc.diametral && !sc.tension)
     throw InputError(Diagnostic{opt.resume ? "--resume" : "--restart", 0, 0, "", opt.resume ? opt.out_dir : opt.restart_file,
                                 "checkpoints are written and continued by the lab tests and spring-network tests so far, "
-                                "not by material genesis or plain runs; run this scenario from its start"});
+                                "not by material genesis, soft-grain compaction or plain runs; run this scenario from its start"});
+  if (sc.soft_grains) return run_soft_grain_compaction(sc, opt);
   if (sc.spring_network) return run_spring_network(sc, opt, final_state);
   if (sc.genesis) return run_material_genesis(sc, opt, final_state);
   if (sc.compression) return run_compression(sc, opt, final_state);

@@ -12,6 +12,7 @@
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
 #include "io/scenario.hpp"
+#include "lab/compaction_run.hpp"
 #include "lab/runner.hpp"
 #include "report/report.hpp"
 
@@ -150,7 +151,9 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
                                          // lab tests of seed 000
                                          "confining_pressure_Pa", "peak_deviator_stress_Pa", "ucs_Pa", "young_modulus_Pa",
                                          "bts_Pa", "tensile_strength_Pa", "resilient_modulus_Pa", "cracks_tensile_at_peak",
-                                         "cracks_shear_at_peak"};
+                                         "cracks_shear_at_peak",
+                                         // soft-grain compaction of seed 002
+                                         "psi0", "psi_th", "void_peak_ratio", "delta_th", "psi_final"};
   for (const auto& k : keys) csv += "," + k;
   csv += "\n";
   int ran = 0, skipped = 0;
@@ -230,6 +233,9 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
     j["hoek_brown"] = {{"m_i", e.hb_mi}, {"sigma_ci_Pa", e.hb_sigma_ci}, {"r2", e.hb_r2}, {"valid", e.hb_valid}};
     summary["strength_envelopes"].push_back(j);
   }
+  // Soft-grain compaction: statistics over the realisations (seed 002, Tables 3, B1, B2).
+  const nlohmann::json compaction = aggregate_compaction_cases(summary["cases"], out);
+  if (!compaction.empty()) summary["compaction_groups"] = compaction;
   summary["ran"] = ran;
   summary["skipped_finished"] = skipped;
   write_file_atomic(out + "/sweep_summary.json", summary.dump(2) + "\n");

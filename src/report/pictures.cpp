@@ -434,4 +434,66 @@ std::string void_labels_svg(const VoidStats& st, int dim, const std::string& tit
   return svg;
 }
 
+std::string grain_stress_svg(const VtuGrid& g, double Lx, double Ly, double s_max, const std::string& title, const std::string& id, int px) {
+  const VtuArray* sy = g.cell("sigma_yy_over_E_star");
+  if (!sy || !(Lx > 0) || !(Ly > 0)) return "<p class=\"note\">No grain stresses to draw.</p>";
+  const int w = px, h = std::max(1, static_cast<int>(std::lround(px * Ly / Lx)));
+  const double sx = w / Lx, syc = h / Ly;
+  Image img;
+  img.resize(w, h);
+  const double top_scale = s_max > 0 ? s_max : 1.0;
+  for (std::size_t c = 0; c < g.num_cells(); ++c) {
+    const auto [b, e] = g.cell_range(c);
+    if (e - b != 3 || c >= sy->values.size()) continue;
+    double X[3], Y[3];
+    for (int k = 0; k < 3; ++k) {
+      const std::int64_t q = g.connectivity[static_cast<std::size_t>(b + k)];
+      X[k] = g.points[3 * q];
+      Y[k] = g.points[3 * q + 1];
+    }
+    // The periodic image whose centroid lies in the cell, and its neighbours for the parts that
+    // stick out.
+    const double cx = (X[0] + X[1] + X[2]) / 3, cy = (Y[0] + Y[1] + Y[2]) / 3;
+    const double ox = -Lx * std::floor(cx / Lx), oy = -Ly * std::floor(cy / Ly);
+    unsigned char rgb[3];
+    sequential_rgb(std::min(1.0, std::abs(sy->values[c]) / top_scale), rgb);
+    for (int iy = -1; iy <= 1; ++iy)
+      for (int ix = -1; ix <= 1; ++ix) {
+        double u[3], v[3];
+        for (int k = 0; k < 3; ++k) {
+          u[k] = (X[k] + ox + ix * Lx) * sx;
+          v[k] = h - (Y[k] + oy + iy * Ly) * syc;  // row 0 is the top
+        }
+        const int x0 = std::max(0, static_cast<int>(std::floor(std::min({u[0], u[1], u[2]})))),
+                  x1 = std::min(w - 1, static_cast<int>(std::ceil(std::max({u[0], u[1], u[2]}))));
+        const int y0 = std::max(0, static_cast<int>(std::floor(std::min({v[0], v[1], v[2]})))),
+                  y1 = std::min(h - 1, static_cast<int>(std::ceil(std::max({v[0], v[1], v[2]}))));
+        if (x0 > x1 || y0 > y1) continue;
+        const double den = (v[1] - v[2]) * (u[0] - u[2]) + (u[2] - u[1]) * (v[0] - v[2]);
+        if (den == 0) continue;
+        for (int yy = y0; yy <= y1; ++yy)
+          for (int xx = x0; xx <= x1; ++xx) {
+            const double pxc = xx + 0.5, pyc = yy + 0.5;
+            const double l0 = ((v[1] - v[2]) * (pxc - u[2]) + (u[2] - u[1]) * (pyc - v[2])) / den;
+            const double l1 = ((v[2] - v[0]) * (pxc - u[2]) + (u[0] - u[2]) * (pyc - v[2])) / den;
+            if (l0 < 0 || l1 < 0 || l0 + l1 > 1) continue;
+            std::uint8_t* d = img.at(xx, yy);
+            d[0] = rgb[0], d[1] = rgb[1], d[2] = rgb[2];
+          }
+      }
+  }
+  const double W = std::max(w, 360), top = 24, bottom = 22;
+  std::string svg = fmt::format(
+      "<svg class=\"picture\" id=\"{}\" viewBox=\"0 0 {:.0f} {:.0f}\" width=\"{:.0f}\" height=\"{:.0f}\" xmlns=\"http://www.w3.org/2000/svg\" role=\"img\">",
+      esc(id), W, h + top + bottom, W, h + top + bottom);
+  svg += svg_style();
+  svg += fmt::format("<title>{}</title><rect width=\"{:.0f}\" height=\"{:.0f}\" fill=\"#fff\"/><text x=\"4\" y=\"16\" class=\"ct\">{}</text>", esc(title),
+                     W, h + top + bottom, esc(title));
+  svg += fmt::format("<image x=\"0\" y=\"{}\" width=\"{}\" height=\"{}\" href=\"data:image/png;base64,{}\"/>", top, w, h, base64(encode_png(img)));
+  svg += fmt::format("<rect x=\"0.5\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#333\"/>", top + 0.5, w - 1, h - 1);
+  svg += fmt::format("<text x=\"4\" y=\"{:.0f}\" class=\"lg\">|sigma_yy| / E* from 0 (dark) to {:.3g} (yellow); voids white</text></svg>",
+                     h + top + bottom - 6, top_scale);
+  return svg;
+}
+
 }  // namespace grainlab

@@ -82,6 +82,13 @@ struct VoidStats;
 // middle layer of cells normal to z. At most max_px pixels on the longer side (nearest cell).
 std::string void_labels_svg(const VoidStats& st, int dim, const std::string& title, const std::string& id, int max_px = 800);
 
+// A soft-grain compaction state (snapshots/grains_<k>.vtu: triangles with the cell array
+// sigma_yy_over_E_star) drawn as seed 002's Figure 3: the periodic cell, every element filled
+// by its |sigma_yy| / E* on the scale [0, s_max] (viridis), voids white. Elements outside the
+// cell are drawn at their periodic images inside it. `cell` = (Lx, Ly).
+std::string grain_stress_svg(const VtuGrid& grid, double Lx, double Ly, double s_max, const std::string& title, const std::string& id,
+                             int px = 360);
+
 // Counts behind a picture, for the report's captions and the tests.
 struct PictureCounts {
   std::size_t grains = 0, bonds = 0, contacts = 0, cracks = 0, tensile = 0, shear = 0, breaks = 0, clusters = 0;

@@ -184,6 +184,35 @@ std::vector<std::pair<std::string, std::string>> headline_keys(const std::string
           {"grains", "grains"}, {"particles", "particles"}, {"equilibrium_ratio", "equilibrium ratio"}};
 }
 
+// This compaction's fits next to seed 002's Table 3 (u-PSD, mean +- SD over 6 SVEs) when the
+// run is of that distribution and one of its three Poisson's ratios.
+std::string compaction_reference(const json& s) {
+  struct Row {
+    double nu, alpha, n, delta_th, S0, beta0, S1, beta1;
+  };
+  static const Row table3[] = {{0.495, 0.035, 1.020, 0.173, 7.86, 2.21, 405.74, 4.45},
+                               {0.34, 1.35, 1.80, 0.28, 1.93, 1.76, 4.49, 2.42},
+                               {0.20, 1.14, 1.58, 0.339, 1.34, 1.65, 2.69, 2.29}};
+  if (s.value("distribution", std::string()) != "uniform") return "";
+  const double nu = number(s, "nu", NAN);
+  const Row* r = nullptr;
+  for (const Row& row : table3)
+    if (std::abs(row.nu - nu) < 1e-9) r = &row;
+  if (!r) return "";
+  auto get = [&](const char* group, const char* key) {
+    return s.contains(group) && s[group].contains(key) ? fmt::format("{:.4g}", s[group][key].get<double>()) : std::string("-");
+  };
+  std::string h = "<table class=\"kv\"><tr><th></th><th>psi_th</th><th>alpha</th><th>n</th><th>Delta_th</th><th>S_0</th><th>beta_0</th>"
+                  "<th>S_1</th><th>beta_1</th></tr>";
+  h += fmt::format("<tr><th>this run</th><td>{:.4g}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                   number(s, "psi_th", NAN), get("eq13", "alpha"), get("eq13", "n"), get("eq14", "delta_th"), get("eq14", "S0"),
+                   get("eq14", "beta0"), get("eq14", "S1"), get("eq14", "beta1"));
+  h += fmt::format("<tr><th>seed 002, Table 3 (nu = {:g})</th><td>0.95-0.98</td><td>{:g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td>"
+                   "<td>{:g}</td><td>{:g}</td></tr></table>",
+                   r->nu, r->alpha, r->n, r->delta_th, r->S0, r->beta0, r->S1, r->beta1);
+  return h;
+}
+
 // What the run's end means for its results: a test that ran out of strain or steps before its
 // peak was confirmed reports the largest values it saw.
 std::string status_notes(const json& s) {
@@ -196,6 +225,7 @@ std::string status_notes(const json& s) {
   if (model == "spring_network" && stop == "step_limit")
     out += "<p class=\"note\">The run stopped early, at its step limit, before the strain target: the curves end there and the "
            "peak may not have been reached.</p>";
+  if (model == "soft_grain_compaction") out += compaction_reference(s);
   if (s.contains("resumed_from_step"))
     out += fmt::format("<p class=\"note\">Continued from the checkpoint at step {} (the timings describe the continued part).</p>",
                        s["resumed_from_step"].dump());
@@ -338,11 +368,27 @@ void compaction_charts(const json& s, const CsvTable& h, Charts& c) {
   for (double& v : abs_sigma) v = std::abs(v);
   std::vector<Marker> ms;
   if (th < delta.size() && th < abs_sigma.size()) ms.push_back({delta[th], abs_sigma[th], "Delta_th"});
-  c.add("compaction_stress", svg_line_chart("Normalised stress (Figure 5b)", "normalised displacement Delta_bar", delta, {{"|sigma_bar|", abs_sigma}},
+  // The fits of Eq. (14) and (13) over the data, as Figure 5's solid lines.
+  std::vector<Series> stress = {{"|sigma_bar|", abs_sigma}}, packing = {{"psi", psi}};
+  if (s.contains("eq14") && s["eq14"].is_object()) {
+    const json& f = s["eq14"];
+    std::vector<double> y;
+    for (double d : delta)
+      y.push_back(d <= 0 ? 0.0 : d <= f.value("delta_th", 0.0) ? f.value("S0", 0.0) * std::pow(d, f.value("beta0", 0.0))
+                                                              : f.value("S1", 0.0) * std::pow(d, f.value("beta1", 0.0)));
+    stress.push_back({"Eq. (14) fit", y});
+  }
+  if (s.contains("eq13") && s["eq13"].is_object() && !psi.empty()) {
+    const json& f = s["eq13"];
+    std::vector<double> y;
+    for (double d : delta) y.push_back(psi.front() * (1.0 - f.value("alpha", 0.0) * std::pow(d, f.value("n", 1.0))) / (1.0 - d));
+    packing.push_back({"Eq. (13) fit", y});
+  }
+  c.add("compaction_stress", svg_line_chart("Normalised stress (Figure 5b)", "normalised displacement Delta_bar", delta, stress,
                                             "|sigma_bar| = |<sigma_yy>| / E*", ms, "compaction_stress"));
   std::vector<Marker> mp;
   if (th < delta.size() && th < psi.size()) mp.push_back({delta[th], psi[th], "psi_th"});
-  c.add("compaction_psi", svg_line_chart("Packing fraction (Figure 5a)", "normalised displacement Delta_bar", delta, {{"psi", psi}}, "psi", mp,
+  c.add("compaction_psi", svg_line_chart("Packing fraction (Figure 5a)", "normalised displacement Delta_bar", delta, packing, "psi", mp,
                                          "compaction_psi"));
   c.add("void_area", svg_line_chart("Void area", "packing fraction psi", psi, {{"A_v / A_cell", col("A_v_fraction")}}, "void area fraction", {},
                                     "void_area"));
@@ -489,8 +535,41 @@ std::string render_report(const json& s, const CsvTable& h, const std::string& s
   return html;
 }
 
+// A soft-grain compaction's pictures: the first state, the void peak and the last (seed 002,
+// Figure 3), each on the scale of its own largest element stress.
+std::string grain_pictures(const std::string& snaps, const json& s, std::vector<Figure>& figures) {
+  const std::vector<PvdDataSet> series = read_pvd(snaps + "/grains.pvd");
+  if (series.empty()) return "<p>No grain snapshots.</p>";
+  const double L = s.contains("l_sve") ? s["l_sve"].get<double>() : 0.0, d_th = number(s, "delta_th", NAN);
+  std::size_t th = 0;
+  for (std::size_t k = 0; k < series.size(); ++k)
+    if (std::abs(series[k].time - d_th) < std::abs(series[th].time - d_th)) th = k;
+  std::vector<std::pair<std::size_t, std::string>> picks = {{0, "initial"}};
+  if (std::isfinite(d_th) && th != 0 && th + 1 != series.size()) picks.push_back({th, "void peak (psi_th)"});
+  if (series.size() > 1) picks.push_back({series.size() - 1, "final"});
+  std::string html;
+  for (const auto& [k, label] : picks) {
+    const VtuGrid g = read_vtu(snaps + "/" + series[k].file);
+    double smax = 0;
+    if (const VtuArray* a = g.cell("sigma_yy_over_E_star"))
+      for (double v : a->values) smax = std::max(smax, std::abs(v));
+    const std::string id = fmt::format("grains_{}", k);
+    // An unloaded state draws dark: a floor of 1e-3 E* on the scale.
+    const std::string svg = grain_stress_svg(g, L, L * (1.0 - series[k].time), std::max(smax, 1e-3),
+                                             fmt::format("{}: Delta_bar = {:.3f}", label, series[k].time), id);
+    figures.push_back({id, svg});
+    html += "<figure class=\"fig\">" + svg + "</figure>";
+  }
+  return html;
+}
+
 std::string specimen_pictures(const std::string& dir, const json& s, std::vector<Figure>& figures) {
   const std::string snaps = dir + "/snapshots";
+  if (s.value("model", std::string()) == "soft_grain_compaction" && fs::exists(snaps + "/grains.pvd")) try {
+      return grain_pictures(snaps, s, figures);
+    } catch (const InputError& e) {
+      return "<p class=\"note\">The grain snapshots cannot be read: " + esc(e.what()) + "</p>";
+    }
   std::vector<SnapshotFiles> series;
   try {
     series = snapshot_series(snaps);
