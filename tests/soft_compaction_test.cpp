@@ -190,6 +190,15 @@ TEST(SoftCompaction, ARandomSveFragmentsItsVoidsAndTheRatesObeyEq3) {
   int rows = -1;
   while (std::getline(pdfs, line)) ++rows;
   EXPECT_EQ(rows, static_cast<int>(psi.size()) * 3 * 20);
+  // `grainlab analyze voids` on the run folder analyses its last state on the run's own grid
+  // and screening: the same count as the run's last row.
+  std::string log;
+  ASSERT_EQ(test::run_cli("analyze voids " + dir, log), 0) << log;
+  std::ifstream vj(dir + "/voids/voids.json");
+  const nlohmann::json v = nlohmann::json::parse(vj);
+  EXPECT_EQ(v["N_v"].get<double>(), n.back());
+  EXPECT_EQ(v["grain_shape"], "polygon");
+  EXPECT_EQ(v["grains"].get<int>(), s["grains"].get<int>());
   fs::remove_all(dir);
 }
 

@@ -75,13 +75,17 @@ int main(int argc, char** argv) {
   analyze->require_subcommand(1);
   std::string voids_path;
   VoidRunOptions vopt;
-  auto* voids = analyze->add_subcommand("voids", "Void population of a specimen file or a run folder holding one "
-                                                 "(docs/analysis/voids.md)");
-  voids->add_option("path", voids_path, "*.specimen.json, or a folder holding one")->required();
-  voids->add_option("--cell", vopt.voids.cell, "Grid spacing (m); default: --cell-fraction of the smallest radius");
+  auto* voids = analyze->add_subcommand("voids", "Void population of a specimen file, a soft-grain snapshot, or a run folder "
+                                                 "holding one (docs/analysis/voids.md)");
+  voids->add_option("path", voids_path,
+                    "*.specimen.json, a soft-grain compaction's snapshots/grains_<k>.vtu, or a folder holding either "
+                    "(a compaction run folder: its last state)")
+      ->required();
+  voids->add_option("--cell", vopt.voids.cell,
+                    "Grid spacing (m); default: a compaction run's own grid, else --cell-fraction of the smallest radius");
   voids->add_option("--cell-fraction", vopt.cell_fraction, "Grid spacing as a fraction of the smallest radius (0.1)");
   voids->add_option("--connectivity", vopt.voids.connectivity, "2D: 4 or 8; 3D: 6 or 26 (default 4 / 6)");
-  voids->add_option("--a-min", vopt.voids.a_min, "Screen voids smaller than this (m^2 in 2D, m^3 in 3D)");
+  voids->add_option("--a-min", vopt.voids.a_min, "Screen voids smaller than this (m^2 in 2D, m^3 in 3D); default: a compaction run's own, else 0");
   voids->add_option("--bins", vopt.bins, "Bins of the PDFs (20)");
   voids->add_option("--out", vopt.out_dir, "Output folder (default: <state's folder>/voids)");
 

@@ -52,7 +52,8 @@ std::size_t type_size(const std::string& t) {
   return 0;
 }
 
-// The file's bytes, or InputError naming it.
+}  // namespace
+
 std::string read_or_refuse(const std::string& path, const char* what) {
   try {
     return read_file(path);
@@ -60,8 +61,6 @@ std::string read_or_refuse(const std::string& path, const char* what) {
     throw InputError(Diagnostic{path, 0, 0, "", "", std::string("cannot read this ") + what});
   }
 }
-
-}  // namespace
 
 VtuGrid read_vtu(const std::string& path) { return parse_vtu(read_or_refuse(path, "snapshot file"), path); }
 

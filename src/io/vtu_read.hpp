@@ -30,6 +30,9 @@ struct VtuGrid {
   }
 };
 
+// The file's bytes, or InputError naming it ("cannot read this <what>").
+std::string read_or_refuse(const std::string& path, const char* what);
+
 // InputError naming the file when it is missing, not a VTU of this layout, or truncated.
 VtuGrid read_vtu(const std::string& path);
 // The same for the file's bytes (`name` goes into the messages).

@@ -434,7 +434,8 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
   // as fine.
   {
     box.hi = Vec3(a.Lx, L0 * (1.0 - H_delta[peak.index]), 1.0);
-    json g = {{"cell", vo.cell}, {"cells_per_mean_radius", cp.void_resolution}, {"N_v", H_nv[peak.index]}, {"A_v", H_av[peak.index]}};
+    json g = {{"cell", vo.cell}, {"cells_per_mean_radius", cp.void_resolution}, {"a_min", vo.a_min}, {"connectivity", vo.connectivity},
+              {"N_v", H_nv[peak.index]}, {"A_v", H_av[peak.index]}};
     for (const auto& [name, f] : {std::pair<const char*, Real>{"coarse", 2.0}, {"fine", 0.5}}) {
       VoidOptions o = vo;
       o.cell = vo.cell * f;

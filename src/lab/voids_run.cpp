@@ -6,10 +6,12 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <map>
 
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
 #include "io/specimen.hpp"
+#include "io/vtu_read.hpp"
 #include "report/pictures.hpp"
 #include "report/report.hpp"
 
@@ -39,6 +41,126 @@ std::string specimen_path(const std::string& path) {
   return found[0];
 }
 
+// A state to analyse: its grains as disks or spheres (a specimen) or as polygons (a soft-grain
+// compaction snapshot), the analysis window, and the smallest grain radius (for the default cell).
+struct State {
+  std::string file;
+  int dim = 2;
+  std::size_t grains = 0;
+  Box window;
+  Real rmin = 0.0;
+  Real default_cell = 0.0, default_a_min = 0.0;  // a compaction run's own void grid and screening
+  int default_connectivity = 0;
+  std::string out_base;     // the default output folder's parent
+  std::vector<Vec3> centres;
+  std::vector<Real> radii;
+  std::vector<std::vector<Vec3>> polygons;
+  VoidStats analyse(const VoidOptions& o) const {
+    return polygons.empty() ? analyze_voids(centres, radii, window, dim, o) : analyze_polygon_voids(polygons, window, o);
+  }
+};
+
+// The boundary loops of a grains_<k>.vtu (triangles, counter-clockwise, with the cell array
+// `grain`): per grain the edges used by one triangle only, chained head to tail.
+std::vector<std::vector<Vec3>> grain_polygons(const VtuGrid& g, const std::string& file) {
+  const VtuArray* grain = g.cell("grain");
+  if (!grain || grain->values.size() != g.num_cells())
+    throw InputError(Diagnostic{file, 0, 0, "grain", "", "not a soft-grain snapshot (no cell array `grain`)"});
+  std::map<std::pair<std::int64_t, std::int64_t>, int> uses;
+  for (std::size_t c = 0; c < g.num_cells(); ++c) {
+    const auto [b, e] = g.cell_range(c);
+    if (e - b != 3) throw InputError(Diagnostic{file, 0, 0, "cells", "", "a soft-grain snapshot holds triangles only"});
+    for (int k = 0; k < 3; ++k) {
+      const std::int64_t p = g.connectivity[b + k], q = g.connectivity[b + (k + 1) % 3];
+      ++uses[{std::min(p, q), std::max(p, q)}];
+    }
+  }
+  std::map<int, std::map<std::int64_t, std::int64_t>> next;  // grain -> boundary edge p -> q
+  for (std::size_t c = 0; c < g.num_cells(); ++c) {
+    const auto [b, e] = g.cell_range(c);
+    for (int k = 0; k < 3; ++k) {
+      const std::int64_t p = g.connectivity[b + k], q = g.connectivity[b + (k + 1) % 3];
+      if (uses[{std::min(p, q), std::max(p, q)}] == 1) next[static_cast<int>(grain->values[c])][p] = q;
+    }
+  }
+  std::vector<std::vector<Vec3>> polys;
+  for (const auto& [gr, edges] : next) {
+    std::vector<Vec3> poly;
+    std::int64_t p = edges.begin()->first;
+    for (std::size_t k = 0; k <= edges.size(); ++k) {
+      poly.emplace_back(g.points[3 * p], g.points[3 * p + 1], 0.0);
+      const auto it = edges.find(p);
+      if (it == edges.end())
+        throw InputError(Diagnostic{file, 0, 0, "cells", "", fmt::format("grain {}'s boundary is not a closed loop", gr)});
+      p = it->second;
+      if (p == edges.begin()->first) break;
+    }
+    polys.push_back(std::move(poly));
+  }
+  return polys;
+}
+
+// A soft-grain compaction snapshot: the file, or the last of a run folder's series. The cell is
+// l_sve wide (the run's summary.json) and l_sve (1 - Delta_bar) high (the .pvd's time).
+State soft_grain_state(const std::string& path) {
+  fs::path run, snap;
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) {
+    run = path;
+  } else {
+    snap = path;
+    run = fs::path(path).parent_path().parent_path();
+  }
+  const std::vector<PvdDataSet> series = read_pvd((run / "snapshots" / "grains.pvd").string());
+  if (series.empty()) throw InputError(Diagnostic{path, 0, 0, "analyze voids PATH", path, "the grain series is empty"});
+  const PvdDataSet* pick = &series.back();
+  if (!snap.empty()) {
+    pick = nullptr;
+    for (const PvdDataSet& d : series)
+      if (d.file == snap.filename().string()) pick = &d;
+    if (!pick) throw InputError(Diagnostic{path, 0, 0, "analyze voids PATH", path, "not in its folder's grains.pvd"});
+  }
+  const std::string summary_file = (run / "summary.json").string();
+  json sum;
+  try {
+    sum = json::parse(read_or_refuse(summary_file, "summary.json"));
+  } catch (const json::exception& e) {
+    throw InputError(Diagnostic{summary_file, 0, 0, "", "", std::string("not JSON: ") + e.what()});
+  }
+  if (!sum.contains("l_sve") || !sum["l_sve"].is_number())
+    throw InputError(Diagnostic{summary_file, 0, 0, "l_sve", "", "missing: not a soft-grain compaction run"});
+  const Real L = sum["l_sve"].get<Real>();
+  State st;
+  st.out_base = run.string();
+  if (sum.contains("void_grid") && sum["void_grid"].contains("cell") && sum["void_grid"]["cell"].is_number())
+    st.default_cell = sum["void_grid"]["cell"].get<Real>();
+  if (sum.contains("void_grid") && sum["void_grid"].contains("a_min") && sum["void_grid"]["a_min"].is_number())
+    st.default_a_min = sum["void_grid"]["a_min"].get<Real>();
+  if (sum.contains("void_grid") && sum["void_grid"].contains("connectivity") && sum["void_grid"]["connectivity"].is_number())
+    st.default_connectivity = sum["void_grid"]["connectivity"].get<int>();
+  st.file = (run / "snapshots" / pick->file).string();
+  st.polygons = grain_polygons(read_vtu(st.file), st.file);
+  st.grains = st.polygons.size();
+  st.window.dim = 2;
+  st.window.lo = Vec3(0, 0, -0.5);
+  st.window.hi = Vec3(L, L * (1.0 - pick->time), 0.5);
+  st.window.periodic = {true, true, false};
+  st.rmin = 1e300;
+  for (const auto& poly : st.polygons) {
+    Real a = 0;
+    for (std::size_t k = 0; k < poly.size(); ++k) a += 0.5 * (poly[k].x() * poly[(k + 1) % poly.size()].y() - poly[(k + 1) % poly.size()].x() * poly[k].y());
+    st.rmin = std::min(st.rmin, std::sqrt(std::abs(a) / kPi));
+  }
+  return st;
+}
+
+bool is_soft_grain_path(const std::string& path) {
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) return fs::exists(fs::path(path) / "snapshots" / "grains.pvd", ec);
+  const std::string name = fs::path(path).filename().string();
+  return name.starts_with("grains_") && name.ends_with(".vtu");
+}
+
 }  // namespace
 
 json run_void_analysis(const std::string& path, const VoidRunOptions& opt) {
@@ -51,56 +173,65 @@ json run_void_analysis(const std::string& path, const VoidRunOptions& opt) {
     throw InputError(Diagnostic{"", 0, 0, "--a-min", fmt::format("{}", opt.voids.a_min), "must be >= 0 (m^2 in 2D, m^3 in 3D)"});
   if (opt.bins < 1 || opt.bins > 10000)
     throw InputError(Diagnostic{"", 0, 0, "--bins", std::to_string(opt.bins), "must be in [1, 10000]"});
-  const std::string file = specimen_path(path);
-  const System sys = read_specimen(file);
-  const int dim = sys.dim;
-  const std::size_t n = sys.particles.size();
-  if (n == 0) throw InputError(Diagnostic{file, 0, 0, "particles", "0", "the state holds no grains"});
+  State state;
+  if (is_soft_grain_path(path)) {
+    state = soft_grain_state(path);
+  } else {
+    state.file = specimen_path(path);
+    const System sys = read_specimen(state.file);
+    state.dim = sys.dim;
+    const std::size_t n = sys.particles.size();
+    if (n == 0) throw InputError(Diagnostic{state.file, 0, 0, "particles", "0", "the state holds no grains"});
+    state.grains = n;
+    // The window: the box on periodic axes; on bounded axes the grains' extent inset by the
+    // largest diameter, so that the window lies inside the assembly (the space outside it is not
+    // a void).
+    Real rmin = sys.particles.radius[0], rmax = rmin;
+    Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+    for (std::size_t i = 0; i < n; ++i) {
+      rmin = std::min(rmin, sys.particles.radius[i]);
+      rmax = std::max(rmax, sys.particles.radius[i]);
+      lo = lo.cwiseMin(sys.particles.x[i]);
+      hi = hi.cwiseMax(sys.particles.x[i]);
+    }
+    state.rmin = rmin;
+    state.window = sys.box;
+    for (int a = 0; a < state.dim; ++a) {
+      if (sys.box.periodic[a]) continue;
+      state.window.lo[a] = lo[a] + 2.0 * rmax;
+      state.window.hi[a] = hi[a] - 2.0 * rmax;
+      if (!(state.window.hi[a] > state.window.lo[a]))
+        throw InputError(Diagnostic{state.file, 0, 0, "box", "", fmt::format("the assembly is too thin along axis {} for a window inset by a grain diameter", a)});
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      Vec3 x = sys.particles.x[i];
+      for (int a = 0; a < state.dim; ++a) {
+        if (!sys.box.periodic[a]) continue;
+        const Real L = sys.box.length()[a];
+        x[a] -= L * std::floor((x[a] - sys.box.lo[a]) / L);
+      }
+      state.centres.push_back(x);
+      state.radii.push_back(sys.particles.radius[i]);
+    }
+  }
+  const int dim = state.dim;
+  const std::string& file = state.file;
+  const Box& window = state.window;
   if (opt.voids.connectivity != 0 && !(dim == 2 ? (opt.voids.connectivity == 4 || opt.voids.connectivity == 8)
                                                 : (opt.voids.connectivity == 6 || opt.voids.connectivity == 26)))
     throw InputError(Diagnostic{"", 0, 0, "--connectivity", std::to_string(opt.voids.connectivity),
                                 dim == 2 ? "a 2D state: 4 or 8" : "a 3D state: 6 or 26"});
-
-  // The window: the box on periodic axes; on bounded axes the grains' extent inset by the
-  // largest diameter, so that the window lies inside the assembly (the space outside it is not
-  // a void).
-  Real rmin = sys.particles.radius[0], rmax = rmin;
-  Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
-  for (std::size_t i = 0; i < n; ++i) {
-    rmin = std::min(rmin, sys.particles.radius[i]);
-    rmax = std::max(rmax, sys.particles.radius[i]);
-    lo = lo.cwiseMin(sys.particles.x[i]);
-    hi = hi.cwiseMax(sys.particles.x[i]);
-  }
-  Box window = sys.box;
-  for (int a = 0; a < dim; ++a) {
-    if (sys.box.periodic[a]) continue;
-    window.lo[a] = lo[a] + 2.0 * rmax;
-    window.hi[a] = hi[a] - 2.0 * rmax;
-    if (!(window.hi[a] > window.lo[a]))
-      throw InputError(Diagnostic{file, 0, 0, "box", "", fmt::format("the assembly is too thin along axis {} for a window inset by a grain diameter", a)});
-  }
-  std::vector<Vec3> centres;
-  std::vector<Real> radii;
-  for (std::size_t i = 0; i < n; ++i) {
-    Vec3 x = sys.particles.x[i];
-    for (int a = 0; a < dim; ++a) {
-      if (!sys.box.periodic[a]) continue;
-      const Real L = sys.box.length()[a];
-      x[a] -= L * std::floor((x[a] - sys.box.lo[a]) / L);
-    }
-    centres.push_back(x);
-    radii.push_back(sys.particles.radius[i]);
-  }
   VoidOptions vo = opt.voids;
-  if (!(vo.cell > 0)) vo.cell = opt.cell_fraction * rmin;
+  if (!(vo.cell > 0)) vo.cell = state.default_cell > 0 ? state.default_cell : opt.cell_fraction * state.rmin;
+  if (!state.polygons.empty() && vo.connectivity == 0) vo.connectivity = state.default_connectivity ? state.default_connectivity : 4;
+  if (!(vo.a_min > 0)) vo.a_min = state.default_a_min;
   vo.keep_labels = true;  // for the picture
-  const VoidStats st = analyze_voids(centres, radii, window, dim, vo);
+  const VoidStats st = state.analyse(vo);
   // Resolution check: the same analysis on a grid twice as coarse.
   VoidOptions coarse = vo;
   coarse.cell = 2.0 * vo.cell;
   coarse.keep_labels = false;
-  const VoidStats sc = analyze_voids(centres, radii, window, dim, coarse);
+  const VoidStats sc = state.analyse(coarse);
 
   std::vector<Real> sizes, aspect, orient;
   Real smax = 0, amax = 1;
@@ -120,10 +251,11 @@ json run_void_analysis(const std::string& path, const VoidRunOptions& opt) {
   json s;
   s["state"] = file;
   s["dimension"] = dim;
-  s["grains"] = n;
+  s["grains"] = state.grains;
+  s["grain_shape"] = state.polygons.empty() ? (dim == 2 ? "disk" : "sphere") : "polygon";
   s["window_lo"] = {window.lo.x(), window.lo.y(), window.lo.z()};
   s["window_hi"] = {window.hi.x(), window.hi.y(), window.hi.z()};
-  s["periodic"] = {sys.box.periodic[0], sys.box.periodic[1], sys.box.periodic[2]};
+  s["periodic"] = {window.periodic[0], window.periodic[1], window.periodic[2]};
   s["grid_cells"] = {st.n[0], st.n[1], st.n[2]};
   s["cell_m"] = st.cell.x();
   s["connectivity"] = st.connectivity;
@@ -154,7 +286,9 @@ json run_void_analysis(const std::string& path, const VoidRunOptions& opt) {
   s["pdf_orientation_deg"] = pdf(orient, 0.0, 90.0);
   s["wall_time_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  const std::string out = opt.out_dir.empty() ? (fs::path(file).parent_path() / "voids").string() : opt.out_dir;
+  const std::string out = !opt.out_dir.empty() ? opt.out_dir
+                          : state.out_base.empty() ? (fs::path(file).parent_path() / "voids").string()
+                                                   : (fs::path(state.out_base) / "voids").string();
   fs::create_directories(out);
   std::string csv = "void,size,equivalent_radius,aspect_ratio,orientation_deg,centroid_x,centroid_y,centroid_z,cells,percolating\n";
   for (std::size_t k = 0; k < st.voids.size(); ++k) {
