@@ -300,5 +300,10 @@ TEST(SoftCompaction, ASweepAveragesRealisationsAtCommonDisplacements) {
   EXPECT_EQ(c.values("N_v_ratio_sd").front(), 0.0);
   const auto pm = c.values("psi_mean");
   for (std::size_t k = 1; k < pm.size(); ++k) EXPECT_GE(pm[k], pm[k - 1]);  // PCHIP keeps it monotone
+  // The sweep page: the group's statistics and its averaged Figure 4 with the one-SD band.
+  std::ifstream page(so.out_dir + "/sweep_report.html");
+  const std::string html((std::istreambuf_iterator<char>(page)), std::istreambuf_iterator<char>());
+  EXPECT_NE(html.find("Compaction: statistics over the realisations"), std::string::npos);
+  EXPECT_TRUE(fs::exists(so.out_dir + "/figures/compaction_group0_voids.svg"));
   fs::remove_all(dir);
 }

@@ -714,7 +714,58 @@ bool is_realisation_key(const std::string& k) {
 
 }  // namespace
 
-std::string render_sweep_report(const json& sw, std::vector<Figure>* figures) {
+// The soft-grain compaction groups of a sweep: mean +- SD over the realisations (Tables 3, B1,
+// B2) and the PCHIP-averaged curves (Figure 4 and 5 with their one-SD bands).
+std::string compaction_groups_html(const json& groups, const std::string& dir, std::vector<Figure>* figures) {
+  std::string html = "<h2>Compaction: statistics over the realisations</h2><table><tr><th>group</th><th>realisations</th>";
+  const std::vector<std::pair<std::string, std::string>> cols = {{"psi0", ""}, {"psi_th", ""}, {"void_peak_ratio", ""}, {"alpha", "eq13"},
+                                                                 {"n", "eq13"}, {"delta_th", ""}, {"S0", "eq14"}, {"beta0", "eq14"},
+                                                                 {"S1", "eq14"}, {"beta1", "eq14"}};
+  for (const auto& [k, g] : cols) html += "<th>" + esc(k) + "</th>";
+  html += "</tr>";
+  Charts ch{figures, "<div class=\"charts\">"};
+  for (std::size_t i = 0; i < groups.size(); ++i) {
+    const json& g = groups[i];
+    std::string name;
+    const json params = g.value("parameters", json::object());
+    for (auto it = params.begin(); it != params.end(); ++it)
+      name += (name.empty() ? "" : ", ") + it.key().substr(it.key().rfind('.') + 1) + " " + unquote(it.value().get<std::string>());
+    if (name.empty()) name = "all";
+    html += fmt::format("<tr><td>{}</td><td class=\"v\">{}</td>", esc(name), g.value("realisations", 0));
+    for (const auto& [k, sub] : cols) {
+      const json v = sub.empty() ? g.value(k, json::object()) : g.value(sub, json::object()).value(k, json::object());
+      html += v.contains("mean") ? fmt::format("<td class=\"v\">{:.4g} &plusmn; {:.2g}</td>", number(v, "mean", NAN), number(v, "sd", NAN))
+                                 : std::string("<td></td>");
+    }
+    html += "</tr>";
+    if (dir.empty() || !g.contains("curves")) continue;
+    CsvTable t;
+    try {
+      t = read_csv(dir + "/" + g["curves"].get<std::string>());
+    } catch (const std::exception&) {
+      continue;
+    }
+    auto band = [&](const std::string& col, const std::string& label) {
+      const auto m = t.values(col + "_mean"), sd = t.values(col + "_sd");
+      std::vector<double> lo, hi;
+      for (std::size_t k = 0; k < m.size() && k < sd.size(); ++k) {
+        lo.push_back(m[k] - sd[k]);
+        hi.push_back(m[k] + sd[k]);
+      }
+      return std::vector<Series>{{label + " (mean)", m}, {"- 1 SD", lo}, {"+ 1 SD", hi}};
+    };
+    const std::string id = fmt::format("compaction_group{}_voids", i), id2 = fmt::format("compaction_group{}_stress", i);
+    ch.add(id, svg_line_chart(fmt::format("N_v / N_v^0 against psi, {} (Figure 4)", name), "packing fraction psi (mean)", t.values("psi_mean"),
+                              band("N_v_ratio", "N_v / N_v^0"), "N_v / N_v^0", {}, id));
+    ch.add(id2, svg_line_chart(fmt::format("|sigma_bar| against Delta_bar, {} (Figure 5b)", name), "normalised displacement Delta_bar",
+                               t.values("delta_bar"), band("sigma_bar", "|sigma_bar|"), "|sigma_bar|", {}, id2));
+  }
+  html += "</table>";
+  if (ch.html != "<div class=\"charts\">") html += ch.html + "</div>";
+  return html;
+}
+
+std::string render_sweep_report(const json& sw, std::vector<Figure>* figures, const std::string& dir) {
   std::string html = page_open("grainlab sweep: " + sw.value("sweep", std::string()));
   html += fmt::format("<h1>Sweep {}</h1><p class=\"meta\">base scenario {}; {} cases ({} run now, {} finished before).</p>",
                       esc(sw.value("sweep", std::string())), esc(sw.value("scenario", std::string())),
@@ -754,6 +805,7 @@ std::string render_sweep_report(const json& sw, std::vector<Figure>* figures) {
   else if (model == "compression_test") quantities = {{"peak_deviator_stress_Pa", "peak deviator stress (Pa)"}, {"young_modulus_Pa", "Young's modulus (Pa)"}};
   else if (model == "diametral_compression_test") quantities = {{"bts_Pa", "Brazilian tensile strength (Pa)"}};
   else if (model == "direct_tension_test") quantities = {{"tensile_strength_Pa", "direct tensile strength (Pa)"}};
+  else if (model == "soft_grain_compaction") quantities = {{"psi_th", "threshold packing fraction psi_th"}, {"void_peak_ratio", "peak N_v / N_v^0"}};
   Charts ch{figures, "<div class=\"charts\">"};
   if (!xkey.empty()) {
     // Groups: equal values of every parameter but the abscissa and the realisation.
@@ -844,6 +896,7 @@ std::string render_sweep_report(const json& sw, std::vector<Figure>* figures) {
     }
   html += "<h2>Aggregated results</h2>";
   html += ch.html == "<div class=\"charts\">" ? std::string("<p>No swept numeric parameter to plot against.</p>") : ch.html + "</div>";
+  if (sw.contains("compaction_groups") && sw["compaction_groups"].is_array()) html += compaction_groups_html(sw["compaction_groups"], dir, figures);
   html += "<h2>Cases</h2><table><tr><th>case</th>";
   for (const std::string& k : keys) html += "<th>" + esc(k) + "</th>";
   for (const auto& [qkey, qlabel] : quantities) html += "<th>" + esc(qkey) + "</th>";
@@ -865,7 +918,7 @@ std::string render_sweep_report(const json& sw, std::vector<Figure>* figures) {
 void write_sweep_report(const std::string& dir) {
   const json sw = read_json(dir + "/sweep_summary.json", "not a grainlab sweep folder (no sweep_summary.json)");
   std::vector<Figure> figures;
-  const std::string html = render_sweep_report(sw, &figures);
+  const std::string html = render_sweep_report(sw, &figures, dir);
   write_figures(dir, figures);
   write_file_atomic(dir + "/sweep_report.html", html);
 }

@@ -41,7 +41,8 @@ void write_report(const std::string& dir);
 // The page of a sweep (sweep_summary.json in dir): aggregated plots and a table linking to each
 // case's report. Writes dir/sweep_report.html and dir/figures/*.svg.
 void write_sweep_report(const std::string& dir);
-std::string render_sweep_report(const nlohmann::json& sweep_summary, std::vector<Figure>* figures = nullptr);
+// `dir`: the sweep folder, where the soft-grain compaction groups' averaged curves are read.
+std::string render_sweep_report(const nlohmann::json& sweep_summary, std::vector<Figure>* figures = nullptr, const std::string& dir = "");
 
 // The page of a void analysis (`grainlab analyze voids`): its voids.json `s`, the labelled-void
 // picture (void_labels_svg) and the PDFs of void size, aspect ratio and orientation (seed 002,
