@@ -260,7 +260,7 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
   const bool out = opt.write_outputs;
   RunOutputs outputs(opt.out_dir, out, false);
   if (out) {
-    fs::create_directories(opt.out_dir + "/snapshots");
+    if (sc.snapshots) fs::create_directories(opt.out_dir + "/snapshots");
     outputs.history_header({"step", "delta_bar", "sigma_bar", "sigma_xx_bar", "psi", "eps_p", "N_v", "N_v_ratio", "A_v_fraction",
                             "A_v_polygon_fraction", "a_v", "grain_stress_variance", "K_ratio", "screened", "contacts",
                             "sliding", "max_overlap_ratio", "min_J", "fire_iterations", "max_force_ratio", "converged"});
@@ -340,9 +340,11 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
             N0 > 0 ? st.count() / N0 : 0.0, st.total / A_cell, 1.0 - psi, st.mean / grain_area, gv, k0 > 0 ? K / k0 : 0.0,
             st.screened, a.contacts, a.sliding, a.max_overlap / a.capture, a.min_J(), res.iterations, res.max_force / tol,
             res.converged ? 1 : 0));
-        const std::string name = fmt::format("grains_{}.vtu", step);
-        write_grains_vtu(opt.out_dir + "/snapshots/" + name, a, e_star);
-        pvd.add(delta, {name});
+        if (sc.snapshots) {
+          const std::string name = fmt::format("grains_{}.vtu", step);
+          write_grains_vtu(opt.out_dir + "/snapshots/" + name, a, e_star);
+          pvd.add(delta, {name});
+        }
         const Real smax = sizes.empty() ? 1.0 : *std::max_element(sizes.begin(), sizes.end()) / grain_area;
         std::vector<Real> norm_sizes;
         for (Real v : sizes) norm_sizes.push_back(v / grain_area);
