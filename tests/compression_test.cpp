@@ -12,6 +12,7 @@
 
 #include "core/error.hpp"
 #include "genesis/material.hpp"
+#include "io/checkpoint.hpp"
 #include "io/scenario.hpp"
 #include "io/specimen.hpp"
 #include "lab/compression.hpp"
@@ -167,6 +168,42 @@ TEST(Compression, LoadingStopsAtTheFirstSampleBelowAlphaOfThePeak) {
   const std::string text((std::istreambuf_iterator<char>(vtu)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find(fmt::format("NumberOfCells=\"{}\"", cracks)), std::string::npos);
   EXPECT_NE(text.find(fmt::format("NumberOfPoints=\"{}\"", 2 * cracks)), std::string::npos);
+  fs::remove_all(out);
+}
+
+TEST(Faults, AConfinedTestWhoseServoCannotSeatTheSpecimenStopsWithTheTargetAndWhatToChange) {
+  // 200 steps are too few to bring the specimen to 1 MPa in equilibrium: the run stops (RunError,
+  // exit status 1) naming the limit, the stresses reached and the target, and keeps its outputs.
+  const std::string out = (fs::temp_directory_path() / "grainlab_ct_unseated").string();
+  try {
+    run_test("[compression]\nct_testType = 0\nct_Pc = 1.0e6\nct_eRate = 0.2\nct_stepLimit = 200\n", out);
+    FAIL() << "an unseated specimen was loaded";
+  } catch (const RunError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("ct_stepLimit = 200"), std::string::npos) << m;
+    EXPECT_NE(m.find("P_c = 1e+06 Pa"), std::string::npos) << m;
+    EXPECT_NE(m.find("radial stress"), std::string::npos) << m;
+  }
+  EXPECT_TRUE(fs::exists(out + "/history.csv.part"));
+  fs::remove_all(out);
+}
+
+TEST(Faults, AConfinedTestWhoseServoLosesTheSpecimenStopsInsteadOfReportingTheWrongConfinement) {
+  // The radial walls may move at 1e-3 m/s at most while the platens load at 40/s: the radial
+  // stress runs away from P_c, and after 50 samples more than half off the run stops, with a
+  // checkpoint of the state.
+  const std::string out = (fs::temp_directory_path() / "grainlab_ct_servo_lost").string();
+  fs::remove_all(out);
+  try {
+    run_test("[compression]\nct_testType = 0\nct_Pc = 1.0e6\nct_eRate = 40\nct_vLimit = 1e-3\nct_stepLimit = 400000\n"
+             "[checkpoint]\nevery_steps = 100000000\n", out);
+    FAIL() << "the test went on without its confinement";
+  } catch (const RunError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("confining servo lost the specimen"), std::string::npos) << m;
+    EXPECT_NE(m.find("newest checkpoint"), std::string::npos) << m;
+  }
+  EXPECT_FALSE(list_checkpoints(out).empty());
   fs::remove_all(out);
 }
 

@@ -109,6 +109,7 @@ class RunCheckpoints {
     if (at_end()) write_loop(sys, out, loop);
   }
   bool at_end() const { return settings_.at_end && enabled_; }
+  bool enabled() const { return enabled_; }
 
  private:
   [[noreturn]] void refuse_damaged(const std::string& why) const;

@@ -172,6 +172,10 @@ struct Row {
   Real sd_m;        // measurement-based deviator stress (compression positive)
 };
 
+// Samples in a row with the radial stress off P_c by more than half before a confined test
+// stops (its servo cannot follow the specimen).
+constexpr std::size_t kServoLostSamples = 50;
+
 struct LoopState {
   int phase = 0;                 // 0 seating, 1 loading
   std::int64_t seat_steps = 0;
@@ -253,6 +257,17 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     for (Wall& w : sys.walls) {
       w.velocity.setZero();
       w.radial_velocity = 0.0;
+    }
+    if (!L.seated) {
+      // The servo could not bring the specimen to P_c in equilibrium: loading an unseated
+      // specimen would report a strength at the wrong confinement.
+      const Measure m = measure(sys, st, dim);
+      throw RunError(fmt::format(
+          "compression: seating did not reach the confining pressure within compression.ct_stepLimit = {} steps: "
+          "axial stress {:.6g} Pa, radial stress {:.6g} Pa (target P_c = {:.6g} Pa within ct_PTol = {:g}), equilibrium ratio "
+          "{:.3g} (ct_ARatLimit = {:g}); raise ct_stepLimit or ct_vLimit, or loosen ct_PTol or ct_ARatLimit (outputs so far "
+          "are in {})",
+          ct.step_limit, m.sigma_a, m.sigma_r, ct.Pc, ct.PTol, sys.equilibrium_ratio(), ct.ratio_limit, opt.out_dir));
     }
   }
 
@@ -347,6 +362,26 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
                                 (m.sigma_a + (dim == 3 ? 2.0 : 1.0) * m.sigma_r) / (dim == 3 ? 3.0 : 2.0), ratio, cracks.tensile(),
                                 cracks.shear(), -L.gauge_axial.strain(sys), er_g, porosity_wall, porosity_measured, ea - er));
     out.breaks_rows(cracks.take_rows());
+    // A confinement lost: the radial stress off P_c by more than half for kServoLostSamples
+    // samples in a row (the servo at its velocity limit cannot follow the specimen). The run stops
+    // with a checkpoint of this state (when checkpoints are on) instead of reporting curves at a
+    // confinement the test no longer has.
+    if (ct.test_type == 0 && rows.size() >= kServoLostSamples) {
+      bool lost = true;
+      for (std::size_t r = rows.size() - kServoLostSamples; r < rows.size() && lost; ++r) lost = std::abs(rows[r].sr - ct.Pc) > 0.5 * ct.Pc;
+      if (lost) {
+        std::string saved;
+        if (ck.enabled()) {
+          ck.write_loop(sys, out, L);
+          saved = "; the state is in the newest checkpoint";
+        }
+        throw RunError(fmt::format(
+            "compression: the confining servo lost the specimen at axial strain {:.4g}: the radial stress has been off "
+            "P_c = {:.6g} Pa by more than half for {} samples (now {:.6g} Pa){}; raise compression.ct_vLimit or lower "
+            "ct_eRate (outputs so far are in {})",
+            ea, ct.Pc, kServoLostSamples, m.sigma_r, saved, opt.out_dir));
+      }
+    }
     if (progress)
       std::fprintf(stderr, "\r[grainlab] compression  axial strain %.4g  deviator %.4g Pa (peak %.4g)  cracks %zu/%zu    ", ea, sd,
                    peak, cracks.tensile(), cracks.shear());
