@@ -262,8 +262,15 @@ TEST(SoftCompaction, BadScenariosAreRefusedWithTheKeyAndWhatIsAllowed) {
   refused(base + "[soft_grains]\n[compaction]\nend_psi = 1.5\n", "compaction.end_psi");
   refused(base + "[soft_grains]\n[compaction]\n[domain]\nlo = [0, 0]\nhi = [1, 1]\n", "domain");
   // The three examples the issue names load.
-  for (const char* f : {"square_lattice", "uniform_nu0495", "uniform_nu020"})
+  for (const char* f : {"square_lattice", "uniform_nu0495", "uniform_nu020"}) {
     EXPECT_NO_THROW(load_scenario(test::source_dir() + "/examples/voids/" + f + ".toml")) << f;
+    std::string log;
+    EXPECT_EQ(test::run_cli(std::string("check ") + test::source_dir() + "/examples/voids/" + f + ".toml", log), 0) << log;
+    EXPECT_NE(log.find("soft-grain compaction"), std::string::npos) << log;
+  }
+  std::string log;
+  EXPECT_EQ(test::run_cli("check " + test::source_dir() + "/examples/voids/uniform_sweep.toml", log), 0) << log;
+  EXPECT_NE(log.find("6 case(s)"), std::string::npos) << log;
 }
 
 TEST(SoftCompaction, ASweepAveragesRealisationsAtCommonDisplacements) {

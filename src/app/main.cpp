@@ -153,6 +153,16 @@ int main(int argc, char** argv) {
                     sc.triaxial ? sc.triaxial->mode.c_str() : "TXC", 2.0e3 * static_cast<double>(n.particles) / 1e9);
         return 0;
       }
+      if (sc.soft_grains) {
+        const auto& g = *sc.soft_grains;
+        const std::string what = g.distribution == "square_lattice"
+                                     ? fmt::format("a square lattice of {0} x {0} grains of radius {1:g} m", g.lattice_count, g.r_max)
+                                     : fmt::format("a {} SVE (l_sve {:g} m, psi_0 {:g}, realisation {})", g.distribution, g.sve_size,
+                                                   g.packing_fraction, g.realisation);
+        std::printf("%s: valid; soft-grain compaction of %s, E %g Pa, nu %g, to psi %g; the assembly is made when it runs\n",
+                    check_path.c_str(), what.c_str(), g.E, g.nu, sc.compaction->end_psi);
+        return 0;
+      }
       if (sc.specimen) {
         const auto& src = *sc.specimen;
         std::string test;
