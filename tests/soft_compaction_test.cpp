@@ -199,6 +199,17 @@ TEST(SoftCompaction, ARandomSveFragmentsItsVoidsAndTheRatesObeyEq3) {
   EXPECT_EQ(v["N_v"].get<double>(), n.back());
   EXPECT_EQ(v["grain_shape"], "polygon");
   EXPECT_EQ(v["grains"].get<int>(), s["grains"].get<int>());
+  // The report: Figure 4's chart, the fits over Figure 5's data, Table 3 beside the fits (a u-PSD
+  // at nu = 0.495), and the grains drawn at the first, peak and last states.
+  ASSERT_EQ(test::run_cli("report " + dir, log), 0) << log;
+  std::ifstream page(dir + "/report.html");
+  const std::string html((std::istreambuf_iterator<char>(page)), std::istreambuf_iterator<char>());
+  for (const char* needle : {"Voids against packing fraction (Figure 4)", "Eq. (14) fit", "Eq. (13) fit", "seed 002, Table 3 (nu = 0.495)",
+                             "id=\"grains_0\"", "void peak (psi_th)", "final: Delta_bar"})
+    EXPECT_NE(html.find(needle), std::string::npos) << needle;
+  // Checkpoints are the lab tests' and the spring network's: a soft-grain run refuses to resume.
+  EXPECT_EQ(test::run_cli("run " + test::source_dir() + "/examples/voids/square_lattice.toml --resume " + dir, log), 2) << log;
+  EXPECT_NE(log.find("soft-grain compaction"), std::string::npos) << log;
   fs::remove_all(dir);
 }
 
