@@ -131,12 +131,7 @@ TEST(GrainAssembly, AThreeByThreeSquareLatticeCompactsAlikeWithAndWithoutFrictio
       EXPECT_LT(std::abs(std::remainder(c0 - c1, 2 * R)), 1e-3 * R) << "mu " << mu << " step " << step;
       const auto polys = a.polygons();
       std::vector<double> areas;
-      for (const auto& poly : polys) {
-        double ar = 0;
-        for (std::size_t k = 0; k < poly.size(); ++k)
-          ar += 0.5 * (poly[k].x() * poly[(k + 1) % poly.size()].y() - poly[(k + 1) % poly.size()].x() * poly[k].y());
-        areas.push_back(ar);
-      }
+      for (const auto& poly : polys) areas.push_back(polygon_area(poly));
       const auto [lo, hi] = std::minmax_element(areas.begin(), areas.end());
       EXPECT_LT(*hi - *lo, 1e-5 * *hi) << "mu " << mu << " step " << step;  // FIRE stops at forces of 1e-6 E R
       box.hi = Vec3(a.Lx, a.Ly, 1.0);

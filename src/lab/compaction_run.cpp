@@ -239,14 +239,8 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
   const Real e_star = sg.E / (1.0 - sg.nu * sg.nu);
   const Real r_mean = sve["r_mean"].get<Real>();
   const Real grain_area = kPi * r_mean * r_mean;  // the unit of the void areas
-  std::vector<Real> area0;
-  for (const auto& poly : a.polygons()) {
-    Real s = 0;
-    for (std::size_t k = 0; k < poly.size(); ++k) s += 0.5 * (poly[k].x() * poly[(k + 1) % poly.size()].y() - poly[(k + 1) % poly.size()].x() * poly[k].y());
-    area0.push_back(s);
-  }
   Real grains_area0 = 0;
-  for (Real s : area0) grains_area0 += s;
+  for (const auto& poly : a.polygons()) grains_area0 += polygon_area(poly);
 
   VoidOptions vo;
   vo.cell = r_mean / cp.void_resolution;
@@ -306,11 +300,7 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
       for (Real v : gs) gm += v / e_star / gs.size();
       for (Real v : gs) gv += (v / e_star - gm) * (v / e_star - gm) / gs.size();
       Real grains_area = 0;
-      for (const auto& poly : polys) {
-        Real ar = 0;
-        for (std::size_t k = 0; k < poly.size(); ++k) ar += 0.5 * (poly[k].x() * poly[(k + 1) % poly.size()].y() - poly[(k + 1) % poly.size()].x() * poly[k].y());
-        grains_area += ar;
-      }
+      for (const auto& poly : polys) grains_area += polygon_area(poly);
       std::vector<Real> sizes, aspect, orient;
       for (const VoidShape& v : st.voids) {
         sizes.push_back(v.size);

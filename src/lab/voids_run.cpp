@@ -12,6 +12,7 @@
 #include "io/atomic_file.hpp"
 #include "io/specimen.hpp"
 #include "io/vtu_read.hpp"
+#include "physics/deformable_grain.hpp"
 #include "report/pictures.hpp"
 #include "report/report.hpp"
 
@@ -146,11 +147,7 @@ State soft_grain_state(const std::string& path) {
   st.window.hi = Vec3(L, L * (1.0 - pick->time), 0.5);
   st.window.periodic = {true, true, false};
   st.rmin = 1e300;
-  for (const auto& poly : st.polygons) {
-    Real a = 0;
-    for (std::size_t k = 0; k < poly.size(); ++k) a += 0.5 * (poly[k].x() * poly[(k + 1) % poly.size()].y() - poly[(k + 1) % poly.size()].x() * poly[k].y());
-    st.rmin = std::min(st.rmin, std::sqrt(std::abs(a) / kPi));
-  }
+  for (const auto& poly : st.polygons) st.rmin = std::min(st.rmin, std::sqrt(std::abs(polygon_area(poly)) / kPi));
   return st;
 }
 

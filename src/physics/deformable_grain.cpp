@@ -94,14 +94,7 @@ Real DeformableGrain::compute_forces() {
 
 Real DeformableGrain::min_J() const { return min_triangle_J(tri, ref, x); }
 
-Real DeformableGrain::area() const {
-  Real a = 0.0;
-  for (std::size_t k = 0; k < boundary.size(); ++k) {
-    const Vec3 &p = x[boundary[k]], &q = x[boundary[(k + 1) % boundary.size()]];
-    a += p.x() * q.y() - q.x() * p.y();
-  }
-  return 0.5 * a;
-}
+Real DeformableGrain::area() const { return polygon_area(x, boundary); }
 
 Real DeformableGrain::reference_area() const {
   Real a = 0.0;

@@ -14,6 +14,25 @@
 
 namespace grainlab {
 
+// Signed area of a closed polygon (shoelace; positive counter-clockwise): the points of `loop`
+// in order, or the indices `loop` into x.
+inline Real polygon_area(const std::vector<Vec3>& loop) {
+  Real a = 0.0;
+  for (std::size_t k = 0; k < loop.size(); ++k) {
+    const Vec3 &p = loop[k], &q = loop[(k + 1) % loop.size()];
+    a += p.x() * q.y() - q.x() * p.y();
+  }
+  return 0.5 * a;
+}
+inline Real polygon_area(const std::vector<Vec3>& x, const std::vector<std::uint32_t>& loop) {
+  Real a = 0.0;
+  for (std::size_t k = 0; k < loop.size(); ++k) {
+    const Vec3 &p = x[loop[k]], &q = x[loop[(k + 1) % loop.size()]];
+    a += p.x() * q.y() - q.x() * p.y();
+  }
+  return 0.5 * a;
+}
+
 struct DeformableGrain {
   NeoHookean material;
   Real density = 1000.0;                   // kg/m^3 (lumped into the nodes; statics do not depend on it)

@@ -198,11 +198,7 @@ void GrainAssembly::compress_to(Real new_Ly) {
 
 Real GrainAssembly::packing_fraction() const {
   Real a = 0.0;
-  for (const Grain& g : grains)
-    for (std::size_t k = 0; k < g.boundary.size(); ++k) {
-      const Vec3 &p = x[g.boundary[k]], &q = x[g.boundary[(k + 1) % g.boundary.size()]];
-      a += 0.5 * (p.x() * q.y() - q.x() * p.y());
-    }
+  for (const Grain& g : grains) a += polygon_area(x, g.boundary);
   return a / (Lx * Ly);
 }
 
