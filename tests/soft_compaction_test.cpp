@@ -118,19 +118,26 @@ TEST(SoftCompaction, TheSquareLatticeKeepsOneVoidPerCellToTheEnd) {
   const CsvTable h = read_csv(dir + "/history.csv");
   const auto n = h.values("N_v"), psi = h.values("psi"), sigma = h.values("sigma_bar"), var = h.values("grain_stress_variance");
   ASSERT_GT(n.size(), 15u);
+  // One void per cell at every state, until they all fall below a_min together: 9 or none.
+  for (std::size_t k = 0; k + 1 < n.size(); ++k) EXPECT_EQ(n[k], 9.0) << "state " << k;
+  EXPECT_TRUE(n.back() == 9.0 || n.back() == 0.0) << n.back();
   for (std::size_t k = 0; k < n.size(); ++k) {
-    EXPECT_EQ(n[k], 9.0) << "state " << k;
     EXPECT_LT(var[k], 1e-12) << "state " << k;  // alike grains carry alike stresses
     if (k) {
       EXPECT_GT(psi[k], psi[k - 1]);
       EXPECT_GT(sigma[k], sigma[k - 1]);
     }
   }
-  EXPECT_GE(psi.back(), 0.99);
   std::ifstream in(dir + "/summary.json");
   const nlohmann::json s = nlohmann::json::parse(in);
   EXPECT_EQ(s["void_peak_ratio"].get<double>(), 1.0);
-  EXPECT_EQ(s["stop_reason"], "end_psi");
+  if (n.back() == 0.0) {
+    EXPECT_EQ(s["stop_reason"], "no_voids");
+    EXPECT_GT(psi.back(), 0.98);
+  } else {
+    EXPECT_EQ(s["stop_reason"], "end_psi");
+    EXPECT_GE(psi.back(), 0.99);
+  }
   EXPECT_EQ(s["void_grid"]["coarse"]["N_v"].get<int>(), 9);
   EXPECT_EQ(s["void_grid"]["fine"]["N_v"].get<int>(), 9);
   EXPECT_TRUE(fs::exists(dir + "/report.html"));
@@ -177,9 +184,24 @@ TEST(SoftCompaction, ARandomSveFragmentsItsVoidsAndTheRatesObeyEq3) {
     EXPECT_NEAR(eps[k], p / bulk, 0.1 * p / bulk) << "psi " << psi[k];
   }
   EXPECT_GT(eps.back(), 0.01);
-  // Eq. (3): the rates from differences satisfy the identity to second order in the steps.
-  EXPECT_LT(s["eq3"]["max_relative_residual"].get<double>(), 0.05);
+  // Eq. (3) on the simulated path: the rates from the states' differences satisfy the identity
+  // up to its discretisation term N~ A~ a~ dpsi^2 / 4, exactly (the analysis' a_v is A_v / N_v);
+  // that term is second order in the steps.
   EXPECT_GT(s["eq3"]["intervals"].get<int>(), 10);
+  {
+    std::vector<double> total, mean;
+    for (std::size_t k = 0; k < n.size(); ++k) {
+      total.push_back(av[k]);
+      mean.push_back(n[k] > 0 ? av[k] / n[k] : 0.0);
+    }
+    const Eq3Check e = check_eq3(psi, n, total, mean);
+    ASSERT_GT(e.psi.size(), 10u);
+    for (std::size_t k = 0; k < e.psi.size(); ++k) {
+      const double term = e.rate_N[k] * e.rate_A[k] * e.rate_a[k] * e.dpsi[k] * e.dpsi[k] / 4;
+      const double scale = std::abs(e.rate_N[k]) + std::abs(e.rate_A[k]) + std::abs(e.rate_a[k]);
+      EXPECT_NEAR(e.residual[k], term, 1e-9 * scale) << "interval " << k;
+    }
+  }
   ASSERT_TRUE(s.contains("eq14"));
   EXPECT_GT(s["eq14"]["beta1"].get<double>(), s["eq14"]["beta0"].get<double>());  // stiffening past Delta_th
   ASSERT_TRUE(s.contains("eq13"));
@@ -207,6 +229,25 @@ TEST(SoftCompaction, ARandomSveFragmentsItsVoidsAndTheRatesObeyEq3) {
   for (const char* needle : {"Voids against packing fraction (Figure 4)", "Eq. (14) fit", "Eq. (13) fit", "seed 002, Table 3 (nu = 0.495)",
                              "id=\"grains_0\"", "void peak (psi_th)", "final: Delta_bar"})
     EXPECT_NE(html.find(needle), std::string::npos) << needle;
+  // `grainlab analyze compaction`: the same settings repeat the run's void columns exactly; a
+  // larger a_min screens more (never more voids at any state); the mechanical columns are the
+  // run's; a key of the simulation is refused.
+  ASSERT_EQ(test::run_cli("analyze compaction " + dir, log), 0) << log;
+  const CsvTable same = read_csv(dir + "/history.csv");
+  EXPECT_EQ(same.values("N_v"), n);
+  EXPECT_EQ(same.values("A_v_fraction"), av);
+  ASSERT_EQ(test::run_cli("analyze compaction " + dir + " --set compaction.screen_a_min=0.02", log), 0) << log;
+  const CsvTable re = read_csv(dir + "/history.csv");
+  const auto n2 = re.values("N_v");
+  ASSERT_EQ(n2.size(), n.size());
+  for (std::size_t k = 0; k < n.size(); ++k) EXPECT_LE(n2[k], n[k]) << k;
+  EXPECT_EQ(re.values("psi"), psi);
+  EXPECT_EQ(re.values("sigma_bar"), h.values("sigma_bar"));
+  std::ifstream sj(dir + "/summary.json");
+  const nlohmann::json s2 = nlohmann::json::parse(sj);
+  EXPECT_EQ(s2["reanalysed"]["compaction.screen_a_min"], "0.02");
+  EXPECT_EQ(test::run_cli("analyze compaction " + dir + " --set compaction.increment=0.02", log), 2) << log;
+  EXPECT_NE(log.find("only the void analysis and fit keys"), std::string::npos) << log;
   // Checkpoints are the lab tests' and the spring network's: a soft-grain run refuses to resume.
   EXPECT_EQ(test::run_cli("run " + test::source_dir() + "/examples/voids/square_lattice.toml --resume " + dir, log), 2) << log;
   EXPECT_NE(log.find("soft-grain compaction"), std::string::npos) << log;

@@ -14,6 +14,7 @@
 #include "io/scenario.hpp"
 #include "io/schema.hpp"
 #include "lab/checkpointing.hpp"
+#include "lab/compaction_run.hpp"
 #include "lab/runner.hpp"
 #include "lab/sweep.hpp"
 #include "lab/triaxial.hpp"
@@ -88,6 +89,15 @@ int main(int argc, char** argv) {
   voids->add_option("--a-min", vopt.voids.a_min, "Screen voids smaller than this (m^2 in 2D, m^3 in 3D); default: a compaction run's own, else 0");
   voids->add_option("--bins", vopt.bins, "Bins of the PDFs (20)");
   voids->add_option("--out", vopt.out_dir, "Output folder (default: <state's folder>/voids)");
+
+  std::string compaction_dir;
+  std::vector<std::string> compaction_sets;
+  auto* compaction = analyze->add_subcommand(
+      "compaction", "Repeat the void analysis and fits of a soft-grain compaction run from its saved states (docs/lab/compaction.md)");
+  compaction->add_option("dir", compaction_dir, "Run output folder")->required();
+  compaction->add_option("--set", compaction_sets,
+                         "An analysis key: compaction.void_resolution, connectivity, screen_a_min, birth_death_a_min, "
+                         "permeability_classes, pdf_bins or fit_sigma_min, as --set compaction.screen_a_min=0.01");
 
   auto* report = app.add_subcommand("report", "Regenerate report.html and figures/ of a run folder (sweep_report.html of a sweep folder)");
   report->add_option("dir", report_dir, "Run output folder")->required();
@@ -205,6 +215,13 @@ int main(int argc, char** argv) {
                   s["grid_cells"][2].get<int>(), s["cell_m"].get<double>(), s["connectivity"].get<int>(),
                   100.0 * s["resolution_check"]["N_v_change"].get<double>(),
                   100.0 * s["resolution_check"]["A_v_change"].get<double>(), s["out_dir"].get<std::string>().c_str());
+      return 0;
+    }
+    if (*compaction) {
+      const auto s = reanalyse_compaction(compaction_dir, parse_overrides(compaction_sets));
+      std::printf("grainlab: %s reanalysed: N_v^0 %g, peak N_v / N_v^0 = %.4g at psi_th = %.4f (Delta_bar %.4g); results rewritten in %s\n",
+                  compaction_dir.c_str(), s["N_v0"].get<double>(), s["void_peak_ratio"].get<double>(), s["psi_th"].get<double>(),
+                  s["delta_th"].get<double>(), compaction_dir.c_str());
       return 0;
     }
     if (*sweep) {

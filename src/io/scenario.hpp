@@ -141,7 +141,7 @@ struct SoftGrainsSpec {
 struct CompactionSpec {
   Real increment = 0.005, max_delta = 0.6, end_psi = 0.99, force_tolerance = 1e-6;
   int max_iterations = 200000, analyse_every = 1, connectivity = 4, permeability_classes = 10, pdf_bins = 20;
-  Real void_resolution = 40.0, screen_a_min = 1e-3, birth_death_a_min = 0.05, fit_sigma_min = 1e-3;
+  Real void_resolution = 40.0, screen_a_min = 0.01, birth_death_a_min = 0.05, fit_sigma_min = 1e-3;
 };
 
 // [checkpoint]: when a run writes checkpoints (docs/checkpoints.md).

@@ -426,8 +426,9 @@ std::vector<KeyDef> make_schema() {
                    "at half and twice this)."));
   add(B("compaction.connectivity", K::Int).def("4").range(closed(4, 8))
           .meaning("4: void cells join through edges; 8: also through corners."));
-  add(B("compaction.screen_a_min", K::Float).def("1e-3").range(nonneg()).units("pi r_mean^2")
-          .meaning("Voids smaller than this are screened (not counted)."));
+  add(B("compaction.screen_a_min", K::Float).def("0.01").range(nonneg()).units("pi r_mean^2")
+          .meaning("Voids smaller than this are screened (not counted): by default about two elements of a mean grain "
+                   "of 6 rings, the smallest void the mesh resolves (docs/lab/compaction.md shows how the count depends on it)."));
   add(B("compaction.birth_death_a_min", K::Float).def("0.05").range(positive()).units("pi r_mean^2").symbol("a_min (Eq. 4, Table 2)")
           .meaning("The smallest distinct void of the birth-death capacity K = A_v / a_min."));
   add(B("compaction.permeability_classes", K::Int).def("10").range(closed(1, 1000)).symbol("n (Eq. 15)")

@@ -16,6 +16,7 @@
 #include "genesis/soft_assembly.hpp"
 #include "io/atomic_file.hpp"
 #include "io/vtu.hpp"
+#include "io/vtu_read.hpp"
 #include "lab/outputs.hpp"
 #include "report/report.hpp"
 
@@ -146,6 +147,7 @@ Eq3Check check_eq3(const std::vector<Real>& psi, const std::vector<Real>& n_v, c
     const Real rn = (n_v[k + 1] - n_v[k]) / dpsi / nm, ra = (a_total[k + 1] - a_total[k]) / dpsi / am,
                rm = (a_mean[k + 1] - a_mean[k]) / dpsi / mm;
     c.psi.push_back(0.5 * (psi[k] + psi[k + 1]));
+    c.dpsi.push_back(dpsi);
     c.rate_N.push_back(rn);
     c.rate_A.push_back(ra);
     c.rate_a.push_back(rm);
@@ -227,6 +229,147 @@ json histogram_json(const std::vector<Real>& v, Real lo, Real hi, int bins) {
   return {{"lo", lo}, {"hi", hi}, {"bins", bins}, {"density", density_histogram(v, lo, hi, bins)}};
 }
 
+// The void analysis of one state.
+struct VoidState {
+  std::size_t count = 0, screened = 0;
+  Real total = 0, mean = 0, K = 0;
+  std::vector<Real> sizes, aspect, orient;
+};
+
+VoidState analyse_state_voids(const std::vector<std::vector<Vec3>>& polys, Real Lx, Real Ly, const VoidOptions& vo, Real psi, int classes) {
+  Box box;
+  box.dim = 2;
+  box.lo = Vec3::Zero();
+  box.hi = Vec3(Lx, Ly, 1.0);
+  box.periodic = {true, true, false};
+  const VoidStats st = analyze_polygon_voids(polys, box, vo);
+  VoidState v;
+  v.count = st.count();
+  v.screened = st.screened;
+  v.total = st.total;
+  v.mean = st.mean;
+  for (const VoidShape& sh : st.voids) {
+    v.sizes.push_back(sh.size);
+    if (!sh.percolating) {
+      v.aspect.push_back(sh.aspect_ratio);
+      v.orient.push_back(sh.orientation_deg);
+    }
+  }
+  v.K = v.count > 0 ? marshall_permeability(v.sizes, 1.0 - psi, classes) : 0.0;
+  return v;
+}
+
+// The mechanical record of one state: measured by the run, or read back from its history.csv.
+struct MechState {
+  std::int64_t step = 0;
+  Real delta = 0, sigma = 0, sigma_xx = 0, psi = 0, eps_p = 0, variance = 0;
+  std::string tail;  // contacts, sliding, max_overlap_ratio, min_J, fire_iterations, max_force_ratio, converged
+};
+
+const std::vector<std::string>& history_columns() {
+  static const std::vector<std::string> c = {"step", "delta_bar", "sigma_bar", "sigma_xx_bar", "psi", "eps_p", "N_v", "N_v_ratio",
+                                             "A_v_fraction", "A_v_polygon_fraction", "a_v", "grain_stress_variance", "K_ratio",
+                                             "screened", "contacts", "sliding", "max_overlap_ratio", "min_J", "fire_iterations",
+                                             "max_force_ratio", "converged"};
+  return c;
+}
+constexpr std::size_t kTailColumn = 14;  // history_columns()[14...]: the MechState's tail
+
+std::string history_row(const MechState& m, const VoidState& v, Real N0, Real K0, Real grain_area, Real A_cell) {
+  return fmt::format("{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},{}", m.step, m.delta, m.sigma,
+                     m.sigma_xx, m.psi, m.eps_p, v.count, N0 > 0 ? v.count / N0 : 0.0, v.total / A_cell, 1.0 - m.psi,
+                     v.mean / grain_area, m.variance, K0 > 0 ? v.K / K0 : 0.0, v.screened, m.tail);
+}
+
+std::string pdf_rows(std::int64_t step, Real psi, const VoidState& v, Real grain_area, int bins) {
+  std::vector<Real> norm;
+  for (Real x : v.sizes) norm.push_back(x / grain_area);
+  const Real smax = norm.empty() ? 1.0 : *std::max_element(norm.begin(), norm.end());
+  const Real amax = v.aspect.empty() ? 2.0 : std::max(2.0, *std::max_element(v.aspect.begin(), v.aspect.end()));
+  std::string rows;
+  for (const auto& [q, vals, lo, hi] : {std::tuple<const char*, const std::vector<Real>*, Real, Real>{"void_area", &norm, 0.0, smax},
+                                        {"aspect_ratio", &v.aspect, 1.0, amax},
+                                        {"orientation_deg", &v.orient, 0.0, 90.0}}) {
+    const std::vector<Real> d = density_histogram(*vals, lo, hi, bins);
+    for (int b = 0; b < bins; ++b)
+      rows += fmt::format("{},{:.6g},{},{:.6g},{:.6g},{:.6g}\n", step, psi, q, lo + (hi - lo) * b / bins, lo + (hi - lo) * (b + 1) / bins, d[b]);
+  }
+  return rows;
+}
+
+// The analysis of the whole path into the summary: the void peak and psi_th, the Eq. (13) and
+// (14) fits, the Eq. (3) check and the Eq. (4) fit, the grid convergence at the peak.
+void summarise_path(json& s, const std::vector<MechState>& M, const std::vector<VoidState>& V,
+                    const std::vector<std::vector<std::vector<Vec3>>>& polys, Real L0, Real Lx, const VoidOptions& vo,
+                    const CompactionSpec& cp, Real grain_area, const std::string& stop) {
+  std::vector<Real> delta, psi, sigma, nv, av, mean;
+  for (const MechState& m : M) {
+    delta.push_back(m.delta);
+    psi.push_back(m.psi);
+    sigma.push_back(m.sigma);
+  }
+  for (const VoidState& v : V) {
+    nv.push_back(static_cast<Real>(v.count));
+    av.push_back(v.total);
+    mean.push_back(v.mean);
+  }
+  s["N_v0"] = nv.front();
+  s["a_v0"] = mean.front() / grain_area;
+  const VoidPeak peak = void_peak(psi, nv);
+  s["psi_th"] = peak.psi_th;
+  s["void_peak_ratio"] = peak.ratio;
+  s["N_v_peak"] = nv[peak.index];
+  s["delta_th"] = delta[peak.index];
+  s["grain_stress_variance_at_psi_th"] = M[peak.index].variance;
+  s.erase("notes");
+  if (peak.index + 1 == nv.size() && stop != "no_voids")
+    s["notes"] = json::array({"the void count was still rising at the last state: psi_th is a lower bound"});
+  s.erase("eq13");
+  s.erase("eq14");
+  const Eq13Fit e13 = fit_eq13(delta, psi, psi.front());
+  if (e13.valid) s["eq13"] = {{"alpha", e13.alpha}, {"n", e13.n}, {"r2", e13.r2}};
+  // Eq. (14) on the loaded states (|sigma_bar| >= fit_sigma_min: not the first contacts of a
+  // loose assembly, whose stresses are the relaxation's noise), broken at Delta_th of the void peak.
+  std::vector<Real> d14, s14;
+  for (std::size_t k = 0; k < delta.size(); ++k)
+    if (delta[k] > 0 && sigma[k] >= cp.fit_sigma_min) {
+      d14.push_back(delta[k]);
+      s14.push_back(sigma[k]);
+    }
+  const Eq14Fit e14 = fit_eq14(d14, s14, delta[peak.index]);
+  if (e14.valid)
+    s["eq14"] = {{"S0", e14.S0}, {"beta0", e14.beta0}, {"S1", e14.S1}, {"beta1", e14.beta1}, {"delta_th", e14.delta_th}, {"rms_log", e14.rms_log}};
+  const Eq3Check e3 = check_eq3(psi, nv, av, mean);
+  s["eq3"] = {{"intervals", e3.psi.size()}, {"max_relative_residual", e3.max_relative}, {"a_v_increasing_intervals", e3.a_v_increasing}};
+  const Eq4Fit e4 = fit_eq4(e3, psi, nv, av, cp.birth_death_a_min * grain_area, peak.psi_th);
+  json j4 = {{"a_min", cp.birth_death_a_min}};
+  if (e4.pre) j4.update({{"r_pre", e4.r_pre}, {"m_pre", e4.m_pre}, {"r2_pre", e4.r2_pre}});
+  if (e4.post) j4.update({{"r_post", e4.r_post}, {"m_post", e4.m_post}, {"r2_post", e4.r2_post}});
+  s["eq4"] = j4;
+  // The grid convergence at the void peak: the count and area on grids twice as coarse and twice
+  // as fine.
+  json g = {{"cell", vo.cell}, {"cells_per_mean_radius", cp.void_resolution}, {"a_min", vo.a_min}, {"screen_a_min", cp.screen_a_min},
+            {"connectivity", vo.connectivity}, {"N_v", nv[peak.index]}, {"A_v", av[peak.index]}};
+  for (const auto& [name, f] : {std::pair<const char*, Real>{"coarse", 2.0}, {"fine", 0.5}}) {
+    VoidOptions o = vo;
+    o.cell = vo.cell * f;
+    const VoidState st = analyse_state_voids(polys[peak.index], Lx, L0 * (1.0 - delta[peak.index]), o, psi[peak.index], cp.permeability_classes);
+    g[name] = {{"cell", o.cell}, {"N_v", st.count}, {"A_v", st.total}, {"A_v_change", av[peak.index] > 0 ? st.total / av[peak.index] - 1.0 : 0.0}};
+  }
+  s["void_grid"] = g;
+  std::vector<Real> initial;
+  for (Real x : V.front().sizes) initial.push_back(x / grain_area);
+  s["pdf_initial_void_area"] = histogram_json(initial, 0.0, 1.0, cp.pdf_bins);
+}
+
+VoidOptions void_options(const CompactionSpec& cp, Real r_mean) {
+  VoidOptions vo;
+  vo.cell = r_mean / cp.void_resolution;
+  vo.connectivity = cp.connectivity;
+  vo.a_min = cp.screen_a_min * kPi * r_mean * r_mean;
+  return vo;
+}
+
 }  // namespace
 
 json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
@@ -241,32 +384,21 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
   const Real grain_area = kPi * r_mean * r_mean;  // the unit of the void areas
   Real grains_area0 = 0;
   for (const auto& poly : a.polygons()) grains_area0 += polygon_area(poly);
-
-  VoidOptions vo;
-  vo.cell = r_mean / cp.void_resolution;
-  vo.connectivity = cp.connectivity;
-  vo.a_min = cp.screen_a_min * grain_area;
-  Box box;
-  box.dim = 2;
-  box.lo = Vec3::Zero();
-  box.periodic = {true, true, false};
+  const VoidOptions vo = void_options(cp, r_mean);
 
   const bool out = opt.write_outputs;
   RunOutputs outputs(opt.out_dir, out, false);
   if (out) {
     if (sc.snapshots) fs::create_directories(opt.out_dir + "/snapshots");
-    outputs.history_header({"step", "delta_bar", "sigma_bar", "sigma_xx_bar", "psi", "eps_p", "N_v", "N_v_ratio", "A_v_fraction",
-                            "A_v_polygon_fraction", "a_v", "grain_stress_variance", "K_ratio", "screened", "contacts",
-                            "sliding", "max_overlap_ratio", "min_J", "fire_iterations", "max_force_ratio", "converged"});
+    outputs.history_header(history_columns());
   }
   PvdSeries pvd(opt.out_dir + "/snapshots/grains.pvd");
-  std::string pdf_rows = "step,psi,quantity,bin_lo,bin_hi,density\n";
+  std::string pdfs = "step,psi,quantity,bin_lo,bin_hi,density\n";
 
   const Real tol = cp.force_tolerance * sg.E * r_mean;
-  std::vector<Real> H_delta, H_psi, H_sigma, H_nv, H_av, H_mean, H_var;
-  std::vector<std::vector<Real>> H_sizes;
-  std::vector<std::vector<std::vector<Vec3>>> H_polys;
-  Real k0 = 0.0;
+  std::vector<MechState> M;
+  std::vector<VoidState> V;
+  std::vector<std::vector<std::vector<Vec3>>> P;
   std::string stop = "max_delta";
   int unconverged = 0;
   Real worst_force = 0.0;
@@ -288,12 +420,9 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
     } else {
       a.compute_forces();
     }
-    const bool analyse = step % cp.analyse_every == 0;
     const Real psi = a.packing_fraction();
-    if (analyse || psi >= cp.end_psi) {
+    if (step % cp.analyse_every == 0 || psi >= cp.end_psi) {
       const auto polys = a.polygons();
-      box.hi = Vec3(a.Lx, a.Ly, 1.0);
-      const VoidStats st = analyze_polygon_voids(polys, box, vo);
       const auto s = a.mean_stress();
       const std::vector<Real> gs = a.grain_stress_yy();
       Real gm = 0, gv = 0;
@@ -301,63 +430,39 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
       for (Real v : gs) gv += (v / e_star - gm) * (v / e_star - gm) / gs.size();
       Real grains_area = 0;
       for (const auto& poly : polys) grains_area += polygon_area(poly);
-      std::vector<Real> sizes, aspect, orient;
-      for (const VoidShape& v : st.voids) {
-        sizes.push_back(v.size);
-        if (!v.percolating) {
-          aspect.push_back(v.aspect_ratio);
-          orient.push_back(v.orientation_deg);
-        }
-      }
-      const Real porosity = 1.0 - psi;
-      const Real K = st.count() > 0 ? marshall_permeability(sizes, porosity, cp.permeability_classes) : 0.0;
-      if (H_nv.empty()) k0 = K;
-      const Real N0 = H_nv.empty() ? static_cast<Real>(st.count()) : H_nv.front();
-      const Real A_cell = a.Lx * a.Ly;
-      H_delta.push_back(delta);
-      H_psi.push_back(psi);
-      H_sigma.push_back(-s[1] / e_star);
-      H_nv.push_back(static_cast<Real>(st.count()));
-      H_av.push_back(st.total);
-      H_mean.push_back(st.mean);
-      H_var.push_back(gv);
-      H_sizes.push_back(sizes);
-      H_polys.push_back(polys);
+      MechState m;
+      m.step = step;
+      m.delta = delta;
+      m.sigma = -s[1] / e_star;
+      m.sigma_xx = -s[0] / e_star;
+      m.psi = psi;
+      m.eps_p = std::abs(grains_area / grains_area0 - 1.0);
+      m.variance = gv;
+      m.tail = fmt::format("{},{},{:.6g},{:.6g},{},{:.4g},{}", a.contacts, a.sliding, a.max_overlap / a.capture, a.min_J(), res.iterations,
+                           res.max_force / tol, res.converged ? 1 : 0);
+      const VoidState v = analyse_state_voids(polys, a.Lx, a.Ly, vo, psi, cp.permeability_classes);
+      M.push_back(m);
+      V.push_back(v);
+      P.push_back(polys);
       if (out) {
-        outputs.history_row(fmt::format(
-            "{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},{},{},{:.6g},{:.6g},{},{:.4g},{}", step,
-            delta, -s[1] / e_star, -s[0] / e_star, psi, std::abs(grains_area / grains_area0 - 1.0), st.count(),
-            N0 > 0 ? st.count() / N0 : 0.0, st.total / A_cell, 1.0 - psi, st.mean / grain_area, gv, k0 > 0 ? K / k0 : 0.0,
-            st.screened, a.contacts, a.sliding, a.max_overlap / a.capture, a.min_J(), res.iterations, res.max_force / tol,
-            res.converged ? 1 : 0));
+        outputs.history_row(history_row(m, v, static_cast<Real>(V.front().count), V.front().K, grain_area, a.Lx * a.Ly));
         if (sc.snapshots) {
           const std::string name = fmt::format("grains_{}.vtu", step);
           write_grains_vtu(opt.out_dir + "/snapshots/" + name, a, e_star);
           pvd.add(delta, {name});
         }
-        const Real smax = sizes.empty() ? 1.0 : *std::max_element(sizes.begin(), sizes.end()) / grain_area;
-        std::vector<Real> norm_sizes;
-        for (Real v : sizes) norm_sizes.push_back(v / grain_area);
-        const Real amax = aspect.empty() ? 2.0 : std::max(2.0, *std::max_element(aspect.begin(), aspect.end()));
-        for (const auto& [q, vals, lo, hi] : {std::tuple<const char*, const std::vector<Real>*, Real, Real>{"void_area", &norm_sizes, 0.0, smax},
-                                              {"aspect_ratio", &aspect, 1.0, amax},
-                                              {"orientation_deg", &orient, 0.0, 90.0}}) {
-          const std::vector<Real> d = density_histogram(*vals, lo, hi, cp.pdf_bins);
-          for (int b = 0; b < cp.pdf_bins; ++b)
-            pdf_rows += fmt::format("{},{:.6g},{},{:.6g},{:.6g},{:.6g}\n", step, psi, q, lo + (hi - lo) * b / cp.pdf_bins,
-                                    lo + (hi - lo) * (b + 1) / cp.pdf_bins, d[b]);
-        }
+        pdfs += pdf_rows(step, psi, v, grain_area, cp.pdf_bins);
       }
       if (sc.progress == "on")
-        std::fprintf(stderr, "[grainlab] step %d  Delta %.4f  psi %.4f  sigma %.4g  N_v %zu  iterations %d\n", step, delta, psi,
-                     -s[1] / e_star, st.count(), res.iterations);
+        std::fprintf(stderr, "[grainlab] step %d  Delta %.4f  psi %.4f  sigma %.4g  N_v %zu  iterations %d\n", step, delta, psi, m.sigma,
+                     v.count, res.iterations);
+    }
+    if (!V.empty() && V.back().count == 0 && step > 0) {  // every void closed (or below a_min)
+      stop = "no_voids";
+      break;
     }
     if (psi >= cp.end_psi) {
       stop = "end_psi";
-      break;
-    }
-    if (!H_nv.empty() && H_nv.back() == 0 && step > 0) {
-      stop = "no_voids";
       break;
     }
     const Real next = delta + cp.increment;
@@ -365,7 +470,6 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
     a.compress_to(L0 * (1.0 - next));
   }
 
-  // The analysis of the path.
   json s = summary_header(sc, 2);
   s["model"] = "soft_grain_compaction";
   s["distribution"] = sg.distribution;
@@ -378,14 +482,12 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
   s["grains"] = sve["grains"];
   s["particles"] = a.nodes();
   s["l_sve"] = L0;
-  s["psi0"] = H_psi.front();
-  s["psi_final"] = H_psi.back();
-  s["delta_final"] = H_delta.back();
-  s["sigma_bar_final"] = H_sigma.back();
-  s["states"] = H_psi.size();
-  s["steps"] = static_cast<long long>(std::lround(H_delta.back() / cp.increment));  // increments applied
-  s["N_v0"] = H_nv.front();
-  s["a_v0"] = H_mean.front() / grain_area;
+  s["psi0"] = M.front().psi;
+  s["psi_final"] = M.back().psi;
+  s["delta_final"] = M.back().delta;
+  s["sigma_bar_final"] = M.back().sigma;
+  s["states"] = M.size();
+  s["steps"] = static_cast<long long>(std::lround(M.back().delta / cp.increment));  // increments applied
   s["stop_reason"] = stop;
   s["unconverged_states"] = unconverged;
   if (unconverged) {
@@ -393,59 +495,128 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
     std::fprintf(stderr, "grainlab: warning: %d states did not reach compaction.force_tolerance within compaction.max_iterations "
                          "(largest force %.3g times the tolerance)\n", unconverged, worst_force);
   }
-  const VoidPeak peak = void_peak(H_psi, H_nv);
-  s["psi_th"] = peak.psi_th;
-  s["void_peak_ratio"] = peak.ratio;
-  s["N_v_peak"] = H_nv[peak.index];
-  s["delta_th"] = H_delta[peak.index];
-  s["grain_stress_variance_at_psi_th"] = H_var[peak.index];
-  if (peak.index + 1 == H_nv.size() && stop != "no_voids")
-    s["notes"] = json::array({"the void count was still rising at the last state: psi_th is a lower bound"});
-  const Eq13Fit e13 = fit_eq13(H_delta, H_psi, H_psi.front());
-  if (e13.valid) s["eq13"] = {{"alpha", e13.alpha}, {"n", e13.n}, {"r2", e13.r2}};
-  // Eq. (14) on the loaded states (|sigma_bar| >= fit_sigma_min: not the first contacts of a
-  // loose assembly, whose stresses are the relaxation's noise), broken at Delta_th of the void peak.
-  std::vector<Real> d14, s14;
-  for (std::size_t k = 0; k < H_delta.size(); ++k)
-    if (H_delta[k] > 0 && H_sigma[k] >= cp.fit_sigma_min) {
-      d14.push_back(H_delta[k]);
-      s14.push_back(H_sigma[k]);
-    }
-  const Eq14Fit e14 = fit_eq14(d14, s14, H_delta[peak.index]);
-  if (e14.valid)
-    s["eq14"] = {{"S0", e14.S0}, {"beta0", e14.beta0}, {"S1", e14.S1}, {"beta1", e14.beta1}, {"delta_th", e14.delta_th}, {"rms_log", e14.rms_log}};
-  const Eq3Check e3 = check_eq3(H_psi, H_nv, H_av, H_mean);
-  s["eq3"] = {{"intervals", e3.psi.size()}, {"max_relative_residual", e3.max_relative}, {"a_v_increasing_intervals", e3.a_v_increasing}};
-  const Real a_min_bd = cp.birth_death_a_min * grain_area;
-  const Eq4Fit e4 = fit_eq4(e3, H_psi, H_nv, H_av, a_min_bd, peak.psi_th);
-  json j4 = {{"a_min", cp.birth_death_a_min}};
-  if (e4.pre) j4.update({{"r_pre", e4.r_pre}, {"m_pre", e4.m_pre}, {"r2_pre", e4.r2_pre}});
-  if (e4.post) j4.update({{"r_post", e4.r_post}, {"m_post", e4.m_post}, {"r2_post", e4.r2_post}});
-  s["eq4"] = j4;
-  // The grid convergence at the void peak: the count and area on grids twice as coarse and twice
-  // as fine.
-  {
-    box.hi = Vec3(a.Lx, L0 * (1.0 - H_delta[peak.index]), 1.0);
-    json g = {{"cell", vo.cell}, {"cells_per_mean_radius", cp.void_resolution}, {"a_min", vo.a_min}, {"connectivity", vo.connectivity},
-              {"N_v", H_nv[peak.index]}, {"A_v", H_av[peak.index]}};
-    for (const auto& [name, f] : {std::pair<const char*, Real>{"coarse", 2.0}, {"fine", 0.5}}) {
-      VoidOptions o = vo;
-      o.cell = vo.cell * f;
-      const VoidStats st = analyze_polygon_voids(H_polys[peak.index], box, o);
-      g[name] = {{"cell", o.cell}, {"N_v", st.count()}, {"A_v", st.total},
-                 {"A_v_change", H_av[peak.index] > 0 ? st.total / H_av[peak.index] - 1.0 : 0.0}};
-    }
-    s["void_grid"] = g;
-  }
-  s["pdf_initial_void_area"] = histogram_json([&] {
-    std::vector<Real> v;
-    for (Real x : H_sizes.front()) v.push_back(x / grain_area);
-    return v;
-  }(), 0.0, 1.0, cp.pdf_bins);
-  add_timing(s, std::chrono::duration<double>(std::chrono::steady_clock::now() - t_begin).count(),
-             static_cast<std::int64_t>(H_psi.size()), a.nodes(), t_begin);
-  if (out) write_file_atomic(opt.out_dir + "/void_pdfs.csv", pdf_rows);
+  summarise_path(s, M, V, P, L0, a.Lx, vo, cp, grain_area, stop);
+  add_timing(s, std::chrono::duration<double>(std::chrono::steady_clock::now() - t_begin).count(), static_cast<std::int64_t>(M.size()),
+             a.nodes(), t_begin);
+  if (out) write_file_atomic(opt.out_dir + "/void_pdfs.csv", pdfs);
   outputs.finish(s, sc);
+  return s;
+}
+
+std::vector<std::vector<Vec3>> grain_polygons(const VtuGrid& g, const std::string& file) {
+  const VtuArray* grain = g.cell("grain");
+  if (!grain || grain->values.size() != g.num_cells())
+    throw InputError(Diagnostic{file, 0, 0, "grain", "", "not a soft-grain snapshot (no cell array `grain`)"});
+  std::map<std::pair<std::int64_t, std::int64_t>, int> uses;
+  for (std::size_t c = 0; c < g.num_cells(); ++c) {
+    const auto [b, e] = g.cell_range(c);
+    if (e - b != 3) throw InputError(Diagnostic{file, 0, 0, "cells", "", "a soft-grain snapshot holds triangles only"});
+    for (int k = 0; k < 3; ++k) {
+      const std::int64_t p = g.connectivity[b + k], q = g.connectivity[b + (k + 1) % 3];
+      ++uses[{std::min(p, q), std::max(p, q)}];
+    }
+  }
+  std::map<int, std::map<std::int64_t, std::int64_t>> next;  // grain -> boundary edge p -> q
+  for (std::size_t c = 0; c < g.num_cells(); ++c) {
+    const auto [b, e] = g.cell_range(c);
+    for (int k = 0; k < 3; ++k) {
+      const std::int64_t p = g.connectivity[b + k], q = g.connectivity[b + (k + 1) % 3];
+      if (uses[{std::min(p, q), std::max(p, q)}] == 1) next[static_cast<int>(grain->values[c])][p] = q;
+    }
+  }
+  std::vector<std::vector<Vec3>> polys;
+  for (const auto& [gr, edges] : next) {
+    std::vector<Vec3> poly;
+    std::int64_t p = edges.begin()->first;
+    for (std::size_t k = 0; k <= edges.size(); ++k) {
+      poly.emplace_back(g.points[3 * p], g.points[3 * p + 1], 0.0);
+      const auto it = edges.find(p);
+      if (it == edges.end())
+        throw InputError(Diagnostic{file, 0, 0, "cells", "", fmt::format("grain {}'s boundary is not a closed loop", gr)});
+      p = it->second;
+      if (p == edges.begin()->first) break;
+    }
+    polys.push_back(std::move(poly));
+  }
+  return polys;
+}
+
+void wrap_polygons(std::vector<std::vector<Vec3>>& polys, Real Lx, Real Ly) {
+  for (auto& poly : polys) {
+    if (poly.empty()) continue;
+    const Vec3 shift(Lx * std::floor(poly[0].x() / Lx), Ly * std::floor(poly[0].y() / Ly), 0.0);
+    for (Vec3& p : poly) p -= shift;
+  }
+}
+
+json reanalyse_compaction(const std::string& dir, const std::vector<Override>& overrides) {
+  static const std::vector<std::string> allowed = {"compaction.void_resolution", "compaction.connectivity", "compaction.screen_a_min",
+                                                   "compaction.birth_death_a_min", "compaction.permeability_classes", "compaction.pdf_bins",
+                                                   "compaction.fit_sigma_min"};
+  for (const Override& o : overrides)
+    if (std::find(allowed.begin(), allowed.end(), o.key) == allowed.end())
+      throw InputError(Diagnostic{"--set", 0, 0, o.key, o.value,
+                                  "only the void analysis and fit keys can change after the run: compaction.void_resolution, "
+                                  "connectivity, screen_a_min, birth_death_a_min, permeability_classes, pdf_bins, fit_sigma_min"});
+  const std::string summary_file = dir + "/summary.json";
+  json s;
+  try {
+    s = json::parse(read_or_refuse(summary_file, "summary.json"));
+  } catch (const json::exception& e) {
+    throw InputError(Diagnostic{summary_file, 0, 0, "", "", std::string("not JSON: ") + e.what()});
+  }
+  if (s.value("model", std::string()) != "soft_grain_compaction")
+    throw InputError(Diagnostic{summary_file, 0, 0, "model", s.value("model", std::string()), "not a soft-grain compaction run"});
+  // The run's own scenario (as it ran), with the new analysis settings.
+  const Scenario sc = parse_scenario(read_or_refuse(dir + "/scenario.toml", "scenario.toml"), dir + "/scenario.toml", overrides);
+  if (!sc.compaction) throw InputError(Diagnostic{dir + "/scenario.toml", 0, 0, "compaction", "", "missing"});
+  const CompactionSpec& cp = *sc.compaction;
+  const CsvTable h = read_csv(dir + "/history.csv");
+  for (const std::string& c : history_columns())
+    if (h.column(c) < 0) throw InputError(Diagnostic{dir + "/history.csv", 1, 0, c, "", "missing column: not a compaction history"});
+  const Real L0 = s["l_sve"].get<Real>(), r_mean = s["sve"]["r_mean"].get<Real>(), grain_area = kPi * r_mean * r_mean;
+  const VoidOptions vo = void_options(cp, r_mean);
+  std::vector<MechState> M;
+  std::vector<VoidState> V;
+  std::vector<std::vector<std::vector<Vec3>>> P;
+  std::string rows, pdfs = "step,psi,quantity,bin_lo,bin_hi,density\n";
+  for (std::size_t r = 0; r < h.rows.size(); ++r) {
+    auto at = [&](const char* c) { return h.rows[r][static_cast<std::size_t>(h.column(c))]; };
+    MechState m;
+    m.step = static_cast<std::int64_t>(at("step"));
+    m.delta = at("delta_bar");
+    m.sigma = at("sigma_bar");
+    m.sigma_xx = at("sigma_xx_bar");
+    m.psi = at("psi");
+    m.eps_p = at("eps_p");
+    m.variance = at("grain_stress_variance");
+    for (std::size_t c = kTailColumn; c < history_columns().size(); ++c)
+      m.tail += fmt::format("{}{:.10g}", c == kTailColumn ? "" : ",", at(history_columns()[c].c_str()));
+    const std::string snap = fmt::format("{}/snapshots/grains_{}.vtu", dir, m.step);
+    auto polys = grain_polygons(read_vtu(snap), snap);
+    wrap_polygons(polys, L0, L0 * (1.0 - m.delta));
+    const VoidState v = analyse_state_voids(polys, L0, L0 * (1.0 - m.delta), vo, m.psi, cp.permeability_classes);
+    M.push_back(m);
+    V.push_back(v);
+    P.push_back(polys);
+    rows += history_row(m, v, static_cast<Real>(V.front().count), V.front().K, grain_area, L0 * L0 * (1.0 - m.delta)) + "\n";
+    pdfs += pdf_rows(m.step, m.psi, v, grain_area, cp.pdf_bins);
+  }
+  if (M.empty()) throw InputError(Diagnostic{dir + "/history.csv", 0, 0, "", "", "no states"});
+  std::string header;
+  for (const std::string& c : history_columns()) header += (header.empty() ? "" : ",") + c;
+  summarise_path(s, M, V, P, L0, L0, vo, cp, grain_area, s.value("stop_reason", std::string()));
+  json re = json::object();
+  for (const Override& o : overrides) re[o.key] = o.value;
+  s["reanalysed"] = re;
+  write_file_atomic(dir + "/history.csv", header + "\n" + rows);
+  write_file_atomic(dir + "/void_pdfs.csv", pdfs);
+  write_file_atomic(dir + "/summary.json", s.dump(2) + "\n");
+  try {
+    write_report(dir);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "grainlab: warning: report.html not rewritten (%s)\n", e.what());
+  }
   return s;
 }
 

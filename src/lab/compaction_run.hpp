@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "io/scenario.hpp"
+#include "io/vtu_read.hpp"
 #include "lab/runner.hpp"
 #include "physics/grain_assembly.hpp"
 
@@ -19,12 +20,29 @@ GrainAssembly make_soft_assembly(const SoftGrainsSpec& spec, std::uint64_t seed,
 
 nlohmann::json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt);
 
+// `grainlab analyze compaction DIR [--set compaction.KEY=VALUE]`: the void analysis and the fits
+// of a finished run repeated from its saved states (snapshots/grains_<k>.vtu and the mechanical
+// columns of history.csv) with other analysis settings (void_resolution, connectivity,
+// screen_a_min, birth_death_a_min, permeability_classes, pdf_bins, fit_sigma_min; any other key
+// is refused): rewrites history.csv, void_pdfs.csv, summary.json (with `reanalysed`: the keys
+// changed) and report.html. The simulation is not repeated.
+nlohmann::json reanalyse_compaction(const std::string& dir, const std::vector<Override>& overrides);
+
+// The boundary loops of a soft-grain snapshot (triangles, counter-clockwise, with the cell
+// array `grain`): per grain the edges used by one triangle only, chained head to tail.
+// InputError naming the file when it is not such a snapshot.
+std::vector<std::vector<Vec3>> grain_polygons(const VtuGrid& grid, const std::string& file);
+// Shifts each polygon by whole cells so that its first point lies in [0, Lx) x [0, Ly).
+void wrap_polygons(std::vector<std::vector<Vec3>>& polys, Real Lx, Real Ly);
+
 // The kinematic identity Eq. (3), N~ = A~ - a~, from the states' (psi, N_v, A_v, a_v): the rates
 // d()/dpsi / () by differences between successive states at their midpoints. Per interval the
 // residual N~ - (A~ - a~); max_relative = the largest |residual| over the largest of the three
-// rates' magnitudes there.
+// rates' magnitudes there. With a_v = A_v / N_v the differences satisfy
+// N~ - (A~ - a~) = N~ A~ a~ dpsi^2 / 4 exactly (tanh's addition theorem on the logarithms): the
+// residual is this second-order discretisation term, which vanishes as the steps shrink.
 struct Eq3Check {
-  std::vector<Real> psi, rate_N, rate_A, rate_a, residual;
+  std::vector<Real> psi, dpsi, rate_N, rate_A, rate_a, residual;
   Real max_relative = 0.0;
   int a_v_increasing = 0;  // intervals where a_v grows (there Eq. 3's |.| form differs from the signed one)
 };

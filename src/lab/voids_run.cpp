@@ -12,6 +12,7 @@
 #include "io/atomic_file.hpp"
 #include "io/specimen.hpp"
 #include "io/vtu_read.hpp"
+#include "lab/compaction_run.hpp"
 #include "physics/deformable_grain.hpp"
 #include "report/pictures.hpp"
 #include "report/report.hpp"
@@ -61,46 +62,6 @@ struct State {
   }
 };
 
-// The boundary loops of a grains_<k>.vtu (triangles, counter-clockwise, with the cell array
-// `grain`): per grain the edges used by one triangle only, chained head to tail.
-std::vector<std::vector<Vec3>> grain_polygons(const VtuGrid& g, const std::string& file) {
-  const VtuArray* grain = g.cell("grain");
-  if (!grain || grain->values.size() != g.num_cells())
-    throw InputError(Diagnostic{file, 0, 0, "grain", "", "not a soft-grain snapshot (no cell array `grain`)"});
-  std::map<std::pair<std::int64_t, std::int64_t>, int> uses;
-  for (std::size_t c = 0; c < g.num_cells(); ++c) {
-    const auto [b, e] = g.cell_range(c);
-    if (e - b != 3) throw InputError(Diagnostic{file, 0, 0, "cells", "", "a soft-grain snapshot holds triangles only"});
-    for (int k = 0; k < 3; ++k) {
-      const std::int64_t p = g.connectivity[b + k], q = g.connectivity[b + (k + 1) % 3];
-      ++uses[{std::min(p, q), std::max(p, q)}];
-    }
-  }
-  std::map<int, std::map<std::int64_t, std::int64_t>> next;  // grain -> boundary edge p -> q
-  for (std::size_t c = 0; c < g.num_cells(); ++c) {
-    const auto [b, e] = g.cell_range(c);
-    for (int k = 0; k < 3; ++k) {
-      const std::int64_t p = g.connectivity[b + k], q = g.connectivity[b + (k + 1) % 3];
-      if (uses[{std::min(p, q), std::max(p, q)}] == 1) next[static_cast<int>(grain->values[c])][p] = q;
-    }
-  }
-  std::vector<std::vector<Vec3>> polys;
-  for (const auto& [gr, edges] : next) {
-    std::vector<Vec3> poly;
-    std::int64_t p = edges.begin()->first;
-    for (std::size_t k = 0; k <= edges.size(); ++k) {
-      poly.emplace_back(g.points[3 * p], g.points[3 * p + 1], 0.0);
-      const auto it = edges.find(p);
-      if (it == edges.end())
-        throw InputError(Diagnostic{file, 0, 0, "cells", "", fmt::format("grain {}'s boundary is not a closed loop", gr)});
-      p = it->second;
-      if (p == edges.begin()->first) break;
-    }
-    polys.push_back(std::move(poly));
-  }
-  return polys;
-}
-
 // A soft-grain compaction snapshot: the file, or the last of a run folder's series. The cell is
 // l_sve wide (the run's summary.json) and l_sve (1 - Delta_bar) high (the .pvd's time).
 State soft_grain_state(const std::string& path) {
@@ -146,6 +107,7 @@ State soft_grain_state(const std::string& path) {
   st.window.lo = Vec3(0, 0, -0.5);
   st.window.hi = Vec3(L, L * (1.0 - pick->time), 0.5);
   st.window.periodic = {true, true, false};
+  wrap_polygons(st.polygons, st.window.hi.x(), st.window.hi.y());
   st.rmin = 1e300;
   for (const auto& poly : st.polygons) st.rmin = std::min(st.rmin, std::sqrt(std::abs(polygon_area(poly)) / kPi));
   return st;
