@@ -447,3 +447,42 @@ keep = 100
   omp_set_num_threads(omp_get_num_procs());
   fs::remove_all(base);
 }
+
+TEST(Checkpoint, APlainGranularRunContinuesFromACheckpointToTheSameOutputs) {
+  // 300 disks settling under gravity in a bin (walls, friction: contact histories), checkpoints
+  // every 2000 steps; continued on 1 thread from the middle one in a copy of the folder: the same
+  // history, snapshots and summary as the uninterrupted run.
+  const fs::path base = fs::temp_directory_path() / fmt::format("grainlab_ck_plain_{}", ::getpid());
+  fs::remove_all(base);
+  const std::string text = test::read_bytes(test::source_dir() + "/examples/settle_2d.toml");
+  const Scenario sc = parse_scenario(text + "\n[checkpoint]\nevery_steps = 2000\nkeep = 100\n", "settle.toml",
+                                     {{"particles.cloud.count", "300"}, {"run.steps", "10000"}, {"output.history_every", "500"},
+                                      {"output.snapshot_every", "2500"}, {"output.report", "false"}});
+  RunOptions o;
+  o.out_dir = (base / "a").string();
+  run_scenario(sc, o);
+  const auto files = list_checkpoints(o.out_dir);
+  ASSERT_GE(files.size(), 4u);
+  fs::copy(base / "a", base / "b", fs::copy_options::recursive);
+  fs::remove(base / "b" / "summary.json");
+  RunOptions r;
+  r.out_dir = (base / "b").string();
+  r.restart_file = (base / "b" / "checkpoints" / fs::path(files[files.size() / 2]).filename()).string();
+  r.threads = 1;
+  const nlohmann::json cont = run_scenario(sc, r);
+  omp_set_num_threads(omp_get_num_procs());
+  EXPECT_GT(cont["resumed_from_step"].get<std::int64_t>(), 0);
+  for (const char* f : {"history.csv", "snapshots/series.pvd"}) EXPECT_TRUE(read(base / "a" / f) == read(base / "b" / f)) << f;
+  for (const auto& e : fs::directory_iterator(base / "a" / "snapshots"))
+    EXPECT_TRUE(read(e.path()) == read(base / "b" / "snapshots" / e.path().filename())) << e.path();
+  EXPECT_EQ(summary_without_timing(base / "a"), summary_without_timing(base / "b"));
+  // Material genesis still refuses [checkpoint].
+  try {
+    parse_scenario(test::read_bytes(test::source_dir() + "/examples/rock/ss_contactbonded_2d_genesis.toml") + "\n[checkpoint]\nevery_steps = 10\n",
+                   "g.toml");
+    ADD_FAILURE() << "genesis accepted [checkpoint]";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("not by material genesis"), std::string::npos) << e.what();
+  }
+  fs::remove_all(base);
+}

@@ -14,6 +14,7 @@
 #include "io/atomic_file.hpp"
 #include "report/report.hpp"
 #include "io/vtu.hpp"
+#include "lab/checkpointing.hpp"
 #include "lab/compaction_run.hpp"
 #include "lab/compression.hpp"
 #include "lab/diametral.hpp"
@@ -84,6 +85,15 @@ std::vector<Region> make_regions(const Scenario& sc) {
   return rs;
 }
 
+// The loop state of a plain run beyond its system: why it stopped (checkpoints store it).
+struct PlainLoop {
+  std::string stop_reason = "step_limit";
+};
+template <class Ar>
+void archive(Ar& ar, PlainLoop& L) {
+  ar(L.stop_reason);
+}
+
 class Progress {
  public:
   Progress(const std::string& mode, std::int64_t total) : total_(total) {
@@ -116,10 +126,11 @@ class Progress {
 
 nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* final_state) {
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
-  if ((opt.resume || !opt.restart_file.empty()) && !sc.compression && !sc.spring_network && !sc.diametral && !sc.tension)
+  if ((opt.resume || !opt.restart_file.empty()) && (sc.genesis || sc.soft_grains))
     throw InputError(Diagnostic{opt.resume ? "--resume" : "--restart", 0, 0, "", opt.resume ? opt.out_dir : opt.restart_file,
-                                "checkpoints are written and continued by the lab tests and spring-network tests so far, "
-                                "not by material genesis, soft-grain compaction or plain runs; run this scenario from its start"});
+                                "checkpoints are written and continued by the lab tests, the spring-network tests and plain "
+                                "granular runs so far, not by material genesis or soft-grain compaction; run this scenario from "
+                                "its start"});
   if (sc.soft_grains) return run_soft_grain_compaction(sc, opt);
   if (sc.spring_network) return run_spring_network(sc, opt, final_state);
   if (sc.genesis) return run_material_genesis(sc, opt, final_state);
@@ -127,12 +138,16 @@ nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* f
   if (sc.diametral) return run_diametral(sc, opt, final_state);
   if (sc.tension) return run_tension(sc, opt, final_state);
   const auto t_begin = std::chrono::steady_clock::now();
+  // A plain granular run: its whole state is the system's (docs/checkpoints.md).
+  RunCheckpoints ck(sc, opt, "granular");
   Prepared prep = prepare(sc);
   System& sys = prep.system;
+  PlainLoop L;
+  if (ck.resuming()) ck.restore(sys, L);
   const std::vector<Region> regions = make_regions(sc);
 
   const bool out = opt.write_outputs;
-  RunOutputs outputs(opt.out_dir, out, sc.snapshots, nullptr, sc.snapshot_bonds);
+  RunOutputs outputs(opt.out_dir, out, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
 
   // history.csv columns
   std::vector<std::string> cols = {"step", "time_s", "kinetic_energy_J", "rotational_energy_J", "strain_energy_J",
@@ -149,7 +164,7 @@ nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* f
   }
   outputs.history_header(cols);
 
-  sys.start();
+  if (!ck.resuming()) sys.start();
 
   auto sample = [&]() {
     const Energies e = sys.energies();
@@ -174,16 +189,21 @@ nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* f
     outputs.history_row(row);
   };
 
-  if (out) {
+  if (out && !ck.resuming()) {
     sample();
     outputs.snapshot(sys);
   }
+  ck.accept_stop_requests();
   Progress progress(sc.progress, sc.steps);
-  std::string stop_reason = "step_limit";
+  std::string& stop_reason = L.stop_reason;
   const auto t_loop = std::chrono::steady_clock::now();
+  const std::int64_t step_start = sys.step;
   while (sys.step < sc.steps) {
     sys.advance();
-    if (out && sys.step % sc.history_every == 0) sample();
+    if (out && sys.step % sc.history_every == 0) {
+      sample();
+      ck.sample(sys, outputs, L);
+    }
     if (out && sc.snapshot_every > 0 && sys.step % sc.snapshot_every == 0) outputs.snapshot(sys);
     if (sys.step % sc.check_every == 0) {
       if (sc.end_time > 0 && sys.time >= sc.end_time) {
@@ -201,6 +221,7 @@ nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* f
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
   if (out && sys.step % sc.history_every != 0) sample();
   if (out) outputs.snapshot(sys);
+  ck.finish(sys, outputs, L);
 
   // summary.json
   const Energies e = sys.energies();
@@ -256,7 +277,8 @@ nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* f
   for (const Wall& w : sys.walls) walls[w.name] = {{"force_N", {w.force.x(), w.force.y(), w.force.z()}}};
   s["walls"] = walls;
   s["snapshots"] = outputs.snapshots();
-  add_timing(s, loop_s, sys.step, n, t_begin);
+  if (ck.resuming()) s["resumed_from_step"] = step_start;
+  add_timing(s, loop_s, sys.step - step_start, n, t_begin);
   outputs.finish(s, sc);
   if (final_state) *final_state = std::move(sys);
   return s;
