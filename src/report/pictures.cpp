@@ -437,11 +437,40 @@ std::string void_labels_svg(const VoidStats& st, int dim, const std::string& tit
 std::string grain_stress_svg(const VtuGrid& g, double Lx, double Ly, double s_max, const std::string& title, const std::string& id, int px) {
   const VtuArray* sy = g.cell("sigma_yy_over_E_star");
   if (!sy || !(Lx > 0) || !(Ly > 0)) return "<p class=\"note\">No grain stresses to draw.</p>";
+  // Each grain in its area-weighted mean stress: single linear triangles of a nearly
+  // incompressible grain scatter about it (docs/models/deformable_grain.md), the grain's mean is
+  // what the seed's Figure 3 shows by colour.
+  const VtuArray* grain = g.cell("grain");
+  std::vector<double> value(g.num_cells(), 0.0);
+  {
+    std::unordered_map<long long, std::pair<double, double>> sums;  // grain -> (sum a s, sum a)
+    std::vector<double> area(g.num_cells(), 0.0);
+    for (std::size_t c = 0; c < g.num_cells() && c < sy->values.size(); ++c) {
+      const auto [b, e] = g.cell_range(c);
+      if (e - b != 3) continue;
+      const std::int64_t i0 = g.connectivity[b], i1 = g.connectivity[b + 1], i2 = g.connectivity[b + 2];
+      area[c] = 0.5 * std::abs((g.points[3 * i1] - g.points[3 * i0]) * (g.points[3 * i2 + 1] - g.points[3 * i0 + 1]) -
+                               (g.points[3 * i2] - g.points[3 * i0]) * (g.points[3 * i1 + 1] - g.points[3 * i0 + 1]));
+      const long long k = grain && c < grain->values.size() ? static_cast<long long>(grain->values[c]) : static_cast<long long>(c);
+      sums[k].first += area[c] * sy->values[c];
+      sums[k].second += area[c];
+    }
+    for (std::size_t c = 0; c < g.num_cells() && c < sy->values.size(); ++c) {
+      const long long k = grain && c < grain->values.size() ? static_cast<long long>(grain->values[c]) : static_cast<long long>(c);
+      const auto& q = sums[k];
+      value[c] = q.second > 0 ? q.first / q.second : sy->values[c];
+    }
+  }
   const int w = px, h = std::max(1, static_cast<int>(std::lround(px * Ly / Lx)));
   const double sx = w / Lx, syc = h / Ly;
   Image img;
   img.resize(w, h);
-  const double top_scale = s_max > 0 ? s_max : 1.0;
+  // s_max <= 0: the largest grain mean, at least 1e-3 (an unloaded state draws dark).
+  double top_scale = s_max;
+  if (!(top_scale > 0)) {
+    top_scale = 1e-3;
+    for (double v : value) top_scale = std::max(top_scale, std::abs(v));
+  }
   for (std::size_t c = 0; c < g.num_cells(); ++c) {
     const auto [b, e] = g.cell_range(c);
     if (e - b != 3 || c >= sy->values.size()) continue;
@@ -456,7 +485,7 @@ std::string grain_stress_svg(const VtuGrid& g, double Lx, double Ly, double s_ma
     const double cx = (X[0] + X[1] + X[2]) / 3, cy = (Y[0] + Y[1] + Y[2]) / 3;
     const double ox = -Lx * std::floor(cx / Lx), oy = -Ly * std::floor(cy / Ly);
     unsigned char rgb[3];
-    sequential_rgb(std::min(1.0, std::abs(sy->values[c]) / top_scale), rgb);
+    sequential_rgb(std::min(1.0, std::abs(value[c]) / top_scale), rgb);
     for (int iy = -1; iy <= 1; ++iy)
       for (int ix = -1; ix <= 1; ++ix) {
         double u[3], v[3];
@@ -491,7 +520,7 @@ std::string grain_stress_svg(const VtuGrid& g, double Lx, double Ly, double s_ma
                      W, h + top + bottom, esc(title));
   svg += fmt::format("<image x=\"0\" y=\"{}\" width=\"{}\" height=\"{}\" href=\"data:image/png;base64,{}\"/>", top, w, h, base64(encode_png(img)));
   svg += fmt::format("<rect x=\"0.5\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#333\"/>", top + 0.5, w - 1, h - 1);
-  svg += fmt::format("<text x=\"4\" y=\"{:.0f}\" class=\"lg\">|sigma_yy| / E* from 0 (dark) to {:.3g} (yellow); voids white</text></svg>",
+  svg += fmt::format("<text x=\"4\" y=\"{:.0f}\" class=\"lg\">grain-mean |sigma_yy| / E* from 0 (dark) to {:.3g} (yellow); voids white</text></svg>",
                      h + top + bottom - 6, top_scale);
   return svg;
 }

@@ -82,10 +82,11 @@ struct VoidStats;
 // middle layer of cells normal to z. At most max_px pixels on the longer side (nearest cell).
 std::string void_labels_svg(const VoidStats& st, int dim, const std::string& title, const std::string& id, int max_px = 800);
 
-// A soft-grain compaction state (snapshots/grains_<k>.vtu: triangles with the cell array
-// sigma_yy_over_E_star) drawn as seed 002's Figure 3: the periodic cell, every element filled
-// by its |sigma_yy| / E* on the scale [0, s_max] (viridis), voids white. Elements outside the
-// cell are drawn at their periodic images inside it. `cell` = (Lx, Ly).
+// A soft-grain compaction state (snapshots/grains_<k>.vtu: triangles with the cell arrays
+// sigma_yy_over_E_star and grain) drawn as seed 002's Figure 3: the periodic cell, every grain
+// filled by its area-weighted mean |sigma_yy| / E* on the scale [0, s_max] (viridis; s_max <= 0:
+// the largest grain's, at least 1e-3), voids white. Elements outside the cell are drawn at their
+// periodic images inside it.
 std::string grain_stress_svg(const VtuGrid& grid, double Lx, double Ly, double s_max, const std::string& title, const std::string& id,
                              int px = 360);
 

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <sstream>
 
 #include "core/error.hpp"
@@ -536,7 +537,7 @@ std::string render_report(const json& s, const CsvTable& h, const std::string& s
 }
 
 // A soft-grain compaction's pictures: the first state, the void peak and the last (seed 002,
-// Figure 3), each on the scale of its own largest element stress.
+// Figure 3), each on its own scale.
 std::string grain_pictures(const std::string& snaps, const json& s, std::vector<Figure>& figures) {
   const std::vector<PvdDataSet> series = read_pvd(snaps + "/grains.pvd");
   if (series.empty()) return "<p>No grain snapshots.</p>";
@@ -550,12 +551,8 @@ std::string grain_pictures(const std::string& snaps, const json& s, std::vector<
   std::string html;
   for (const auto& [k, label] : picks) {
     const VtuGrid g = read_vtu(snaps + "/" + series[k].file);
-    double smax = 0;
-    if (const VtuArray* a = g.cell("sigma_yy_over_E_star"))
-      for (double v : a->values) smax = std::max(smax, std::abs(v));
     const std::string id = fmt::format("grains_{}", k);
-    // An unloaded state draws dark: a floor of 1e-3 E* on the scale.
-    const std::string svg = grain_stress_svg(g, L, L * (1.0 - series[k].time), std::max(smax, 1e-3),
+    const std::string svg = grain_stress_svg(g, L, L * (1.0 - series[k].time), 0.0,
                                              fmt::format("{}: Delta_bar = {:.3f}", label, series[k].time), id);
     figures.push_back({id, svg});
     html += "<figure class=\"fig\">" + svg + "</figure>";
