@@ -336,5 +336,11 @@ TEST(Outputs, BenchPrintsItsContractLineAndRunsALammpsDataFileItWrote) {
   EXPECT_EQ(run_cli("bench no_such_workload", out), 2);
   EXPECT_NE(out.find("unknown workload"), std::string::npos) << out;
   EXPECT_EQ(run_cli(fmt::format("bench granular_linear --data {}", data.string()), out), 2);
+  // soft_grains: the deformable-grain SVE, its nodes the particles, the iterations the steps.
+  ASSERT_EQ(run_cli("bench soft_grains --n 1500 --steps 50", out), 0) << out;
+  const std::string soft = last_line(out);
+  EXPECT_EQ(soft.rfind("particle_steps_per_s=", 0), 0u) << out;
+  EXPECT_NE(soft.find(" steps=50 "), std::string::npos) << soft;
+  EXPECT_NE(out.find("workload soft_grains:"), std::string::npos) << out;
   fs::remove_all(dir);
 }

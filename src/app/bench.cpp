@@ -20,6 +20,7 @@
 #include "io/checkpoint.hpp"
 #include "io/lammps_data.hpp"
 #include "io/scenario.hpp"
+#include "lab/compaction_run.hpp"
 #include "lab/outputs.hpp"
 #include "lab/triaxial.hpp"
 #include "physics/system.hpp"
@@ -97,12 +98,46 @@ int bandwidth(long n_doubles, int repeats) {
   return 0;
 }
 
+// soft_grains: a u-PSD SVE of deformable grains (seed 002; lab/compaction_run.hpp) of about n
+// nodes, compacted to Delta_bar = 0.1 and roughly relaxed; then `steps` FIRE iterations (one force
+// evaluation each: the triangles, the node-segment contacts and their friction) are timed. A
+// particle here is a node.
+int soft_grains(long n, long steps) {
+  const auto t0 = Clock::now();
+  SoftGrainsSpec sg;  // u-PSD, nu = 0.495, 6 rings: 127 nodes per mean grain
+  const Real r_mean = 0.5 * (sg.r_min + sg.r_max), per_grain = 127.0;
+  sg.sve_size = std::max(4.0 * sg.r_max, std::sqrt(static_cast<Real>(n) / per_grain * kPi * r_mean * r_mean / sg.packing_fraction));
+  sg.sve_samples = 200;
+  GrainAssembly a = make_soft_assembly(sg, 1, nullptr);
+  const Real L0 = a.Ly;
+  for (int k = 1; k <= 5; ++k) {  // roughly relaxed: the timed loop needs the contacts, not equilibrium
+    a.compress_to(L0 * (1.0 - 0.02 * k));
+    a.relax(1e-4 * sg.E * r_mean, 20000);
+  }
+  const std::size_t np = a.nodes();
+  const auto t_setup = Clock::now();
+  fmt::print("workload soft_grains: {} grains, {} nodes, {} triangles, cell {:.4g} m compacted to Delta_bar 0.1 (psi {:.4f}), "
+             "{} contacts, set-up {:.2f} s\n",
+             a.grains.size(), np, a.tri.size(), L0, a.packing_fraction(), a.contacts, seconds(t0, t_setup));
+  a.relax(0.0, static_cast<int>(std::max(10L, steps / 10)));  // warm-up (tol 0: every iteration runs)
+  const auto t1 = Clock::now();
+  const FireResult res = a.relax(0.0, static_cast<int>(steps));
+  const auto t2 = Clock::now();
+  const double loop = seconds(t1, t2), whole = seconds(t0, t2);
+  fmt::print("loop {:.3f} s ({:.1f} ns per node-iteration), {} iterations, {} contacts, whole process {:.3f} s\n", loop,
+             1e9 * loop / (static_cast<double>(np) * res.iterations), res.iterations, a.contacts, whole);
+  fmt::print("particle_steps_per_s={:.6g} particles={} steps={} threads={} bytes_per_particle={:.0f}\n",
+             static_cast<double>(np) * res.iterations / loop, np, res.iterations, 1, peak_rss_bytes() / np);
+  return 0;
+}
+
 }  // namespace
 
 int run_bench(const BenchOptions& opt) {
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
   const auto t0 = Clock::now();
   if (opt.name == "bandwidth") return bandwidth(opt.n > 0 ? opt.n : (1L << 26), opt.steps > 0 ? opt.steps : 10);
+  if (opt.name == "soft_grains") return soft_grains(opt.n > 0 ? opt.n : 10000, opt.steps > 0 ? opt.steps : 2000);
   System sys;
   long steps = opt.steps;
   if (!opt.data_file.empty() && opt.name != "spring_network")
@@ -123,7 +158,7 @@ int run_bench(const BenchOptions& opt) {
   } else {
     throw InputError(Diagnostic{"", 0, 0, "bench NAME", opt.name,
                                 "unknown workload; available: spring_network, bonded_rock, flat_joint_rock, "
-                                "granular_linear, bandwidth (soft_grains comes with the deformable-grain model)"});
+                                "granular_linear, soft_grains, bandwidth"});
   }
   const std::size_t np = sys.particles.size();
   const auto t_setup = Clock::now();
