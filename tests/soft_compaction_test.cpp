@@ -311,6 +311,7 @@ TEST(SoftCompaction, BadScenariosAreRefusedWithTheKeyAndWhatIsAllowed) {
   refused(base + "[soft_grains]\ndistribution = \"beta\"\n[compaction]\n", "soft_grains.beta_a");
   refused(base + "[soft_grains]\ndistribution = \"lognormal\"\n[compaction]\n", "soft_grains.distribution");
   refused(base + "[soft_grains]\n[compaction]\nconnectivity = 6\n", "compaction.connectivity");
+  refused(base + "[soft_grains]\npacking_fraction = 0.84\ngap = 0.05\n[compaction]\n", "soft_grains.gap");
   refused(base + "[soft_grains]\n[compaction]\nend_psi = 1.5\n", "compaction.end_psi");
   refused(base + "[soft_grains]\n[compaction]\n[domain]\nlo = [0, 0]\nhi = [1, 1]\n", "domain");
   // The three examples the issue names load.

@@ -925,6 +925,12 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
     g.parent_size = rd.num(st, P + "parent_size");
     g.sve_samples = static_cast<int>(rd.integer(st, P + "sve_samples"));
     g.gap = rd.num(st, P + "gap");
+    // The parent is packed with radii (1 + gap) r: that packing must stay below 2D random jamming.
+    if (g.distribution != "square_lattice" && g.packing_fraction * (1 + g.gap) * (1 + g.gap) > 0.86)
+      rd.error(st, P + "gap", P + "gap",
+               fmt::format("packing_fraction (1 + gap)^2 = {:.4g} must not exceed 0.86 (the disks would jam before they "
+                           "stop overlapping); lower gap or packing_fraction",
+                           g.packing_fraction * (1 + g.gap) * (1 + g.gap)));
     g.lattice_count = static_cast<int>(rd.integer(st, P + "lattice_count"));
     g.E = rd.num(st, P + "E");
     g.nu = rd.num(st, P + "nu");

@@ -62,7 +62,7 @@ GrainAssembly make_soft_assembly(const SoftGrainsSpec& sg, std::uint64_t seed, j
     BetaSizeDistribution psd{sg.r_min, sg.r_max, sg.beta_a, sg.beta_b};
     // Disks are packed inflated by the gap, so that the grains meshed at their radius start apart.
     BetaSizeDistribution inflated{sg.r_min * (1 + sg.gap), sg.r_max * (1 + sg.gap), sg.beta_a, sg.beta_b};
-    const Real psi_packed = std::min(0.86, sg.packing_fraction * (1 + sg.gap) * (1 + sg.gap));
+    const Real psi_packed = sg.packing_fraction * (1 + sg.gap) * (1 + sg.gap);  // below 0.86: the scenario checks
     const Real tol = 1e-4;
     const int max_it = 400000;
     DiskPacking parent = pack_parent(inflated, sg.parent_size * sg.sve_size, psi_packed, rng, tol, max_it);
@@ -567,6 +567,8 @@ json reanalyse_compaction(const std::string& dir, const std::vector<Override>& o
   }
   if (s.value("model", std::string()) != "soft_grain_compaction")
     throw InputError(Diagnostic{summary_file, 0, 0, "model", s.value("model", std::string()), "not a soft-grain compaction run"});
+  if (!s.contains("l_sve") || !s["l_sve"].is_number() || !s.contains("sve") || !s["sve"].contains("r_mean") || !s["sve"]["r_mean"].is_number())
+    throw InputError(Diagnostic{summary_file, 0, 0, "l_sve, sve.r_mean", "", "missing: the summary of an incomplete or older run"});
   // The run's own scenario (as it ran), with the new analysis settings.
   const Scenario sc = parse_scenario(read_or_refuse(dir + "/scenario.toml", "scenario.toml"), dir + "/scenario.toml", overrides);
   if (!sc.compaction) throw InputError(Diagnostic{dir + "/scenario.toml", 0, 0, "compaction", "", "missing"});
