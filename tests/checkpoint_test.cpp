@@ -265,6 +265,23 @@ nlohmann::json summary_without_timing(const fs::path& dir) {
   return j;
 }
 
+// Continues the run in base/a from its middle checkpoint (of `files`) in a copy of the folder,
+// base/b, on 1 thread; returns the continued run's summary.
+nlohmann::json continue_copy_from_middle(const fs::path& base, const Scenario& sc, const std::vector<std::string>& files,
+                                         std::string* checkpoint = nullptr) {
+  fs::remove_all(base / "b");
+  fs::copy(base / "a", base / "b", fs::copy_options::recursive);
+  fs::remove(base / "b" / "summary.json");
+  RunOptions r;
+  r.out_dir = (base / "b").string();
+  r.restart_file = (base / "b" / "checkpoints" / fs::path(files[files.size() / 2]).filename()).string();
+  r.threads = 1;
+  if (checkpoint) *checkpoint = fs::path(r.restart_file).filename().string();
+  const nlohmann::json cont = run_scenario(sc, r);
+  omp_set_num_threads(omp_get_num_procs());
+  return cont;
+}
+
 }  // namespace
 
 TEST(Checkpoint, AKilledCompressionTestResumedFiveTimesWritesTheSameOutputsByteForByte) {
@@ -377,21 +394,14 @@ TEST(Checkpoint, BrazilianAndDirectTensionTestsContinueFromACheckpointToTheSameO
     const auto files = list_checkpoints(o.out_dir);
     ASSERT_GE(files.size(), 2u) << sc.name;
     // Continue from the middle checkpoint in a copy of the folder, on 1 thread.
-    fs::remove_all(base / "b");
-    fs::copy(base / "a", base / "b", fs::copy_options::recursive);
-    fs::remove(base / "b" / "summary.json");
-    RunOptions r;
-    r.out_dir = (base / "b").string();
-    r.restart_file = (base / "b" / "checkpoints" / fs::path(files[files.size() / 2]).filename()).string();
-    r.threads = 1;
-    const nlohmann::json cont = run_scenario(sc, r);
-    omp_set_num_threads(omp_get_num_procs());
+    std::string from;
+    const nlohmann::json cont = continue_copy_from_middle(base, sc, files, &from);
     for (const char* f : {"history.csv", "breaks.csv", "snapshots/series.pvd"})
       EXPECT_TRUE(read(base / "a" / f) == read(base / "b" / f)) << sc.name << " " << f;
     EXPECT_EQ(summary_without_timing(base / "a"), summary_without_timing(base / "b")) << sc.name;
     EXPECT_GT(cont["resumed_from_step"].get<std::int64_t>(), 0) << sc.name;
     std::printf("%s: %lld steps, continued from %s: the same history, breaks and summary\n", sc.name.c_str(),
-                static_cast<long long>(full["steps"].get<long long>()), fs::path(r.restart_file).filename().c_str());
+                static_cast<long long>(full["steps"].get<long long>()), from.c_str());
     fs::remove_all(base);
   }
 }
@@ -463,14 +473,7 @@ TEST(Checkpoint, APlainGranularRunContinuesFromACheckpointToTheSameOutputs) {
   run_scenario(sc, o);
   const auto files = list_checkpoints(o.out_dir);
   ASSERT_GE(files.size(), 4u);
-  fs::copy(base / "a", base / "b", fs::copy_options::recursive);
-  fs::remove(base / "b" / "summary.json");
-  RunOptions r;
-  r.out_dir = (base / "b").string();
-  r.restart_file = (base / "b" / "checkpoints" / fs::path(files[files.size() / 2]).filename()).string();
-  r.threads = 1;
-  const nlohmann::json cont = run_scenario(sc, r);
-  omp_set_num_threads(omp_get_num_procs());
+  const nlohmann::json cont = continue_copy_from_middle(base, sc, files);
   EXPECT_GT(cont["resumed_from_step"].get<std::int64_t>(), 0);
   for (const char* f : {"history.csv", "snapshots/series.pvd"}) EXPECT_TRUE(read(base / "a" / f) == read(base / "b" / f)) << f;
   for (const auto& e : fs::directory_iterator(base / "a" / "snapshots"))
