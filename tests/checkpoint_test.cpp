@@ -260,7 +260,7 @@ int wait_status(pid_t pid, bool& signalled) {
 nlohmann::json summary_without_timing(const fs::path& dir) {
   nlohmann::json j = nlohmann::json::parse(read(dir / "summary.json"));
   for (const char* k : {"loop_time_s", "steps_per_s", "particle_steps_per_s", "wall_time_s", "peak_memory_bytes",
-                        "peak_memory_bytes_per_particle", "threads", "resumed_from_step"})
+                        "peak_memory_bytes_per_particle", "threads", "resumed_from_step", "genesis_time_s"})
     j.erase(k);
   return j;
 }
@@ -347,7 +347,9 @@ keep = 2
   EXPECT_GE(resumed, 2);
   // A changed scenario does not continue this run.
   EXPECT_EQ(wait_status(spawn({"run", scenario, "--resume", cut.string(), "--set", "compression.ct_Pc=2e6"}, log), sig), 2);
-  if (!finished) ASSERT_EQ(wait_status(spawn({"run", scenario, "--resume", cut.string(), "--threads", "2"}, log), sig), 0) << read(log);
+  if (!finished) {
+    ASSERT_EQ(wait_status(spawn({"run", scenario, "--resume", cut.string(), "--threads", "2"}, log), sig), 0) << read(log);
+  }
 
   for (const char* f : {"history.csv", "breaks.csv", "snapshots/series.pvd"})
     EXPECT_TRUE(read(ref / f) == read(cut / f)) << f << " differs after " << landed << " interruptions";
@@ -479,13 +481,44 @@ TEST(Checkpoint, APlainGranularRunContinuesFromACheckpointToTheSameOutputs) {
   for (const auto& e : fs::directory_iterator(base / "a" / "snapshots"))
     EXPECT_TRUE(read(e.path()) == read(base / "b" / "snapshots" / e.path().filename())) << e.path();
   EXPECT_EQ(summary_without_timing(base / "a"), summary_without_timing(base / "b"));
-  // Material genesis still refuses [checkpoint].
-  try {
-    parse_scenario(test::read_bytes(test::source_dir() + "/examples/rock/ss_contactbonded_2d_genesis.toml") + "\n[checkpoint]\nevery_steps = 10\n",
-                   "g.toml");
-    ADD_FAILURE() << "genesis accepted [checkpoint]";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("not by material genesis"), std::string::npos) << e.what();
-  }
   fs::remove_all(base);
+}
+
+TEST(Checkpoint, AMaterialGenesisContinuesFromEachPhaseToTheSameSpecimen) {
+  // SS_ContactBonded in 2D packed by grain scaling and by boundary contraction, checkpoints every
+  // 1000 steps; continued on 1 thread from the first checkpoint (the grains still growing) and
+  // from the middle one (scaling or contraction): the same history, specimen and summary.
+  const std::string text = test::read_bytes(test::source_dir() + "/examples/rock/ss_contactbonded_2d_genesis.toml");
+  for (const char* proc : {"1", "0"}) {
+    const fs::path base = fs::temp_directory_path() / fmt::format("grainlab_ck_genesis_{}_{}", ::getpid(), proc);
+    fs::remove_all(base);
+    std::vector<Override> set = {{"packing.pk_procCode", proc}, {"output.report", "false"}};
+    if (proc[0] == '0') set.insert(set.end(), {{"packing.pk_nc", "0.25"}, {"packing.pk_vLimit", "1.0"}});
+    const Scenario sc = parse_scenario(text + "\n[checkpoint]\nevery_steps = 1000\nkeep = 1000\n", "g.toml", set);
+    RunOptions o;
+    o.out_dir = (base / "a").string();
+    o.threads = 2;
+    const nlohmann::json full = run_scenario(sc, o);
+    const auto files = list_checkpoints(o.out_dir);
+    ASSERT_GE(files.size(), 6u) << proc;
+    const std::string specimen = full["specimen_file"].get<std::string>();
+    for (std::size_t pick : {std::size_t{0}, files.size() / 2}) {
+      fs::remove_all(base / "b");
+      fs::copy(base / "a", base / "b", fs::copy_options::recursive);
+      fs::remove(base / "b" / "summary.json");
+      RunOptions r;
+      r.out_dir = (base / "b").string();
+      r.restart_file = (base / "b" / "checkpoints" / fs::path(files[pick]).filename()).string();
+      r.threads = 1;
+      const nlohmann::json cont = run_scenario(sc, r);
+      EXPECT_GT(cont["resumed_from_step"].get<std::int64_t>(), 0);
+      for (const std::string& f : {std::string("history.csv"), specimen})
+        EXPECT_TRUE(read(base / "a" / f) == read(base / "b" / f)) << "procedure " << proc << " from " << files[pick] << ": " << f;
+      EXPECT_EQ(summary_without_timing(base / "a"), summary_without_timing(base / "b")) << proc << " " << files[pick];
+    }
+    std::printf("procedure %s: %lld packing steps, %zu checkpoints; continued from the first and the middle one\n", proc,
+                static_cast<long long>(full["steps"].get<long long>()), files.size());
+    omp_set_num_threads(omp_get_num_procs());
+    fs::remove_all(base);
+  }
 }

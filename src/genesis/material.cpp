@@ -307,8 +307,9 @@ struct Stepper {
   std::int64_t sample_every;
   const std::function<void(const GenesisSample&, const System&)>& sample;
   const Vessel& ves;
-  std::int64_t steps = 0;
-  Real scale = 1.0;  // current radius / final cloud radius
+  GenesisLoop& L;
+  GenesisControl* control = nullptr;
+  bool sampled = false;  // a history sample since the last safe point
 
   void retime() {
     const Real dt = spec.safety * sys.critical_time_step();
@@ -320,27 +321,39 @@ struct Stepper {
     g.pressure = pressure_of(sys, ves);
     g.ratio = sys.equilibrium_ratio();
     g.size = current_size(sys, ves);
-    g.scale = scale;
+    g.scale = L.scale;
     if (sample) sample(g, sys);
   }
   void advance(const std::string& phase) {
     sys.advance();
-    ++steps;
-    if (steps % 500 == 0) retime();
-    if (sample_every > 0 && steps % sample_every == 0) report(phase);
+    ++L.steps;
+    if (L.steps % 500 == 0) retime();
+    if (sample_every > 0 && L.steps % sample_every == 0) {
+      report(phase);
+      sampled = true;
+    }
   }
-  // Cycles until the equilibrium ratio is below the limit (checked every 100 steps) or `limit`
-  // steps; returns whether equilibrium was reached.
+  // The top of a stepping loop: every effect of the steps before it is in the system and L, so a
+  // checkpoint here continues exactly; the control writes one when it is due.
+  void safe_point() {
+    if (sampled && control) control->sampled(sys, L);
+    sampled = false;
+  }
+  // Cycles until the equilibrium ratio is below the limit (checked every 100 steps of L.k) or
+  // L.k reaches `limit`; returns whether equilibrium was reached.
   bool equilibrate(const std::string& phase, std::int64_t limit) {
-    for (std::int64_t k = 1; k <= limit; ++k) {
+    while (true) {
+      safe_point();
+      if (L.k >= limit) break;
+      ++L.k;
       advance(phase);
-      if (k % 100 == 0 && sys.equilibrium_ratio() <= spec.packing.ratio_limit) return true;
+      if (L.k % 100 == 0 && sys.equilibrium_ratio() <= spec.packing.ratio_limit) return true;
     }
     return sys.equilibrium_ratio() <= spec.packing.ratio_limit;
   }
   void scale_radii(Real f) {
     for (Real& r : sys.particles.radius) r *= f;
-    scale *= f;
+    L.scale *= f;
     sys.build_neighbors();
   }
 };
@@ -568,7 +581,8 @@ Region vessel_measure_region(const VesselSpec& v, const Vec3& size, int dim) {
 }
 
 GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sample_every,
-                            const std::function<void(const GenesisSample&, const System&)>& sample) {
+                            const std::function<void(const GenesisSample&, const System&)>& sample,
+                            GenesisControl* control) {
   const MaterialSpec& m = spec.material;
   const PackingSpec& pk = spec.packing;
   Vessel ves{spec.vessel, dim, {}, 0};
@@ -615,13 +629,14 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
   for (Real r : radii) d_mean += 2.0 * r;
   d_mean /= static_cast<Real>(radii.size());
   sys.neighbor.skin = 0.2 * d_mean;
-  sys.build_neighbors();
 
-  Stepper st{sys, spec, sample_every, sample, ves};
-  st.scale = start_scale;
-  // The time step of the full-size grains in a dense packing: the estimate counts the contacts of
-  // the current list, never fewer than one with an equal partner, so start from 12 (3D) or 6 (2D).
-  {
+  GenesisLoop L;
+  L.scale = start_scale;
+  Stepper st{sys, spec, sample_every, sample, ves, L, control};
+  if (!(control && control->restore(sys, L))) {
+    sys.build_neighbors();
+    // The time step of the full-size grains in a dense packing: the estimate counts the contacts
+    // of the current list, never fewer than one with an equal partner, so start from 12 (3D) or 6.
     Real dt = std::numeric_limits<Real>::infinity();
     const LinearContact::Params lp{packing_group.emod, packing_group.krat, 0.0, 0.0, 0.0};
     for (std::size_t i = 0; i < sys.particles.size(); ++i) {
@@ -632,66 +647,84 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
       dt = std::min(dt, std::sqrt(sys.particles.mass[i] / kt));
     }
     sys.integration.dt = spec.safety * dt;
+    sys.start();
   }
-  sys.start();
 
-  // Rearrange: grow to full size over 4000 steps, then cycle to equilibrium.
-  if (start_scale < 1.0) {
-    const int grow_steps = 4000;
-    const Real f = std::pow(1.0 / start_scale, 1.0 / grow_steps);
-    Real grown = 0.0;
-    for (int k = 0; k < grow_steps; ++k) {
-      for (Real& r : sys.particles.radius) r *= f;
-      st.scale *= f;
-      grown += (f - 1.0) * sys.max_radius();
-      if (2.0 * grown > 0.25 * sys.neighbor.skin) {
-        sys.build_neighbors();
-        grown = 0.0;
+  // Each phase below runs from its start, or from the checkpoint's L.k when it is the phase a
+  // resumed genesis stopped in; the work between two phases is done once, at the transition.
+  if (L.phase == GenesisLoop::kGrow) {
+    // Rearrange: grow to full size over 4000 steps.
+    if (start_scale < 1.0) {
+      const int grow_steps = 4000;
+      const Real f = std::pow(1.0 / start_scale, 1.0 / grow_steps);
+      while (true) {
+        st.safe_point();
+        if (L.k >= grow_steps) break;
+        for (Real& r : sys.particles.radius) r *= f;
+        L.scale *= f;
+        L.grown += (f - 1.0) * sys.max_radius();
+        if (2.0 * L.grown > 0.25 * sys.neighbor.skin) {
+          sys.build_neighbors();
+          L.grown = 0.0;
+        }
+        ++L.k;
+        st.advance("rearrange");
       }
-      st.advance("rearrange");
+      for (std::size_t i = 0; i < sys.particles.size(); ++i) sys.particles.radius[i] = cloud[i].r;
+      L.scale = 1.0;
+      sys.build_neighbors();
     }
-    for (std::size_t i = 0; i < sys.particles.size(); ++i) sys.particles.radius[i] = cloud[i].r;
-    st.scale = 1.0;
-    sys.build_neighbors();
+    st.retime();
+    L.phase = GenesisLoop::kSettle;
+    L.k = 0;
   }
-  st.retime();
-  st.equilibrate("rearrange", pk.step_limit);
-  st.report("rearrange");
+  if (L.phase == GenesisLoop::kSettle) {
+    // ... then cycle to equilibrium.
+    st.equilibrate("rearrange", pk.step_limit);
+    st.report("rearrange");
+    L.k = 0;
+    if (pk.proc == 0) {
+      // Boundary contraction: servo-controlled walls (or box axes), friction mu_CA.
+      set_pair_law(sys, packing_group, pk.fric_ca);
+      sys.build_neighbors();
+      L.phase = GenesisLoop::kContract;
+    } else {
+      // Grain scaling: radii multiplied until P = P_m, equilibrium after each change (mu = 0).
+      if (ves.periodic()) sys.track_stress = true;
+      L.phase = GenesisLoop::kScale;
+    }
+  }
 
   const Real Pm = pk.Pm;
   auto within = [&](Real P) { return std::abs(P - Pm) <= pk.PTol * Pm; };
   // Per-axis targets (compression positive): P_m, or the installed stress of a periodic vessel.
   Vec3 target = Vec3::Constant(Pm);
   if (ves.periodic() && spec.vessel.installed) target = -spec.vessel.installed_stress;
-  if (pk.proc == 0) {
-    // Boundary contraction: servo-controlled walls (or box axes), friction mu_CA.
-    set_pair_law(sys, packing_group, pk.fric_ca);
-    sys.build_neighbors();
-    bool done = false;
-    std::int64_t k = 0;
+  if (L.phase == GenesisLoop::kContract) {
     const Real alpha = 0.2;  // servo relaxation per step
-    Vec3 affine = Vec3::Zero();
-    while (!done && k < pk.step_limit) {
+    while (true) {
+      st.safe_point();
+      if (L.done || L.k >= pk.step_limit) break;
       if (ves.periodic()) {
         // Each axis strains at the rate that would remove a fraction of its stress error per step
         // under an affine deformation: d sigma_aa / d eps_aa = sum over contacts kn l_a^2 / V (an
         // upper bound of the packing's stiffness, so the servo never overshoots from it).
-        if (k % 50 == 0) {
-          affine.setZero();
+        if (L.k % 50 == 0) {
+          L.affine.setZero();
           const LinearContact::Params lp{packing_group.emod, packing_group.krat, 0.0, 0.0, 0.0};
           for (const PairRecord& c : sys.active_pairs()) {
             const Vec3 l = sys.particles.x[c.j] + sys.pair_shift(c.pair) - sys.particles.x[c.i];
             const Real kn = LinearContact::stiffness(lp, sys.particles.radius[c.i], sys.particles.radius[c.j], dim).kn;
-            affine += kn * l.cwiseProduct(l);
+            L.affine += kn * l.cwiseProduct(l);
           }
-          affine /= sys.box.volume();
+          L.affine /= sys.box.volume();
         }
         const std::vector<Real> sig = axis_stress(sys, ves);
-        const Vec3 L = sys.box.length();
+        const Vec3 len = sys.box.length();
         for (int a = 0; a < dim; ++a) {
-          const Real K = std::max<Real>(affine[a], 1e-3 * packing_group.emod);
+          const Real K = std::max<Real>(L.affine[a], 1e-3 * packing_group.emod);
           const Real rate = 0.05 * (sig[a] - target[a]) / (K * sys.integration.dt);
-          const Real cap = pk.v_limit / L[a];
+          const Real cap = pk.v_limit / len[a];
           sys.box.strain_rate[a] = std::clamp(rate, -cap, cap);
         }
         sys.track_stress = true;
@@ -715,12 +748,13 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
         }
       }
       st.advance("contract");
-      ++k;
-      if (k % 100 == 0) {
+      ++L.k;
+      if (L.k % 100 == 0) {
         const std::vector<Real> sig = axis_stress(sys, ves);
-        done = sys.equilibrium_ratio() <= pk.ratio_limit;
+        bool done = sys.equilibrium_ratio() <= pk.ratio_limit;
         for (std::size_t a = 0; a < sig.size(); ++a)
           done = done && std::abs(sig[a] - target[static_cast<int>(a)]) <= pk.PTol * target[static_cast<int>(a)];
+        L.done = done;
       }
     }
     for (Wall& w : sys.walls) {
@@ -728,35 +762,38 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
       w.radial_velocity = 0.0;
     }
     sys.box.strain_rate.setZero();
-    out.packed = done;
-  } else {
-    // Grain scaling: radii multiplied until P = P_m, equilibrium after each change (mu = 0).
-    if (ves.periodic()) sys.track_stress = true;
-    Real prev_eps = 0.0, prev_P = 0.0;
-    bool have_prev = false;
+    L.packed = L.done;
+    L.phase = GenesisLoop::kPacked;
+  }
+  if (L.phase == GenesisLoop::kScale) {
     const Real E = packing_group.emod;
-    for (int it = 0; it < 60; ++it) {
+    for (; L.it < 60; ++L.it) {
       st.equilibrate("scale", pk.step_limit);
       const Real P = pressure_of(sys, ves);
       st.report("scale");
       if (within(P) && sys.equilibrium_ratio() <= pk.ratio_limit) {
-        out.packed = true;
+        L.packed = true;
         break;
       }
       // dP/d(ln r): a secant through the last change, else the dense-packing estimate E*.
       Real K = E;
-      if (have_prev && std::abs(prev_eps) > 0) K = std::max<Real>(0.05 * E, (P - prev_P) / prev_eps);
+      if (L.have_prev && std::abs(L.prev_eps) > 0) K = std::max<Real>(0.05 * E, (P - L.prev_P) / L.prev_eps);
       Real eps = (Pm - P) / K;
       eps = std::clamp<Real>(eps, -0.01, 0.01);
       if (P < 0.05 * Pm && eps > 0) eps = std::min<Real>(eps, 0.002);  // not jammed yet: approach slowly
-      prev_eps = std::log1p(eps);
-      prev_P = P;
-      have_prev = P > 0.05 * Pm;
+      L.prev_eps = std::log1p(eps);
+      L.prev_P = P;
+      L.have_prev = P > 0.05 * Pm;
       st.scale_radii(1.0 + eps);
-      ++out.scaling_iterations;
+      ++L.scaling_iterations;
+      L.k = 0;
     }
+    L.phase = GenesisLoop::kPacked;
   }
-  out.packing_steps = st.steps;
+  if (control) control->packed(sys, L);
+  out.packed = L.packed;
+  out.scaling_iterations = L.scaling_iterations;
+  out.packing_steps = L.steps;
   out.packing_pressure = pressure_of(sys, ves);
   out.packing_stress = stress_vector(sys, ves);
   out.vessel_size = current_size(sys, ves);

@@ -21,6 +21,43 @@ struct GenesisSample {
   Real scale = 1.0;        // grain-size multiplier relative to the cloud (grain scaling)
 };
 
+// The packing's loop state beyond the system: its phase and counters (checkpoints store it).
+struct GenesisLoop {
+  enum Phase : std::int32_t { kGrow = 0, kSettle = 1, kContract = 2, kScale = 3, kPacked = 4 };
+  std::int32_t phase = kGrow;
+  std::int64_t steps = 0;          // packing steps so far
+  std::int64_t k = 0;              // steps of the current phase (grow, settle, contract) or equilibration (scale)
+  Real scale = 1.0;                // current radius / final cloud radius
+  Real grown = 0.0;                // radius growth since the last neighbour build (grow)
+  Vec3 affine = Vec3::Zero();      // the periodic servo's affine stiffness (contract)
+  bool done = false;               // contraction reached P_m at equilibrium
+  std::int32_t it = 0;             // grain-scaling iteration
+  std::int32_t scaling_iterations = 0;
+  Real prev_eps = 0.0, prev_P = 0.0;  // the last radius change and the pressure before it (scale)
+  bool have_prev = false;
+  bool packed = false;
+};
+template <class Ar>
+void archive(Ar& ar, GenesisLoop& L) {
+  ar(L.phase, L.steps, L.k, L.scale, L.grown, L.affine, L.done, L.it, L.scaling_iterations, L.prev_eps, L.prev_P,
+     L.have_prev, L.packed);
+  if constexpr (Ar::kLoading)
+    if (L.phase < GenesisLoop::kGrow || L.phase > GenesisLoop::kPacked) ar.fail("a genesis phase this grainlab does not know");
+}
+
+// Checkpoints of a genesis (lab/genesis_run.cpp implements them with RunCheckpoints).
+class GenesisControl {
+ public:
+  virtual ~GenesisControl() = default;
+  // A resumed genesis: replaces the system made from the specification by the checkpoint's and
+  // restores the loop state; returns false for a new run.
+  virtual bool restore(System& sys, GenesisLoop& loop) = 0;
+  // After each history sample of packing, at a point where the loop may stop and continue.
+  virtual void sampled(const System& sys, const GenesisLoop& loop) = 0;
+  // At the end of packing, before finalization (phase kPacked).
+  virtual void packed(const System& sys, const GenesisLoop& loop) = 0;
+};
+
 struct GenesisResult {
   System system;
   Region measure;                   // the measurement region (inset in the vessel)
@@ -38,9 +75,11 @@ struct GenesisResult {
 
 // Makes the material. `sample` is called every `sample_every` steps of packing (and once at the
 // end of each phase). Throws InputError for a specification that cannot be made (a cloud that
-// does not fit), RunError for a run that fails.
+// does not fit), RunError for a run that fails. With `control`, the packing writes and continues
+// checkpoints: a continued genesis takes the same steps bit for bit as an uninterrupted one.
 GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sample_every,
-                            const std::function<void(const GenesisSample&, const System&)>& sample);
+                            const std::function<void(const GenesisSample&, const System&)>& sample,
+                            GenesisControl* control = nullptr);
 
 // Finalization's bonding step: installs the material's interface law at every grain-grain pair of
 // the neighbour list whose surface gap is at most g_i, with the reference gap at the current gap

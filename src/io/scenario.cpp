@@ -1088,11 +1088,6 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   s.checkpoint.every_seconds = rd.num(ck, "checkpoint.every_seconds");
   s.checkpoint.keep = static_cast<int>(rd.integer(ck, "checkpoint.keep"));
   s.checkpoint.at_end = rd.boolean(ck, "checkpoint.at_end");
-  if (root.get("checkpoint") && genesis && !lab)
-    val.error(root.get("checkpoint"), "checkpoint",
-              "checkpoints are written by the lab tests ([compression], [diametral], [tension]), spring-network "
-              "tests ([spring_network]) and plain granular runs so far, not by material genesis; remove [checkpoint]",
-              false);
 
   const toml::table& out = sect(root, "output");
   s.history_every = rd.integer(out, "output.history_every");

@@ -9,6 +9,7 @@
 #include "analysis/microstructure.hpp"
 #include "genesis/material.hpp"
 #include "io/specimen.hpp"
+#include "lab/checkpointing.hpp"
 #include "lab/outputs.hpp"
 
 namespace grainlab {
@@ -77,6 +78,30 @@ void print_listing(const std::string& name, const MicroStructure& ms) {
                 ms.flat_joint_face_overlaps ? "invalid" : "valid");
 }
 
+// The packing's checkpoints (docs/checkpoints.md): the system and GenesisLoop at history samples,
+// the packed state before finalization with [checkpoint] at_end.
+class GenesisCheckpoints final : public GenesisControl {
+ public:
+  GenesisCheckpoints(RunCheckpoints& ck, RunOutputs& out) : ck_(ck), out_(out) {}
+  bool restore(System& sys, GenesisLoop& loop) override {
+    if (!ck_.resuming()) return false;
+    ck_.restore(sys, loop);
+    return true;
+  }
+  void sampled(const System& sys, const GenesisLoop& loop) override {
+    GenesisLoop copy = loop;
+    ck_.sample(sys, out_, copy);
+  }
+  void packed(const System& sys, const GenesisLoop& loop) override {
+    GenesisLoop copy = loop;
+    ck_.finish(sys, out_, copy);
+  }
+
+ private:
+  RunCheckpoints& ck_;
+  RunOutputs& out_;
+};
+
 }  // namespace
 
 nlohmann::json run_material_genesis(const Scenario& sc, const RunOptions& opt, System* final_state) {
@@ -84,7 +109,8 @@ nlohmann::json run_material_genesis(const Scenario& sc, const RunOptions& opt, S
   GenesisSpec spec = *sc.genesis;
   spec.safety = sc.safety;
   const int dim = sc.dim;
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, nullptr, sc.snapshot_bonds);
+  RunCheckpoints ck(sc, opt, "genesis");
+  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   out.history_header({"step", "time", "phase", "pressure", "ratio", "size_x", "size_y", "size_z", "grain_scale"});
   const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
   auto sample = [&](const GenesisSample& g, const System& sys) {
@@ -95,7 +121,9 @@ nlohmann::json run_material_genesis(const Scenario& sc, const RunOptions& opt, S
                    static_cast<long long>(sys.step), g.pressure, spec.packing.Pm, g.ratio);
   };
   const auto t_loop = std::chrono::steady_clock::now();
-  GenesisResult r = make_material(spec, dim, sc.history_every, sample);
+  GenesisCheckpoints control(ck, out);
+  ck.accept_stop_requests();
+  GenesisResult r = make_material(spec, dim, sc.history_every, sample, &control);
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
   if (progress) std::fprintf(stderr, "\n");
   System& sys = r.system;
@@ -144,7 +172,9 @@ nlohmann::json run_material_genesis(const Scenario& sc, const RunOptions& opt, S
   s["time_step"] = sys.integration.dt;
   s["steps"] = r.packing_steps;
   s["stop_reason"] = r.packed ? "packed at the material pressure, then finalized" : "packing step limit, then finalized";
-  add_timing(s, loop_s, r.packing_steps, ms.grains, t_begin);
+  const std::int64_t resumed_from = ck.resuming() ? ck.resume_point().header.step : 0;
+  if (ck.resuming()) s["resumed_from_step"] = resumed_from;
+  add_timing(s, loop_s, r.packing_steps - resumed_from, ms.grains, t_begin);
   s["genesis_time_s"] = loop_s;
   if (opt.write_outputs) {
     out.snapshot(sys);
