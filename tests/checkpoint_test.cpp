@@ -21,6 +21,7 @@
 
 #include "core/archive.hpp"
 #include "core/error.hpp"
+#include "core/memory.hpp"
 #include "core/rng.hpp"
 #include "genesis/rock_block.hpp"
 #include "helpers.hpp"
@@ -28,6 +29,8 @@
 #include "io/scenario.hpp"
 #include "lab/triaxial.hpp"
 #include "lab_helpers.hpp"
+#include "physics/bond_spring.hpp"
+#include "physics/pair_spring.hpp"
 
 namespace fs = std::filesystem;
 using namespace grainlab;
@@ -376,6 +379,27 @@ TEST(Faults, ASpecimenTooLargeForTheMachineIsRefusedBeforeAllocationWithItsEstim
     EXPECT_NE(m.find("spring_network.particles"), std::string::npos) << m;
     EXPECT_NE(m.find("2000.0 GB"), std::string::npos) << m;
   }
+  // A genesis vessel of 1 m x 1 m filled with 4-6 mm disks (4.6e10 grains, 0.28 PB) and a plain
+  // run of 5e8 particles: refused with the estimate while reading (check) and before any grain
+  // is made, naming the file and key.
+  const std::string genesis = test::source_dir() + "/examples/rock/ss_contactbonded_2d_genesis.toml";
+  const Scenario big = load_scenario(genesis, {{"vessel.mv_W", "1000"}, {"vessel.mv_H", "1000"}});
+  try {
+    run_scenario(big, RunOptions{});
+    FAIL() << "a genesis of 4.6e10 grains was not refused";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find(genesis + ": key 'vessel.mv_W'"), std::string::npos) << m;
+    EXPECT_NE(m.find("GB of memory (4.6"), std::string::npos) << m;
+  }
+  if (machine_memory_bytes() > 4e11) return;  // a machine where 5e8 particles fit
+  try {
+    parse_scenario(test::read_bytes(test::source_dir() + "/examples/settle_2d.toml"), "settle.toml",
+                   {{"particles.cloud.count", "500000000"}});
+    FAIL() << "a plain run of 5e8 particles was not refused";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("500.0 GB of memory"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Checkpoint, BrazilianAndDirectTensionTestsContinueFromACheckpointToTheSameOutputs) {
@@ -520,5 +544,52 @@ TEST(Checkpoint, AMaterialGenesisContinuesFromEachPhaseToTheSameSpecimen) {
                 static_cast<long long>(full["steps"].get<long long>()), files.size());
     omp_set_num_threads(omp_get_num_procs());
     fs::remove_all(base);
+  }
+}
+
+TEST(Faults, ABondThatLosesItsBrokenStateOrBreaksTwiceStopsTheRun) {
+  // Two point particles bonded at r0 = 1 and pulled apart past eps_max = 0.1: the bond breaks
+  // once, its record counted. Then its state is damaged by hand: healed (intact again), or healed
+  // while still stretched so that it breaks a second time; the next neighbour build stops the run.
+  for (const bool twice : {false, true}) {
+    System s;
+    s.dim = 3;
+    s.rotation = false;
+    for (int a = 0; a < 3; ++a) {
+      s.box.lo[a] = -10;
+      s.box.hi[a] = 10;
+    }
+    s.pair_model = PairInteraction<SpringPair>{ParamTable<SpringPair::Params>(SpringPair::Params{1.0, 0.0}), {}};
+    s.bond_params = ParamTable<SpringBond::Params>(3, SpringBond::Params{1.0, 0.1, 0.1, 0.0});
+    s.particles.add_point(0, Vec3(0, 0, 0), 0.45, 1.0);
+    s.particles.add_point(1, Vec3(1, 0, 0), 0.45, 1.0);
+    s.particles.v[0] = Vec3(-0.5, 0, 0);
+    s.particles.v[1] = Vec3(0.5, 0, 0);
+    s.bonds.add(0, 1, 0, 1, 0, 1.0);
+    s.neighbor.skin = 0.3;
+    s.integration.dt = 0.01;
+    s.build_neighbors();
+    s.start();
+    int steps = 0;
+    while (!(s.bonds.state[0].flags & kBondBroken) && steps < 1000) {
+      s.advance();
+      ++steps;
+    }
+    ASSERT_TRUE(s.bonds.state[0].flags & kBondBroken);
+    EXPECT_EQ(s.breaks().size(), 1u);
+    s.build_neighbors();  // consistent: one mark, one record
+    s.bonds.state[0].flags = 0;
+    if (twice) s.advance();  // still stretched: broken and recorded again
+    try {
+      s.build_neighbors();
+      ADD_FAILURE() << "a damaged break record was not noticed";
+    } catch (const RunError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(twice ? "1 bonds or flat-joint elements are marked broken, but 2 breaks were recorded"
+                                : "0 bonds or flat-joint elements are marked broken, but 1 breaks were recorded"),
+                std::string::npos)
+          << what;
+      EXPECT_NE(what.find("lost its broken state"), std::string::npos) << what;
+    }
   }
 }

@@ -8,6 +8,7 @@
 
 #include "app/bench.hpp"
 #include "core/error.hpp"
+#include "genesis/material.hpp"
 #include "grainlab/version.hpp"
 #include "report/report.hpp"
 #include "lab/voids_run.hpp"
@@ -192,8 +193,16 @@ int main(int argc, char** argv) {
       }
       if (sc.genesis) {
         const auto& g = *sc.genesis;
-        std::printf("%s: valid; %s material %s, made in a %s vessel by %s to %g Pa; the specimen is made when it runs\n",
-                    check_path.c_str(), material_type_name(g.material.type), g.material.name.c_str(),
+        std::size_t grains = 0;
+        try {
+          grains = genesis_grain_count(g, sc.dim);
+        } catch (const InputError& e) {
+          std::vector<Diagnostic> ds = e.diagnostics();
+          for (Diagnostic& d : ds) d.file = check_path;
+          throw InputError(std::move(ds));
+        }
+        std::printf("%s: valid; %s material %s of %zu grains, made in a %s vessel by %s to %g Pa; the specimen is made when it runs\n",
+                    check_path.c_str(), material_type_name(g.material.type), g.material.name.c_str(), grains,
                     g.vessel.type == 1 ? "periodic" : g.vessel.shape == 0 ? "cuboid" : g.vessel.shape == 1 ? "cylindrical" : "spherical",
                     g.packing.proc == 0 ? "boundary contraction" : "grain scaling", g.packing.Pm);
         return 0;

@@ -7,6 +7,7 @@
 #include <unordered_map>
 
 #include "core/error.hpp"
+#include "core/memory.hpp"
 #include "core/rng.hpp"
 
 namespace grainlab {
@@ -203,9 +204,13 @@ struct CloudGrain {
 };
 
 // Radii filling (1 - n_c) of the vessel volume, distribution by distribution (volume fractions),
-// largest first.
+// largest first. Refused (InputError) as soon as the count passes what this machine's memory
+// holds at the genesis peak per grain, before the grains are made.
 std::vector<Real> cloud_radii(const MaterialSpec& m, Real solid_volume, int dim, Rng& rng) {
   std::vector<Real> radii;
+  const double per_grain = genesis_bytes_per_grain(m.type);
+  const double cap = max_items_in_memory(per_grain);
+  Real drawn = 0.0;
   for (const SizeDistribution& d : m.gsd) {
     const Real target = d.vfrac * solid_volume;
     Real vol = 0.0;
@@ -215,12 +220,32 @@ std::vector<Real> cloud_radii(const MaterialSpec& m, Real solid_volume, int dim,
       if (vol + v > target && (vol + v - target) > (target - vol)) break;  // the closer total
       radii.push_back(r);
       vol += v;
+      drawn += v;
+      if (cap > 0 && static_cast<double>(radii.size()) > cap) {
+        // The whole cloud, at the mean grain volume drawn so far.
+        const double estimate = static_cast<double>(radii.size()) * solid_volume / drawn;
+        refuse_beyond_memory(Diagnostic{"", 0, 0, "vessel.mv_W", "", ""}, estimate, per_grain,
+                             "the vessel and grain sizes give a cloud whose grains",
+                             "the peak of a genesis measured here; enlarge cm_Dlo/cm_Dup or cm_Dmult, or shrink the vessel");
+      }
       if (vol >= target) break;
     }
   }
   std::stable_sort(radii.begin(), radii.end(), std::greater<Real>());
   return radii;
 }
+
+}  // namespace
+
+double genesis_bytes_per_grain(MaterialType t) { return t == MaterialType::FlatJointed ? 8.0e3 : 6.0e3; }
+
+std::size_t genesis_grain_count(const GenesisSpec& spec, int dim) {
+  Rng rng(spec.packing.seed);
+  const Real v_vessel = vessel_volume(dim == 2 ? 0 : spec.vessel.shape, nominal_size(spec.vessel, dim), dim);
+  return cloud_radii(spec.material, (1.0 - spec.packing.nc) * v_vessel, dim, rng).size();
+}
+
+namespace {
 
 bool inside_vessel(const Vec3& x, Real rho, int shape, const Vec3& s, int dim, bool periodic) {
   if (periodic) return true;

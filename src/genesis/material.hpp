@@ -91,6 +91,14 @@ std::size_t install_interfaces(System& sys, const MaterialSpec& m, std::uint64_t
 // overlap (their angular extents, seen from the grain's centre, intersect). 0 is a valid
 // microstructure. shrink_overlapping_faces reduces the radii of the offending interfaces until
 // none overlap (radius-multiplier code 1).
+// The genesis peak of memory per grain (bytes): measured from the peak RSS of genesis runs of
+// 280-7400 grains (slope 4.5 kB per grain in 2D, 5.5 kB in 3D, contact-bonded), with a margin;
+// flat joints carry their elements too.
+double genesis_bytes_per_grain(MaterialType t);
+// The number of grains the cloud will have, drawn as the genesis draws them; InputError when they
+// would not fit in this machine's memory.
+std::size_t genesis_grain_count(const GenesisSpec& spec, int dim);
+
 std::size_t flat_joint_face_overlaps(const System& sys);
 void shrink_overlapping_faces(System& sys);
 

@@ -26,7 +26,7 @@ namespace grainlab {
 
 class System;
 
-inline constexpr std::uint32_t kCheckpointFormat = 2;  // 2: cracks carry the grains they separate
+inline constexpr std::uint32_t kCheckpointFormat = 3;  // 2: cracks carry the grains they separate; 3: break accounting
 
 struct CheckpointHeader {
   std::string version;   // grainlab version that wrote it

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "core/memory.hpp"
 #include "io/checkpoint.hpp"
 #include "io/schema.hpp"
 
@@ -705,6 +706,16 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
     cs.region_hi = rd.vec(*c, "particles.cloud.region_hi");
     cs.velocity_sd = rd.num(*c, "particles.cloud.velocity_sd");
     cs.attempts = rd.integer(*c, "particles.cloud.attempts");
+    {
+      // Refused before allocation when the particles would not fit in memory (a plain run's peak:
+      // 0.4 kB per particle measured in 2D, with room for 3D contact lists).
+      const double cap = max_items_in_memory(1.0e3);
+      if (cap > 0 && static_cast<double>(cs.count) > cap)
+        rd.error(*c, "particles.cloud.count", "particles.cloud.count",
+                 fmt::format("needs about {:.1f} GB of memory (1.0 kB per particle), and this machine has {:.1f} GB; at most "
+                             "about {:.3g} particles fit",
+                             static_cast<double>(cs.count) * 1e3 / 1e9, machine_memory_bytes() / 1e9, cap));
+    }
     if (cs.diameter_up < cs.diameter_lo)
       rd.error(*c, "particles.cloud.diameter_up", "particles.cloud.diameter_up",
                fmt::format("must be >= diameter_lo ({:g})", cs.diameter_lo));

@@ -124,7 +124,9 @@ class Progress {
 
 }  // namespace
 
-nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* final_state) {
+namespace {
+
+nlohmann::json run_scenario_here(const Scenario& sc, const RunOptions& opt, System* final_state) {
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
   if ((opt.resume || !opt.restart_file.empty()) && sc.soft_grains)
     throw InputError(Diagnostic{opt.resume ? "--resume" : "--restart", 0, 0, "", opt.resume ? opt.out_dir : opt.restart_file,
@@ -281,6 +283,21 @@ nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* f
   outputs.finish(s, sc);
   if (final_state) *final_state = std::move(sys);
   return s;
+}
+
+}  // namespace
+
+nlohmann::json run_scenario(const Scenario& sc, const RunOptions& opt, System* final_state) {
+  try {
+    return run_scenario_here(sc, opt, final_state);
+  } catch (const InputError& e) {
+    // A refusal found while running (a cloud that does not fit the vessel or the memory, ...)
+    // names the scenario file like one found while reading it.
+    std::vector<Diagnostic> ds = e.diagnostics();
+    for (Diagnostic& d : ds)
+      if (d.file.empty()) d.file = sc.file;
+    throw InputError(std::move(ds));
+  }
 }
 
 }  // namespace grainlab

@@ -11,6 +11,7 @@
 #include "analysis/invariants.hpp"
 #include "analysis/mesostructure.hpp"
 #include "core/error.hpp"
+#include "core/memory.hpp"
 #include "grainlab/version.hpp"
 #include "io/atomic_file.hpp"
 #include "io/lammps_data.hpp"
@@ -121,15 +122,10 @@ void archive(Ar& ar, TriaxialLoop& T) {
 }  // namespace
 
 void check_spring_network_memory(const Scenario& sc) {
-  if (sc.spring_network->data_file.empty()) {
-    const double need = 2.0e3 * static_cast<double>(sc.spring_network->particles);
-    const double have = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
-    if (have > 0 && need > 0.9 * have)
-      throw InputError(Diagnostic{sc.file, 0, 0, "spring_network.particles", std::to_string(sc.spring_network->particles),
-                                  fmt::format("needs about {:.1f} GB of memory (2.0 kB per particle at the peak of "
-                                              "genesis), and this machine has {:.1f} GB; at most about {:.3g} particles fit",
-                                              need / 1e9, have / 1e9, 0.9 * have / 2.0e3)});
-  }
+  if (sc.spring_network->data_file.empty())
+    refuse_beyond_memory(Diagnostic{sc.file, 0, 0, "spring_network.particles", std::to_string(sc.spring_network->particles), ""},
+                         static_cast<double>(sc.spring_network->particles), 2.0e3, "the particles",
+                         "the peak of genesis measured for 10^6 particles");
 }
 
 Prepared prepare_spring_network(const Scenario& sc, SpringNetworkInfo* info_out) {

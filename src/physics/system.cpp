@@ -115,10 +115,43 @@ void System::check_escape() const {
   }
 }
 
+std::int64_t System::recorded_marks() const {
+  std::int64_t n = 0;
+  for (const SpringBond::State& st : bonds.state) n += (st.flags & kBondRecorded) != 0;
+  visit_interfaces(interfaces, [&](const auto& set) {
+    using Law = typename std::decay_t<decltype(set)>::LawType;
+    for (const auto& st : set.state) {
+      if constexpr (std::is_same_v<Law, FlatJoint>) {
+        for (const auto& el : st.el) n += (el.flags & kInterfaceBreakRecorded) != 0;
+      } else {
+        n += (st.flags & kInterfaceBreakRecorded) != 0;
+      }
+    }
+  });
+  return n;
+}
+
+void System::check_break_records() {
+  const std::int64_t marks = recorded_marks();
+  if (recorded_base_ < 0) {
+    recorded_base_ = marks - break_records_;
+    return;
+  }
+  const std::int64_t expected = recorded_base_ + break_records_;
+  if (marks != expected)
+    throw RunError(fmt::format(
+        "step {}: {} bonds or flat-joint elements are marked broken, but {} breaks were recorded: {}; the break "
+        "records can no longer be trusted, so the run stops (a grainlab bug: please report it with the scenario)",
+        step, marks, expected,
+        marks < expected ? "a bond lost its broken state (intact again, or broken and recorded a second time)"
+                         : "bonds are marked broken without a record of their break"));
+}
+
 void System::build_neighbors() { rebuild(); }
 
 void System::rebuild() {
   check_escape();
+  check_break_records();
   std::visit([&](auto& pi) { rebuild_with(pi); }, pair_model);
 }
 
@@ -460,6 +493,7 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
           if (mode && !(el.flags & kInterfaceBreakRecorded)) {
             el.flags |= kInterfaceBreakRecorded;
             interface_breaks_.push_back({static_cast<std::uint32_t>(k), step, time, mode, static_cast<std::int16_t>(e)});
+            ++break_records_;
           }
         }
       } else {
@@ -467,6 +501,7 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
         if (mode && !(s.flags & kInterfaceBreakRecorded)) {
           s.flags |= kInterfaceBreakRecorded;
           interface_breaks_.push_back({static_cast<std::uint32_t>(k), step, time, mode});
+          ++break_records_;
         }
       }
       if ((s.flags & kInterfaceDead) && !(s.flags & kInterfaceDeadRecorded)) {
@@ -666,6 +701,7 @@ void System::bond_kernel() {
           pair_free_[bonds.i[b]] = pair_free_[bonds.j[b]] = 1;
         }
         breaks_.push_back({static_cast<std::uint32_t>(b), step, time});
+        ++break_records_;
       }
     }
   }

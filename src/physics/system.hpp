@@ -259,6 +259,10 @@ class System {
   void deform_box();
   bool needs_rebuild() const;
   void check_escape() const;
+  // Every recorded break marks its bond or element; a bond broken twice (its broken state lost
+  // and recorded again) breaks the count: RunError. Checked at each neighbour build.
+  void check_break_records();
+  std::int64_t recorded_marks() const;
 
   PairList list_;
   CellGrid grid_;
@@ -282,6 +286,8 @@ class System {
   Real dt_increment_ = 0.0;  // time increment of the current force evaluation (0 at start)
   Real max_disp2_ = 0.0;  // largest squared displacement since the last build
   std::int64_t builds_ = 0;
+  std::int64_t break_records_ = 0;   // breaks recorded since the first check
+  std::int64_t recorded_base_ = -1;  // bonds and elements marked recorded at the first check
   bool started_ = false;
 };
 
