@@ -16,6 +16,10 @@ option(GRAINLAB_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanit
 option(GRAINLAB_TESTS "Build the test suite" ON)
 option(GRAINLAB_FUZZ "Build the libFuzzer targets in fuzz/ (clang; docs/fuzzing.md)" OFF)
 option(GRAINLAB_BENCH "Build the Google Benchmark micro-benchmarks" ON)
+# MPI (OpenMPI from Debian's packages) for sweeps spread over the ranks of `mpirun`: AUTO links it
+# when it is installed, so a machine without it builds the same grainlab without (docs/mpi.md).
+set(GRAINLAB_MPI "AUTO" CACHE STRING "Link MPI for distributed sweeps: AUTO (when found), ON or OFF")
+set_property(CACHE GRAINLAB_MPI PROPERTY STRINGS AUTO ON OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(tomlplusplus REQUIRED)
@@ -63,6 +67,21 @@ target_link_libraries(grainlab_lib PUBLIC Eigen3::Eigen tomlplusplus::tomlpluspl
 file(GLOB GRAINLAB_APP_SOURCES CONFIGURE_DEPENDS src/app/*.cpp)
 add_executable(grainlab ${GRAINLAB_APP_SOURCES})
 target_link_libraries(grainlab PRIVATE grainlab_lib CLI11::CLI11)
+if(NOT GRAINLAB_MPI STREQUAL "OFF")
+  if(GRAINLAB_MPI STREQUAL "ON")
+    find_package(MPI REQUIRED COMPONENTS CXX)
+  else()
+    find_package(MPI QUIET COMPONENTS CXX)
+  endif()
+  if(MPI_CXX_FOUND)
+    # Only the executable's MPI session (src/app/mpi.cpp) sees MPI; the library stays free of it.
+    target_link_libraries(grainlab PRIVATE MPI::MPI_CXX)
+    target_compile_definitions(grainlab PRIVATE GRAINLAB_WITH_MPI=1)
+    message(STATUS "grainlab: MPI ${MPI_CXX_VERSION} found: distributed sweeps under mpirun")
+  else()
+    message(STATUS "grainlab: MPI not found: built without it (install libopenmpi-dev for distributed sweeps)")
+  endif()
+endif()
 set_target_properties(grainlab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 if(GRAINLAB_TESTS)

@@ -5,5 +5,8 @@ target_link_libraries(grainlab_tests PRIVATE grainlab_lib GTest::gtest GTest::gt
 target_compile_definitions(grainlab_tests PRIVATE GRAINLAB_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   GRAINLAB_BINARY="$<TARGET_FILE:grainlab>")
 add_dependencies(grainlab_tests grainlab)
+if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
+  target_compile_definitions(grainlab_tests PRIVATE GRAINLAB_MPIRUN="${MPIEXEC_EXECUTABLE}")
+endif()
 include(GoogleTest)
 gtest_discover_tests(grainlab_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -1,10 +1,16 @@
 // Sweeps: the product of parameter values runs one case per folder, a finished case is not run
 // again (resumption), and TXC/TXE pairs give the TXE/TXC ratios.
 #include <gtest/gtest.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include <fmt/format.h>
 
@@ -13,6 +19,82 @@
 
 namespace fs = std::filesystem;
 using namespace grainlab;
+
+namespace {
+
+const char* kBase = R"(
+[scenario]
+units = "reduced"
+seed = 2
+[spring_network]
+particles = 600
+grains = 2
+material = "elastic_weak"
+[triaxial]
+strain_rate = 1e-3
+max_strain = 0.01
+sample_every = 20
+[integration]
+dt = 0.05
+[output]
+snapshots = false
+report = false
+)";
+
+const char* kSweep = R"(
+[sweep]
+name = "tiny"
+scenario = "base.toml"
+[[sweep.parameter]]
+key = "triaxial.pressure"
+values = [0.0, 0.02]
+[[sweep.parameter]]
+key = "triaxial.mode"
+values = ["TXC", "TXE"]
+)";
+
+std::string read(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), {}};
+}
+
+// Starts argv[0] with the rest as arguments in a process group of its own, output to `log`.
+pid_t spawn_group(const std::vector<std::string>& args, const std::string& log) {
+  std::vector<std::string> a = args;
+  std::vector<char*> argv;
+  for (std::string& x : a) argv.push_back(x.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  posix_spawnattr_t at;
+  posix_spawnattr_init(&at);
+  posix_spawnattr_setflags(&at, POSIX_SPAWN_SETPGROUP);
+  posix_spawnattr_setpgroup(&at, 0);
+  pid_t pid = -1;
+  if (posix_spawnp(&pid, argv[0], &fa, &at, argv.data(), environ) != 0) pid = -1;
+  posix_spawn_file_actions_destroy(&fa);
+  posix_spawnattr_destroy(&at);
+  return pid;
+}
+
+int wait_exit(pid_t pid) {
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+fs::path tiny_sweep(const std::string& tag, const std::string& base_extra = "") {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab-sweep-{}-{}", tag, ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir / "base.toml") << kBase << base_extra;
+  std::ofstream(dir / "sweep.toml") << kSweep;
+  return dir;
+}
+
+}  // namespace
 
 TEST(Sweep, RunsTheProductResumesAndPairsTxcWithTxe) {
   const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab-sweep-{}", ::getpid());
@@ -83,3 +165,98 @@ values = ["TXC", "TXE"]
   EXPECT_THROW(check_sweep((dir / "bad.toml").string()), InputError);
   fs::remove_all(dir);
 }
+
+TEST(Sweep, CasesInSeparateProcessesGiveTheSameResultsAsOneAfterAnother) {
+  const fs::path dir = tiny_sweep("pool");
+  const std::string file = (dir / "sweep.toml").string();
+  SweepOptions one{(dir / "one").string(), 1};
+  run_sweep(file, one);
+  SweepOptions pool{(dir / "pool").string(), 1, 2, GRAINLAB_BINARY};
+  const nlohmann::json s = run_sweep(file, pool);
+  EXPECT_EQ(s["ran"].get<int>(), 4);
+  EXPECT_EQ(s["jobs"].get<int>(), 2);
+  EXPECT_EQ(read(dir / "one" / "sweep.csv"), read(dir / "pool" / "sweep.csv"));
+  for (const auto& c : s["cases"]) EXPECT_TRUE(fs::exists(dir / "pool" / c["folder"].get<std::string>() / "run.log"));
+  fs::remove_all(dir);
+}
+
+TEST(Sweep, AKilledSweepRunsOnlyItsUnfinishedCasesAgainAndEndsWithTheSameResults) {
+  // Cases with checkpoints every 50 steps, two at a time; the whole sweep (its process group) is
+  // killed with SIGKILL as soon as the first case has finished. Run again, it skips the finished
+  // cases, continues the interrupted ones from their checkpoints and starts the rest.
+  const fs::path dir = tiny_sweep("kill", "[checkpoint]\nevery_steps = 50\nkeep = 2\n");
+  const std::string file = (dir / "sweep.toml").string();
+  run_sweep(file, SweepOptions{(dir / "ref").string(), 1});
+  const std::string cut = (dir / "cut").string();
+  const pid_t pid = spawn_group({GRAINLAB_BINARY, "sweep", file, "--out", cut, "--jobs", "2", "--threads", "1"},
+                                (dir / "log.txt").string());
+  ASSERT_GT(pid, 0);
+  // Killed once a case has finished and another is part-way with a checkpoint (or after 120 s).
+  int finished = 0, with_checkpoint = 0;
+  auto count = [&]() {
+    finished = with_checkpoint = 0;
+    if (!fs::exists(cut)) return;
+    for (const auto& e : fs::directory_iterator(cut)) {
+      if (!e.is_directory()) continue;
+      if (fs::exists(e.path() / "summary.json")) ++finished;
+      else if (fs::exists(e.path() / "checkpoints") && !fs::is_empty(e.path() / "checkpoints")) ++with_checkpoint;
+    }
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!(finished >= 1 && with_checkpoint >= 1) && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    count();
+  }
+  ::kill(-pid, SIGKILL);
+  wait_exit(pid);
+  count();
+  ASSERT_GE(finished, 1);
+  ASSERT_LT(finished, 4);
+  const nlohmann::json s = run_sweep(file, SweepOptions{cut, 1});
+  EXPECT_EQ(s["skipped_finished"].get<int>(), finished);
+  EXPECT_EQ(s["ran"].get<int>(), 4 - finished);
+  EXPECT_EQ(read(dir / "ref" / "sweep.csv"), read(dir / "cut" / "sweep.csv"));
+  for (const auto& c : s["cases"]) {
+    const std::string f = c["folder"].get<std::string>();
+    EXPECT_EQ(read(dir / "ref" / f / "history.csv"), read(dir / "cut" / f / "history.csv")) << f;
+    EXPECT_EQ(read(dir / "ref" / f / "breaks.csv"), read(dir / "cut" / f / "breaks.csv")) << f;
+  }
+  std::printf("killed after %d of 4 cases had finished (%d interrupted with a checkpoint); run again: %d skipped, %d run\n",
+              finished, with_checkpoint, s["skipped_finished"].get<int>(), s["ran"].get<int>());
+  fs::remove_all(dir);
+}
+
+#ifdef GRAINLAB_MPIRUN
+TEST(Sweep, UnderMpirunTheRanksShareTheCasesAndRankZeroWritesTheSameSummary) {
+  // 2 and 3 ranks (oversubscribed on 2 cores, loopback only): the cases split k mod ranks, and
+  // sweep.csv equals the one-process sweep's byte for byte.
+  ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+  ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+  ::setenv("OMPI_MCA_btl", "self,vader", 1);
+  const fs::path dir = tiny_sweep("mpi");
+  const std::string file = (dir / "sweep.toml").string();
+  run_sweep(file, SweepOptions{(dir / "one").string(), 1});
+  for (const char* np : {"2", "3"}) {
+    const std::string out = (dir / fmt::format("np{}", np)).string();
+    const std::string log = (dir / fmt::format("np{}.log", np)).string();
+    const pid_t pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "sweep", file, "--out", out,
+                                   "--threads", "1"},
+                                  log);
+    ASSERT_GT(pid, 0);
+    ASSERT_EQ(wait_exit(pid), 0) << read(log);
+    EXPECT_EQ(read(dir / "one" / "sweep.csv"), read(fs::path(out) / "sweep.csv")) << np << " ranks";
+    const nlohmann::json s = nlohmann::json::parse(read(fs::path(out) / "sweep_summary.json"));
+    EXPECT_EQ(s["ranks"].get<int>(), std::atoi(np));
+    EXPECT_EQ(s["ran"].get<int>(), 4);
+    EXPECT_NE(read(log).find(fmt::format("4 case(s) run on {} ranks", np)), std::string::npos) << read(log);
+  }
+  // grainlab run on several ranks is refused (one specimen over ranks is not built yet).
+  const std::string log = (dir / "run.log").string();
+  const pid_t pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", (dir / "base.toml").string(),
+                                 "--out", (dir / "run").string()},
+                                log);
+  EXPECT_NE(wait_exit(pid), 0);
+  EXPECT_NE(read(log).find("domain decomposition"), std::string::npos) << read(log);
+  fs::remove_all(dir);
+}
+#endif

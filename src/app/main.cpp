@@ -7,6 +7,7 @@
 #include <iostream>
 
 #include "app/bench.hpp"
+#include "app/mpi.hpp"
 #include "core/error.hpp"
 #include "genesis/material.hpp"
 #include "grainlab/version.hpp"
@@ -35,6 +36,13 @@ std::vector<Override> parse_overrides(const std::vector<std::string>& sets) {
     out.push_back({s.substr(0, eq), s.substr(eq + 1)});
   }
   return out;
+}
+
+// This executable's path, for the processes of `sweep --jobs`.
+std::string self_executable() {
+  std::error_code ec;
+  const auto p = std::filesystem::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string() : p.string();
 }
 
 }  // namespace
@@ -104,11 +112,13 @@ int main(int argc, char** argv) {
   report->add_option("dir", report_dir, "Run output folder")->required();
 
   std::string sweep_path, sweep_out;
-  int sweep_threads = 0;
+  int sweep_threads = 0, sweep_jobs = 1;
   auto* sweep = app.add_subcommand("sweep", "Run a parameter study: a base scenario and a product of values");
   sweep->add_option("sweep", sweep_path, "Sweep file (TOML)")->required();
   sweep->add_option("--out", sweep_out, "Output folder (default: runs/<sweep name>)");
   sweep->add_option("--threads", sweep_threads, "OpenMP threads per case")->check(CLI::Range(1, 1024));
+  sweep->add_option("--jobs", sweep_jobs, "Cases at once, each its own grainlab process (default 1: one after another)")
+      ->check(CLI::Range(1, 1024));
 
   std::string doc_name;
   auto* docs = app.add_subcommand("docs", "Print generated documentation");
@@ -123,6 +133,13 @@ int main(int argc, char** argv) {
 
   try {
     if (*run) {
+      if (const int ranks = launched_ranks(); ranks > 1)
+        throw InputError(Diagnostic{"mpirun", 0, 0, "", "",
+                                    fmt::format("grainlab run was started on {} ranks; one specimen spread over several ranks "
+                                                "(domain decomposition) is not built yet, so each rank would run the whole "
+                                                "scenario: run it as one process, or spread a study's cases over the ranks "
+                                                "with grainlab sweep (docs/mpi.md)",
+                                                ranks)});
       const Scenario sc = load_scenario(scenario_path, parse_overrides(sets));
       RunOptions opt;
       opt.out_dir = out_dir.empty() ? "runs/" + sc.name : out_dir;
@@ -234,11 +251,30 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*sweep) {
-      const auto summary = run_sweep(sweep_path, {sweep_out, sweep_threads});
-      std::printf("grainlab: sweep %s: %d case(s) run, %d already finished; summary and sweep_report.html in %s\n",
-                  summary["sweep"].get<std::string>().c_str(), summary["ran"].get<int>(),
-                  summary["skipped_finished"].get<int>(),
-                  (sweep_out.empty() ? "runs/" + summary["sweep"].get<std::string>() : sweep_out).c_str());
+      // Under mpirun the ranks share the cases (docs/mpi.md); an error on one rank ends them all.
+      MpiSession mpi(&argc, &argv);
+      SweepOptions so;
+      so.out_dir = sweep_out;
+      so.threads = sweep_threads;
+      so.jobs = sweep_jobs;
+      so.executable = self_executable();
+      so.rank = mpi.rank();
+      so.ranks = mpi.size();
+      if (mpi.active()) so.barrier = [&mpi]() { mpi.barrier(); };
+      nlohmann::json summary;
+      try {
+        summary = run_sweep(sweep_path, so);
+      } catch (const std::exception& e) {
+        if (!mpi.active() || mpi.size() == 1) throw;
+        std::fprintf(stderr, "error: rank %d: %s\n", mpi.rank(), e.what());
+        mpi.abort(dynamic_cast<const InputError*>(&e) ? 2 : 1);
+      }
+      if (mpi.rank() == 0)
+        std::printf("grainlab: sweep %s: %d case(s) run%s, %d already finished; summary and sweep_report.html in %s\n",
+                    summary["sweep"].get<std::string>().c_str(), summary["ran"].get<int>(),
+                    mpi.size() > 1 ? fmt::format(" on {} ranks", mpi.size()).c_str() : "",
+                    summary["skipped_finished"].get<int>(),
+                    (sweep_out.empty() ? "runs/" + summary["sweep"].get<std::string>() : sweep_out).c_str());
       return 0;
     }
     if (*report) {

@@ -3,6 +3,15 @@
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
+#include <fcntl.h>
+#include <omp.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <csignal>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -11,7 +20,9 @@
 #include "analysis/strength.hpp"
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
+#include "io/checkpoint.hpp"
 #include "io/scenario.hpp"
+#include "lab/checkpointing.hpp"
 #include "lab/compaction_run.hpp"
 #include "lab/runner.hpp"
 #include "report/report.hpp"
@@ -56,9 +67,17 @@ namespace {
 struct SweepPlan {
   std::string name, base_path;
   std::vector<Parameter> params;
-  std::vector<std::vector<Override>> cases;
-  std::vector<Scenario> scenarios;
+  std::vector<std::vector<Override>> cases;  // the parameters' values of each case
+  std::vector<std::string> case_names;       // case<k>_<key>=<value>...: also its folder
+  std::vector<Scenario> scenarios;           // the base scenario with the case's values and name
 };
+
+// What a case runs: its parameters' values and its name (scenario.name), as --set would give them.
+std::vector<Override> case_overrides(const SweepPlan& plan, std::size_t k) {
+  std::vector<Override> o = plan.cases[k];
+  o.push_back({"scenario.name", "\"" + plan.case_names[k] + "\""});
+  return o;
+}
 
 SweepPlan plan_sweep(const std::string& path);
 
@@ -124,9 +143,104 @@ SweepPlan plan_sweep(const std::string& path) {
       }
     cases = next;
   }
-  std::vector<Scenario> scenarios;
-  for (const auto& c : cases) scenarios.push_back(load_scenario(base_path, c));
-  return {name, base_path, params, cases, scenarios};
+  SweepPlan plan{name, base_path, params, cases, {}, {}};
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    std::string case_name = fmt::format("case{:03d}", k);
+    for (const Override& o : cases[k]) case_name += "_" + slug(o.key.substr(o.key.rfind('.') + 1) + "=" + o.value);
+    plan.case_names.push_back(case_name);
+  }
+  for (std::size_t k = 0; k < cases.size(); ++k) plan.scenarios.push_back(load_scenario(base_path, case_overrides(plan, k)));
+  return plan;
+}
+
+}  // namespace
+
+namespace {
+
+struct CaseFailure {
+  std::string name;
+  int status = 0;  // exit status of the case's process (1: it failed, 2: refused)
+  std::string message;
+};
+
+volatile std::sig_atomic_t g_sweep_signal = 0;
+void on_sweep_signal(int sig) { g_sweep_signal = sig; }
+
+// The cases `todo` of the plan, each as its own `grainlab run` process (opt.executable), at most
+// opt.jobs at once, each writing its log to <case>/run.log. SIGINT or SIGTERM is passed on to
+// the running cases (which write a checkpoint and stop) and no further case starts; then
+// Interrupted. Returns the cases that failed.
+std::vector<CaseFailure> run_cases_in_processes(const SweepPlan& plan, const std::vector<std::size_t>& todo,
+                                                const std::string& out, const SweepOptions& opt) {
+  if (opt.executable.empty())
+    throw InputError(Diagnostic{"--jobs", 0, 0, "--jobs", std::to_string(opt.jobs), "needs the grainlab executable to run cases in"});
+  const int procs = std::max(1, omp_get_num_procs());
+  const int threads = opt.threads > 0 ? opt.threads : std::max(1, procs / opt.jobs);
+  struct sigaction sa{}, old_int{}, old_term{};
+  sa.sa_handler = on_sweep_signal;  // no SA_RESTART: waitpid returns at a signal
+  sigemptyset(&sa.sa_mask);
+  g_sweep_signal = 0;
+  sigaction(SIGINT, &sa, &old_int);
+  sigaction(SIGTERM, &sa, &old_term);
+  std::map<pid_t, std::size_t> running;
+  std::vector<CaseFailure> failures;
+  std::size_t next = 0;
+  bool interrupted = false;
+  auto launch = [&](std::size_t k) {
+    const std::string dir = out + "/" + plan.case_names[k];
+    fs::create_directories(dir);
+    const bool resume = !list_checkpoints(dir).empty();
+    std::vector<std::string> args = {opt.executable, "run", plan.base_path, "--threads", std::to_string(threads)};
+    if (resume) args.insert(args.end(), {"--resume", dir});
+    else args.insert(args.end(), {"--out", dir});
+    for (const Override& o : case_overrides(plan, k)) args.insert(args.end(), {"--set", o.key + "=" + o.value});
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    const std::string log = dir + "/run.log";
+    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    pid_t pid = 0;
+    const int rc = posix_spawn(&pid, opt.executable.c_str(), &fa, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    if (rc != 0) throw RunError(fmt::format("could not start {}: {}", opt.executable, std::strerror(rc)));
+    std::fprintf(stderr, "[grainlab sweep] %s (%zu of %zu)%s: process %d, %d thread(s), log %s\n", plan.case_names[k].c_str(), k + 1,
+                 plan.cases.size(), resume ? ", resumed" : "", static_cast<int>(pid), threads, log.c_str());
+    running[pid] = k;
+  };
+  while (!running.empty() || (next < todo.size() && !interrupted)) {
+    while (!interrupted && next < todo.size() && static_cast<int>(running.size()) < opt.jobs) launch(todo[next++]);
+    int status = 0;
+    const pid_t pid = ::waitpid(-1, &status, 0);
+    if (pid < 0) {
+      if (errno != EINTR) break;
+      if (g_sweep_signal && !interrupted) {
+        interrupted = true;
+        for (const auto& [p, k] : running) ::kill(p, g_sweep_signal);
+      }
+      continue;
+    }
+    const auto it = running.find(pid);
+    if (it == running.end()) continue;
+    const std::size_t k = it->second;
+    running.erase(it);
+    const int code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    if (code != 0) {
+      failures.push_back({plan.case_names[k], code,
+                          fmt::format("exit status {}; its log: {}/{}/run.log", code, out, plan.case_names[k])});
+      std::fprintf(stderr, "[grainlab sweep] %s: %s\n", plan.case_names[k].c_str(), failures.back().message.c_str());
+    }
+  }
+  sigaction(SIGINT, &old_int, nullptr);
+  sigaction(SIGTERM, &old_term, nullptr);
+  if (interrupted)
+    throw Interrupted(fmt::format("sweep {} stopped by signal {}: the running cases wrote checkpoints; run the sweep again "
+                                  "to finish it",
+                                  plan.name, static_cast<int>(g_sweep_signal)),
+                      static_cast<int>(g_sweep_signal), "");
+  return failures;
 }
 
 }  // namespace
@@ -156,25 +270,51 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
                                          "psi0", "psi_th", "void_peak_ratio", "delta_th", "psi_final"};
   for (const auto& k : keys) csv += "," + k;
   csv += "\n";
-  int ran = 0, skipped = 0;
+  // Which cases run here: those without a summary (an interrupted sweep resumes), of this rank's
+  // share under MPI (case k on rank k mod ranks).
+  std::vector<std::size_t> todo;
+  int skipped = 0;
   for (std::size_t k = 0; k < cases.size(); ++k) {
-    std::string case_name = fmt::format("case{:03d}", k);
-    for (const Override& o : cases[k]) case_name += "_" + slug(o.key.substr(o.key.rfind('.') + 1) + "=" + o.value);
-    const std::string dir = out + "/" + case_name;
-    nlohmann::json s;
-    if (fs::exists(dir + "/summary.json")) {  // finished before: not run again
-      std::ifstream in(dir + "/summary.json");
-      in >> s;
-      ++skipped;
-    } else {
-      Scenario sc = scenarios[k];
-      sc.name = case_name;
+    if (fs::exists(out + "/" + plan.case_names[k] + "/summary.json")) ++skipped;  // finished before: not run again
+    else if (static_cast<int>(k % static_cast<std::size_t>(opt.ranks)) == opt.rank) todo.push_back(k);
+  }
+  std::vector<CaseFailure> failures;
+  if (opt.jobs > 1) {
+    failures = run_cases_in_processes(plan, todo, out, opt);
+  } else {
+    for (std::size_t k : todo) {
+      const std::string dir = out + "/" + plan.case_names[k];
       RunOptions ro;
       ro.out_dir = dir;
       ro.threads = opt.threads;
-      std::fprintf(stderr, "[grainlab sweep] %s (%zu of %zu)\n", case_name.c_str(), k + 1, cases.size());
-      s = run_scenario(sc, ro);
+      ro.resume = !list_checkpoints(dir).empty();  // an interrupted case continues from its checkpoint
+      std::fprintf(stderr, "[grainlab sweep] %s (%zu of %zu)%s\n", plan.case_names[k].c_str(), k + 1, cases.size(),
+                   ro.resume ? ", resumed" : "");
+      try {
+        run_scenario(scenarios[k], ro);
+      } catch (const Interrupted&) {
+        throw;
+      } catch (const RunError& e) {
+        std::fprintf(stderr, "[grainlab sweep] %s failed: %s\n", plan.case_names[k].c_str(), e.what());
+        failures.push_back({plan.case_names[k], 1, e.what()});
+      }
+    }
+  }
+  if (opt.barrier) opt.barrier();  // every rank's cases are done before rank 0 gathers them
+  if (opt.rank != 0) return nlohmann::json{{"ran", static_cast<int>(todo.size() - failures.size())}, {"rank", opt.rank}};
+  int ran = -skipped;  // the cases finished now, on every rank
+
+  std::vector<std::string> unfinished;
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    const std::string& case_name = plan.case_names[k];
+    const std::string dir = out + "/" + case_name;
+    nlohmann::json s;
+    if (fs::exists(dir + "/summary.json")) {
+      std::ifstream in(dir + "/summary.json");
+      in >> s;
       ++ran;
+    } else {
+      s["failed"] = true;
     }
     nlohmann::json c;
     c["case"] = case_name;
@@ -183,6 +323,10 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
     for (const auto& key : keys)
       if (s.contains(key)) c[key] = s[key];
     if (s.contains("model")) c["model"] = s["model"];
+    if (s.contains("failed")) {
+      c["failed"] = true;
+      unfinished.push_back(case_name);
+    }
     csv += case_name;
     for (const Override& o : cases[k]) csv += "," + o.value;
     for (const auto& key : keys) csv += "," + (s.contains(key) ? s[key].dump() : std::string());
@@ -238,9 +382,17 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
   if (!compaction.empty()) summary["compaction_groups"] = compaction;
   summary["ran"] = ran;
   summary["skipped_finished"] = skipped;
+  if (opt.ranks > 1) summary["ranks"] = opt.ranks;
+  if (opt.jobs > 1) summary["jobs"] = opt.jobs;
+  for (const CaseFailure& f : failures) summary["failed"].push_back({{"case", f.name}, {"status", f.status}, {"message", f.message}});
   write_file_atomic(out + "/sweep_summary.json", summary.dump(2) + "\n");
   write_file_atomic(out + "/sweep.csv", csv);
   write_sweep_report(out);
+  if (!unfinished.empty())
+    throw RunError(fmt::format("{} of {} cases of sweep {} did not finish ({}{}); the others' results are in {}/sweep_summary.json, "
+                               "and running the sweep again runs only the unfinished cases",
+                               unfinished.size(), cases.size(), name, unfinished[0],
+                               failures.empty() ? "" : ": " + failures[0].message, out));
   return summary;
 }
 

@@ -4,13 +4,22 @@
 // For triaxial studies the summary also pairs TXE with TXC at equal parameters and reports the
 // ratios of yield and peak shear stress (seed 001, Figure 16). docs/lab/sweep.md.
 #include <nlohmann/json.hpp>
+#include <functional>
 #include <string>
 
 namespace grainlab {
 
 struct SweepOptions {
   std::string out_dir;  // default: runs/<sweep name>
-  int threads = 0;
+  int threads = 0;      // OpenMP threads per case (0: all cores, or cores / jobs with jobs > 1)
+  // Cases at once, each its own `grainlab run` process of `executable` (1: one after another in
+  // this process).
+  int jobs = 1;
+  std::string executable;
+  // Under MPI: this process's rank of `ranks`; it runs the unfinished cases k with k mod ranks =
+  // rank, then `barrier` waits for every rank, and rank 0 writes the sweep summary.
+  int rank = 0, ranks = 1;
+  std::function<void()> barrier;
 };
 
 nlohmann::json run_sweep(const std::string& sweep_file, const SweepOptions& opt);
