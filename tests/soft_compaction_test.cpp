@@ -13,8 +13,10 @@
 #include "core/error.hpp"
 #include "genesis/soft_assembly.hpp"
 #include "helpers.hpp"
+#include "io/checkpoint.hpp"
 #include "io/scenario.hpp"
 #include "lab/compaction_run.hpp"
+#include "lab/runner.hpp"
 #include "lab/sweep.hpp"
 #include "report/report.hpp"
 
@@ -366,4 +368,37 @@ TEST(SoftCompaction, ASweepAveragesRealisationsAtCommonDisplacements) {
   EXPECT_NE(html.find("Compaction: statistics over the realisations"), std::string::npos);
   EXPECT_TRUE(fs::exists(so.out_dir + "/figures/compaction_group0_voids.svg"));
   fs::remove_all(dir);
+}
+
+TEST(SoftCompaction, ARunContinuedFromACheckpointWritesTheSameOutputs) {
+  // The small u-PSD SVE (friction anchors at its contacts), checkpoints every 4 states; continued
+  // from the middle one in a copy of the folder: the same history, PDFs, snapshots and summary.
+  namespace fs = std::filesystem;
+  const fs::path base(temp_dir("checkpoint"));
+  const Scenario sc = parse_scenario(std::string(kSmallUniform) + "[checkpoint]\nevery_steps = 4\nkeep = 100\n", "small.toml");
+  RunOptions o;
+  o.out_dir = (base / "a").string();
+  const nlohmann::json full = run_scenario(sc, o);
+  const auto files = list_checkpoints(o.out_dir);
+  ASSERT_GE(files.size(), 3u);
+  fs::copy(base / "a", base / "b", fs::copy_options::recursive);
+  fs::remove(base / "b" / "summary.json");
+  RunOptions r;
+  r.out_dir = (base / "b").string();
+  r.restart_file = (base / "b" / "checkpoints" / fs::path(files[files.size() / 2]).filename()).string();
+  const nlohmann::json cont = run_scenario(sc, r);
+  EXPECT_GT(cont["resumed_from_step"].get<std::int64_t>(), 0);
+  auto bytes = [](const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  for (const char* f : {"history.csv", "void_pdfs.csv", "snapshots/grains.pvd"})
+    EXPECT_TRUE(bytes(base / "a" / f) == bytes(base / "b" / f)) << f;
+  for (const auto& e : fs::directory_iterator(base / "a" / "snapshots"))
+    EXPECT_TRUE(bytes(e.path()) == bytes(base / "b" / "snapshots" / e.path().filename())) << e.path();
+  for (const char* k : {"psi_final", "psi_th", "void_peak_ratio", "eq13", "eq14", "stop_reason", "states"})
+    EXPECT_EQ(full[k], cont[k]) << k;
+  std::printf("%lld states, continued from %s\n", static_cast<long long>(full["states"].get<long long>()),
+              fs::path(r.restart_file).filename().c_str());
+  fs::remove_all(base);
 }

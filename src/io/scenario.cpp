@@ -622,8 +622,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   const bool soft = subtable(root, "soft_grains") != nullptr || subtable(root, "compaction") != nullptr;
   if (soft) {
     for (const char* other : {"domain", "particles", "contact", "walls", "measure", "run", "neighbor", "integration", "spring_network",
-                              "triaxial", "material", "vessel", "packing", "specimen", "compression", "diametral", "tension",
-                              "checkpoint"})
+                              "triaxial", "material", "vessel", "packing", "specimen", "compression", "diametral", "tension"})
       if (root.get(other))
         val.error(root.get(other), other,
                   "not used with [soft_grains] and [compaction], which make the deformable grains, their contacts and "

@@ -48,6 +48,11 @@ class PvdSeries {
     int part;
     std::string file;
   };
+  // Checkpoints store the series (core/archive.hpp).
+  template <class Ar>
+  friend void archive(Ar& ar, Entry& e) {
+    ar(e.time, e.part, e.file);
+  }
   // The series so far (a checkpoint stores it); write() rewrites the .pvd from it.
   std::vector<Entry>& entries() { return entries_; }
   void write() const;

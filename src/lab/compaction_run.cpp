@@ -17,6 +17,7 @@
 #include "io/atomic_file.hpp"
 #include "io/vtu.hpp"
 #include "io/vtu_read.hpp"
+#include "lab/checkpointing.hpp"
 #include "lab/outputs.hpp"
 #include "report/report.hpp"
 
@@ -266,6 +267,42 @@ struct MechState {
   std::string tail;  // contacts, sliding, max_overlap_ratio, min_J, fire_iterations, max_force_ratio, converged
 };
 
+template <class Ar>
+void archive(Ar& ar, VoidState& v) {
+  ar(v.count, v.screened, v.total, v.mean, v.K, v.sizes, v.aspect, v.orient);
+}
+template <class Ar>
+void archive(Ar& ar, MechState& m) {
+  ar(m.step, m.delta, m.sigma, m.sigma_xx, m.psi, m.eps_p, m.variance, m.tail);
+}
+
+// The compaction's loop state (docs/checkpoints.md): the next state to relax, the path so far,
+// and what of the assembly changes (the cell height, the nodes, the friction anchors; the
+// grains' meshes are made again from the scenario).
+struct CompactionLoop {
+  std::int64_t step = 0;
+  std::vector<MechState> M;
+  std::vector<VoidState> V;
+  std::vector<std::vector<std::vector<Vec3>>> P;
+  std::string stop = "max_delta";
+  std::int32_t unconverged = 0;
+  Real worst_force = 0.0;
+  std::string pdfs;
+  std::vector<PvdSeries::Entry> pvd;
+  Real Lx = 0, Ly = 0;
+  std::vector<Vec3> x, v;
+  std::vector<std::uint64_t> anchor_keys;  // sorted
+  std::vector<GrainAssembly::Anchor> anchors;
+  bool finished = false;  // the final checkpoint ([checkpoint] at_end): the path is complete
+};
+template <class Ar>
+void archive(Ar& ar, CompactionLoop& L) {
+  ar(L.step, L.M, L.V, L.P, L.stop, L.unconverged, L.worst_force, L.pdfs, L.pvd, L.Lx, L.Ly, L.x, L.v, L.anchor_keys,
+     L.anchors, L.finished);
+  if constexpr (Ar::kLoading)
+    if (L.anchor_keys.size() != L.anchors.size()) ar.fail("friction anchors without their keys");
+}
+
 const std::vector<std::string>& history_columns() {
   static const std::vector<std::string> c = {"step", "delta_bar", "sigma_bar", "sigma_xx_bar", "psi", "eps_p", "N_v", "N_v_ratio",
                                              "A_v_fraction", "A_v_polygon_fraction", "a_v", "grain_stress_variance", "K_ratio",
@@ -387,23 +424,55 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
   const VoidOptions vo = void_options(cp, r_mean);
 
   const bool out = opt.write_outputs;
-  RunOutputs outputs(opt.out_dir, out, false);
+  RunCheckpoints ck(sc, opt, "compaction");
+  RunOutputs outputs(opt.out_dir, out, false, ck.outputs_state());
   if (out) {
     if (sc.snapshots) fs::create_directories(opt.out_dir + "/snapshots");
     outputs.history_header(history_columns());
   }
   PvdSeries pvd(opt.out_dir + "/snapshots/grains.pvd");
-  std::string pdfs = "step,psi,quantity,bin_lo,bin_hi,density\n";
-
   const Real tol = cp.force_tolerance * sg.E * r_mean;
-  std::vector<MechState> M;
-  std::vector<VoidState> V;
-  std::vector<std::vector<std::vector<Vec3>>> P;
-  std::string stop = "max_delta";
-  int unconverged = 0;
-  Real worst_force = 0.0;
+  // A checkpoint holds no particle system: `clock` carries only the state count as its step.
+  System clock;
+  CompactionLoop L;
+  L.pdfs = "step,psi,quantity,bin_lo,bin_hi,density\n";
+  if (ck.resuming()) {
+    ck.restore(clock, L);
+    if (L.x.size() != a.x.size() || L.v.size() != a.v.size())
+      throw InputError(Diagnostic{opt.restart_file.empty() ? opt.out_dir : opt.restart_file, 0, 0, "", "",
+                                  fmt::format("the checkpoint's assembly has {} nodes, this scenario's {}", L.x.size(), a.x.size())});
+    a.Lx = L.Lx;
+    a.Ly = L.Ly;
+    a.x = L.x;
+    a.v = L.v;
+    a.anchors.clear();
+    for (std::size_t k = 0; k < L.anchors.size(); ++k) a.anchors.emplace(L.anchor_keys[k], L.anchors[k]);
+    pvd.entries() = L.pvd;
+  }
+  ck.accept_stop_requests();
+  auto save = [&](std::int64_t next_step) {
+    L.step = next_step;
+    L.Lx = a.Lx;
+    L.Ly = a.Ly;
+    L.x = a.x;
+    L.v = a.v;
+    L.anchor_keys.clear();
+    for (const auto& kv : a.anchors) L.anchor_keys.push_back(kv.first);
+    std::sort(L.anchor_keys.begin(), L.anchor_keys.end());
+    L.anchors.clear();
+    for (std::uint64_t key : L.anchor_keys) L.anchors.push_back(a.anchors.at(key));
+    L.pvd = pvd.entries();
+    clock.step = next_step;
+  };
+  std::vector<MechState>& M = L.M;
+  std::vector<VoidState>& V = L.V;
+  std::vector<std::vector<std::vector<Vec3>>>& P = L.P;
+  std::string& stop = L.stop;
+  std::string& pdfs = L.pdfs;
+  std::int32_t& unconverged = L.unconverged;
+  Real& worst_force = L.worst_force;
 
-  for (int step = 0;; ++step) {
+  for (std::int64_t step = L.step; !L.finished; ++step) {
     const Real delta = 1.0 - a.Ly / L0;
     FireResult res;
     res.converged = true;
@@ -468,6 +537,12 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
     const Real next = delta + cp.increment;
     if (next > cp.max_delta + 1e-12) break;
     a.compress_to(L0 * (1.0 - next));
+    // Between two states: the next one's compression applied, not yet relaxed.
+    clock.step = step + 1;
+    if (ck.due(clock)) {
+      save(step + 1);
+      ck.write_loop(clock, outputs, L);
+    }
   }
 
   json s = summary_header(sc, 2);
@@ -498,6 +573,12 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
   summarise_path(s, M, V, P, L0, a.Lx, vo, cp, grain_area, stop);
   add_timing(s, std::chrono::duration<double>(std::chrono::steady_clock::now() - t_begin).count(), static_cast<std::int64_t>(M.size()),
              a.nodes(), t_begin);
+  if (ck.resuming()) s["resumed_from_step"] = ck.resume_point().header.step;
+  if (ck.at_end() && !L.finished) {
+    L.finished = true;
+    save(M.back().step + 1);
+    ck.write_loop(clock, outputs, L);
+  }
   if (out) write_file_atomic(opt.out_dir + "/void_pdfs.csv", pdfs);
   outputs.finish(s, sc);
   return s;

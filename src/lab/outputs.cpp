@@ -28,10 +28,6 @@ nlohmann::json summary_header(const Scenario& sc, int dimension) {
   return s;
 }
 
-template <class Ar>
-void archive(Ar& ar, PvdSeries::Entry& e) {
-  ar(e.time, e.part, e.file);
-}
 
 RunOutputs::RunOutputs(std::string dir, bool enabled, bool snapshots, const std::string* resume, bool bonds)
     : dir_(std::move(dir)), enabled_(enabled), snapshots_on_(snapshots), bonds_on_(bonds), pvd_(dir_ + "/snapshots/series.pvd") {

@@ -128,10 +128,6 @@ namespace {
 
 nlohmann::json run_scenario_here(const Scenario& sc, const RunOptions& opt, System* final_state) {
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
-  if ((opt.resume || !opt.restart_file.empty()) && sc.soft_grains)
-    throw InputError(Diagnostic{opt.resume ? "--resume" : "--restart", 0, 0, "", opt.resume ? opt.out_dir : opt.restart_file,
-                                "checkpoints are written and continued by material genesis, the lab tests, the spring-network "
-                                "tests and plain granular runs, not by soft-grain compaction; run this scenario from its start"});
   if (sc.soft_grains) return run_soft_grain_compaction(sc, opt);
   if (sc.spring_network) return run_spring_network(sc, opt, final_state);
   if (sc.genesis) return run_material_genesis(sc, opt, final_state);
