@@ -250,9 +250,9 @@ TEST(SoftCompaction, ARandomSveFragmentsItsVoidsAndTheRatesObeyEq3) {
   EXPECT_EQ(s2["reanalysed"]["compaction.screen_a_min"], "0.02");
   EXPECT_EQ(test::run_cli("analyze compaction " + dir + " --set compaction.increment=0.02", log), 2) << log;
   EXPECT_NE(log.find("only the void analysis and fit keys"), std::string::npos) << log;
-  // Checkpoints are the lab tests' and the spring network's: a soft-grain run refuses to resume.
+  // This run wrote no checkpoints ([checkpoint] not given): --resume has nothing to continue from.
   EXPECT_EQ(test::run_cli("run " + test::source_dir() + "/examples/voids/square_lattice.toml --resume " + dir, log), 2) << log;
-  EXPECT_NE(log.find("soft-grain compaction"), std::string::npos) << log;
+  EXPECT_NE(log.find("no intact checkpoint"), std::string::npos) << log;
   fs::remove_all(dir);
 }
 
