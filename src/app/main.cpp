@@ -2,7 +2,12 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <sys/prctl.h>
+#include <unistd.h>
+
+#include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 
@@ -154,6 +159,11 @@ int main(int argc, char** argv) {
         opt.out_dir = resume_dir;
         opt.resume = true;
       }
+      if (const char* parent = std::getenv("GRAINLAB_SWEEP_PARENT")) {
+        // A case of `sweep --jobs`: stopped with a checkpoint (SIGTERM) if the sweep dies.
+        ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+        if (::getppid() != std::atoi(parent)) std::raise(SIGTERM);
+      }
       install_stop_handlers();
       const auto summary = run_scenario(sc, opt);
       std::printf("grainlab: %s finished: %lld steps (%s) in %.2f s, %.4g steps/s; results in %s\n", sc.name.c_str(),
@@ -262,8 +272,13 @@ int main(int argc, char** argv) {
       so.ranks = mpi.size();
       if (mpi.active()) so.barrier = [&mpi]() { mpi.barrier(); };
       nlohmann::json summary;
+      if (sweep_jobs == 1) install_stop_handlers();  // the case running here stops with a checkpoint
       try {
         summary = run_sweep(sweep_path, so);
+      } catch (const Interrupted& e) {
+        throw Interrupted(std::string(e.what()) + "; run the sweep again to finish it (finished cases are kept, "
+                                                  "interrupted ones continue from their checkpoints)",
+                          e.signal(), "");
       } catch (const std::exception& e) {
         if (!mpi.active() || mpi.size() == 1) throw;
         std::fprintf(stderr, "error: rank %d: %s\n", mpi.rank(), e.what());

@@ -167,9 +167,12 @@ volatile std::sig_atomic_t g_sweep_signal = 0;
 void on_sweep_signal(int sig) { g_sweep_signal = sig; }
 
 // The cases `todo` of the plan, each as its own `grainlab run` process (opt.executable), at most
-// opt.jobs at once, each writing its log to <case>/run.log. SIGINT or SIGTERM is passed on to
-// the running cases (which write a checkpoint and stop) and no further case starts; then
-// Interrupted. Returns the cases that failed.
+// opt.jobs at once, each writing its log to <case>/run.log. The cases share the sweep's process
+// group, so a Ctrl-C at the terminal reaches each of them once (they write a checkpoint and
+// stop); SIGTERM sent to the sweep alone is passed on to them. After either no further case
+// starts, and the sweep ends with Interrupted once the running ones have. A case whose sweep
+// dies (SIGKILL) gets SIGTERM (GRAINLAB_SWEEP_PARENT: the parent-death signal), so no case runs
+// on unattended. Returns the cases that failed.
 std::vector<CaseFailure> run_cases_in_processes(const SweepPlan& plan, const std::vector<std::size_t>& todo,
                                                 const std::string& out, const SweepOptions& opt) {
   if (opt.executable.empty())
@@ -184,6 +187,14 @@ std::vector<CaseFailure> run_cases_in_processes(const SweepPlan& plan, const std
   sigaction(SIGTERM, &sa, &old_term);
   std::map<pid_t, std::size_t> running;
   std::vector<CaseFailure> failures;
+  // The cases' environment: this one, and the sweep's process id for the parent-death signal.
+  std::vector<std::string> env_text;
+  for (char** e = environ; *e; ++e)
+    if (std::strncmp(*e, "GRAINLAB_SWEEP_PARENT=", 22) != 0) env_text.emplace_back(*e);
+  env_text.push_back(fmt::format("GRAINLAB_SWEEP_PARENT={}", static_cast<int>(::getpid())));
+  std::vector<char*> envp;
+  for (std::string& e : env_text) envp.push_back(e.data());
+  envp.push_back(nullptr);
   std::size_t next = 0;
   bool interrupted = false;
   auto launch = [&](std::size_t k) {
@@ -203,7 +214,7 @@ std::vector<CaseFailure> run_cases_in_processes(const SweepPlan& plan, const std
     posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
     posix_spawn_file_actions_adddup2(&fa, 1, 2);
     pid_t pid = 0;
-    const int rc = posix_spawn(&pid, opt.executable.c_str(), &fa, nullptr, argv.data(), environ);
+    const int rc = posix_spawn(&pid, opt.executable.c_str(), &fa, nullptr, argv.data(), envp.data());
     posix_spawn_file_actions_destroy(&fa);
     if (rc != 0) throw RunError(fmt::format("could not start {}: {}", opt.executable, std::strerror(rc)));
     std::fprintf(stderr, "[grainlab sweep] %s (%zu of %zu)%s: process %d, %d thread(s), log %s\n", plan.case_names[k].c_str(), k + 1,
@@ -218,7 +229,8 @@ std::vector<CaseFailure> run_cases_in_processes(const SweepPlan& plan, const std
       if (errno != EINTR) break;
       if (g_sweep_signal && !interrupted) {
         interrupted = true;
-        for (const auto& [p, k] : running) ::kill(p, g_sweep_signal);
+        if (g_sweep_signal != SIGINT)
+          for (const auto& [p, k] : running) ::kill(p, g_sweep_signal);
       }
       continue;
     }
@@ -236,8 +248,8 @@ std::vector<CaseFailure> run_cases_in_processes(const SweepPlan& plan, const std
   sigaction(SIGINT, &old_int, nullptr);
   sigaction(SIGTERM, &old_term, nullptr);
   if (interrupted)
-    throw Interrupted(fmt::format("sweep {} stopped by signal {}: the running cases wrote checkpoints; run the sweep again "
-                                  "to finish it",
+    throw Interrupted(fmt::format("sweep {} stopped by signal {}: no further case started, and the running ones stopped "
+                                  "with checkpoints",
                                   plan.name, static_cast<int>(g_sweep_signal)),
                       static_cast<int>(g_sweep_signal), "");
   return failures;
