@@ -97,38 +97,7 @@ fs::path tiny_sweep(const std::string& tag, const std::string& base_extra = "") 
 }  // namespace
 
 TEST(Sweep, RunsTheProductResumesAndPairsTxcWithTxe) {
-  const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab-sweep-{}", ::getpid());
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  std::ofstream(dir / "base.toml") << R"(
-[scenario]
-units = "reduced"
-seed = 2
-[spring_network]
-particles = 600
-grains = 2
-material = "elastic_weak"
-[triaxial]
-strain_rate = 1e-3
-max_strain = 0.01
-sample_every = 20
-[integration]
-dt = 0.05
-[output]
-snapshots = false
-report = false
-)";
-  std::ofstream(dir / "sweep.toml") << R"(
-[sweep]
-name = "tiny"
-scenario = "base.toml"
-[[sweep.parameter]]
-key = "triaxial.pressure"
-values = [0.0, 0.02]
-[[sweep.parameter]]
-key = "triaxial.mode"
-values = ["TXC", "TXE"]
-)";
+  const fs::path dir = tiny_sweep("product");
   EXPECT_TRUE(is_sweep_file((dir / "sweep.toml").string()));
   EXPECT_EQ(check_sweep((dir / "sweep.toml").string()), 4u);
   const SweepOptions opt{(dir / "out").string(), 1};

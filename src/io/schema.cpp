@@ -454,16 +454,19 @@ std::vector<KeyDef> make_schema() {
 
   // ---------------------------------------------------------------- checkpoint
   add(B("checkpoint", K::Table).meaning("Checkpoints of the run, for exact restarts (docs/checkpoints.md). Written "
-                                        "by the lab tests and spring-network tests; changing this table does "
-                                        "not make a checkpoint foreign to its scenario."));
+                                        "by every driver (genesis, lab tests, spring-network tests, soft-grain "
+                                        "compaction, plain runs); changing this table does not make a "
+                                        "checkpoint foreign to its scenario."));
   add(B("checkpoint.every_steps", K::Int).def("0").range(closed(0, 1e15))
-          .meaning("Write a checkpoint at the first history sample at least this many steps after the last one (0: off)."));
+          .meaning("Write a checkpoint at the first history sample at least this many steps after the last one (0: off; "
+                   "soft-grain compaction counts states)."));
   add(B("checkpoint.every_seconds", K::Float).def("0.0").range(nonneg()).units("s")
           .meaning("Write a checkpoint at the first history sample at least this much wall-clock time after the last "
                    "one (0: off)."));
   add(B("checkpoint.keep", K::Int).def("2").range(closed(1, 1000))
           .meaning("Checkpoints kept in <out>/checkpoints: older ones are deleted once a newer one is complete."));
-  add(B("checkpoint.at_end", K::Bool).def("false").meaning("Also write a checkpoint of the final state."));
+  add(B("checkpoint.at_end", K::Bool).def("false").meaning("Also write a checkpoint of the final state (a genesis: of the packed state, "
+                                                           "before finalization)."));
 
   // ---------------------------------------------------------------- measure
   add(B("measure", K::TableArray).meaning("Measurement regions, one [[measure]] table each: porosity and "
