@@ -58,7 +58,7 @@ configure_file(src/core/version.hpp.in ${CMAKE_BINARY_DIR}/generated/grainlab/ve
 
 file(GLOB_RECURSE GRAINLAB_LIB_SOURCES CONFIGURE_DEPENDS
   src/core/*.cpp src/model/*.cpp src/neighbor/*.cpp src/physics/*.cpp
-  src/measure/*.cpp src/genesis/*.cpp src/io/*.cpp src/lab/*.cpp src/analysis/*.cpp src/report/*.cpp)
+  src/measure/*.cpp src/genesis/*.cpp src/io/*.cpp src/lab/*.cpp src/analysis/*.cpp src/report/*.cpp src/parallel/*.cpp)
 add_library(grainlab_lib STATIC ${GRAINLAB_LIB_SOURCES})
 target_include_directories(grainlab_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(grainlab_lib PUBLIC Eigen3::Eigen tomlplusplus::tomlplusplus fmt::fmt

@@ -975,6 +975,11 @@ void System::start() {
 }
 
 void System::advance() {
+  advance_begin();
+  advance_end(needs_rebuild());
+}
+
+void System::advance_begin() {
   if (!started_) start();
   const Real dt = integration.dt;
   half_kick();
@@ -983,8 +988,11 @@ void System::advance() {
   time += dt;
   deform_box();
   for (Wall& w : walls) w.advance(dt);
-  if (needs_rebuild()) rebuild();
-  compute_forces(dt);
+}
+
+void System::advance_end(bool rebuild_now) {
+  if (rebuild_now) rebuild();
+  compute_forces(integration.dt);
   half_kick();
 }
 

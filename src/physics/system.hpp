@@ -164,6 +164,19 @@ class System {
   // Advances one step. Throws RunError on a fault (NaN, a particle moving more than half its
   // radius in a step, a particle leaving the domain).
   void advance();
+  // The step in two halves, for a decomposed run (parallel/slab_decomposition.hpp): the kick,
+  // drift, box and walls; then the caller sets its ghost particles; then the neighbour build if
+  // `rebuild` (a decision taken for every part at once), the forces and the second kick.
+  // advance() is the two with the system's own rebuild decision.
+  void advance_begin();
+  void advance_end(bool rebuild);
+  // Whether a particle has moved half the skin since the last build (or the box changed enough).
+  bool needs_rebuild() const;
+  // Starts the count of break records afresh (after the bond set is replaced wholesale).
+  void reset_break_accounting() {
+    break_records_ = 0;
+    recorded_base_ = -1;
+  }
 
   // Critical time step estimate: min over particles of sqrt(m / k_t) and sqrt(I / k_r), where
   // k_t sums kn and k_r sums ks r^2 over the particle's candidate contacts and bonds (never less
@@ -257,7 +270,6 @@ class System {
   void half_kick();
   void drift();
   void deform_box();
-  bool needs_rebuild() const;
   void check_escape() const;
   // Every recorded break marks its bond or element; a bond broken twice (its broken state lost
   // and recorded again) breaks the count: RunError. Checked at each neighbour build.

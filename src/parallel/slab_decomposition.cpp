@@ -1,0 +1,248 @@
+#include "parallel/slab_decomposition.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.hpp"
+
+namespace grainlab {
+
+namespace {
+
+// Appends particle k of `from` to `to`, every per-particle array.
+void copy_particle(const ParticleStore& from, std::size_t k, ParticleStore& to) {
+  to.x.push_back(from.x[k]);
+  to.v.push_back(from.v[k]);
+  to.w.push_back(from.w[k]);
+  to.f.push_back(from.f[k]);
+  to.t.push_back(from.t[k]);
+  to.f_damp.push_back(from.f_damp[k]);
+  to.t_damp.push_back(from.t_damp[k]);
+  to.radius.push_back(from.radius[k]);
+  to.inv_mass.push_back(from.inv_mass[k]);
+  to.inv_inertia.push_back(from.inv_inertia[k]);
+  to.fix.push_back(from.fix[k]);
+  to.type.push_back(from.type[k]);
+  to.q.push_back(from.q[k]);
+  to.mass.push_back(from.mass[k]);
+  to.inertia.push_back(from.inertia[k]);
+  to.gid.push_back(from.gid[k]);
+  to.x0.push_back(from.x0[k]);
+  to.body.push_back(from.body[k]);
+}
+
+// Appends bond b of `from` (its state and force) with local ends ia, ib.
+void copy_bond(const BondStore& from, std::size_t b, std::uint32_t ia, std::uint32_t ib, BondStore& to) {
+  to.add(from.gi[b], from.gj[b], ia, ib, from.cls[b], from.state[b].r0);
+  to.state.back() = from.state[b];
+  to.f.back() = from.f[b];
+}
+
+// Fractional x in [0, 1).
+Real frac_x(const System& s, const Vec3& x) {
+  const Real L = s.box.length().x();
+  Real f = (x.x() - s.box.lo.x()) / L;
+  f -= std::floor(f);
+  return f >= 1.0 ? 0.0 : f;
+}
+
+// Distance (m) from fractional x `f` to the periodic slab [a, b).
+Real slab_distance(Real f, Real a, Real b, Real L) {
+  if (f >= a && f < b) return 0.0;
+  Real up = a - f, down = f - b;  // to the slab's start going up, from its end going up
+  up -= std::floor(up);
+  down -= std::floor(down);
+  return std::min(up, down) * L;
+}
+
+}  // namespace
+
+SlabDecomposition::SlabDecomposition(const System& whole, int parts, Real margin) : margin_(margin) {
+  if (parts < 1) throw InputError(Diagnostic{"", 0, 0, "parts", std::to_string(parts), "at least 1"});
+  if (!whole.box.periodic[0]) throw InputError(Diagnostic{"", 0, 0, "box", "", "slabs along x need a box periodic in x"});
+  if (!whole.walls.empty() || whole.interface_count() > 0 || !std::holds_alternative<PairInteraction<SpringPair>>(whole.pair_model))
+    throw InputError(Diagnostic{"", 0, 0, "system", "",
+                                "walls, interfaces and contact laws with history are not decomposed yet: spring networks only"});
+  parts_.resize(static_cast<std::size_t>(parts));
+  for (int r = 0; r < parts; ++r) {
+    parts_[static_cast<std::size_t>(r)].lo = static_cast<Real>(r) / parts;
+    parts_[static_cast<std::size_t>(r)].hi = static_cast<Real>(r + 1) / parts;
+  }
+  distribute(whole);
+}
+
+// The halo of a distribution: the longest interaction now (an intact bond's length, a pair at
+// contact plus the skin) plus twice the margin, since both ends of a bond may move by the margin
+// before the next distribution. InputError when a slab is narrower.
+Real SlabDecomposition::halo_of(const System& whole) const {
+  Real range = 0.0, r_max = 0.0;
+  for (Real r : whole.particles.radius) r_max = std::max(r_max, r);
+  const Vec3 L = whole.box.length();
+  for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
+    if (whole.bonds.state[b].flags & kBondBroken) continue;
+    Vec3 d = whole.particles.x[whole.bonds.j[b]] - whole.particles.x[whole.bonds.i[b]];
+    for (int a = 0; a < whole.dim; ++a)
+      if (whole.box.periodic[a]) d[a] -= L[a] * std::round(d[a] / L[a]);
+    range = std::max(range, d.norm());
+  }
+  range = std::max(range, 2.0 * r_max + whole.neighbor.skin);
+  const Real halo = range + 2.0 * margin_;
+  const Real width = L.x() / parts();
+  if (parts() > 1 && width < halo)
+    throw InputError(Diagnostic{"", 0, 0, "parts", std::to_string(parts()),
+                                fmt::format("slabs {:.4g} wide are narrower than the halo {:.4g} (longest interaction {:.4g} "
+                                            "plus twice the margin {:.4g}); use fewer parts",
+                                            width, halo, range, margin_)});
+  return halo;
+}
+
+int SlabDecomposition::owner_of_x(const System& s, const Vec3& x) const {
+  const int R = parts();
+  return std::min(R - 1, static_cast<int>(frac_x(s, x) * R));
+}
+
+void SlabDecomposition::distribute(const System& whole) {
+  ++distributions_;
+  halo_ = halo_of(whole);
+  const ParticleStore& P = whole.particles;
+  const std::size_t n = P.size();
+  Gid max_gid = 0;
+  for (Gid g : P.gid) max_gid = std::max(max_gid, g);
+  const std::vector<int> before = owner_;
+  owner_.assign(static_cast<std::size_t>(max_gid) + 1, -1);
+  x_dist_.assign(static_cast<std::size_t>(max_gid) + 1, Vec3::Zero());
+  for (std::size_t k = 0; k < n; ++k) {
+    const Gid g = P.gid[k];
+    owner_[g] = owner_of_x(whole, P.x[k]);
+    x_dist_[g] = P.x[k];
+    if (g < before.size() && before[g] >= 0 && before[g] != owner_[g]) {
+      ++migrations_;
+      // Between the first and the last slab: across the periodic boundary in x.
+      if (std::abs(before[g] - owner_[g]) == parts() - 1 && parts() > 2) ++periodic_migrations_;
+    }
+  }
+  if (parts() == 1) {  // the whole system, as it is: one part steps exactly as one process
+    Part& p = parts_[0];
+    p.sys = whole;
+    p.own.assign(n, 1);
+    p.ghosts.clear();
+    return;
+  }
+  const Real L = whole.box.length().x();
+  for (int r = 0; r < parts(); ++r) {
+    Part& part = parts_[static_cast<std::size_t>(r)];
+    System s = whole;
+    s.particles = ParticleStore{};
+    s.bonds = BondStore{};
+    s.clear_breaks();
+    part.own.clear();
+    part.ghosts.clear();
+    std::vector<std::uint32_t> local(n, 0xffffffffu);
+    for (std::size_t k = 0; k < n; ++k) {
+      const bool mine = owner_[P.gid[k]] == r;
+      if (!mine && slab_distance(frac_x(whole, P.x[k]), part.lo, part.hi, L) >= halo_) continue;
+      local[k] = static_cast<std::uint32_t>(s.particles.size());
+      copy_particle(P, k, s.particles);
+      part.own.push_back(mine ? 1 : 0);
+      if (!mine) part.ghosts.push_back(P.gid[k]);
+    }
+    for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
+      const std::uint32_t i = whole.bonds.i[b], j = whole.bonds.j[b];
+      if (owner_[P.gid[i]] != r && owner_[P.gid[j]] != r) continue;
+      if (local[i] == 0xffffffffu || local[j] == 0xffffffffu)
+        throw RunError(fmt::format("slab decomposition: bond {}-{} reaches beyond the halo {:.4g}", whole.bonds.gi[b],
+                                   whole.bonds.gj[b], halo_));
+      copy_bond(whole.bonds, b, local[i], local[j], s.bonds);
+    }
+    s.reset_break_accounting();
+    s.build_neighbors();
+    part.sys = std::move(s);
+  }
+}
+
+std::size_t SlabDecomposition::owned(int r) const {
+  const Part& p = parts_[static_cast<std::size_t>(r)];
+  return static_cast<std::size_t>(std::count(p.own.begin(), p.own.end(), std::uint8_t{1}));
+}
+
+Real SlabDecomposition::max_displacement() const {
+  Real d2 = 0.0;
+  for (const Part& p : parts_) {
+    const System& s = p.sys;
+    const Vec3 L = s.box.length();
+    for (std::size_t k = 0; k < s.particles.size(); ++k) {
+      const Gid g = s.particles.gid[k];
+      if (owner_[g] != static_cast<int>(&p - parts_.data())) continue;
+      Vec3 d = s.particles.x[k] - x_dist_[g];
+      for (int a = 0; a < s.dim; ++a)
+        if (s.box.periodic[a]) d[a] -= L[a] * std::round(d[a] / L[a]);
+      d2 = std::max(d2, d.squaredNorm());
+    }
+  }
+  return std::sqrt(d2);
+}
+
+void SlabDecomposition::advance() {
+  for (Part& p : parts_) p.sys.advance_begin();
+  // Ghosts take their owners' positions and velocities (after the drift, before the forces).
+  for (Part& p : parts_) {
+    System& s = p.sys;
+    for (Gid g : p.ghosts) {
+      const System& o = parts_[static_cast<std::size_t>(owner_[g])].sys;
+      const std::uint32_t k = s.index_of_gid()[g], m = o.index_of_gid()[g];
+      s.particles.x[k] = o.particles.x[m];
+      s.particles.v[k] = o.particles.v[m];
+    }
+  }
+  // Every part builds its lists at the same steps, so all wrap and choose images alike.
+  bool rebuild = false;
+  for (const Part& p : parts_) rebuild = rebuild || p.sys.needs_rebuild();
+  for (Part& p : parts_) p.sys.advance_end(rebuild);
+  for (std::size_t r = 0; r < parts_.size(); ++r) {
+    System& s = parts_[r].sys;
+    for (const BreakEvent& e : s.breaks())
+      if (owner_[s.bonds.gi[e.bond]] == static_cast<int>(r)) breaks_.emplace_back(e.step, s.bonds.gi[e.bond], s.bonds.gj[e.bond]);
+    s.clear_breaks();
+  }
+  if (parts() > 1 && max_displacement() > margin_) distribute(gather());
+}
+
+System SlabDecomposition::gather() const {
+  const System& first = parts_[0].sys;
+  if (parts() == 1) return first;
+  System w = first;
+  w.particles = ParticleStore{};
+  w.bonds = BondStore{};
+  w.clear_breaks();
+  // Owned particles in gid order, then each bond from the owner of its lower-id end.
+  std::vector<std::pair<Gid, std::pair<int, std::uint32_t>>> owned;
+  for (std::size_t r = 0; r < parts_.size(); ++r) {
+    const System& s = parts_[r].sys;
+    for (std::size_t k = 0; k < s.particles.size(); ++k)
+      if (owner_[s.particles.gid[k]] == static_cast<int>(r)) owned.push_back({s.particles.gid[k], {static_cast<int>(r), static_cast<std::uint32_t>(k)}});
+  }
+  std::sort(owned.begin(), owned.end());
+  std::vector<std::uint32_t> index(owner_.size(), 0xffffffffu);
+  for (const auto& [g, where] : owned) {
+    index[g] = static_cast<std::uint32_t>(w.particles.size());
+    copy_particle(parts_[static_cast<std::size_t>(where.first)].sys.particles, where.second, w.particles);
+  }
+  for (std::size_t r = 0; r < parts_.size(); ++r) {
+    const BondStore& B = parts_[r].sys.bonds;
+    for (std::size_t b = 0; b < B.size(); ++b)
+      if (owner_[B.gi[b]] == static_cast<int>(r)) copy_bond(B, b, index[B.gi[b]], index[B.gj[b]], w.bonds);
+  }
+  w.reset_break_accounting();
+  return w;
+}
+
+std::vector<std::tuple<std::int64_t, Gid, Gid>> SlabDecomposition::take_breaks() {
+  std::sort(breaks_.begin(), breaks_.end());
+  std::vector<std::tuple<std::int64_t, Gid, Gid>> out;
+  out.swap(breaks_);
+  return out;
+}
+
+}  // namespace grainlab

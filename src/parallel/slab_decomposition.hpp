@@ -1,0 +1,77 @@
+#pragma once
+// A periodic bonded system split into slabs along x, each part a System of the particles it
+// owns and the ghosts within `halo` of its slab, stepped in lockstep in one process
+// (docs/mpi.md, "One specimen over several ranks"). It is the decomposition's rules, checked
+// without a network: what a rank holds, who owns each particle, bond and break, how ghosts
+// follow their owners, when parts are rebuilt; an MPI transport moves the same data between
+// processes instead of between these parts.
+//
+// Rules: a particle belongs to the part whose slab holds its wrapped fractional x; a part holds
+// every bond with one of its particles as an end (both ends are there: the halo covers the
+// longest bond); ghosts take their owners' positions and velocities after each drift; every part
+// builds its neighbour lists at the same steps (the largest displacement over all parts decides)
+// so that all wrap coordinates and choose bond images from the same bits. A cut bond is then
+// held by two parts whose copies evaluate the same expression on the same bits, so they agree
+// bit for bit; its break is recorded by the owner of its lower-id end only. Forces on a part's
+// own particles are complete (no force is sent back); sums run in the part's order, so the
+// trajectory equals one process's to round-off (bitwise with one part).
+//
+// Limits of this first version: the whole system is kept alongside the parts and the parts are
+// remade from it when a particle has moved `margin` since the last distribution (a particle
+// changing slab, a ghost set going stale); no walls, no pressure control (a prescribed box
+// strain rate is fine); spring bonds (BondStore) only.
+#include <cstdint>
+#include <tuple>
+#include <vector>
+
+#include "physics/system.hpp"
+
+namespace grainlab {
+
+class SlabDecomposition {
+ public:
+  // `whole` must be started (forces computed), periodic in x, with no walls and no interfaces.
+  // `margin`: how far a particle may move before the parts are remade; the halo of each
+  // distribution is the longest interaction then (an intact bond's length, a pair at contact plus
+  // the skin) plus twice the margin. InputError when a slab would be narrower than the halo.
+  SlabDecomposition(const System& whole, int parts, Real margin);
+
+  void advance();
+  int parts() const { return static_cast<int>(parts_.size()); }
+  const System& part(int r) const { return parts_[static_cast<std::size_t>(r)].sys; }
+  // Particles a part owns (the rest of its particles are ghosts).
+  std::size_t owned(int r) const;
+  Real halo() const { return halo_; }
+  std::int64_t distributions() const { return distributions_; }
+  // Particles that changed part at a distribution, and of those the ones that went between the
+  // first and the last slab (across the periodic boundary in x; counted with 3 parts or more).
+  std::int64_t migrations() const { return migrations_; }
+  std::int64_t periodic_migrations() const { return periodic_migrations_; }
+
+  // The system as the owners hold it: particles by gid, bonds with the lower-id end's owner's
+  // state, time and step.
+  System gather() const;
+  // Breaks since the last call, once each: (step, lower gid, higher gid), in step then id order.
+  std::vector<std::tuple<std::int64_t, Gid, Gid>> take_breaks();
+
+ private:
+  struct Part {
+    System sys;
+    Real lo = 0, hi = 0;                 // the slab, fractional x
+    std::vector<std::uint8_t> own;       // by local index at distribution: 1 owned, 0 ghost
+    std::vector<Gid> ghosts;             // gids of the ghosts
+  };
+  int owner_of_x(const System& s, const Vec3& x) const;
+  Real halo_of(const System& whole) const;
+  void distribute(const System& whole);
+  Real max_displacement() const;
+
+  std::vector<Part> parts_;
+  std::vector<int> owner_;            // by gid
+  std::vector<Vec3> x_dist_;          // by gid: position at the last distribution
+  Real margin_ = 0, halo_ = 0;
+  std::int64_t distributions_ = 0, migrations_ = 0, periodic_migrations_ = 0;
+  std::vector<std::tuple<std::int64_t, Gid, Gid>> breaks_;
+};
+
+}  // namespace grainlab
