@@ -1,12 +1,15 @@
 #pragma once
-// A periodic bonded system split into slabs along x, each part a System of the particles it
-// owns and the ghosts within `halo` of its slab, stepped in lockstep in one process
+// A periodic bonded system split into sub-domains by recursive coordinate bisection (RCB), each
+// part a System of the particles it owns and the ghosts within `halo` of its sub-domain,
+// stepped in lockstep in one process
 // (docs/mpi.md, "One specimen over several ranks"). It is the decomposition's rules, checked
 // without a network: what a rank holds, who owns each particle, bond and break, how ghosts
 // follow their owners, when parts are rebuilt; an MPI transport moves the same data between
 // processes instead of between these parts.
 //
-// Rules: a particle belongs to the part whose slab holds its wrapped fractional x; a part holds
+// Rules: a particle belongs to the part whose sub-domain (a box in fractional coordinates, so it
+// deforms with the periodic box) holds its wrapped position; the sub-domains are cut again at
+// every distribution, at the particles' medians, so the parts stay balanced; a part holds
 // every bond with one of its particles as an end (both ends are there: the halo covers the
 // longest bond); ghosts take their owners' positions and velocities after each drift; every part
 // builds its neighbour lists at the same steps (the largest displacement over all parts decides)
@@ -16,10 +19,10 @@
 // own particles are complete (no force is sent back); sums run in the part's order, so the
 // trajectory equals one process's to round-off (bitwise with one part).
 //
-// Limits of this first version: the whole system is kept alongside the parts and the parts are
-// remade from it when a particle has moved `margin` since the last distribution (a particle
-// changing slab, a ghost set going stale); no walls, no pressure control (a prescribed box
-// strain rate is fine); spring bonds (BondStore) only.
+// Limits of this first version: the parts are remade through the whole system when a particle
+// has moved `margin` since the last distribution (a particle changing part, a ghost set going
+// stale); no walls, no pressure control (a prescribed box strain rate is fine); spring networks
+// only (spring bonds, the spring pair law).
 #include <cstdint>
 #include <tuple>
 #include <vector>
@@ -28,23 +31,34 @@
 
 namespace grainlab {
 
-class SlabDecomposition {
+// A sub-domain: the fractional box [lo, hi) of the periodic box.
+struct FracBox {
+  Vec3 lo = Vec3::Zero(), hi = Vec3::Ones();
+};
+
+// Recursive coordinate bisection of fractional positions (each in [0, 1)^3) into `parts` boxes
+// covering [0, 1)^3: the box is cut across its longest side (in lengths L) at the position that
+// leaves parts_left / parts of its points on the left, recursively. dim 2 cuts x and y only.
+std::vector<FracBox> rcb_partition(const std::vector<Vec3>& frac, int parts, const Vec3& L, int dim);
+
+class Decomposition {
  public:
   // `whole` must be started (forces computed), periodic in x, with no walls and no interfaces.
   // `margin`: how far a particle may move before the parts are remade; the halo of each
   // distribution is the longest interaction then (an intact bond's length, a pair at contact plus
-  // the skin) plus twice the margin. InputError when a slab would be narrower than the halo.
-  SlabDecomposition(const System& whole, int parts, Real margin);
+  // the skin) plus twice the margin.
+  Decomposition(const System& whole, int parts, Real margin);
 
   void advance();
   int parts() const { return static_cast<int>(parts_.size()); }
   const System& part(int r) const { return parts_[static_cast<std::size_t>(r)].sys; }
   // Particles a part owns (the rest of its particles are ghosts).
   std::size_t owned(int r) const;
+  const FracBox& domain(int r) const { return parts_[static_cast<std::size_t>(r)].box; }
   Real halo() const { return halo_; }
   std::int64_t distributions() const { return distributions_; }
-  // Particles that changed part at a distribution, and of those the ones that went between the
-  // first and the last slab (across the periodic boundary in x; counted with 3 parts or more).
+  // Particles that changed part at a distribution, and of those the ones that also crossed a
+  // periodic boundary since the previous one.
   std::int64_t migrations() const { return migrations_; }
   std::int64_t periodic_migrations() const { return periodic_migrations_; }
 
@@ -57,16 +71,17 @@ class SlabDecomposition {
  private:
   struct Part {
     System sys;
-    Real lo = 0, hi = 0;                 // the slab, fractional x
+    FracBox box;                         // the sub-domain
     std::vector<std::uint8_t> own;       // by local index at distribution: 1 owned, 0 ghost
     std::vector<Gid> ghosts;             // gids of the ghosts
   };
-  int owner_of_x(const System& s, const Vec3& x) const;
+  int owner_of(const Vec3& frac) const;
   Real halo_of(const System& whole) const;
   void distribute(const System& whole);
   Real max_displacement() const;
 
   std::vector<Part> parts_;
+  BondStore broken_;                  // bonds broken before the last distribution
   std::vector<int> owner_;            // by gid
   std::vector<Vec3> x_dist_;          // by gid: position at the last distribution
   Real margin_ = 0, halo_ = 0;

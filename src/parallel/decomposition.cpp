@@ -1,9 +1,10 @@
-#include "parallel/slab_decomposition.hpp"
+#include "parallel/decomposition.hpp"
 
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 
 #include "core/error.hpp"
 
@@ -40,87 +41,150 @@ void copy_bond(const BondStore& from, std::size_t b, std::uint32_t ia, std::uint
   to.f.back() = from.f[b];
 }
 
-// Fractional x in [0, 1).
-Real frac_x(const System& s, const Vec3& x) {
-  const Real L = s.box.length().x();
-  Real f = (x.x() - s.box.lo.x()) / L;
-  f -= std::floor(f);
-  return f >= 1.0 ? 0.0 : f;
+// Fractional position in [0, 1) on every axis of the box (the box is periodic on each axis used).
+Vec3 frac(const System& s, const Vec3& x) {
+  const Vec3 L = s.box.length();
+  Vec3 f = Vec3::Zero();
+  for (int a = 0; a < s.dim; ++a) {
+    Real u = (x[a] - s.box.lo[a]) / L[a];
+    u -= std::floor(u);
+    f[a] = u >= 1.0 ? 0.0 : u;
+  }
+  return f;
 }
 
-// Distance (m) from fractional x `f` to the periodic slab [a, b).
-Real slab_distance(Real f, Real a, Real b, Real L) {
+// Distance (m) from a fractional coordinate to the periodic interval [a, b) of length L.
+Real interval_distance(Real f, Real a, Real b, Real L) {
   if (f >= a && f < b) return 0.0;
-  Real up = a - f, down = f - b;  // to the slab's start going up, from its end going up
+  Real up = a - f, down = f - b;  // to the start going up, from the end going up
   up -= std::floor(up);
   down -= std::floor(down);
   return std::min(up, down) * L;
 }
 
+Real box_distance(const Vec3& f, const FracBox& b, const Vec3& L, int dim) {
+  Real d2 = 0.0;
+  for (int a = 0; a < dim; ++a) {
+    const Real d = interval_distance(f[a], b.lo[a], b.hi[a], L[a]);
+    d2 += d * d;
+  }
+  return std::sqrt(d2);
+}
+
+bool inside(const Vec3& f, const FracBox& b, int dim) {
+  for (int a = 0; a < dim; ++a)
+    if (f[a] < b.lo[a] || f[a] >= b.hi[a]) return false;
+  return true;
+}
+
+void bisect(std::vector<Vec3>& pts, std::size_t begin, std::size_t end, FracBox box, int parts, const Vec3& L, int dim,
+            std::vector<FracBox>& out) {
+  if (parts == 1) {
+    out.push_back(box);
+    return;
+  }
+  int axis = 0;
+  for (int a = 1; a < dim; ++a)
+    if ((box.hi[a] - box.lo[a]) * L[a] > (box.hi[axis] - box.lo[axis]) * L[axis]) axis = a;
+  const int left = parts / 2;
+  const std::size_t n = end - begin;
+  const std::size_t k = begin + n * static_cast<std::size_t>(left) / static_cast<std::size_t>(parts);
+  Real cut = 0.5 * (box.lo[axis] + box.hi[axis]);
+  if (n > 0) {
+    std::nth_element(pts.begin() + static_cast<std::ptrdiff_t>(begin), pts.begin() + static_cast<std::ptrdiff_t>(k),
+                     pts.begin() + static_cast<std::ptrdiff_t>(end), [&](const Vec3& p, const Vec3& q) { return p[axis] < q[axis]; });
+    if (k < end) {
+      // Between the k-th point and the largest below it, so the k-th starts the right box.
+      Real below = box.lo[axis];
+      for (std::size_t m = begin; m < k; ++m) below = std::max(below, pts[m][axis]);
+      cut = k > begin ? 0.5 * (below + pts[k][axis]) : pts[k][axis];
+    }
+  }
+  cut = std::clamp(cut, box.lo[axis], box.hi[axis]);
+  FracBox lo = box, hi = box;
+  lo.hi[axis] = cut;
+  hi.lo[axis] = cut;
+  bisect(pts, begin, k, lo, left, L, dim, out);
+  bisect(pts, k, end, hi, parts - left, L, dim, out);
+}
+
 }  // namespace
 
-SlabDecomposition::SlabDecomposition(const System& whole, int parts, Real margin) : margin_(margin) {
+std::vector<FracBox> rcb_partition(const std::vector<Vec3>& frac_positions, int parts, const Vec3& L, int dim) {
+  std::vector<Vec3> pts = frac_positions;
+  std::vector<FracBox> out;
+  FracBox all;
+  for (int a = dim; a < 3; ++a) all.hi[a] = 1.0;
+  bisect(pts, 0, pts.size(), all, parts, L, dim, out);
+  return out;
+}
+
+Decomposition::Decomposition(const System& whole, int parts, Real margin) : margin_(margin) {
   if (parts < 1) throw InputError(Diagnostic{"", 0, 0, "parts", std::to_string(parts), "at least 1"});
-  if (!whole.box.periodic[0]) throw InputError(Diagnostic{"", 0, 0, "box", "", "slabs along x need a box periodic in x"});
+  for (int a = 0; a < whole.dim; ++a)
+    if (!whole.box.periodic[a]) throw InputError(Diagnostic{"", 0, 0, "box", "", "the decomposition needs a box periodic on every axis"});
   if (!whole.walls.empty() || whole.interface_count() > 0 || !std::holds_alternative<PairInteraction<SpringPair>>(whole.pair_model))
     throw InputError(Diagnostic{"", 0, 0, "system", "",
                                 "walls, interfaces and contact laws with history are not decomposed yet: spring networks only"});
   parts_.resize(static_cast<std::size_t>(parts));
-  for (int r = 0; r < parts; ++r) {
-    parts_[static_cast<std::size_t>(r)].lo = static_cast<Real>(r) / parts;
-    parts_[static_cast<std::size_t>(r)].hi = static_cast<Real>(r + 1) / parts;
-  }
   distribute(whole);
 }
 
 // The halo of a distribution: the longest interaction now (an intact bond's length, a pair at
 // contact plus the skin) plus twice the margin, since both ends of a bond may move by the margin
-// before the next distribution. InputError when a slab is narrower.
-Real SlabDecomposition::halo_of(const System& whole) const {
+// before the next distribution.
+Real Decomposition::halo_of(const System& whole) const {
   Real range = 0.0, r_max = 0.0;
   for (Real r : whole.particles.radius) r_max = std::max(r_max, r);
   const Vec3 L = whole.box.length();
   for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
     if (whole.bonds.state[b].flags & kBondBroken) continue;
     Vec3 d = whole.particles.x[whole.bonds.j[b]] - whole.particles.x[whole.bonds.i[b]];
-    for (int a = 0; a < whole.dim; ++a)
-      if (whole.box.periodic[a]) d[a] -= L[a] * std::round(d[a] / L[a]);
+    for (int a = 0; a < whole.dim; ++a) d[a] -= L[a] * std::round(d[a] / L[a]);
     range = std::max(range, d.norm());
   }
-  range = std::max(range, 2.0 * r_max + whole.neighbor.skin);
-  const Real halo = range + 2.0 * margin_;
-  const Real width = L.x() / parts();
-  if (parts() > 1 && width < halo)
-    throw InputError(Diagnostic{"", 0, 0, "parts", std::to_string(parts()),
-                                fmt::format("slabs {:.4g} wide are narrower than the halo {:.4g} (longest interaction {:.4g} "
-                                            "plus twice the margin {:.4g}); use fewer parts",
-                                            width, halo, range, margin_)});
-  return halo;
+  return std::max(range, 2.0 * r_max + whole.neighbor.skin) + 2.0 * margin_;
 }
 
-int SlabDecomposition::owner_of_x(const System& s, const Vec3& x) const {
-  const int R = parts();
-  return std::min(R - 1, static_cast<int>(frac_x(s, x) * R));
+int Decomposition::owner_of(const Vec3& f) const {
+  const int dim = parts_[0].sys.dim;
+  for (std::size_t r = 0; r < parts_.size(); ++r)
+    if (inside(f, parts_[r].box, dim)) return static_cast<int>(r);
+  return static_cast<int>(parts_.size()) - 1;  // round-off at a cut
 }
 
-void SlabDecomposition::distribute(const System& whole) {
+void Decomposition::distribute(const System& whole) {
   ++distributions_;
   halo_ = halo_of(whole);
   const ParticleStore& P = whole.particles;
   const std::size_t n = P.size();
+  const Vec3 L = whole.box.length();
+  const int dim = whole.dim;
+  // New sub-domains, balanced for the particles where they are now.
+  std::vector<Vec3> f(n);
+  for (std::size_t k = 0; k < n; ++k) f[k] = frac(whole, P.x[k]);
+  const std::vector<FracBox> boxes = rcb_partition(f, parts(), L, dim);
+  for (std::size_t r = 0; r < parts_.size(); ++r) {
+    parts_[r].box = boxes[r];
+    parts_[r].sys.dim = dim;
+  }
   Gid max_gid = 0;
   for (Gid g : P.gid) max_gid = std::max(max_gid, g);
   const std::vector<int> before = owner_;
+  const std::vector<Vec3> x_before = x_dist_;
   owner_.assign(static_cast<std::size_t>(max_gid) + 1, -1);
   x_dist_.assign(static_cast<std::size_t>(max_gid) + 1, Vec3::Zero());
   for (std::size_t k = 0; k < n; ++k) {
     const Gid g = P.gid[k];
-    owner_[g] = owner_of_x(whole, P.x[k]);
+    owner_[g] = owner_of(f[k]);
     x_dist_[g] = P.x[k];
     if (g < before.size() && before[g] >= 0 && before[g] != owner_[g]) {
       ++migrations_;
-      // Between the first and the last slab: across the periodic boundary in x.
-      if (std::abs(before[g] - owner_[g]) == parts() - 1 && parts() > 2) ++periodic_migrations_;
+      // Wrapped since the last distribution: its coordinate jumped by about a box length.
+      const Vec3 jump = P.x[k] - x_before[g];
+      bool wrapped = false;
+      for (int a = 0; a < dim; ++a) wrapped = wrapped || std::abs(jump[a]) > 0.5 * L[a];
+      if (wrapped) ++periodic_migrations_;
     }
   }
   if (parts() == 1) {  // the whole system, as it is: one part steps exactly as one process
@@ -130,7 +194,10 @@ void SlabDecomposition::distribute(const System& whole) {
     p.ghosts.clear();
     return;
   }
-  const Real L = whole.box.length().x();
+  // Broken bonds act no more: they are kept here, not in the parts (their ends may be far apart).
+  broken_ = BondStore{};
+  for (std::size_t b = 0; b < whole.bonds.size(); ++b)
+    if (whole.bonds.state[b].flags & kBondBroken) copy_bond(whole.bonds, b, 0, 0, broken_);
   for (int r = 0; r < parts(); ++r) {
     Part& part = parts_[static_cast<std::size_t>(r)];
     System s = whole;
@@ -142,7 +209,7 @@ void SlabDecomposition::distribute(const System& whole) {
     std::vector<std::uint32_t> local(n, 0xffffffffu);
     for (std::size_t k = 0; k < n; ++k) {
       const bool mine = owner_[P.gid[k]] == r;
-      if (!mine && slab_distance(frac_x(whole, P.x[k]), part.lo, part.hi, L) >= halo_) continue;
+      if (!mine && box_distance(f[k], part.box, L, dim) >= halo_) continue;
       local[k] = static_cast<std::uint32_t>(s.particles.size());
       copy_particle(P, k, s.particles);
       part.own.push_back(mine ? 1 : 0);
@@ -150,10 +217,11 @@ void SlabDecomposition::distribute(const System& whole) {
     }
     for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
       const std::uint32_t i = whole.bonds.i[b], j = whole.bonds.j[b];
+      if (whole.bonds.state[b].flags & kBondBroken) continue;
       if (owner_[P.gid[i]] != r && owner_[P.gid[j]] != r) continue;
       if (local[i] == 0xffffffffu || local[j] == 0xffffffffu)
-        throw RunError(fmt::format("slab decomposition: bond {}-{} reaches beyond the halo {:.4g}", whole.bonds.gi[b],
-                                   whole.bonds.gj[b], halo_));
+        throw RunError(fmt::format("decomposition: bond {}-{} reaches beyond the halo {:.4g}", whole.bonds.gi[b], whole.bonds.gj[b],
+                                   halo_));
       copy_bond(whole.bonds, b, local[i], local[j], s.bonds);
     }
     s.reset_break_accounting();
@@ -162,12 +230,12 @@ void SlabDecomposition::distribute(const System& whole) {
   }
 }
 
-std::size_t SlabDecomposition::owned(int r) const {
+std::size_t Decomposition::owned(int r) const {
   const Part& p = parts_[static_cast<std::size_t>(r)];
   return static_cast<std::size_t>(std::count(p.own.begin(), p.own.end(), std::uint8_t{1}));
 }
 
-Real SlabDecomposition::max_displacement() const {
+Real Decomposition::max_displacement() const {
   Real d2 = 0.0;
   for (const Part& p : parts_) {
     const System& s = p.sys;
@@ -184,7 +252,7 @@ Real SlabDecomposition::max_displacement() const {
   return std::sqrt(d2);
 }
 
-void SlabDecomposition::advance() {
+void Decomposition::advance() {
   for (Part& p : parts_) p.sys.advance_begin();
   // Ghosts take their owners' positions and velocities (after the drift, before the forces).
   for (Part& p : parts_) {
@@ -209,7 +277,7 @@ void SlabDecomposition::advance() {
   if (parts() > 1 && max_displacement() > margin_) distribute(gather());
 }
 
-System SlabDecomposition::gather() const {
+System Decomposition::gather() const {
   const System& first = parts_[0].sys;
   if (parts() == 1) return first;
   System w = first;
@@ -234,11 +302,12 @@ System SlabDecomposition::gather() const {
     for (std::size_t b = 0; b < B.size(); ++b)
       if (owner_[B.gi[b]] == static_cast<int>(r)) copy_bond(B, b, index[B.gi[b]], index[B.gj[b]], w.bonds);
   }
+  for (std::size_t b = 0; b < broken_.size(); ++b) copy_bond(broken_, b, index[broken_.gi[b]], index[broken_.gj[b]], w.bonds);
   w.reset_break_accounting();
   return w;
 }
 
-std::vector<std::tuple<std::int64_t, Gid, Gid>> SlabDecomposition::take_breaks() {
+std::vector<std::tuple<std::int64_t, Gid, Gid>> Decomposition::take_breaks() {
   std::sort(breaks_.begin(), breaks_.end());
   std::vector<std::tuple<std::int64_t, Gid, Gid>> out;
   out.swap(breaks_);
