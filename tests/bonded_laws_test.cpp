@@ -379,7 +379,9 @@ TEST(FlatJoint, ElementShapesTileTheInterfaceExactly) {
     EXPECT_NEAR(area, b.area, 1e-12);
     EXPECT_NEAR(fu, 0.0, 1e-12);
     EXPECT_NEAR(iu, dim == 3 ? b.inertia : 2.0 / 3.0, 1e-12);  // integral of u^2 over the interface
-    if (dim == 3) EXPECT_NEAR(iv, b.inertia, 1e-12);
+    if (dim == 3) {
+      EXPECT_NEAR(iv, b.inertia, 1e-12);
+    }
     EXPECT_EQ(p.shape.size(), dim == 3 ? 15u : 3u);
   }
 }

@@ -310,7 +310,9 @@ scenario = "base.toml"
 key = "compression.ct_Pc"
 values = [0.5e6, 2.0e6, 4.0e6]
 )";
-  const nlohmann::json s = run_sweep((dir / "sweep.toml").string(), SweepOptions{(dir / "out").string(), 0});
+  SweepOptions so;
+  so.out_dir = (dir / "out").string();
+  const nlohmann::json s = run_sweep((dir / "sweep.toml").string(), so);
   ASSERT_EQ(s["strength_envelopes"].size(), 1u) << s.dump(1);
   const auto& e = s["strength_envelopes"][0];
   EXPECT_EQ(e["tests"].get<int>(), 3);

@@ -100,7 +100,9 @@ TEST(SoftAssembly, ParentAndSvesAreOverlapFreeAndTheSvesAreClosestToTheParentFir
   EXPECT_LT(sel.kept.size(), sel.sampled);
   for (std::size_t k = 0; k < sel.kept.size(); ++k) {
     EXPECT_LE(std::abs(sel.kept[k].psi - sel.parent_psi), sel.sd_psi);
-    if (k) EXPECT_GE(std::abs(sel.kept[k].psi - sel.parent_psi), std::abs(sel.kept[k - 1].psi - sel.parent_psi));
+    if (k) {
+      EXPECT_GE(std::abs(sel.kept[k].psi - sel.parent_psi), std::abs(sel.kept[k - 1].psi - sel.parent_psi));
+    }
   }
   // The window's disks keep their radii and the window's packing fraction in the periodic SVE.
   const DiskPacking sve = sve_from_window(parent, sel.kept[0], 0.04, 1e-4, 100000);

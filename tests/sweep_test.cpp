@@ -85,6 +85,16 @@ int wait_exit(pid_t pid) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
+// Options for a sweep into `out` with one thread per case, `jobs` at once.
+SweepOptions options(const fs::path& out, int jobs = 1) {
+  SweepOptions o;
+  o.out_dir = out.string();
+  o.threads = 1;
+  o.jobs = jobs;
+  o.executable = GRAINLAB_BINARY;
+  return o;
+}
+
 fs::path tiny_sweep(const std::string& tag, const std::string& base_extra = "") {
   const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab-sweep-{}-{}", tag, ::getpid());
   fs::remove_all(dir);
@@ -100,7 +110,7 @@ TEST(Sweep, RunsTheProductResumesAndPairsTxcWithTxe) {
   const fs::path dir = tiny_sweep("product");
   EXPECT_TRUE(is_sweep_file((dir / "sweep.toml").string()));
   EXPECT_EQ(check_sweep((dir / "sweep.toml").string()), 4u);
-  const SweepOptions opt{(dir / "out").string(), 1};
+  const SweepOptions opt = options(dir / "out");
   auto s = run_sweep((dir / "sweep.toml").string(), opt);
   EXPECT_EQ(s["ran"].get<int>(), 4);
   EXPECT_EQ(s["cases"].size(), 4u);
@@ -138,10 +148,8 @@ TEST(Sweep, RunsTheProductResumesAndPairsTxcWithTxe) {
 TEST(Sweep, CasesInSeparateProcessesGiveTheSameResultsAsOneAfterAnother) {
   const fs::path dir = tiny_sweep("pool");
   const std::string file = (dir / "sweep.toml").string();
-  SweepOptions one{(dir / "one").string(), 1};
-  run_sweep(file, one);
-  SweepOptions pool{(dir / "pool").string(), 1, 2, GRAINLAB_BINARY};
-  const nlohmann::json s = run_sweep(file, pool);
+  run_sweep(file, options(dir / "one"));
+  const nlohmann::json s = run_sweep(file, options(dir / "pool", 2));
   EXPECT_EQ(s["ran"].get<int>(), 4);
   EXPECT_EQ(s["jobs"].get<int>(), 2);
   EXPECT_EQ(read(dir / "one" / "sweep.csv"), read(dir / "pool" / "sweep.csv"));
@@ -155,7 +163,7 @@ TEST(Sweep, AKilledSweepRunsOnlyItsUnfinishedCasesAgainAndEndsWithTheSameResults
   // cases, continues the interrupted ones from their checkpoints and starts the rest.
   const fs::path dir = tiny_sweep("kill", "[checkpoint]\nevery_steps = 50\nkeep = 2\n");
   const std::string file = (dir / "sweep.toml").string();
-  run_sweep(file, SweepOptions{(dir / "ref").string(), 1});
+  run_sweep(file, options(dir / "ref"));
   const std::string cut = (dir / "cut").string();
   const pid_t pid = spawn_group({GRAINLAB_BINARY, "sweep", file, "--out", cut, "--jobs", "2", "--threads", "1"},
                                 (dir / "log.txt").string());
@@ -181,7 +189,7 @@ TEST(Sweep, AKilledSweepRunsOnlyItsUnfinishedCasesAgainAndEndsWithTheSameResults
   count();
   ASSERT_GE(finished, 1);
   ASSERT_LT(finished, 4);
-  const nlohmann::json s = run_sweep(file, SweepOptions{cut, 1});
+  const nlohmann::json s = run_sweep(file, options(cut));
   EXPECT_EQ(s["skipped_finished"].get<int>(), finished);
   EXPECT_EQ(s["ran"].get<int>(), 4 - finished);
   EXPECT_EQ(read(dir / "ref" / "sweep.csv"), read(dir / "cut" / "sweep.csv"));
@@ -204,7 +212,7 @@ TEST(Sweep, UnderMpirunTheRanksShareTheCasesAndRankZeroWritesTheSameSummary) {
   ::setenv("OMPI_MCA_btl", "self,vader", 1);
   const fs::path dir = tiny_sweep("mpi");
   const std::string file = (dir / "sweep.toml").string();
-  run_sweep(file, SweepOptions{(dir / "one").string(), 1});
+  run_sweep(file, options(dir / "one"));
   for (const char* np : {"2", "3"}) {
     const std::string out = (dir / fmt::format("np{}", np)).string();
     const std::string log = (dir / fmt::format("np{}.log", np)).string();
