@@ -153,10 +153,6 @@ SweepPlan plan_sweep(const std::string& path) {
   return plan;
 }
 
-}  // namespace
-
-namespace {
-
 struct CaseFailure {
   std::string name;
   int status = 0;  // exit status of the case's process (1: it failed, 2: refused)
@@ -221,17 +217,22 @@ std::vector<CaseFailure> run_cases_in_processes(const SweepPlan& plan, const std
                  plan.cases.size(), resume ? ", resumed" : "", static_cast<int>(pid), threads, log.c_str());
     running[pid] = k;
   };
+  // A signal, whenever it came (during waitpid or between two calls): no further case starts,
+  // and SIGTERM goes on to the running ones (a terminal's SIGINT has reached them already).
+  auto notice_signal = [&]() {
+    if (!g_sweep_signal || interrupted) return;
+    interrupted = true;
+    if (g_sweep_signal != SIGINT)
+      for (const auto& [p, k] : running) ::kill(p, g_sweep_signal);
+  };
   while (!running.empty() || (next < todo.size() && !interrupted)) {
+    notice_signal();
     while (!interrupted && next < todo.size() && static_cast<int>(running.size()) < opt.jobs) launch(todo[next++]);
+    if (running.empty()) break;
     int status = 0;
     const pid_t pid = ::waitpid(-1, &status, 0);
     if (pid < 0) {
       if (errno != EINTR) break;
-      if (g_sweep_signal && !interrupted) {
-        interrupted = true;
-        if (g_sweep_signal != SIGINT)
-          for (const auto& [p, k] : running) ::kill(p, g_sweep_signal);
-      }
       continue;
     }
     const auto it = running.find(pid);
