@@ -190,7 +190,7 @@ void Decomposition::distribute(const System& whole) {
   if (parts() == 1) {  // the whole system, as it is: one part steps exactly as one process
     Part& p = parts_[0];
     p.sys = whole;
-    p.own.assign(n, 1);
+    p.owned = n;
     p.ghosts.clear();
     return;
   }
@@ -204,7 +204,7 @@ void Decomposition::distribute(const System& whole) {
     s.particles = ParticleStore{};
     s.bonds = BondStore{};
     s.clear_breaks();
-    part.own.clear();
+    part.owned = 0;
     part.ghosts.clear();
     std::vector<std::uint32_t> local(n, 0xffffffffu);
     for (std::size_t k = 0; k < n; ++k) {
@@ -212,7 +212,7 @@ void Decomposition::distribute(const System& whole) {
       if (!mine && box_distance(f[k], part.box, L, dim) >= halo_) continue;
       local[k] = static_cast<std::uint32_t>(s.particles.size());
       copy_particle(P, k, s.particles);
-      part.own.push_back(mine ? 1 : 0);
+      part.owned += mine ? 1 : 0;
       if (!mine) part.ghosts.push_back(P.gid[k]);
     }
     for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
@@ -232,7 +232,7 @@ void Decomposition::distribute(const System& whole) {
 
 std::size_t Decomposition::owned(int r) const {
   const Part& p = parts_[static_cast<std::size_t>(r)];
-  return static_cast<std::size_t>(std::count(p.own.begin(), p.own.end(), std::uint8_t{1}));
+  return p.owned;
 }
 
 Real Decomposition::max_displacement() const {

@@ -72,7 +72,7 @@ class Decomposition {
   struct Part {
     System sys;
     FracBox box;                         // the sub-domain
-    std::vector<std::uint8_t> own;       // by local index at distribution: 1 owned, 0 ghost
+    std::size_t owned = 0;               // its own particles (the rest are ghosts)
     std::vector<Gid> ghosts;             // gids of the ghosts
   };
   int owner_of(const Vec3& frac) const;
