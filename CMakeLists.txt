@@ -84,6 +84,11 @@ if(NOT GRAINLAB_MPI STREQUAL "OFF")
 endif()
 set_target_properties(grainlab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
+# The checkpoint fuzz seed's generator (docs/fuzzing.md), built only when asked for.
+add_executable(grainlab_fuzz_seed EXCLUDE_FROM_ALL fuzz/make_checkpoint_seed.cpp)
+target_link_libraries(grainlab_fuzz_seed PRIVATE grainlab_lib)
+set_target_properties(grainlab_fuzz_seed PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
 if(GRAINLAB_TESTS)
   enable_testing()
   add_subdirectory(tests)

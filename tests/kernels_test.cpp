@@ -185,3 +185,57 @@ TEST(Kernels, BondsStaySortedByOwnerAndBreakEventsFollowARe_sort) {
     }
   }
 }
+
+TEST(Kernels, BondedPairsStayOutOfTheListAndABreakHandsItsPairBackAtOnce) {
+  // Two point particles bonded at r_0 = 0.97 (the pair law reaches 1.0) pulled apart at a fixed
+  // velocity: while the bond holds, the Verlet list is empty; the bond breaks at r = 0.97 x 1.01,
+  // still inside the pair law's reach and long before the skin asks for a new list, so its pair
+  // must join the list at once and the Eq. 3 repulsion act from the next step.
+  System s;
+  s.dim = 3;
+  s.rotation = false;
+  s.box.lo = Vec3::Zero();
+  s.box.hi = Vec3::Constant(6.0);
+  s.box.periodic = {true, true, true};
+  const SpringPair::Params pp{1.0, 0.0};
+  s.pair_model = PairInteraction<SpringPair>{ParamTable<SpringPair::Params>(pp), {}};
+  s.bond_params = ParamTable<SpringBond::Params>(3, SpringBond::Params{1.0, 0.01, 0.01, 0.0});
+  s.particles.add_point(0, Vec3(2.0, 3.0, 3.0), 0.5, 1.0);
+  s.particles.add_point(1, Vec3(2.97, 3.0, 3.0), 0.5, 1.0);
+  s.bonds.add(0, 1, 0, 1, kBB, 0.97);
+  s.particles.v[0] = Vec3(-1e-3, 0, 0);
+  s.particles.v[1] = Vec3(1e-3, 0, 0);
+  s.particles.fix[0] = s.particles.fix[1] = kFixVelocity;
+  s.neighbor.skin = 0.3;
+  s.integration.dt = 0.05;
+  s.build_neighbors();
+  s.start();
+  EXPECT_EQ(s.pair_list().pairs(), 0u);
+  EXPECT_TRUE(s.particles.w.empty() && s.particles.q.empty());  // point particles: no rotational arrays
+  const std::int64_t builds = s.neighbor_builds();
+  int step_of_break = -1;
+  for (int k = 0; k < 400 && step_of_break < 0; ++k) {
+    s.advance();
+    EXPECT_EQ(s.pair_list().pairs(), s.breaks().empty() ? 0u : 1u);
+    if (!s.breaks().empty()) step_of_break = k;
+  }
+  ASSERT_GE(step_of_break, 0);
+  EXPECT_EQ(s.neighbor_builds(), builds);  // no rebuild was needed for it
+  const double r_break = s.particles.x[1].x() - s.particles.x[0].x();
+  EXPECT_GT(r_break, 0.97 * 1.01);
+  EXPECT_LT(r_break, 1.0);
+  s.advance();
+  ASSERT_EQ(s.pair_list().pairs(), 1u);
+  const double r = s.particles.x[1].x() - s.particles.x[0].x();
+  PairGeom g;
+  g.dist = r;
+  g.n = Vec3::UnitX();
+  g.reach = 1.0;
+  g.overlap = 1.0 - r;
+  g.v_rel = s.particles.v[1] - s.particles.v[0];
+  SpringPair::History h;
+  const PairResult res = SpringPair::evaluate(pp, SpringPair::stiffness(pp, 0, 0, 3), g, 0.0, h);
+  EXPECT_GT(res.force.x(), 0.0);  // repulsive: pushes particle 1 along +x
+  EXPECT_NEAR(s.particles.f[1].x(), res.force.x(), 1e-14);
+  EXPECT_NEAR(s.particles.f[0].x(), -res.force.x(), 1e-14);
+}

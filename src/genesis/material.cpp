@@ -399,6 +399,10 @@ Real draw_strength(const StrengthDist& d, Rng& rng) {
 // Installs the material's interfaces at every grain-grain pair whose surface gap is at most g_i.
 template <class Law, class MakeState>
 void install(System& sys, typename Law::Params params, MakeState make) {
+  if (sys.has_interfaces()) {  // their pairs are not in the list: replace them with a list of every pair
+    sys.interfaces = std::monostate{};
+    sys.build_neighbors();
+  }
   InterfaceSet<Law> set;
   set.params = params;
   const PairList& L = sys.pair_list();

@@ -26,7 +26,8 @@ namespace grainlab {
 
 class System;
 
-inline constexpr std::uint32_t kCheckpointFormat = 3;  // 2: cracks carry the grains they separate; 3: break accounting
+inline constexpr std::uint32_t kCheckpointFormat = 4;  // 2: cracks carry the grains they separate; 3: break accounting;
+                                                      // 4: point particles without rotational arrays
 
 struct CheckpointHeader {
   std::string version;   // grainlab version that wrote it

@@ -197,8 +197,9 @@ json specimen_json(const System& sys, const json& meta) {
   for (std::size_t i = 0; i < P.size(); ++i) {
     x.push_back(vec(P.x[i]));
     v.push_back(vec(P.v[i]));
-    w.push_back(vec(P.w[i]));
-    q.push_back(json::array({P.q[i].w(), P.q[i].x(), P.q[i].y(), P.q[i].z()}));
+    const Quat qi = P.orientation(i);
+    w.push_back(vec(P.spin(i)));
+    q.push_back(json::array({qi.w(), qi.x(), qi.y(), qi.z()}));
     x0.push_back(vec(P.x0[i]));
   }
   p["gid"] = gid;
@@ -209,7 +210,9 @@ json specimen_json(const System& sys, const json& meta) {
   p["x0"] = x0;
   p["radius"] = P.radius;
   p["mass"] = P.mass;
-  p["inertia"] = P.inertia;
+  std::vector<Real> inertia(P.size());
+  for (std::size_t i = 0; i < P.size(); ++i) inertia[i] = P.moment_of_inertia(i);
+  p["inertia"] = inertia;
   p["fix"] = P.fix;
   p["type"] = P.type;
   j["particles"] = p;

@@ -100,15 +100,16 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
     for (std::size_t i = 0; i < n; ++i) {
       put3(xyz, P.x[i]);
       put3(vel, P.v[i]);
-      put3(omega, P.w[i]);
+      put3(omega, P.spin(i));
       put3(force, P.f[i]);
-      put3(torque, P.t[i]);
+      put3(torque, P.moment(i));
       conn[i] = static_cast<std::int64_t>(i);
       offs[i] = static_cast<std::int64_t>(i + 1);
     }
     const std::vector<std::uint32_t> contacts = sys.contacts_per_particle();
     std::vector<double> quat;
-    for (const Quat& q : P.q) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const Quat q = P.orientation(i);
       quat.push_back(q.w());
       quat.push_back(q.x());
       quat.push_back(q.y());

@@ -32,7 +32,6 @@ void BondStore::shrink_to_fit() {
   i.shrink_to_fit();
   j.shrink_to_fit();
   image.shrink_to_fit();
-  pair.shrink_to_fit();
   pstart.shrink_to_fit();
   pbond.shrink_to_fit();
   cls.shrink_to_fit();

@@ -14,7 +14,6 @@ std::size_t LinkTopology::add_link(Gid a, Gid b, std::uint32_t ia, std::uint32_t
   i.push_back(ia);
   j.push_back(ib);
   image.push_back(13);  // pack_image(0, 0, 0)
-  pair.push_back(kNoPair);
   return gi.size() - 1;
 }
 
@@ -33,7 +32,6 @@ void LinkTopology::permute_links(const std::vector<std::uint32_t>& order) {
   apply(i, order);
   apply(j, order);
   apply(image, order);
-  apply(pair, order);
 }
 
 void LinkTopology::reindex(const std::vector<std::uint32_t>& index_of_gid, std::size_t particles, bool incidence) {

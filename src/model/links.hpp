@@ -14,13 +14,10 @@ struct LinkTopology {
   std::vector<Gid> gi, gj;            // global ids, gi < gj
   std::vector<std::uint32_t> i, j;    // local indices of gi, gj
   std::vector<std::uint8_t> image;    // periodic image of j relative to i (pack_image), set at list builds
-  std::vector<std::uint32_t> pair;    // index of this pair in the Verlet list, or kNoPair
 
   // Per-particle incidence (compressed rows): links of particle k are pbond[pstart[k] .. pstart[k+1]),
   // each entry (link index << 1) | (1 if k is the j end).
   std::vector<std::uint32_t> pstart, pbond;
-
-  static constexpr std::uint32_t kNoPair = 0xffffffffu;
 
   std::size_t size() const { return gi.size(); }
   // Appends a link between a and b (local indices ia, ib) and returns its index; the ends are

@@ -62,16 +62,17 @@ void scan_partners(std::uint32_t i, const std::vector<Vec3>& x, const std::vecto
 }  // namespace
 
 void PairList::build(const std::vector<Vec3>& x, const std::vector<Real>& radius, const Box& box,
-                     const CellGrid& grid, Real skin) {
+                     const CellGrid& grid, Real skin, const PairExclusions* skip) {
   const std::size_t n = x.size();
   Vec3 shifts[27];
   image_shifts(box, shifts);
   std::vector<std::uint32_t> count(n, 0);
+  auto kept = [&](std::uint32_t i, std::uint32_t jj, std::uint8_t img) { return !skip || !skip->has(i, jj, img); };
 #pragma omp parallel for schedule(dynamic, 256) if(n >= kParallelMin)
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t c = 0;
-    scan_partners(static_cast<std::uint32_t>(i), x, radius, box, grid, skin, shifts,
-                  [&](std::uint32_t, std::uint8_t) { ++c; });
+    const auto ii = static_cast<std::uint32_t>(i);
+    scan_partners(ii, x, radius, box, grid, skin, shifts, [&](std::uint32_t jj, std::uint8_t img) { c += kept(ii, jj, img); });
     count[i] = c;
   }
   start.assign(n + 1, 0);
@@ -81,14 +82,45 @@ void PairList::build(const std::vector<Vec3>& x, const std::vector<Real>& radius
 #pragma omp parallel for schedule(dynamic, 256) if(n >= kParallelMin)
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t p = start[i];
-    scan_partners(static_cast<std::uint32_t>(i), x, radius, box, grid, skin, shifts,
-                  [&](std::uint32_t jj, std::uint8_t img) {
-                    j[p] = jj;
-                    image[p] = img;
-                    ++p;
-                  });
+    const auto ii = static_cast<std::uint32_t>(i);
+    scan_partners(ii, x, radius, box, grid, skin, shifts, [&](std::uint32_t jj, std::uint8_t img) {
+      if (!kept(ii, jj, img)) return;
+      j[p] = jj;
+      image[p] = img;
+      ++p;
+    });
   }
+  j.shrink_to_fit();
+  image.shrink_to_fit();
   build_reverse();
+}
+
+std::vector<std::uint32_t> PairList::insert(const std::vector<PairEntry>& entries) {
+  const std::size_t n = particles(), old = j.size();
+  std::vector<std::uint32_t> added(n, 0);
+  for (const PairEntry& e : entries) ++added[e.i];
+  std::vector<std::uint32_t> new_start(n + 1, 0), moved(old);
+  std::vector<std::uint32_t> nj(old + entries.size());
+  std::vector<std::uint8_t> nimg(old + entries.size());
+  std::size_t e = 0, q = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    new_start[i] = static_cast<std::uint32_t>(q);
+    for (std::uint32_t p = start[i]; p < start[i + 1]; ++p, ++q) {
+      moved[p] = static_cast<std::uint32_t>(q);
+      nj[q] = j[p];
+      nimg[q] = image[p];
+    }
+    for (; e < entries.size() && entries[e].i == i; ++e, ++q) {
+      nj[q] = entries[e].j;
+      nimg[q] = entries[e].image;
+    }
+  }
+  new_start[n] = static_cast<std::uint32_t>(q);
+  start.swap(new_start);
+  j.swap(nj);
+  image.swap(nimg);
+  build_reverse();
+  return moved;
 }
 
 void PairList::assign(std::size_t n, const std::vector<PairEntry>& entries) {

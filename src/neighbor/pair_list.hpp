@@ -28,8 +28,22 @@ inline void unpack_image(std::uint8_t code, int& ix, int& iy, int& iz) {
   iy = (code / 3) % 3 - 1;
   iz = code / 9 - 1;
 }
+// The image code of the same pair seen from its other end.
+inline std::uint8_t negate_image(std::uint8_t code) { return static_cast<std::uint8_t>(26 - code); }
 // Shift vectors of the 27 images for the current box.
 void image_shifts(const Box& box, Vec3 (&shifts)[27]);
+
+// Pairs a list build leaves out (linked by a bond or an interface, which replace the pair law):
+// for each particle i, its partners j > i with their images, in rows [start[i], start[i+1]).
+struct PairExclusions {
+  std::vector<std::uint32_t> start, j;
+  std::vector<std::uint8_t> image;
+  bool has(std::uint32_t i, std::uint32_t jj, std::uint8_t img) const {
+    for (std::uint32_t k = start[i]; k < start[i + 1]; ++k)
+      if (j[k] == jj && image[k] == img) return true;
+    return false;
+  }
+};
 
 struct PairList {
   std::vector<std::uint32_t> start;   // size n+1: pairs of particle i are [start[i], start[i+1])
@@ -42,9 +56,13 @@ struct PairList {
   std::size_t particles() const { return start.empty() ? 0 : start.size() - 1; }
 
   // Builds the list from binned particles. `grid` must have been built from the same positions
-  // with min_cell >= 2 * max radius + skin.
+  // with min_cell >= 2 * max radius + skin. Pairs in `skip` are left out.
   void build(const std::vector<Vec3>& x, const std::vector<Real>& radius, const Box& box,
-             const CellGrid& grid, Real skin);
+             const CellGrid& grid, Real skin, const PairExclusions* skip = nullptr);
+  // Adds pairs (i < j, sorted by i, then j and image), each after the pairs of its particle i,
+  // and rebuilds the reverse index. Returns the new index of every old pair. For pairs handed
+  // back to the pair law between builds (a bond broke, an interface was removed).
+  std::vector<std::uint32_t> insert(const std::vector<struct PairEntry>& entries);
   // Builds the list (and the reverse index) from explicit entries sorted by (i, j, image), e.g.
   // from brute_force_pairs for boxes too small for a cell grid.
   void assign(std::size_t particles, const std::vector<struct PairEntry>& entries);

@@ -14,24 +14,8 @@ namespace {
 
 // Appends particle k of `from` to `to`, every per-particle array.
 void copy_particle(const ParticleStore& from, std::size_t k, ParticleStore& to) {
-  to.x.push_back(from.x[k]);
-  to.v.push_back(from.v[k]);
-  to.w.push_back(from.w[k]);
-  to.f.push_back(from.f[k]);
-  to.t.push_back(from.t[k]);
-  to.f_damp.push_back(from.f_damp[k]);
-  to.t_damp.push_back(from.t_damp[k]);
-  to.radius.push_back(from.radius[k]);
-  to.inv_mass.push_back(from.inv_mass[k]);
-  to.inv_inertia.push_back(from.inv_inertia[k]);
-  to.fix.push_back(from.fix[k]);
-  to.type.push_back(from.type[k]);
-  to.q.push_back(from.q[k]);
-  to.mass.push_back(from.mass[k]);
-  to.inertia.push_back(from.inertia[k]);
-  to.gid.push_back(from.gid[k]);
-  to.x0.push_back(from.x0[k]);
-  to.body.push_back(from.body[k]);
+  if (to.size() == 0) to.set_rotational(from.rotational);
+  to.append_from(from, k);
 }
 
 // Appends bond b of `from` (its state and force) with local ends ia, ib.
@@ -123,9 +107,11 @@ Decomposition::Decomposition(const System& whole, int parts, Real margin) : marg
   if (parts < 1) throw InputError(Diagnostic{"", 0, 0, "parts", std::to_string(parts), "at least 1"});
   for (int a = 0; a < whole.dim; ++a)
     if (!whole.box.periodic[a]) throw InputError(Diagnostic{"", 0, 0, "box", "", "the decomposition needs a box periodic on every axis"});
-  if (!whole.walls.empty() || whole.interface_count() > 0 || !std::holds_alternative<PairInteraction<SpringPair>>(whole.pair_model))
+  if (!whole.walls.empty() || whole.interface_count() > 0 || !std::holds_alternative<PairInteraction<SpringPair>>(whole.pair_model) ||
+      whole.integration.local_damping > 0.0)
     throw InputError(Diagnostic{"", 0, 0, "system", "",
-                                "walls, interfaces and contact laws with history are not decomposed yet: spring networks only"});
+                                "walls, interfaces, local damping and contact laws with history are not decomposed yet: "
+                                "spring networks only"});
   parts_.resize(static_cast<std::size_t>(parts));
   distribute(whole);
 }

@@ -150,6 +150,7 @@ void System::check_break_records() {
 void System::build_neighbors() { rebuild(); }
 
 void System::rebuild() {
+  particles.set_rotational(rotation);
   check_escape();
   check_break_records();
   std::visit([&](auto& pi) { rebuild_with(pi); }, pair_model);
@@ -251,7 +252,13 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
     link_images(set.links);
   });
 
-  list_.build(particles.x, particles.radius, box, grid_, neighbor.skin);
+  // Linked pairs (an intact bond, a live interface) are left out of the list: the link replaces
+  // the pair law, and a bulk spring network then holds no pairs at all. A link that breaks hands
+  // its pair back (release_pairs).
+  {
+    const PairExclusions linked = linked_pairs();
+    list_.build(particles.x, particles.radius, box, grid_, neighbor.skin, linked.j.empty() ? nullptr : &linked);
+  }
   const std::size_t np = list_.pairs();
 
   pi.state.resize(np);
@@ -274,46 +281,6 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
       }
     }
   }
-
-  // Bonded pairs do not interact through the pair law.
-  excluded_.assign(np, 0);
-  for (std::size_t b = 0; b < bonds.size(); ++b) {
-    bonds.pair[b] = BondStore::kNoPair;
-    if (bonds.state[b].flags & kBondBroken) continue;
-    const std::uint32_t lo = std::min(bonds.i[b], bonds.j[b]), hi = std::max(bonds.i[b], bonds.j[b]);
-    for (std::uint32_t p = list_.start[lo]; p < list_.start[lo + 1]; ++p) {
-      if (list_.j[p] == hi) {
-        bonds.pair[b] = p;
-        excluded_[p] = 1;
-        break;
-      }
-    }
-  }
-
-  // Interfaces replace the pair law for their pair until they are removed.
-  visit_interfaces(interfaces, [&](auto& set) {
-    LinkTopology& L = set.links;
-    for (std::size_t k = 0; k < L.size(); ++k) {
-      L.pair[k] = LinkTopology::kNoPair;
-      if (set.state[k].flags & kInterfaceDead) continue;
-      const std::uint32_t lo = std::min(L.i[k], L.j[k]), hi = std::max(L.i[k], L.j[k]);
-      for (std::uint32_t p = list_.start[lo]; p < list_.start[lo + 1]; ++p) {
-        if (list_.j[p] == hi) {
-          L.pair[k] = p;
-          excluded_[p] = 1;
-          break;
-        }
-      }
-    }
-  });
-
-  // Particles all of whose pairs are bonded skip the pair kernel and the pair part of gather
-  // (a bulk spring network: every candidate pair is bonded). A pair handed back to the pair law
-  // (a bond breaks, an interface is removed) marks both its particles again.
-  pair_free_.assign(n, 0);
-  for (std::size_t i = 0; i < n; ++i)
-    for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p)
-      if (!excluded_[p]) pair_free_[i] = pair_free_[list_.j[p]] = 1;
 
   // Wall candidates: particles whose surface is within the skin of the wall.
   wall_contacts_.assign(walls.size(), WallContacts{});
@@ -359,6 +326,66 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   }
   max_disp2_ = 0.0;
   ++builds_;
+}
+
+PairEntry System::linked_entry(const LinkTopology& L, std::size_t k) const {
+  const std::uint32_t a = L.i[k], b = L.j[k];
+  return a < b ? PairEntry{a, b, L.image[k]} : PairEntry{b, a, negate_image(L.image[k])};
+}
+
+PairExclusions System::linked_pairs() const {
+  std::vector<PairEntry> e;
+  e.reserve(bonds.size());
+  for (std::size_t b = 0; b < bonds.size(); ++b)
+    if (!(bonds.state[b].flags & kBondBroken)) e.push_back(linked_entry(bonds, b));
+  visit_interfaces(interfaces, [&](const auto& set) {
+    for (std::size_t k = 0; k < set.size(); ++k)
+      if (!(set.state[k].flags & kInterfaceDead)) e.push_back(linked_entry(set.links, k));
+  });
+  PairExclusions x;
+  if (e.empty()) return x;
+  const std::size_t n = particles.size();
+  x.start.assign(n + 1, 0);
+  for (const PairEntry& p : e) ++x.start[p.i + 1];
+  for (std::size_t i = 0; i < n; ++i) x.start[i + 1] += x.start[i];
+  x.j.resize(e.size());
+  x.image.resize(e.size());
+  std::vector<std::uint32_t> fill(x.start.begin(), x.start.end() - 1);
+  for (const PairEntry& p : e) {
+    const std::uint32_t k = fill[p.i]++;
+    x.j[k] = p.j;
+    x.image[k] = p.image;
+  }
+  return x;
+}
+
+// The pairs of links that broke in this force evaluation join the list, each after its first
+// particle's pairs, with an empty history: the pair law acts across them from the next step.
+void System::release_pairs() {
+  std::sort(released_.begin(), released_.end());
+  released_.erase(std::unique(released_.begin(), released_.end()), released_.end());
+  const std::vector<std::uint32_t> moved = list_.insert(released_);
+  const std::size_t np = list_.pairs();
+  std::visit(
+      [&](auto& pi) {
+        using Law = typename std::decay_t<decltype(pi)>::LawType;
+        auto& st = pi.state;
+        auto remap = [&](auto& v, auto empty) {
+          std::decay_t<decltype(v)> out(np, empty);
+          for (std::size_t p = 0; p < moved.size(); ++p) out[moved[p]] = v[p];
+          v.swap(out);
+        };
+        remap(st.history, typename Law::History{});
+        remap(st.f, Vec3::Zero().eval());
+        if constexpr (Law::kMoments) {
+          remap(st.ti, Vec3::Zero().eval());
+          remap(st.tj, Vec3::Zero().eval());
+        }
+        remap(st.fn, Real{0});
+        remap(st.active, std::uint8_t{0});
+      },
+      pair_model);
+  released_.clear();
 }
 
 void System::sort_bonds() {
@@ -506,10 +533,7 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
       }
       if ((s.flags & kInterfaceDead) && !(s.flags & kInterfaceDeadRecorded)) {
         s.flags |= kInterfaceDeadRecorded;
-        if (L.pair[k] != LinkTopology::kNoPair) {
-          excluded_[L.pair[k]] = 0;
-          pair_free_[L.i[k]] = pair_free_[L.j[k]] = 1;
-        }
+        released_.push_back(linked_entry(L, k));
         set.f[k].setZero();
         set.ti[k].setZero();
         set.tj[k].setZero();
@@ -575,18 +599,12 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
     VirialSum virial;
     const std::size_t end = std::min(n, (b + 1) * kPairBlock);
     for (std::size_t i = b * kPairBlock; i < end; ++i) {
-      if (!pair_free_[i]) continue;  // every pair of i is bonded (and zero since the build)
       for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
         const std::uint32_t j = list_.j[p];
-        const bool excluded = excluded_[p];
-        Vec3 dvec = Vec3::Zero();
-        Real reach = 0.0, dist2 = 0.0;
-        if (!excluded) {  // a bonded pair's partner is not even loaded
-          dvec = X[j] + shifts[list_.image[p]] - X[i];
-          reach = R[i] + R[j];
-          dist2 = dvec.squaredNorm();
-        }
-        if (excluded || dist2 >= reach * reach) {
+        const Vec3 dvec = X[j] + shifts[list_.image[p]] - X[i];
+        const Real reach = R[i] + R[j];
+        const Real dist2 = dvec.squaredNorm();
+        if (dist2 >= reach * reach) {
           if (st.active[p]) {
             st.active[p] = 0;
             st.history[p] = {};
@@ -696,10 +714,7 @@ void System::bond_kernel() {
       SpringBond::State& st = bonds.state[b];
       if ((st.flags & kBondBroken) && !(st.flags & kBondRecorded)) {
         st.flags |= kBondRecorded;
-        if (bonds.pair[b] != BondStore::kNoPair) {
-          excluded_[bonds.pair[b]] = 0;
-          pair_free_[bonds.i[b]] = pair_free_[bonds.j[b]] = 1;
-        }
+        released_.push_back(linked_entry(bonds, b));
         breaks_.push_back({static_cast<std::uint32_t>(b), step, time});
         ++break_records_;
       }
@@ -756,6 +771,7 @@ void System::wall_kernel(Real dt_inc) {
 
 void System::gather() {
   const std::size_t n = particles.size();
+  const bool rot = particles.rotational;
   const Vec3 g = integration.gravity;
   const bool has_bonds = bonds.size() > 0;
   std::visit(
@@ -770,23 +786,21 @@ void System::gather() {
           Vec3 ti = Vec3::Zero();
           // An inactive pair's force and moments are zero (the kernel clears them), so the sums
           // need no test.
-          if (pair_free_[i]) {
-            for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
-              fi += st.f[p];
-              if constexpr (Law::kMoments) ti += st.ti[p];
-            }
-            for (std::uint32_t k = list_.rstart[i]; k < list_.rstart[i + 1]; ++k) {
-              const std::uint32_t p = list_.rpair[k];
-              fi -= st.f[p];
-              if constexpr (Law::kMoments) ti += st.tj[p];
-            }
+          for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
+            fi += st.f[p];
+            if constexpr (Law::kMoments) ti += st.ti[p];
+          }
+          for (std::uint32_t k = list_.rstart[i]; k < list_.rstart[i + 1]; ++k) {
+            const std::uint32_t p = list_.rpair[k];
+            fi -= st.f[p];
+            if constexpr (Law::kMoments) ti += st.tj[p];
           }
           if (has_bonds) {
             fi += particles.f[i];  // the bonds it owns (bond_kernel)
             for (std::uint32_t k = bond_rstart_[i]; k < bond_rstart_[i + 1]; ++k) fi -= bonds.f[bond_rbond_[k]];
           }
           particles.f[i] = fi;
-          particles.t[i] = ti;
+          if (rot) particles.t[i] = ti;
         }
       },
       pair_model);
@@ -809,7 +823,7 @@ void System::gather() {
         }
       }
       particles.f[i] += fi;
-      particles.t[i] += ti;
+      if (rot) particles.t[i] += ti;
     }
   });
   // Walls in order; a particle appears at most once per wall, so there is no race.
@@ -820,7 +834,7 @@ void System::gather() {
     for (std::size_t e = 0; e < m; ++e) {
       if (!wc.active[e]) continue;
       particles.f[wc.idx[e]] += wc.f[e];
-      particles.t[wc.idx[e]] += wc.t[e];
+      if (rot) particles.t[wc.idx[e]] += wc.t[e];
     }
     Vec3 fw = Vec3::Zero(), mw = Vec3::Zero();
     for (std::size_t e = 0; e < m; ++e) {
@@ -856,40 +870,48 @@ void System::compute_forces(Real dt_inc) {
     virial_.setZero();
     for (const Mat3& m : virial_blocks_) virial_ += m;
   }
+  if (!released_.empty()) release_pairs();
 
-  // Local damping (PFC): F_d = -alpha |F| sign(v), per degree of freedom.
+  // Local damping (PFC): F_d = -alpha |F| sign(v), per degree of freedom. Its arrays are held
+  // only while it acts; the half kick adds them when they are there.
   const Real alpha = integration.local_damping;
+  const std::size_t n = particles.size();
+  const bool rot = particles.rotational;
   if (alpha > 0.0) {
-    const std::size_t n = particles.size();
+    f_damp_.resize(n);
+    t_damp_.resize(rot ? n : 0);
     const auto& V = particles.v;
     const auto& W = particles.w;
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
     for (std::size_t i = 0; i < n; ++i) {
       for (int a = 0; a < 3; ++a) {
-        particles.f_damp[i][a] = -alpha * std::abs(particles.f[i][a]) * sign(V[i][a]);
-        particles.t_damp[i][a] = -alpha * std::abs(particles.t[i][a]) * sign(W[i][a]);
+        f_damp_[i][a] = -alpha * std::abs(particles.f[i][a]) * sign(V[i][a]);
+        if (rot) t_damp_[i][a] = -alpha * std::abs(particles.t[i][a]) * sign(W[i][a]);
       }
     }
+  } else if (!f_damp_.empty()) {
+    std::vector<Vec3>().swap(f_damp_);
+    std::vector<Vec3>().swap(t_damp_);
   }
 }
 
 void System::half_kick() {
   const std::size_t n = particles.size();
   const Real h = 0.5 * integration.dt;
-  const bool damp = integration.local_damping > 0.0;
-  const bool rot = rotation;
+  const bool damp = f_damp_.size() == n;  // the damping of the last force evaluation
+  const bool rot = rotation && particles.rotational;
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint8_t fx = particles.fix[i];
     Vec3 f = particles.f[i];
-    if (damp) f += particles.f_damp[i];
+    if (damp) f += f_damp_[i];
     const Vec3 dv = (h * particles.inv_mass[i]) * f;
     if (!(fx & kFixVelocityX)) particles.v[i].x() += dv.x();
     if (!(fx & kFixVelocityY)) particles.v[i].y() += dv.y();
     if (!(fx & kFixVelocityZ)) particles.v[i].z() += dv.z();
     if (rot && !(fx & kFixSpin)) {
       Vec3 t = particles.t[i];
-      if (damp) t += particles.t_damp[i];
+      if (damp) t += t_damp_[i];
       particles.w[i] += (h * particles.inv_inertia[i]) * t;
     }
   }
@@ -898,7 +920,7 @@ void System::half_kick() {
 void System::drift() {
   const std::size_t n = particles.size();
   const Real dt = integration.dt;
-  const bool rot = rotation;
+  const bool rot = rotation && particles.rotational;
   Real disp2 = max_disp2_;
   Real move = 0.0;  // largest |v| dt / r of this step
   int bad = 0;
@@ -966,6 +988,7 @@ void System::deform_box() {
 
 void System::start() {
   if (!(integration.dt > 0.0)) throw RunError("System::start: the time step is not set");
+  particles.set_rotational(rotation);
   if (pressure_control.enabled) track_stress = true;
   if (builds_ == 0) rebuild();
   compute_forces(0.0);
@@ -1004,7 +1027,6 @@ Real System::critical_time_step() const {
         using Law = typename std::decay_t<decltype(pi)>::LawType;
         for (std::size_t i = 0; i < list_.particles(); ++i) {
           for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
-            if (p < excluded_.size() && excluded_[p]) continue;
             const std::uint32_t j = list_.j[p];
             const auto k = Law::stiffness(pi.params.at(particles.type[i], particles.type[j]), particles.radius[i],
                                           particles.radius[j], dim);
@@ -1054,7 +1076,7 @@ Real System::critical_time_step() const {
   for (std::size_t i = 0; i < n; ++i) {
     if (particles.inv_mass[i] <= 0.0) continue;
     if (kt[i] > 0) dt = std::min(dt, std::sqrt(particles.mass[i] / kt[i]));
-    if (rotation && kr[i] > 0 && particles.inertia[i] > 0 && !(particles.fix[i] & kFixSpin))
+    if (rotation && particles.rotational && kr[i] > 0 && particles.inertia[i] > 0 && !(particles.fix[i] & kFixSpin))
       dt = std::min(dt, std::sqrt(particles.inertia[i] / kr[i]));
   }
   return dt;
@@ -1065,7 +1087,8 @@ Energies System::energies() const {
   const std::size_t n = particles.size();
   const Vec3 g = integration.gravity;
   e.kinetic = deterministic_sum(n, 0.0, [&](std::size_t i) { return 0.5 * particles.mass[i] * particles.v[i].squaredNorm(); });
-  e.rotational = deterministic_sum(n, 0.0, [&](std::size_t i) { return 0.5 * particles.inertia[i] * particles.w[i].squaredNorm(); });
+  if (particles.rotational)
+    e.rotational = deterministic_sum(n, 0.0, [&](std::size_t i) { return 0.5 * particles.inertia[i] * particles.w[i].squaredNorm(); });
   e.gravitational = deterministic_sum(n, 0.0, [&](std::size_t i) { return -particles.mass[i] * g.dot(particles.x[i]); });
   std::visit(
       [&](const auto& pi) {
@@ -1250,7 +1273,7 @@ Vec3 System::linear_momentum() const {
 
 Vec3 System::angular_momentum() const {
   return deterministic_sum(particles.size(), Vec3(Vec3::Zero()), [&](std::size_t i) -> Vec3 {
-    return particles.mass[i] * particles.x[i].cross(particles.v[i]) + particles.inertia[i] * particles.w[i];
+    return particles.mass[i] * particles.x[i].cross(particles.v[i]) + particles.moment_of_inertia(i) * particles.spin(i);
   });
 }
 
@@ -1276,15 +1299,15 @@ std::size_t bytes_of(const std::vector<T>& v) {
   return v.capacity() * sizeof(T);
 }
 std::size_t bytes_of(const LinkTopology& L) {
-  return bytes_of(L.gi) + bytes_of(L.gj) + bytes_of(L.i) + bytes_of(L.j) + bytes_of(L.image) + bytes_of(L.pair) +
+  return bytes_of(L.gi) + bytes_of(L.gj) + bytes_of(L.i) + bytes_of(L.j) + bytes_of(L.image) +
          bytes_of(L.pstart) + bytes_of(L.pbond);
 }
 }  // namespace
 
 std::size_t System::memory_bytes() const {
   const ParticleStore& P = particles;
-  std::size_t b = bytes_of(P.x) + bytes_of(P.v) + bytes_of(P.w) + bytes_of(P.f) + bytes_of(P.t) + bytes_of(P.f_damp) +
-                  bytes_of(P.t_damp) + bytes_of(P.radius) + bytes_of(P.inv_mass) + bytes_of(P.inv_inertia) +
+  std::size_t b = bytes_of(P.x) + bytes_of(P.v) + bytes_of(P.w) + bytes_of(P.f) + bytes_of(P.t) + bytes_of(f_damp_) +
+                  bytes_of(t_damp_) + bytes_of(P.radius) + bytes_of(P.inv_mass) + bytes_of(P.inv_inertia) +
                   bytes_of(P.fix) + bytes_of(P.type) + bytes_of(P.q) + bytes_of(P.mass) + bytes_of(P.inertia) +
                   bytes_of(P.gid) + bytes_of(P.x0) + bytes_of(P.body);
   b += bytes_of(static_cast<const LinkTopology&>(bonds)) + bytes_of(bonds.cls) + bytes_of(bonds.state) + bytes_of(bonds.f);
@@ -1299,7 +1322,7 @@ std::size_t System::memory_bytes() const {
       pair_model);
   b += bytes_of(list_.start) + bytes_of(list_.j) + bytes_of(list_.image) + bytes_of(list_.rstart) + bytes_of(list_.rpair);
   b += bytes_of(grid_.cell_start) + bytes_of(grid_.items) + bytes_of(grid_.cell_of);
-  b += bytes_of(excluded_) + bytes_of(pair_free_) + bytes_of(bond_own_start_) + bytes_of(bond_rstart_) + bytes_of(bond_rbond_) +
+  b += bytes_of(released_) + bytes_of(bond_own_start_) + bytes_of(bond_rstart_) + bytes_of(bond_rbond_) +
        bytes_of(index_of_gid_) + bytes_of(x_build_) + bytes_of(virial_blocks_);
   for (const WallContacts& wc : wall_contacts_)
     b += bytes_of(wc.idx) + bytes_of(wc.history) + bytes_of(wc.f) + bytes_of(wc.t) + bytes_of(wc.c) + bytes_of(wc.fn) +

@@ -239,7 +239,6 @@ class System {
   const PairList& pair_list() const { return list_; }
   // Per-pair state of the linear law (valid when pair_model holds it).
   const PairArrays<LinearContact>& pair_state() const { return std::get<PairInteraction<LinearContact>>(pair_model).state; }
-  const std::vector<std::uint8_t>& pair_excluded() const { return excluded_; }
   // Every active particle-particle interaction, whatever the law.
   std::vector<PairRecord> active_pairs() const;
   const std::vector<WallContacts>& wall_contacts() const { return wall_contacts_; }
@@ -263,6 +262,9 @@ class System {
   template <class Law>
   void interface_kernel(InterfaceSet<Law>& set);
   void link_images(LinkTopology& links, bool incidence = true);
+  PairEntry linked_entry(const LinkTopology& L, std::size_t k) const;
+  PairExclusions linked_pairs() const;
+  void release_pairs();
   void sort_bonds();
   std::size_t bond_virial_blocks() const;
   void wall_kernel(Real dt_increment);
@@ -278,14 +280,15 @@ class System {
 
   PairList list_;
   CellGrid grid_;
-  std::vector<std::uint8_t> excluded_;  // per pair: bonded, so the pair law does not act
-  std::vector<std::uint8_t> pair_free_;  // per particle: some pair of it is not excluded
+  std::vector<PairEntry> released_;  // pairs of links broken in this force evaluation (release_pairs)
   std::vector<std::uint32_t> bond_own_start_;  // bonds with i end k: [own_start[k], own_start[k+1])
   std::vector<std::uint32_t> bond_rstart_;     // bonds with j end k: bond_rbond_[rstart[k] .. rstart[k+1])
   std::vector<std::uint32_t> bond_rbond_;
   std::vector<WallContacts> wall_contacts_;
   std::vector<std::uint32_t> index_of_gid_;
   std::vector<Vec3> x_build_;
+  std::vector<Vec3> f_damp_;  // local-damping force of the last force evaluation (N); empty without damping
+  std::vector<Vec3> t_damp_;  // and moment (N m); empty also for point particles
   Vec3 box_length_build_ = Vec3::Zero();
   std::vector<Vec3> wall_point_build_;
   std::vector<Real> wall_radius_build_;

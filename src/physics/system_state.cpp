@@ -16,8 +16,8 @@ namespace grainlab {
 
 template <class Ar>
 void archive(Ar& ar, ParticleStore& p) {
-  ar(p.x, p.v, p.w, p.f, p.t, p.f_damp, p.t_damp, p.radius, p.inv_mass, p.inv_inertia, p.fix, p.type, p.q, p.mass,
-     p.inertia, p.gid, p.x0, p.body);
+  ar(p.rotational, p.x, p.v, p.w, p.f, p.t, p.radius, p.inv_mass, p.inv_inertia, p.fix, p.type, p.q, p.mass, p.inertia,
+     p.gid, p.x0, p.body);
 }
 
 template <class Ar>
@@ -34,7 +34,7 @@ void archive(Ar& ar, PressureControl& p) {
 
 template <class Ar>
 void archive(Ar& ar, LinkTopology& l) {
-  ar(l.gi, l.gj, l.i, l.j, l.image, l.pair, l.pstart, l.pbond);
+  ar(l.gi, l.gj, l.i, l.j, l.image, l.pstart, l.pbond);
 }
 
 template <class Ar>
@@ -113,8 +113,8 @@ void System::archive_fields(Ar& ar) {
   archive_variant(ar, interfaces, "an interface law");
   ar(bond_params, plastic_stretch, rotation, track_stress, pressure_control, integration, neighbor, step, time,
      saved_contacts);
-  ar(list_, excluded_, pair_free_, bond_own_start_, bond_rstart_, bond_rbond_, wall_contacts_, index_of_gid_, x_build_,
-     box_length_build_, wall_point_build_, wall_radius_build_, virial_, breaks_, interface_breaks_, dt_increment_,
+  ar(list_, bond_own_start_, bond_rstart_, bond_rbond_, wall_contacts_, index_of_gid_, x_build_,
+     box_length_build_, wall_point_build_, wall_radius_build_, f_damp_, t_damp_, virial_, breaks_, interface_breaks_, dt_increment_,
      max_disp2_, builds_, break_records_, recorded_base_, started_);
   if constexpr (Ar::kLoading) {
     // What the next step reads from the stores must fit them: a consistent file always does, so a
@@ -123,12 +123,17 @@ void System::archive_fields(Ar& ar) {
     auto need = [&](bool ok, const char* what) {
       if (!ok) ar.fail(fmt::format("inconsistent state: {}", what));
     };
-    for (const auto* a : {&particles.v, &particles.w, &particles.f, &particles.t, &particles.x0, &particles.f_damp,
-                          &particles.t_damp})
-      need(a->size() == n, "particle arrays of different lengths");
+    const std::size_t nr = particles.rotational ? n : 0;  // point particles hold no rotational arrays
+    for (const auto* a : {&particles.v, &particles.f, &particles.x0}) need(a->size() == n, "particle arrays of different lengths");
+    for (const auto* a : {&particles.w, &particles.t}) need(a->size() == nr, "rotational arrays of another length");
+    need(particles.inv_inertia.size() == nr && particles.inertia.size() == nr && particles.q.size() == nr,
+         "rotational arrays of another length");
     need(particles.radius.size() == n && particles.gid.size() == n && particles.inv_mass.size() == n &&
-             particles.q.size() == n && particles.type.size() == n && particles.fix.size() == n,
+             particles.mass.size() == n && particles.type.size() == n && particles.fix.size() == n &&
+             particles.body.size() == n,
          "particle arrays of different lengths");
+    need((f_damp_.empty() && t_damp_.empty()) || (f_damp_.size() == n && t_damp_.size() == nr),
+         "damping arrays of another length");
     need(list_.start.empty() || list_.start.size() == n + 1, "a neighbour list of another particle count");
     need(bonds.state.size() == bonds.size() && bonds.i.size() == bonds.size() && bonds.cls.size() == bonds.size(),
          "bond arrays of different lengths");
