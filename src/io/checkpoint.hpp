@@ -26,8 +26,9 @@ namespace grainlab {
 
 class System;
 
-inline constexpr std::uint32_t kCheckpointFormat = 4;  // 2: cracks carry the grains they separate; 3: break accounting;
-                                                      // 4: point particles without rotational arrays
+inline constexpr std::uint32_t kCheckpointFormat = 5;  // 2: cracks carry the grains they separate; 3: break accounting;
+                                                      // 4: point particles without rotational arrays;
+                                                      // 5: bond forces kept only between kernel blocks
 
 struct CheckpointHeader {
   std::string version;   // grainlab version that wrote it

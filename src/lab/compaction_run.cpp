@@ -523,8 +523,8 @@ json run_soft_grain_compaction(const Scenario& sc, const RunOptions& opt) {
         pdfs += pdf_rows(step, psi, v, grain_area, cp.pdf_bins);
       }
       if (sc.progress == "on")
-        std::fprintf(stderr, "[grainlab] step %d  Delta %.4f  psi %.4f  sigma %.4g  N_v %zu  iterations %d\n", step, delta, psi, m.sigma,
-                     v.count, res.iterations);
+        std::fprintf(stderr, "[grainlab] step %lld  Delta %.4f  psi %.4f  sigma %.4g  N_v %zu  iterations %d\n",
+                     static_cast<long long>(step), delta, psi, m.sigma, v.count, res.iterations);
     }
     if (!V.empty() && V.back().count == 0 && step > 0) {  // every void closed (or below a_min)
       stop = "no_voids";

@@ -8,22 +8,18 @@ void BondStore::add(Gid a, Gid b, std::uint32_t ia, std::uint32_t ib, std::uint8
   add_link(a, b, ia, ib);
   cls.push_back(c);
   state.push_back({r0, r0, 0});
-  f.push_back(Vec3::Zero());
 }
 
 void BondStore::permute(const std::vector<std::uint32_t>& order) {
   permute_links(order);
   std::vector<std::uint8_t> c(order.size());
   std::vector<SpringBond::State> st(order.size());
-  std::vector<Vec3> ff(order.size());
   for (std::size_t k = 0; k < order.size(); ++k) {
     c[k] = cls[order[k]];
     st[k] = state[order[k]];
-    ff[k] = f[order[k]];
   }
   cls = std::move(c);
   state = std::move(st);
-  f = std::move(ff);
 }
 
 void BondStore::shrink_to_fit() {
@@ -36,7 +32,6 @@ void BondStore::shrink_to_fit() {
   pbond.shrink_to_fit();
   cls.shrink_to_fit();
   state.shrink_to_fit();
-  f.shrink_to_fit();
 }
 
 std::size_t BondStore::intact() const {

@@ -19,7 +19,6 @@ inline const char* bond_class_name(std::uint8_t c) { return c == kBB ? "BB" : c 
 struct BondStore : LinkTopology {
   std::vector<std::uint8_t> cls;      // bond class (index into the parameter table)
   std::vector<SpringBond::State> state;
-  std::vector<Vec3> f;                // force on i this step (N); j receives -f
 
   void add(Gid a, Gid b, std::uint32_t ia, std::uint32_t ib, std::uint8_t c, Real r0);
   std::size_t intact() const;

@@ -22,7 +22,6 @@ void copy_particle(const ParticleStore& from, std::size_t k, ParticleStore& to) 
 void copy_bond(const BondStore& from, std::size_t b, std::uint32_t ia, std::uint32_t ib, BondStore& to) {
   to.add(from.gi[b], from.gj[b], ia, ib, from.cls[b], from.state[b].r0);
   to.state.back() = from.state[b];
-  to.f.back() = from.f[b];
 }
 
 // Fractional position in [0, 1) on every axis of the box (the box is periodic on each axis used).

@@ -25,7 +25,10 @@ inline Real sign(Real v) { return (v > 0) - (v < 0); }
 
 // Work blocks of a fixed size (independent of the thread count): each block sums its own virial,
 // and the block sums are added in order, so the stress is the same for any number of threads.
-constexpr std::size_t kPairBlock = 256;   // particles per block of the pair and bond kernels
+constexpr std::size_t kPairBlock = 256;   // particles per block of the pair kernel
+// Particles per block of the bond kernel: a bond whose ends are in one block adds its force to
+// both ends there; only the bonds between blocks keep their force for the gather.
+constexpr std::size_t kBondParticleBlock = 1024;
 constexpr std::size_t kBondBlock = 1024;  // interfaces per block of the interface kernel
 inline std::size_t blocks_of(std::size_t n, std::size_t block) { return (n + block - 1) / block; }
 
@@ -407,23 +410,34 @@ void System::sort_bonds() {
   } else {
     bonds.shrink_to_fit();  // permute() makes exact-size arrays; a store read in order has slack
   }
-  // Owned ranges (by i) and, per particle, the bonds of which it is the j end in bond order.
+  // Owned ranges (by i); the bonds between blocks of the bond kernel, each with a slot for its
+  // force (consecutive in bond order within the block of its i end), and, per particle, the
+  // slots of the bonds between blocks of which it is the j end, in slot order.
   bond_own_start_.assign(n + 1, 0);
-  bond_rstart_.assign(n + 1, 0);
+  for (std::size_t b = 0; b < nb; ++b) ++bond_own_start_[bonds.i[b] + 1];
+  for (std::size_t k = 0; k < n; ++k) bond_own_start_[k + 1] += bond_own_start_[k];
+  const std::size_t blocks = blocks_of(n, kBondParticleBlock);
+  cross_start_.assign(blocks + 1, 0);
+  cross_rstart_.assign(n + 1, 0);
   for (std::size_t b = 0; b < nb; ++b) {
-    ++bond_own_start_[bonds.i[b] + 1];
-    ++bond_rstart_[bonds.j[b] + 1];
+    if (bonds.i[b] / kBondParticleBlock == bonds.j[b] / kBondParticleBlock) continue;
+    ++cross_start_[bonds.i[b] / kBondParticleBlock + 1];
+    ++cross_rstart_[bonds.j[b] + 1];
   }
-  for (std::size_t k = 0; k < n; ++k) {
-    bond_own_start_[k + 1] += bond_own_start_[k];
-    bond_rstart_[k + 1] += bond_rstart_[k];
-  }
-  bond_rbond_.resize(nb);
-  std::vector<std::uint32_t> fill(bond_rstart_.begin(), bond_rstart_.end() - 1);
-  for (std::size_t b = 0; b < nb; ++b) bond_rbond_[fill[bonds.j[b]]++] = static_cast<std::uint32_t>(b);
+  for (std::size_t k = 0; k < blocks; ++k) cross_start_[k + 1] += cross_start_[k];
+  for (std::size_t k = 0; k < n; ++k) cross_rstart_[k + 1] += cross_rstart_[k];
+  const std::uint32_t cross = blocks ? cross_start_[blocks] : 0;
+  cross_f_.assign(cross, Vec3::Zero());
+  cross_f_.shrink_to_fit();
+  cross_rslot_.resize(cross);
+  cross_rslot_.shrink_to_fit();
+  std::vector<std::uint32_t> fill(cross_rstart_.begin(), cross_rstart_.end() - 1);
+  std::uint32_t slot = 0;
+  for (std::size_t b = 0; b < nb; ++b)
+    if (bonds.i[b] / kBondParticleBlock != bonds.j[b] / kBondParticleBlock) cross_rslot_[fill[bonds.j[b]]++] = slot++;
 }
 
-std::size_t System::bond_virial_blocks() const { return bonds.size() ? blocks_of(particles.size(), kPairBlock) : 0; }
+std::size_t System::bond_virial_blocks() const { return bonds.size() ? blocks_of(particles.size(), kBondParticleBlock) : 0; }
 
 // A link's periodic image is the nearest one (links are much shorter than half the box).
 void System::link_images(LinkTopology& links, bool incidence) {
@@ -648,42 +662,47 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
   }
 }
 
-// Bonds are sorted by their i end (rebuild), so the bonds a particle owns are contiguous: the
-// kernel walks particles in blocks, sums the owned bonds' forces on i into particles.f (gather
-// adds the rest) and keeps each bond's force for its j end, which gather subtracts.
+// Bonds are sorted by their i end (rebuild), so the bonds a particle owns are contiguous. The
+// kernel walks fixed blocks of particles; a bond with both ends in the block adds its force to
+// both there (in bond order), and a bond to another block keeps its force on j in its slot,
+// which gather adds. Each particle's sum is the same for any thread count.
 void System::bond_kernel() {
   const std::size_t n = particles.size();
-  const std::size_t nb = bonds.size();
   const auto& X = particles.x;
   const auto& V = particles.v;
   Vec3 shifts[27];
   image_shifts(box, shifts);
   const bool vir = track_stress;
-  const std::size_t pblocks = blocks_of(n, kPairBlock);
+  const std::size_t pblocks = blocks_of(n, kBondParticleBlock);
   bond_breaks_in_block_.assign(pblocks, 0);
   const Real eps_pd = plastic_stretch;
   const std::uint32_t* own = bond_own_start_.data();
+  const std::uint32_t* cstart = cross_start_.data();
   const std::uint32_t* bj = bonds.j.data();
   const std::uint8_t* img = bonds.image.data();
   const std::uint8_t* cls = bonds.cls.data();
   SpringBond::State* state = bonds.state.data();
-  Vec3* fb = bonds.f.data();
+  Vec3* fc = cross_f_.data();
   // The parameters of each class (the table's diagonal), looked up once.
   SpringBond::Params prm[256];
   const int classes = std::min(256, bond_params.types);
   for (int c = 0; c < classes; ++c) prm[c] = bond_params.at(c, c);
-#pragma omp parallel for schedule(static) if (nb >= kParallelMin)
+#pragma omp parallel for schedule(static) if (bonds.size() >= kParallelMin)
   for (std::size_t blk = 0; blk < pblocks; ++blk) {
     CentralVirialSum virial;  // bonds are central
     std::uint32_t broke = 0;
-    const std::size_t end = std::min(n, (blk + 1) * kPairBlock);
-    for (std::size_t i = blk * kPairBlock; i < end; ++i) {
-      Vec3 fi = Vec3::Zero();
+    const std::size_t begin = blk * kBondParticleBlock, end = std::min(n, begin + kBondParticleBlock);
+    Vec3 acc[kBondParticleBlock];
+    for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
+    std::uint32_t slot = cstart[blk];
+    for (std::size_t i = begin; i < end; ++i) {
       const Vec3 xi = X[i], vi = V[i];
       for (std::uint32_t b = own[i]; b < own[i + 1]; ++b) {
-        SpringBond::State& st = state[b];
-        if (st.flags & kBondBroken) continue;
         const std::uint32_t j = bj[b];
+        const bool inside = j - begin < end - begin;  // unsigned: j in [begin, end)
+        Vec3* fj_out = inside ? &acc[j - begin] : &fc[slot++];
+        SpringBond::State& st = state[b];
+        if (st.flags & kBondBroken) continue;  // its slot was cleared when it broke
         const Vec3 dvec = X[j] + shifts[img[b]] - xi;
         const Real r2 = dvec.squaredNorm();
         const Real r = std::sqrt(r2);
@@ -692,25 +711,26 @@ void System::bond_kernel() {
         const Real vn = rhat.dot(V[j] - vi);
         const Real f = SpringBond::evaluate_fast(prm[cls[b]], st, r, inv_r, vn, eps_pd);
         if (st.flags & kBondBroken) {
-          fb[b].setZero();
+          if (!inside) fj_out->setZero();
           ++broke;
           continue;
         }
         const Vec3 fj = f * rhat;
-        fb[b] = -fj;
-        fi -= fj;
+        acc[i - begin] -= fj;
+        if (inside) *fj_out += fj;
+        else *fj_out = fj;
         if (vir) virial.add(dvec, fj);
       }
-      particles.f[i] = fi;
     }
+    for (std::size_t k = begin; k < end; ++k) particles.f[k] = acc[k - begin];
     bond_breaks_in_block_[blk] = broke;
-    if (vir) virial_blocks_[pblocks + blk] = virial.matrix();
+    if (vir) virial_blocks_[blocks_of(n, kPairBlock) + blk] = virial.matrix();
   }
   // Report new breaks in bond order, and let the pair law act across them from the next step.
   for (std::size_t blk = 0; blk < pblocks; ++blk) {
     if (!bond_breaks_in_block_[blk]) continue;
-    const std::size_t end = std::min(n, (blk + 1) * kPairBlock);
-    for (std::size_t b = own[blk * kPairBlock]; b < own[end]; ++b) {
+    const std::size_t end = std::min(n, (blk + 1) * kBondParticleBlock);
+    for (std::size_t b = own[blk * kBondParticleBlock]; b < own[end]; ++b) {
       SpringBond::State& st = bonds.state[b];
       if ((st.flags & kBondBroken) && !(st.flags & kBondRecorded)) {
         st.flags |= kBondRecorded;
@@ -797,7 +817,7 @@ void System::gather() {
           }
           if (has_bonds) {
             fi += particles.f[i];  // the bonds it owns (bond_kernel)
-            for (std::uint32_t k = bond_rstart_[i]; k < bond_rstart_[i + 1]; ++k) fi -= bonds.f[bond_rbond_[k]];
+            for (std::uint32_t k = cross_rstart_[i]; k < cross_rstart_[i + 1]; ++k) fi += cross_f_[cross_rslot_[k]];
           }
           particles.f[i] = fi;
           if (rot) particles.t[i] = ti;
@@ -1214,6 +1234,16 @@ Real System::mean_unbalanced_force() const {
   return free ? sum_unbal / static_cast<Real>(free) : 0.0;
 }
 
+Real System::bond_force(std::size_t b) const {
+  const std::uint32_t i = bonds.i[b], j = bonds.j[b];
+  const Vec3 d = particles.x[j] + bond_shift(b) - particles.x[i];
+  const Real r = d.norm();
+  SpringBond::State st = bonds.state[b];
+  if ((st.flags & kBondBroken) || !(r > 0.0)) return 0.0;
+  const Real vn = d.dot(particles.v[j] - particles.v[i]) / r;
+  return SpringBond::evaluate_fast(bond_params.at(bonds.cls[b], bonds.cls[b]), st, r, 1.0 / r, vn, plastic_stretch);
+}
+
 Real System::mean_contact_force() const {
   Real sum_contact = 0.0;
   std::size_t contacts = 0;
@@ -1228,7 +1258,7 @@ Real System::mean_contact_force() const {
       pair_model);
   for (std::size_t b = 0; b < bonds.size(); ++b) {
     if (bonds.state[b].flags & kBondBroken) continue;
-    sum_contact += bonds.f[b].norm();
+    sum_contact += std::abs(bond_force(b));
     ++contacts;
   }
   visit_interfaces(interfaces, [&](const auto& set) {
@@ -1310,7 +1340,7 @@ std::size_t System::memory_bytes() const {
                   bytes_of(t_damp_) + bytes_of(P.radius) + bytes_of(P.inv_mass) + bytes_of(P.inv_inertia) +
                   bytes_of(P.fix) + bytes_of(P.type) + bytes_of(P.q) + bytes_of(P.mass) + bytes_of(P.inertia) +
                   bytes_of(P.gid) + bytes_of(P.x0) + bytes_of(P.body);
-  b += bytes_of(static_cast<const LinkTopology&>(bonds)) + bytes_of(bonds.cls) + bytes_of(bonds.state) + bytes_of(bonds.f);
+  b += bytes_of(static_cast<const LinkTopology&>(bonds)) + bytes_of(bonds.cls) + bytes_of(bonds.state);
   visit_interfaces(interfaces, [&](const auto& set) {
     b += bytes_of(set.links) + bytes_of(set.state) + bytes_of(set.f) + bytes_of(set.ti) + bytes_of(set.tj) + bytes_of(set.fn);
   });
@@ -1322,7 +1352,8 @@ std::size_t System::memory_bytes() const {
       pair_model);
   b += bytes_of(list_.start) + bytes_of(list_.j) + bytes_of(list_.image) + bytes_of(list_.rstart) + bytes_of(list_.rpair);
   b += bytes_of(grid_.cell_start) + bytes_of(grid_.items) + bytes_of(grid_.cell_of);
-  b += bytes_of(released_) + bytes_of(bond_own_start_) + bytes_of(bond_rstart_) + bytes_of(bond_rbond_) +
+  b += bytes_of(released_) + bytes_of(bond_own_start_) + bytes_of(cross_start_) + bytes_of(cross_rstart_) +
+       bytes_of(cross_rslot_) + bytes_of(cross_f_) +
        bytes_of(index_of_gid_) + bytes_of(x_build_) + bytes_of(virial_blocks_);
   for (const WallContacts& wc : wall_contacts_)
     b += bytes_of(wc.idx) + bytes_of(wc.history) + bytes_of(wc.f) + bytes_of(wc.t) + bytes_of(wc.c) + bytes_of(wc.fn) +

@@ -245,6 +245,9 @@ class System {
   // Image shift of pair p's partner, and of bond b's j end, for the current box.
   Vec3 pair_shift(std::size_t p) const;
   Vec3 bond_shift(std::size_t b) const;
+  // Force of bond b along i -> j (positive repulsive, drag included) at the current positions
+  // and velocities; 0 for a broken bond.
+  Real bond_force(std::size_t b) const;
   Real max_radius() const;
   // Indices of particles by global id (valid after a neighbour build).
   const std::vector<std::uint32_t>& index_of_gid() const { return index_of_gid_; }
@@ -282,8 +285,10 @@ class System {
   CellGrid grid_;
   std::vector<PairEntry> released_;  // pairs of links broken in this force evaluation (release_pairs)
   std::vector<std::uint32_t> bond_own_start_;  // bonds with i end k: [own_start[k], own_start[k+1])
-  std::vector<std::uint32_t> bond_rstart_;     // bonds with j end k: bond_rbond_[rstart[k] .. rstart[k+1])
-  std::vector<std::uint32_t> bond_rbond_;
+  std::vector<std::uint32_t> cross_start_;   // per bond-kernel block: first slot of its bonds to other blocks
+  std::vector<std::uint32_t> cross_rstart_;  // per particle: its slots as a j end, cross_rslot_[rstart[k] .. rstart[k+1])
+  std::vector<std::uint32_t> cross_rslot_;
+  std::vector<Vec3> cross_f_;                // per slot: the force on j of the last evaluation (N)
   std::vector<WallContacts> wall_contacts_;
   std::vector<std::uint32_t> index_of_gid_;
   std::vector<Vec3> x_build_;

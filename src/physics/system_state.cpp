@@ -40,7 +40,7 @@ void archive(Ar& ar, LinkTopology& l) {
 template <class Ar>
 void archive(Ar& ar, BondStore& b) {
   archive(ar, static_cast<LinkTopology&>(b));
-  ar(b.cls, b.state, b.f);
+  ar(b.cls, b.state);
 }
 
 template <class Ar>
@@ -113,7 +113,7 @@ void System::archive_fields(Ar& ar) {
   archive_variant(ar, interfaces, "an interface law");
   ar(bond_params, plastic_stretch, rotation, track_stress, pressure_control, integration, neighbor, step, time,
      saved_contacts);
-  ar(list_, bond_own_start_, bond_rstart_, bond_rbond_, wall_contacts_, index_of_gid_, x_build_,
+  ar(list_, bond_own_start_, cross_start_, cross_rstart_, cross_rslot_, cross_f_, wall_contacts_, index_of_gid_, x_build_,
      box_length_build_, wall_point_build_, wall_radius_build_, f_damp_, t_damp_, virial_, breaks_, interface_breaks_, dt_increment_,
      max_disp2_, builds_, break_records_, recorded_base_, started_);
   if constexpr (Ar::kLoading) {
