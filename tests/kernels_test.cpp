@@ -239,3 +239,34 @@ TEST(Kernels, BondedPairsStayOutOfTheListAndABreakHandsItsPairBackAtOnce) {
   EXPECT_NEAR(s.particles.f[1].x(), res.force.x(), 1e-14);
   EXPECT_NEAR(s.particles.f[0].x(), -res.force.x(), 1e-14);
 }
+
+TEST(Kernels, ForcesStayBalancedWhileBondsWithinAndBetweenKernelBlocksBreak) {
+  // A network of 2200 particles (three blocks of the bond kernel) stretched 60% along x at once:
+  // bonds break within blocks and between them for several steps. Every bond's two forces are
+  // opposite wherever they are summed (block accumulator or slot), so the net force on the
+  // periodic network stays zero to round-off, and the kinetic energy stays finite.
+  System s = bulk_network(2200, 4);
+  s.integration.dt = 0.02;
+  const Vec3 c = s.box.center();
+  const Vec3 f(1.6, 1.0, 1.0);
+  s.box.lo = c + (s.box.lo - c).cwiseProduct(f);
+  s.box.hi = c + (s.box.hi - c).cwiseProduct(f);
+  for (auto& x : s.particles.x) x = c + (x - c).cwiseProduct(f);
+  s.build_neighbors();
+  s.start();
+  std::size_t broke = 0;
+  for (int k = 0; k < 40; ++k) {
+    s.advance();
+    broke += s.breaks().size();
+    s.clear_breaks();
+    Vec3 net = Vec3::Zero();
+    double scale = 0.0;
+    for (const Vec3& fi : s.particles.f) {
+      net += fi;
+      scale = std::max(scale, fi.norm());
+    }
+    ASSERT_LT(net.norm(), 1e-11 * s.particles.size() * scale) << "step " << k;
+  }
+  EXPECT_GT(broke, 200u);
+  EXPECT_GT(s.pair_list().pairs(), 0u);  // the broken bonds' pairs joined the list
+}
