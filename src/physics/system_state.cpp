@@ -140,6 +140,12 @@ void System::archive_fields(Ar& ar) {
     for (std::size_t b = 0; b < bonds.size(); ++b)
       need(bonds.i[b] < n && bonds.j[b] < n, "a bond naming a particle that does not exist");
     for (std::uint32_t j : list_.j) need(j < n, "a pair naming a particle that does not exist");
+    need(bond_own_start_.empty() || (bond_own_start_.size() == n + 1 && bond_own_start_.back() == bonds.size()),
+         "a bond index of another size");
+    need(cross_rstart_.empty() || (cross_rstart_.size() == n + 1 && cross_rstart_.back() == cross_rslot_.size()),
+         "a slot index of another size");
+    for (std::uint32_t k : cross_rslot_) need(k < cross_f_.size(), "a slot that does not exist");
+    for (std::uint32_t k : cross_start_) need(k <= cross_f_.size(), "a slot that does not exist");
     for (const BreakEvent& e : breaks_) need(e.bond < bonds.size(), "a break of a bond that does not exist");
   }
 }
