@@ -10,3 +10,22 @@ if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
 endif()
 include(GoogleTest)
 gtest_discover_tests(grainlab_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# One specimen decomposed over MPI ranks (tests/mpi): its own executable, which links MPI (the
+# library never does), run under mpirun on 2 ranks of 2 OpenMP threads each and on 3 ranks
+# oversubscribed, loopback and shared memory only.
+if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
+  add_executable(grainlab_mpi_tests mpi/decomposition_mpi_test.cpp ${CMAKE_SOURCE_DIR}/src/app/mpi.cpp)
+  target_include_directories(grainlab_mpi_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(grainlab_mpi_tests PRIVATE grainlab_lib GTest::gtest MPI::MPI_CXX)
+  target_compile_definitions(grainlab_mpi_tests PRIVATE GRAINLAB_WITH_MPI=1)
+  set(GRAINLAB_MPI_ENV "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_btl=self,vader")
+  add_test(NAME RankDecomposition.TwoRanksOfTwoThreads
+    COMMAND ${MPIEXEC_EXECUTABLE} -np 2 --oversubscribe $<TARGET_FILE:grainlab_mpi_tests>)
+  set_tests_properties(RankDecomposition.TwoRanksOfTwoThreads PROPERTIES TIMEOUT 600
+    ENVIRONMENT "${GRAINLAB_MPI_ENV};OMP_NUM_THREADS=2")
+  add_test(NAME RankDecomposition.ThreeRanksOversubscribed
+    COMMAND ${MPIEXEC_EXECUTABLE} -np 3 --oversubscribe $<TARGET_FILE:grainlab_mpi_tests>)
+  set_tests_properties(RankDecomposition.ThreeRanksOversubscribed PROPERTIES TIMEOUT 600
+    ENVIRONMENT "${GRAINLAB_MPI_ENV};OMP_NUM_THREADS=1")
+endif()

@@ -13,51 +13,17 @@
 #include "lab/triaxial.hpp"
 #include "core/rng.hpp"
 #include "parallel/decomposition.hpp"
+#include "decomposition_cases.hpp"
 
 using namespace grainlab;
 
-namespace {
-
-System network() {
-  const Scenario sc = parse_scenario(R"(
-[scenario]
-units = "reduced"
-seed = 4
-[spring_network]
-particles = 2000
-grains = 4
-material = "elastic_plastic_weak"
-[integration]
-dt = 0.05
-)",
-                                     "decomposition.toml");
-  System s = prepare_spring_network(sc, nullptr).system;
-  // Extension along z at 2e-3 per unit time (TXE-like, the box's x and y held): bonds stretch,
-  // yield and break.
-  s.box.strain_rate = Vec3(0.0, 0.0, 2e-3);
-  s.start();
-  return s;
-}
-
-std::map<Gid, Vec3> positions(const System& s) {
-  std::map<Gid, Vec3> m;
-  for (std::size_t k = 0; k < s.particles.size(); ++k) m[s.particles.gid[k]] = s.particles.x[k];
-  return m;
-}
-
-}  // namespace
+using namespace grainlab::testing;
 
 TEST(Decomposition, PartsStepLikeTheWholeSystemWithTheSameBreaksEachRecordedOnce) {
-  const System start = network();
+  const System start = network(Loading::Extension);
   const int steps = 1500;
   System whole = start;
-  std::vector<std::tuple<std::int64_t, Gid, Gid>> ref;
-  for (int k = 0; k < steps; ++k) {
-    whole.advance();
-    for (const BreakEvent& e : whole.breaks()) ref.emplace_back(e.step, whole.bonds.gi[e.bond], whole.bonds.gj[e.bond]);
-    whole.clear_breaks();
-  }
-  std::sort(ref.begin(), ref.end());
+  const Breaks ref = run_whole(whole, steps);
   ASSERT_GT(ref.size(), 20u);
   const auto x_ref = positions(whole);
   const Real L = whole.box.length().x();
@@ -95,6 +61,44 @@ TEST(Decomposition, PartsStepLikeTheWholeSystemWithTheSameBreaksEachRecordedOnce
                 static_cast<long long>(d.periodic_migrations()), got.size(), dx, L);
   }
   EXPECT_GT(periodic, 0) << "no particle changed part as it went across a periodic boundary";
+}
+
+TEST(Decomposition, PressureControlDrivesEveryPartWithTheWholeSystemsPressure) {
+  // Triaxial compression at a held mean pressure (Eq. 4-5): each part's box follows the pressure
+  // of the parts' stress sums added in part order, in which an interaction with a ghost end
+  // counts half. With one part that is the single system bit for bit; with 2-4 the box lengths
+  // and positions agree to round-off and the breaks are the same.
+  const System start = network(Loading::PressureControlled);
+  const int steps = 1500;
+  System whole = start;
+  const Breaks ref = run_whole(whole, steps);
+  ASSERT_GT(ref.size(), 20u);
+  const Real L = whole.box.length().x();
+  EXPECT_GT(std::abs(L / start.box.length().x() - 1.0), 1e-3) << "the pressure control moved the lateral sides too little to test";
+  for (int parts : {1, 2, 3, 4}) {
+    Decomposition d(start, parts, 0.05);
+    Breaks got;
+    for (int k = 0; k < steps; ++k) {
+      d.advance();
+      for (const auto& b : d.take_breaks()) got.push_back(b);
+    }
+    const System g = d.gather();
+    const Real dx = largest_difference(g, whole);
+    const Real dL = (g.box.length() - whole.box.length()).cwiseAbs().maxCoeff();
+    if (parts == 1) {
+      EXPECT_EQ(dx, 0.0);
+      EXPECT_EQ(dL, 0.0);
+    } else {
+      EXPECT_LT(dx, 1e-9 * L) << parts << " parts";
+      EXPECT_LT(dL, 1e-12 * L) << parts << " parts";
+    }
+    // The whole system's stress from the parts' sums, against the single system's.
+    const Mat3 sigma = d.stress();
+    EXPECT_LT((sigma - whole.stress()).norm(), 1e-9 * whole.stress().norm()) << parts << " parts";
+    EXPECT_EQ(got, ref) << parts << " parts: break sequences differ";
+    std::printf("%d part(s): box %.6g -> %.6g (x), %zu breaks, largest position difference %.3g, box length %.3g\n", parts,
+                start.box.length().x(), g.box.length().x(), got.size(), dx, dL);
+  }
 }
 
 TEST(Decomposition, BisectionBalancesParticlesClusteredInACorner) {

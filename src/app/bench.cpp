@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <memory>
 #include <vector>
 
 #include "core/error.hpp"
@@ -23,6 +24,7 @@
 #include "lab/compaction_run.hpp"
 #include "lab/outputs.hpp"
 #include "lab/triaxial.hpp"
+#include "parallel/rank_decomposition.hpp"
 #include "physics/system.hpp"
 
 namespace grainlab {
@@ -205,6 +207,71 @@ int run_bench(const BenchOptions& opt) {
   }
   fmt::print("particle_steps_per_s={:.6g} particles={} steps={} threads={} bytes_per_particle={:.0f}\n",
              static_cast<double>(np) * steps / loop, np, steps, omp_get_max_threads(), peak_rss_bytes() / np);
+  return 0;
+}
+
+int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
+  if (opt.name != "spring_network")
+    throw InputError(Diagnostic{"mpirun", 0, 0, "bench NAME", opt.name,
+                                "on more than one rank only the spring_network workload runs (one specimen decomposed over the "
+                                "ranks, docs/mpi.md)"});
+  if (!opt.checkpoint.empty() || !opt.write_data.empty())
+    throw InputError(Diagnostic{"mpirun", 0, 0, "bench", "", "--checkpoint and --write-data are for one process"});
+  if (opt.threads > 0) omp_set_num_threads(opt.threads);
+  const int rank = comm.rank(), R = comm.size();
+  const auto t0 = Clock::now();
+  const long steps = opt.steps > 0 ? opt.steps : 1000;
+  std::unique_ptr<System> whole;
+  Real margin = 0.0;
+  if (rank == 0) {
+    whole = std::make_unique<System>(spring_network(opt.n > 0 ? opt.n : 100000, opt.data_file, ""));
+    whole->start();
+    // A particle may move a quarter of the mean diameter before the parts are cut again.
+    Real d = 0.0;
+    for (Real r : whole->particles.radius) d += 2.0 * r;
+    margin = 0.25 * d / static_cast<Real>(whole->particles.size());
+  }
+  margin = comm.allgather({margin})[0];
+  RankDecomposition dec(comm, whole.get(), margin);
+  double np = 0.0;
+  for (double v : comm.allgather({static_cast<double>(dec.owned())})) np += v;
+  if (whole) {
+    fmt::print("workload spring_network on {} ranks: {:.0f} particles, {} bonds, dt = {:.4g}, {} thread(s) per rank, margin {:.3g}, "
+               "halo {:.3g}, set-up {:.2f} s\n",
+               R, np, whole->bonds.size(), whole->integration.dt, omp_get_max_threads(), margin, dec.halo(), seconds(t0, Clock::now()));
+    whole.reset();
+  }
+  const long warm = std::max(10L, steps / 10);
+  for (long k = 0; k < warm; ++k) dec.advance();
+  const std::int64_t dist0 = dec.distributions();
+  comm.allgather({0.0});  // all ranks start the clock together
+  const auto t1 = Clock::now();
+  for (long k = 0; k < steps; ++k) dec.advance();
+  comm.allgather({0.0});
+  const auto t2 = Clock::now();
+  const double loop = seconds(t1, t2);
+  const std::size_t breaks = dec.gather_breaks().size();
+  const Real pressure = -dec.stress().trace() / 3.0;
+  const std::vector<double> owned = comm.allgather({static_cast<double>(dec.owned())});
+  const std::vector<double> ghosts = comm.allgather({static_cast<double>(dec.ghosts())});
+  const std::vector<double> engine = comm.allgather({static_cast<double>(dec.part().memory_bytes())});
+  const std::vector<double> rss = comm.allgather({peak_rss_bytes()});
+  if (rank == 0) {
+    for (int r = 0; r < R; ++r)
+      fmt::print("rank {}: {:.0f} own particles, {:.0f} ghosts, engine memory {:.0f} B per own particle, peak RSS {:.0f} B per own "
+                 "particle\n",
+                 r, owned[static_cast<std::size_t>(r)], ghosts[static_cast<std::size_t>(r)],
+                 engine[static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)],
+                 rss[static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)]);
+    fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), distributions in the loop {}, breaks since the start {}, pressure {:.4g}\n",
+               loop, 1e9 * loop / (np * steps), dec.distributions() - dist0, breaks, pressure);
+    double engine_total = 0.0;
+    for (double e : engine) engine_total += e;
+    fmt::print("particle_steps_per_s={:.6g} particles={:.0f} steps={} threads={} ranks={} bytes_per_particle={:.0f} "
+               "engine_bytes_per_particle={:.0f}\n",
+               np * steps / loop, np, steps, omp_get_max_threads(), R, *std::max_element(rss.begin(), rss.end()) * R / np,
+               engine_total / np);
+  }
   return 0;
 }
 

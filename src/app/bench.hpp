@@ -1,6 +1,8 @@
 #pragma once
 #include <string>
 
+#include "parallel/communicator.hpp"
+
 namespace grainlab {
 
 struct BenchOptions {
@@ -16,5 +18,10 @@ struct BenchOptions {
 // Runs a named benchmark workload and prints its set-up and, last, the line
 // particle_steps_per_s=<x> particles=<N> steps=<S> threads=<T> bytes_per_particle=<peak RSS / N>.
 int run_bench(const BenchOptions& opt);
+
+// The spring_network workload decomposed over the ranks of `comm` (docs/mpi.md): rank 0 makes
+// the specimen and prints per-rank particles, ghosts and memory, then the same last line with
+// ranks=<R> and engine_bytes_per_particle (the parts' engine memory over all ranks / N).
+int run_bench_ranks(const BenchOptions& opt, Communicator& comm);
 
 }  // namespace grainlab

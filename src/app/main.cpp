@@ -239,7 +239,18 @@ int main(int argc, char** argv) {
                   p.system.particles.size(), p.system.walls.size(), p.system.integration.dt, p.critical_dt);
       return 0;
     }
-    if (*bench) return run_bench(bopt);
+    if (*bench) {
+      if (launched_ranks() <= 1) return run_bench(bopt);
+      // One specimen decomposed over the ranks; an error on one rank ends them all.
+      MpiSession mpi(&argc, &argv);
+      const std::unique_ptr<Communicator> comm = mpi_communicator(mpi);
+      try {
+        return run_bench_ranks(bopt, *comm);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "error: rank %d: %s\n", mpi.rank(), e.what());
+        mpi.abort(dynamic_cast<const InputError*>(&e) ? 2 : 1);
+      }
+    }
     if (*voids) {
       const auto s = run_void_analysis(voids_path, vopt);
       std::printf("grainlab: %zu voids (N_v; %zu screened below a_min, %zu percolating), A_v = %.6g, a_v = %.6g, "

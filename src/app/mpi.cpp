@@ -1,5 +1,7 @@
 #include "app/mpi.hpp"
 
+#include <algorithm>
+#include <cstdint>
 #include <cstdlib>
 
 #include "core/error.hpp"
@@ -57,6 +59,96 @@ void MpiSession::abort(int status) const {
   if (active_ && size_ > 1) MPI_Abort(MPI_COMM_WORLD, status);
 #endif
   std::exit(status);
+}
+
+#ifdef GRAINLAB_WITH_MPI
+namespace {
+
+// Messages of at most 1 GiB (MPI counts are ints), a length first.
+constexpr std::size_t kChunk = std::size_t{1} << 30;
+constexpr int kTagBytes = 71, kTagGhosts = 72;
+
+void send_bytes(const std::string& b, int dest) {
+  std::uint64_t n = b.size();
+  MPI_Send(&n, 1, MPI_UINT64_T, dest, kTagBytes, MPI_COMM_WORLD);
+  for (std::size_t o = 0; o < b.size(); o += kChunk)
+    MPI_Send(b.data() + o, static_cast<int>(std::min(kChunk, b.size() - o)), MPI_BYTE, dest, kTagBytes, MPI_COMM_WORLD);
+}
+
+std::string recv_bytes(int src) {
+  std::uint64_t n = 0;
+  MPI_Recv(&n, 1, MPI_UINT64_T, src, kTagBytes, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+  std::string b(n, '\0');
+  for (std::size_t o = 0; o < b.size(); o += kChunk)
+    MPI_Recv(b.data() + o, static_cast<int>(std::min(kChunk, b.size() - o)), MPI_BYTE, src, kTagBytes, MPI_COMM_WORLD,
+             MPI_STATUS_IGNORE);
+  return b;
+}
+
+class MpiCommunicator final : public Communicator {
+ public:
+  MpiCommunicator(int rank, int size) : rank_(rank), size_(size) {}
+  int rank() const override { return rank_; }
+  int size() const override { return size_; }
+
+  std::vector<double> allgather(const std::vector<double>& mine) override {
+    std::vector<double> all(mine.size() * static_cast<std::size_t>(size_));
+    MPI_Allgather(mine.data(), static_cast<int>(mine.size()), MPI_DOUBLE, all.data(), static_cast<int>(mine.size()), MPI_DOUBLE,
+                  MPI_COMM_WORLD);
+    return all;
+  }
+
+  std::vector<std::string> gather(std::string mine) override {
+    if (rank_ != 0) {
+      send_bytes(mine, 0);
+      return {};
+    }
+    std::vector<std::string> all(static_cast<std::size_t>(size_));
+    all[0] = std::move(mine);
+    for (int r = 1; r < size_; ++r) all[static_cast<std::size_t>(r)] = recv_bytes(r);
+    return all;
+  }
+
+  std::string scatter(std::vector<std::string> parts) override {
+    if (rank_ != 0) return recv_bytes(0);
+    for (int r = 1; r < size_; ++r) {
+      send_bytes(parts[static_cast<std::size_t>(r)], r);
+      std::string().swap(parts[static_cast<std::size_t>(r)]);
+    }
+    return std::move(parts[0]);
+  }
+
+  void exchange(const std::vector<std::vector<double>>& send, std::vector<std::vector<double>>& recv) override {
+    requests_.clear();
+    for (int q = 0; q < size_; ++q) {
+      auto& b = recv[static_cast<std::size_t>(q)];
+      if (q == rank_ || b.empty()) continue;
+      requests_.emplace_back();
+      MPI_Irecv(b.data(), static_cast<int>(b.size()), MPI_DOUBLE, q, kTagGhosts, MPI_COMM_WORLD, &requests_.back());
+    }
+    for (int q = 0; q < size_; ++q) {
+      const auto& b = send[static_cast<std::size_t>(q)];
+      if (q == rank_ || b.empty()) continue;
+      requests_.emplace_back();
+      MPI_Isend(b.data(), static_cast<int>(b.size()), MPI_DOUBLE, q, kTagGhosts, MPI_COMM_WORLD, &requests_.back());
+    }
+    MPI_Waitall(static_cast<int>(requests_.size()), requests_.data(), MPI_STATUSES_IGNORE);
+  }
+
+ private:
+  int rank_, size_;
+  std::vector<MPI_Request> requests_;
+};
+
+}  // namespace
+#endif
+
+std::unique_ptr<Communicator> mpi_communicator(const MpiSession& session) {
+#ifdef GRAINLAB_WITH_MPI
+  if (session.active()) return std::make_unique<MpiCommunicator>(session.rank(), session.size());
+#endif
+  (void)session;
+  return nullptr;
 }
 
 }  // namespace grainlab

@@ -1,7 +1,10 @@
 #pragma once
 // The executable's MPI session (docs/mpi.md): started only when this process was launched by
 // mpirun (its environment names a rank), so every other use of grainlab is untouched by MPI.
+#include <memory>
 #include <string>
+
+#include "parallel/communicator.hpp"
 
 namespace grainlab {
 
@@ -25,6 +28,10 @@ class MpiSession {
   bool active_ = false;
   int rank_ = 0, size_ = 1;
 };
+
+// The transport of a decomposed run over MPI_COMM_WORLD (parallel/communicator.hpp). Valid while
+// the session is active; its calls are made by the main thread only.
+std::unique_ptr<Communicator> mpi_communicator(const MpiSession& session);
 
 // The rank count mpirun gave this process (its environment), 1 when not launched by mpirun.
 int launched_ranks();

@@ -21,6 +21,10 @@ enum FixFlags : std::uint8_t {
   kFixVelocityZ = 1u << 2,
   kFixVelocity = kFixVelocityX | kFixVelocityY | kFixVelocityZ,
   kFixSpin = 1u << 3,
+  // Not a fixity: the particle is a ghost, a copy a decomposed part holds of a particle another
+  // part owns (parallel/decomposition.hpp). Its interactions count in the part's virial by half
+  // (with an owned partner) or not at all (with a ghost), and it adds no kinetic term.
+  kGhostParticle = 1u << 4,
 };
 
 struct ParticleStore {

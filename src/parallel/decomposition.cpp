@@ -112,6 +112,7 @@ Decomposition::Decomposition(const System& whole, int parts, Real margin) : marg
                                 "walls, interfaces, local damping and contact laws with history are not decomposed yet: "
                                 "spring networks only"});
   parts_.resize(static_cast<std::size_t>(parts));
+  virial_sum_ = whole.virial();
   distribute(whole);
 }
 
@@ -157,6 +158,8 @@ void Decomposition::distribute(const System& whole) {
   for (Gid g : P.gid) max_gid = std::max(max_gid, g);
   const std::vector<int> before = owner_;
   const std::vector<Vec3> x_before = x_dist_;
+  const Box box_before = box_dist_;
+  box_dist_ = whole.box;
   owner_.assign(static_cast<std::size_t>(max_gid) + 1, -1);
   x_dist_.assign(static_cast<std::size_t>(max_gid) + 1, Vec3::Zero());
   for (std::size_t k = 0; k < n; ++k) {
@@ -165,11 +168,16 @@ void Decomposition::distribute(const System& whole) {
     x_dist_[g] = P.x[k];
     if (g < before.size() && before[g] >= 0 && before[g] != owner_[g]) {
       ++migrations_;
-      // Wrapped since the last distribution: its coordinate jumped by about a box length.
-      const Vec3 jump = P.x[k] - x_before[g];
-      bool wrapped = false;
-      for (int a = 0; a < dim; ++a) wrapped = wrapped || std::abs(jump[a]) > 0.5 * L[a];
-      if (wrapped) ++periodic_migrations_;
+      // Across a periodic boundary since the last distribution: its fractional coordinate,
+      // followed continuously (by the minimum image) from where it was then, left [0, 1).
+      bool crossed = false;
+      for (int a = 0; a < dim; ++a) {
+        const Real u0 = (x_before[g][a] - box_before.lo[a]) / box_before.length()[a];
+        Real du = (P.x[k][a] - whole.box.lo[a]) / L[a] - u0;
+        du -= std::round(du);
+        crossed = crossed || u0 + du < 0.0 || u0 + du >= 1.0;
+      }
+      if (crossed) ++periodic_migrations_;
     }
   }
   if (parts() == 1) {  // the whole system, as it is: one part steps exactly as one process
@@ -198,7 +206,10 @@ void Decomposition::distribute(const System& whole) {
       local[k] = static_cast<std::uint32_t>(s.particles.size());
       copy_particle(P, k, s.particles);
       part.owned += mine ? 1 : 0;
-      if (!mine) part.ghosts.push_back(P.gid[k]);
+      if (!mine) {
+        part.ghosts.push_back(P.gid[k]);
+        s.particles.fix.back() |= kGhostParticle;
+      }
     }
     for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
       const std::uint32_t i = whole.bonds.i[b], j = whole.bonds.j[b];
@@ -211,6 +222,10 @@ void Decomposition::distribute(const System& whole) {
     }
     s.reset_break_accounting();
     s.build_neighbors();
+    // Displacements count from the positions the part holds after its build (which wraps them
+    // into the box), as a part on a rank of its own sees them.
+    for (std::size_t k = 0; k < s.particles.size(); ++k)
+      if (!(s.particles.fix[k] & kGhostParticle)) x_dist_[s.particles.gid[k]] = s.particles.x[k];
     part.sys = std::move(s);
   }
 }
@@ -221,24 +236,35 @@ std::size_t Decomposition::owned(int r) const {
 }
 
 Real Decomposition::max_displacement() const {
-  Real d2 = 0.0;
+  Real d = 0.0;
   for (const Part& p : parts_) {
     const System& s = p.sys;
-    const Vec3 L = s.box.length();
-    for (std::size_t k = 0; k < s.particles.size(); ++k) {
-      const Gid g = s.particles.gid[k];
-      if (owner_[g] != static_cast<int>(&p - parts_.data())) continue;
-      Vec3 d = s.particles.x[k] - x_dist_[g];
-      for (int a = 0; a < s.dim; ++a)
-        if (s.box.periodic[a]) d[a] -= L[a] * std::round(d[a] / L[a]);
-      d2 = std::max(d2, d.squaredNorm());
-    }
+    for (std::size_t k = 0; k < s.particles.size(); ++k)
+      if (!(s.particles.fix[k] & kGhostParticle)) d = std::max(d, displacement_since(s, s.particles.x[k], x_dist_[s.particles.gid[k]]));
   }
-  return std::sqrt(d2);
+  return d;
+}
+
+Mat3 sum_in_part_order(const std::vector<Mat3>& partial) {
+  Mat3 sum = Mat3::Zero();
+  for (const Mat3& m : partial) sum += m;
+  return sum;
+}
+
+Real displacement_since(const System& s, const Vec3& x, const Vec3& x_dist) {
+  const Vec3 L = s.box.length();
+  Vec3 d = x - x_dist;
+  for (int a = 0; a < s.dim; ++a)
+    if (s.box.periodic[a]) d[a] -= L[a] * std::round(d[a] / L[a]);
+  return d.norm();
 }
 
 void Decomposition::advance() {
-  for (Part& p : parts_) p.sys.advance_begin();
+  for (Part& p : parts_) p.sys.advance_drift();
+  // Pressure control drives every part's box with the whole system's pressure: the parts' sums
+  // added in part order (a cut interaction counts half in each of its two parts).
+  const Real control = parts_[0].sys.pressure_control.enabled ? parts_[0].sys.pressure_of(stress_sum()) : 0.0;
+  for (Part& p : parts_) p.sys.advance_box(control);
   // Ghosts take their owners' positions and velocities (after the drift, before the forces).
   for (Part& p : parts_) {
     System& s = p.sys;
@@ -259,7 +285,17 @@ void Decomposition::advance() {
       if (owner_[s.bonds.gi[e.bond]] == static_cast<int>(r)) breaks_.emplace_back(e.step, s.bonds.gi[e.bond], s.bonds.gj[e.bond]);
     s.clear_breaks();
   }
+  // The virial of this force evaluation, before a distribution replaces the parts.
+  std::vector<Mat3> partial;
+  for (const Part& p : parts_) partial.push_back(p.sys.virial());
+  virial_sum_ = sum_in_part_order(partial);
   if (parts() > 1 && max_displacement() > margin_) distribute(gather());
+}
+
+Mat3 Decomposition::stress_sum() const {
+  std::vector<Mat3> partial;
+  for (const Part& p : parts_) partial.push_back(p.sys.kinetic_sum());
+  return sum_in_part_order(partial) + virial_sum_;
 }
 
 System Decomposition::gather() const {

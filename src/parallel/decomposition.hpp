@@ -19,12 +19,18 @@
 // own particles are complete (no force is sent back); sums run in the part's order, so the
 // trajectory equals one process's to round-off (bitwise with one part).
 //
+// Pressure control (Eq. 4-5) drives every part's box with the whole system's pressure: the
+// parts' sums (System::stress_sum, in which an interaction with a ghost end counts half and one
+// between ghosts not at all) added in part order.
+//
 // Limits of this first version: the parts are remade through the whole system when a particle
 // has moved `margin` since the last distribution (a particle changing part, a ghost set going
-// stale); no walls, no pressure control (a prescribed box strain rate is fine); spring networks
-// only (spring bonds, the spring pair law).
+// stale); no walls; spring networks only (spring bonds, the spring pair law). The same rules run
+// over MPI ranks in parallel/rank_decomposition.hpp, which uses this class on rank 0 to cut the
+// parts.
 #include <cstdint>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 #include "physics/system.hpp"
@@ -40,6 +46,11 @@ struct FracBox {
 // covering [0, 1)^3: the box is cut across its longest side (in lengths L) at the position that
 // leaves parts_left / parts of its points on the left, recursively. dim 2 cuts x and y only.
 std::vector<FracBox> rcb_partition(const std::vector<Vec3>& frac, int parts, const Vec3& L, int dim);
+
+// The whole system's stress sum from the parts' (System::stress_sum), added in part order.
+Mat3 sum_in_part_order(const std::vector<Mat3>& partial);
+// How far position x has moved from x_dist, by the minimum image on the periodic axes.
+Real displacement_since(const System& s, const Vec3& x, const Vec3& x_dist);
 
 class Decomposition {
  public:
@@ -65,8 +76,21 @@ class Decomposition {
   // The system as the owners hold it: particles by gid, bonds with the lower-id end's owner's
   // state, time and step.
   System gather() const;
+  // The whole system's stress sum (System::stress_sum): the parts' kinetic sums now and their
+  // virials of the last force evaluation, each added in part order; and its stress.
+  Mat3 stress_sum() const;
+  Mat3 stress() const { return parts_[0].sys.stress_of(stress_sum()); }
   // Breaks since the last call, once each: (step, lower gid, higher gid), in step then id order.
   std::vector<std::tuple<std::int64_t, Gid, Gid>> take_breaks();
+
+  // For a transport that steps the parts elsewhere (parallel/rank_decomposition.hpp): the
+  // ghosts of part r in their order in it, the owner of a particle, part r handed out (its
+  // system left empty) and handed back, and the parts cut again from `whole`.
+  const std::vector<Gid>& ghosts(int r) const { return parts_[static_cast<std::size_t>(r)].ghosts; }
+  int owner(Gid g) const { return owner_[g]; }
+  System release_part(int r) { return std::exchange(parts_[static_cast<std::size_t>(r)].sys, System{}); }
+  void restore_part(int r, System s) { parts_[static_cast<std::size_t>(r)].sys = std::move(s); }
+  void redistribute(const System& whole) { distribute(whole); }
 
  private:
   struct Part {
@@ -84,7 +108,9 @@ class Decomposition {
   BondStore broken_;                  // bonds broken before the last distribution
   std::vector<int> owner_;            // by gid
   std::vector<Vec3> x_dist_;          // by gid: position at the last distribution
+  Box box_dist_;                      // the box then
   Real margin_ = 0, halo_ = 0;
+  Mat3 virial_sum_ = Mat3::Zero();    // the parts' virials of the last force evaluation
   std::int64_t distributions_ = 0, migrations_ = 0, periodic_migrations_ = 0;
   std::vector<std::tuple<std::int64_t, Gid, Gid>> breaks_;
 };

@@ -34,6 +34,12 @@ inline std::size_t blocks_of(std::size_t n, std::size_t block) { return (n + blo
 
 inline Mat3 outer(const Vec3& a, const Vec3& b) { return a * b.transpose(); }
 
+// The share of an interaction's virial that a decomposed part counts: half for each end it owns
+// (a ghost is owned by another part, which counts the other half).
+inline Real virial_share(std::uint8_t fix_i, std::uint8_t fix_j) {
+  return 0.5 * (((fix_i & kGhostParticle) ? 0 : 1) + ((fix_j & kGhostParticle) ? 0 : 1));
+}
+
 // A block's virial sum r (x) f in nine scalars, which the compiler keeps in registers (a local
 // Eigen Mat3 is summed through memory: a store-to-load chain per term).
 struct VirialSum {
@@ -241,6 +247,7 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   }
   Gid max_gid = 0;
   for (Gid g : particles.gid) max_gid = std::max(max_gid, g);
+  has_ghosts_ = std::any_of(particles.fix.begin(), particles.fix.end(), [](std::uint8_t f) { return (f & kGhostParticle) != 0; });
   index_of_gid_.assign(n ? static_cast<std::size_t>(max_gid) + 1 : 0, 0xffffffffu);
   for (std::size_t i = 0; i < n; ++i) index_of_gid_[particles.gid[i]] = static_cast<std::uint32_t>(i);
 
@@ -604,6 +611,8 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
   const int d = dim;
   const bool rot = rotation;
   const bool vir = track_stress;
+  const bool weigh = has_ghosts_;  // a decomposed part: interactions with ghosts count by share
+  const auto& FX = particles.fix;
   bool uses_mass = false;  // the linear law's dashpots (beta_n, beta_s) need the reduced mass
   if constexpr (std::is_same_v<Law, LinearContact>)
     for (const auto& prm : table.table) uses_mass |= prm.dn > 0.0 || prm.ds > 0.0;
@@ -655,7 +664,7 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
         }
         st.fn[p] = res.fn;
         st.active[p] = res.sliding ? 2 : 1;
-        if (vir) virial.add(dvec, res.force);
+        if (vir) virial.add(dvec, weigh ? virial_share(FX[i], FX[j]) * res.force : res.force);
       }
     }
     if (vir) virial_blocks_[b] = virial.matrix();
@@ -683,6 +692,8 @@ void System::bond_kernel() {
   const std::uint8_t* cls = bonds.cls.data();
   SpringBond::State* state = bonds.state.data();
   Vec3* fc = cross_f_.data();
+  const bool weigh = has_ghosts_;  // a decomposed part: bonds to ghosts count by share
+  const std::uint8_t* FX = particles.fix.data();
   // The parameters of each class (the table's diagonal), looked up once.
   SpringBond::Params prm[256];
   const int classes = std::min(256, bond_params.types);
@@ -719,7 +730,7 @@ void System::bond_kernel() {
         acc[i - begin] -= fj;
         if (inside) *fj_out += fj;
         else *fj_out = fj;
-        if (vir) virial.add(dvec, fj);
+        if (vir) virial.add(dvec, weigh ? virial_share(FX[i], FX[j]) * fj : fj);
       }
     }
     for (std::size_t k = begin; k < end; ++k) particles.f[k] = acc[k - begin];
@@ -975,14 +986,14 @@ void System::drift() {
   }
 }
 
-void System::deform_box() {
+void System::deform_box(Real control_pressure) {
   if (!box.deforming() && !pressure_control.enabled) return;
   const Real dt = integration.dt;
   Real D = 1.0;
   if (pressure_control.enabled) {
     // Eq. 4 of seed 001: the virial of the last force evaluation with the half-step velocities
     // (their kinetic part is negligible in a quasi-static test).
-    const Real base = 1.0 + pressure_control.gain * (pressure() - pressure_control.target) * dt;
+    const Real base = 1.0 + pressure_control.gain * (control_pressure - pressure_control.target) * dt;
     if (!(base > 0.0))
       throw RunError(fmt::format("step {}: the pressure control asks for a non-positive volume change ({:g}); "
                                  "lower the gain c_g",
@@ -1023,14 +1034,21 @@ void System::advance() {
 }
 
 void System::advance_begin() {
+  advance_drift();
+  advance_box(pressure_control.enabled ? pressure() : 0.0);
+}
+
+void System::advance_drift() {
   if (!started_) start();
-  const Real dt = integration.dt;
   half_kick();
   drift();
   ++step;
-  time += dt;
-  deform_box();
-  for (Wall& w : walls) w.advance(dt);
+  time += integration.dt;
+}
+
+void System::advance_box(Real control_pressure) {
+  deform_box(control_pressure);
+  for (Wall& w : walls) w.advance(integration.dt);
 }
 
 void System::advance_end(bool rebuild_now) {
@@ -1307,11 +1325,15 @@ Vec3 System::angular_momentum() const {
   });
 }
 
-Mat3 System::stress() const {
-  const Mat3 kinetic = deterministic_sum(particles.size(), Mat3(Mat3::Zero()), [&](std::size_t i) -> Mat3 {
+Mat3 System::kinetic_sum() const {
+  return deterministic_sum(particles.size(), Mat3(Mat3::Zero()), [&](std::size_t i) -> Mat3 {
+    if (particles.fix[i] & kGhostParticle) return Mat3::Zero();
     return particles.mass[i] * outer(particles.v[i], particles.v[i]);
   });
-  Mat3 s = -(kinetic + virial_) / box.volume();
+}
+
+Mat3 System::stress_of(const Mat3& sum) const {
+  Mat3 s = -sum / box.volume();
   if (dim == 2) {
     s.row(2).setZero();
     s.col(2).setZero();

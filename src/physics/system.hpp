@@ -164,12 +164,18 @@ class System {
   // Advances one step. Throws RunError on a fault (NaN, a particle moving more than half its
   // radius in a step, a particle leaving the domain).
   void advance();
-  // The step in two halves, for a decomposed run (parallel/slab_decomposition.hpp): the kick,
+  // The step in two halves, for a decomposed run (parallel/decomposition.hpp): the kick,
   // drift, box and walls; then the caller sets its ghost particles; then the neighbour build if
   // `rebuild` (a decision taken for every part at once), the forces and the second kick.
   // advance() is the two with the system's own rebuild decision.
   void advance_begin();
   void advance_end(bool rebuild);
+  // advance_begin() in its two halves, for a decomposed run under pressure control: the kick and
+  // drift; then the box (Eq. 5) and the walls, the box driven by `control_pressure` (the
+  // pressure of the whole system, which a part cannot compute alone; unused without pressure
+  // control). advance_begin() is the two with pressure().
+  void advance_drift();
+  void advance_box(Real control_pressure);
   // Whether a particle has moved half the skin since the last build (or the box changed enough).
   bool needs_rebuild() const;
   // Starts the count of break records afresh (after the bond set is replaced wholesale).
@@ -199,8 +205,22 @@ class System {
 
   // Cauchy stress of the box (tension positive): -(sum m v v + sum r_ij f_ij) / V, with the
   // virial of the last force evaluation (requires track_stress).
-  Mat3 stress() const;
+  Mat3 stress() const { return stress_of(stress_sum()); }
   Real pressure() const { return -stress().trace() / 3.0; }
+  // The sum sum m v v + sum r_ij f_ij behind stress(), over this system's own particles and
+  // interactions: a ghost (kGhostParticle) adds no kinetic term, and an interaction counts by
+  // the share of its ends that are not ghosts. The parts of a decomposed system add theirs, in
+  // part order, into the whole system's sum.
+  Mat3 stress_sum() const { return kinetic_sum() + virial_; }
+  // Its two terms: sum m v v over the particles now, and the virial of the last force
+  // evaluation. (A part cut from a whole system holds the whole's virial until its first force
+  // evaluation: a decomposition keeps the whole's sum for that step.)
+  Mat3 kinetic_sum() const;
+  const Mat3& virial() const { return virial_; }
+  Mat3 stress_of(const Mat3& sum) const;
+  Real pressure_of(const Mat3& sum) const { return -stress_of(sum).trace() / 3.0; }
+  // Whether the system holds ghost particles (found at each neighbour build).
+  bool has_ghosts() const { return has_ghosts_; }
 
   // Bonds that broke since the last clear, in the order they broke (bond index order within a step).
   const std::vector<BreakEvent>& breaks() const { return breaks_; }
@@ -274,7 +294,7 @@ class System {
   void gather();
   void half_kick();
   void drift();
-  void deform_box();
+  void deform_box(Real control_pressure);
   void check_escape() const;
   // Every recorded break marks its bond or element; a bond broken twice (its broken state lost
   // and recorded again) breaks the count: RunError. Checked at each neighbour build.
@@ -291,6 +311,7 @@ class System {
   std::vector<Vec3> cross_f_;                // per slot: the force on j of the last evaluation (N)
   std::vector<WallContacts> wall_contacts_;
   std::vector<std::uint32_t> index_of_gid_;
+  bool has_ghosts_ = false;  // derived from particles.fix at each build (and at a load)
   std::vector<Vec3> x_build_;
   std::vector<Vec3> f_damp_;  // local-damping force of the last force evaluation (N); empty without damping
   std::vector<Vec3> t_damp_;  // and moment (N m); empty also for point particles

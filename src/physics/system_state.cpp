@@ -7,6 +7,7 @@
 // out (the cell grid, per-block partial sums), which every step rebuilds before reading.
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <utility>
 
 #include "core/archive.hpp"
@@ -147,6 +148,7 @@ void System::archive_fields(Ar& ar) {
     for (std::uint32_t k : cross_rslot_) need(k < cross_f_.size(), "a slot that does not exist");
     for (std::uint32_t k : cross_start_) need(k <= cross_f_.size(), "a slot that does not exist");
     for (const BreakEvent& e : breaks_) need(e.bond < bonds.size(), "a break of a bond that does not exist");
+    has_ghosts_ = std::any_of(particles.fix.begin(), particles.fix.end(), [](std::uint8_t f) { return (f & kGhostParticle) != 0; });
   }
 }
 

@@ -1,0 +1,195 @@
+#include "parallel/rank_decomposition.hpp"
+
+#include <algorithm>
+
+#include "core/archive.hpp"
+#include "core/error.hpp"
+
+namespace grainlab {
+
+namespace {
+
+std::string system_bytes(const System& s) {
+  ByteWriter w;
+  s.save_state(w);
+  return w.take();
+}
+
+System system_from(const std::string& bytes, const char* what) {
+  ByteReader r(bytes.data(), bytes.size(), what);
+  System s;
+  s.load_state(r);
+  return s;
+}
+
+}  // namespace
+
+RankDecomposition::RankDecomposition(Communicator& comm, const System* whole, Real margin) : comm_(comm), margin_(margin) {
+  if (comm_.rank() == 0) {
+    if (!whole) throw RunError("RankDecomposition: rank 0 needs the system to decompose");
+    planner_ = std::make_unique<Decomposition>(*whole, comm_.size(), margin);
+  }
+  // The whole system's virial until the parts have evaluated their own (rank 0's, to every rank).
+  const Mat3 v = whole ? whole->virial() : Mat3::Zero();
+  const std::vector<double> all = comm_.allgather(std::vector<double>(v.data(), v.data() + 9));
+  virial_sum_ = Eigen::Map<const Mat3>(all.data());
+  send_parts();
+}
+
+void RankDecomposition::send_parts() {
+  const int R = comm_.size();
+  std::vector<std::string> out;
+  if (planner_) {
+    // recv[r][q]: the ghosts of part r that part q owns, in their order in part r; what q sends
+    // to r is the same list.
+    std::vector<std::vector<std::vector<Gid>>> recv(static_cast<std::size_t>(R), std::vector<std::vector<Gid>>(static_cast<std::size_t>(R)));
+    for (int r = 0; r < R; ++r)
+      for (Gid g : planner_->ghosts(r)) recv[static_cast<std::size_t>(r)][static_cast<std::size_t>(planner_->owner(g))].push_back(g);
+    out.resize(static_cast<std::size_t>(R));
+    for (int r = 0; r < R; ++r) {
+      ByteWriter w;
+      {
+        const System s = planner_->release_part(r);  // freed as soon as it is written
+        s.save_state(w);
+      }
+      std::vector<std::vector<Gid>> send(static_cast<std::size_t>(R));
+      for (int q = 0; q < R; ++q) send[static_cast<std::size_t>(q)] = recv[static_cast<std::size_t>(q)][static_cast<std::size_t>(r)];
+      w(recv[static_cast<std::size_t>(r)], send);
+      out[static_cast<std::size_t>(r)] = w.take();
+    }
+  }
+  const std::string mine = comm_.scatter(std::move(out));
+  ByteReader rd(mine.data(), mine.size(), "decomposition part");
+  sys_.load_state(rd);
+  recv_.clear();
+  send_.clear();
+  rd(recv_, send_);
+  if (recv_.size() != static_cast<std::size_t>(R) || send_.size() != static_cast<std::size_t>(R))
+    throw RunError("decomposition: a part arrived with ghost lists for another rank count");
+  ++distributions_;
+  const ParticleStore& P = sys_.particles;
+  owned_ = 0;
+  x_dist_.clear();
+  for (std::size_t k = 0; k < P.size(); ++k)
+    if (!(P.fix[k] & kGhostParticle)) {
+      ++owned_;
+      x_dist_.emplace_back(P.gid[k], P.x[k]);
+    }
+  send_buf_.assign(static_cast<std::size_t>(R), {});
+  recv_buf_.assign(static_cast<std::size_t>(R), {});
+  for (int q = 0; q < R; ++q) {
+    send_buf_[static_cast<std::size_t>(q)].resize(6 * send_[static_cast<std::size_t>(q)].size());
+    recv_buf_[static_cast<std::size_t>(q)].resize(6 * recv_[static_cast<std::size_t>(q)].size());
+  }
+}
+
+Real RankDecomposition::allgather_max(Real mine) {
+  const std::vector<double> all = comm_.allgather({mine});
+  return *std::max_element(all.begin(), all.end());
+}
+
+Mat3 RankDecomposition::sum_over_ranks(const Mat3& mine) {
+  const std::vector<double> all = comm_.allgather(std::vector<double>(mine.data(), mine.data() + 9));
+  std::vector<Mat3> partial(static_cast<std::size_t>(comm_.size()));
+  for (std::size_t r = 0; r < partial.size(); ++r) partial[r] = Eigen::Map<const Mat3>(all.data() + 9 * r);
+  return sum_in_part_order(partial);
+}
+
+Mat3 RankDecomposition::stress_sum_all() { return sum_over_ranks(sys_.kinetic_sum()) + virial_sum_; }
+
+Mat3 RankDecomposition::stress() { return sys_.stress_of(stress_sum_all()); }
+
+void RankDecomposition::advance() {
+  // The same phases, on the same bits, as Decomposition::advance for this part.
+  sys_.advance_drift();
+  const Real control = sys_.pressure_control.enabled ? sys_.pressure_of(stress_sum_all()) : 0.0;
+  sys_.advance_box(control);
+  // Ghosts take their owners' positions and velocities (after the drift, before the forces).
+  const std::vector<std::uint32_t>& index = sys_.index_of_gid();
+  auto& X = sys_.particles.x;
+  auto& V = sys_.particles.v;
+  for (std::size_t q = 0; q < send_.size(); ++q) {
+    double* o = send_buf_[q].data();
+    for (Gid g : send_[q]) {
+      const std::uint32_t k = index[g];
+      for (int a = 0; a < 3; ++a) *o++ = X[k][a];
+      for (int a = 0; a < 3; ++a) *o++ = V[k][a];
+    }
+  }
+  comm_.exchange(send_buf_, recv_buf_);
+  for (std::size_t q = 0; q < recv_.size(); ++q) {
+    const double* in = recv_buf_[q].data();
+    for (Gid g : recv_[q]) {
+      const std::uint32_t k = index[g];
+      for (int a = 0; a < 3; ++a) X[k][a] = *in++;
+      for (int a = 0; a < 3; ++a) V[k][a] = *in++;
+    }
+  }
+  // Every rank builds its lists at the same steps, so all wrap and choose images alike.
+  const bool rebuild = allgather_max(sys_.needs_rebuild() ? 1.0 : 0.0) > 0.0;
+  sys_.advance_end(rebuild);
+  const std::vector<std::uint32_t>& idx = sys_.index_of_gid();  // renumbered by a build
+  for (const BreakEvent& e : sys_.breaks()) {
+    const Gid gi = sys_.bonds.gi[e.bond];
+    if (!(sys_.particles.fix[idx[gi]] & kGhostParticle)) breaks_.emplace_back(e.step, gi, sys_.bonds.gj[e.bond]);
+  }
+  sys_.clear_breaks();
+  // The virial of this force evaluation, before a distribution replaces the parts.
+  if (sys_.track_stress) virial_sum_ = sum_over_ranks(sys_.virial());
+  if (comm_.size() > 1) {
+    Real d = 0.0;
+    for (const auto& [g, x0] : x_dist_) d = std::max(d, displacement_since(sys_, X[idx[g]], x0));
+    if (allgather_max(d) > margin_) redistribute();
+  }
+}
+
+void RankDecomposition::redistribute() {
+  std::vector<std::string> all = comm_.gather(system_bytes(sys_));
+  sys_ = System{};
+  if (planner_) {
+    for (std::size_t r = 0; r < all.size(); ++r) {
+      planner_->restore_part(static_cast<int>(r), system_from(all[r], "decomposition part"));
+      std::string().swap(all[r]);
+    }
+    const System whole = planner_->gather();
+    for (std::size_t r = 0; r < all.size(); ++r) planner_->restore_part(static_cast<int>(r), System{});
+    planner_->redistribute(whole);
+  }
+  send_parts();
+}
+
+System RankDecomposition::gather() {
+  std::vector<std::string> all = comm_.gather(system_bytes(sys_));
+  if (!planner_) return System{};
+  for (std::size_t r = 0; r < all.size(); ++r) {
+    planner_->restore_part(static_cast<int>(r), system_from(all[r], "decomposition part"));
+    std::string().swap(all[r]);
+  }
+  System whole = planner_->gather();
+  for (std::size_t r = 0; r < all.size(); ++r) planner_->restore_part(static_cast<int>(r), System{});
+  return whole;
+}
+
+std::vector<std::tuple<std::int64_t, Gid, Gid>> RankDecomposition::gather_breaks() {
+  std::vector<std::int64_t> flat;
+  for (const auto& [step, a, b] : breaks_) {
+    flat.push_back(step);
+    flat.push_back(static_cast<std::int64_t>(a));
+    flat.push_back(static_cast<std::int64_t>(b));
+  }
+  breaks_.clear();
+  ByteWriter w;
+  w(flat);
+  const std::vector<std::string> all = comm_.gather(w.take());
+  std::vector<std::tuple<std::int64_t, Gid, Gid>> out;
+  for (const std::string& bytes : all) {
+    ByteReader r(bytes.data(), bytes.size(), "decomposition breaks");
+    std::vector<std::int64_t> v;
+    r(v);
+    for (std::size_t k = 0; k + 2 < v.size(); k += 3) out.emplace_back(v[k], static_cast<Gid>(v[k + 1]), static_cast<Gid>(v[k + 2]));
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace grainlab

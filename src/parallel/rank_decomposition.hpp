@@ -1,0 +1,77 @@
+#pragma once
+// One part of a decomposed spring network per rank (docs/mpi.md, "One specimen over several
+// ranks"): the rules of parallel/decomposition.hpp, with each part on its own rank and the data
+// the parts share moved by a Communicator (MPI in the executable):
+//
+// - each step, every rank sends the positions and velocities of its particles that another rank
+//   holds as ghosts, in the order fixed at the distribution (one message per neighbouring rank);
+// - the neighbour-build decision, the largest displacement and, under pressure control, the
+//   whole system's stress sum are gathered from every rank and combined in rank order, so every
+//   rank takes the same decision and drives its box with the same bits;
+// - a distribution (at the start, and when a particle has moved `margin` since the last) sends
+//   every part to rank 0, which puts the whole system together, cuts it again and sends each
+//   rank its new part (System::save_state, so the part arrives exactly as cut).
+//
+// With R ranks every rank's part evolves bit for bit as part r of an in-process Decomposition
+// into R parts, and so as the single system to round-off (the tests check both). Rank 0 holds
+// the whole system while it distributes; between distributions each rank holds its part only.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "parallel/communicator.hpp"
+#include "parallel/decomposition.hpp"
+
+namespace grainlab {
+
+class RankDecomposition {
+ public:
+  // Collective. `whole`: on rank 0 the started system to decompose (as for Decomposition); the
+  // other ranks pass nullptr.
+  RankDecomposition(Communicator& comm, const System* whole, Real margin);
+
+  // Collective: one step of the whole system.
+  void advance();
+  // This rank's part: its own particles and its ghosts (kGhostParticle).
+  const System& part() const { return sys_; }
+  std::size_t owned() const { return owned_; }
+  std::size_t ghosts() const { return sys_.particles.size() - owned_; }
+  std::int64_t distributions() const { return distributions_; }
+  // The halo of the last distribution (rank 0; 0 elsewhere).
+  Real halo() const { return planner_ ? planner_->halo() : 0.0; }
+  // Particles that changed rank at the distributions (counted on rank 0; 0 elsewhere).
+  std::int64_t migrations() const { return planner_ ? planner_->migrations() : 0; }
+  std::int64_t periodic_migrations() const { return planner_ ? planner_->periodic_migrations() : 0; }
+
+  // Collective: the whole system as the owners hold it (Decomposition::gather) on rank 0; an
+  // empty system elsewhere.
+  System gather();
+  // Collective: the breaks of every rank since the last call, once each (recorded by the owner
+  // of the lower-id end), (step, lower gid, higher gid) in step then id order, on rank 0.
+  std::vector<std::tuple<std::int64_t, Gid, Gid>> gather_breaks();
+  // Collective: the whole system's stress (Eq. 4's sum over every rank, in rank order).
+  Mat3 stress();
+
+ private:
+  Real allgather_max(Real mine);
+  Mat3 sum_over_ranks(const Mat3& mine);
+  Mat3 stress_sum_all();
+  void send_parts();     // rank 0: each part with its ghost lists; every rank: receive its own
+  void redistribute();   // collective
+
+  Communicator& comm_;
+  Real margin_ = 0;
+  System sys_;
+  std::size_t owned_ = 0;
+  std::vector<std::vector<Gid>> send_, recv_;  // by rank: the gids sent to it, received from it
+  std::vector<std::vector<double>> send_buf_, recv_buf_;
+  std::vector<std::pair<Gid, Vec3>> x_dist_;  // own particles at the distribution
+  std::unique_ptr<Decomposition> planner_;     // rank 0: sub-domains, owners, broken bonds
+  Mat3 virial_sum_ = Mat3::Zero();  // every rank's virial of the last force evaluation, in rank order
+  std::int64_t distributions_ = 0;
+  std::vector<std::tuple<std::int64_t, Gid, Gid>> breaks_;
+};
+
+}  // namespace grainlab

@@ -1,0 +1,89 @@
+// One part of a decomposed spring network per MPI rank (src/parallel/rank_decomposition.hpp,
+// docs/mpi.md), run by CTest under `mpirun -np 2` (2 OpenMP threads per rank: hybrid) and
+// `mpirun -np 3 --oversubscribe`: every rank's part evolves bit for bit as the same part of the
+// in-process Decomposition, so the gathered system equals the in-process one exactly, and the
+// single system to round-off, with the same breaks, each recorded once, every bond kept, and
+// particles moving between ranks (some across the periodic boundary).
+#include <gtest/gtest.h>
+#include <mpi.h>
+
+#include <cstdio>
+#include <memory>
+
+#include "app/mpi.hpp"
+#include "decomposition_cases.hpp"
+#include "parallel/rank_decomposition.hpp"
+
+using namespace grainlab;
+using namespace grainlab::testing;
+
+namespace {
+Communicator* g_comm = nullptr;
+}
+
+TEST(RankDecomposition, EachRankStepsItsPartAsInOneProcessWithTheSameBreaksEachRecordedOnce) {
+  Communicator& comm = *g_comm;
+  const int R = comm.size(), rank = comm.rank();
+  const int steps = 1500;
+  const Real margin = 0.05;
+  std::int64_t periodic = 0;
+  for (Loading loading : {Loading::Extension, Loading::PressureControlled}) {
+    const char* name = loading == Loading::Extension ? "extension" : "pressure-controlled TXC";
+    std::unique_ptr<System> start;
+    System whole, in_process;
+    Breaks ref, ref_parts;
+    if (rank == 0) {  // the references: the single system, and the same parts in one process
+      start = std::make_unique<System>(network(loading));
+      whole = *start;
+      ref = run_whole(whole, steps);
+      Decomposition d(*start, R, margin);
+      for (int k = 0; k < steps; ++k) {
+        d.advance();
+        for (const auto& b : d.take_breaks()) ref_parts.push_back(b);
+      }
+      in_process = d.gather();
+    }
+    RankDecomposition rd(comm, start.get(), margin);
+    for (int k = 0; k < steps; ++k) rd.advance();
+    const System g = rd.gather();
+    const Breaks got = rd.gather_breaks();
+    if (rank != 0) continue;
+    ASSERT_GT(ref.size(), 20u) << name;
+    ASSERT_EQ(g.particles.size(), whole.particles.size()) << name;
+    ASSERT_EQ(g.bonds.size(), whole.bonds.size()) << name;  // every bond kept, once
+    EXPECT_EQ(got, ref_parts) << name;
+    EXPECT_EQ(got, ref) << name << ": the break sequence differs from the single system's";
+    EXPECT_TRUE(positions(g) == positions(in_process))
+        << name << ": not bit for bit the in-process decomposition (largest difference " << largest_difference(g, in_process) << ")";
+    EXPECT_TRUE(g.box.lo == in_process.box.lo && g.box.hi == in_process.box.hi) << name;
+    const Real dx = largest_difference(g, whole), L = whole.box.length().x();
+    if (R == 1) EXPECT_EQ(dx, 0.0) << name;
+    else EXPECT_LT(dx, 1e-9 * L) << name;
+    if (R > 1) {
+      EXPECT_GE(rd.distributions(), 2) << name << ": no particle moved far enough to be redistributed";
+      EXPECT_GT(rd.migrations(), 0) << name << ": no particle changed rank";
+    }
+    periodic += rd.periodic_migrations();
+    std::printf("%s on %d rank(s): %lld distributions, %lld particles changed rank (%lld across the periodic boundary), "
+                "%zu breaks, largest position difference from the single system %.3g (box %.3g)\n",
+                name, R, static_cast<long long>(rd.distributions()), static_cast<long long>(rd.migrations()),
+                static_cast<long long>(rd.periodic_migrations()), got.size(), dx, L);
+  }
+  if (rank == 0 && R > 1) EXPECT_GT(periodic, 0) << "no particle changed rank as it went across a periodic boundary";
+}
+
+int main(int argc, char** argv) {
+  ::testing::InitGoogleTest(&argc, argv);
+  MpiSession session(&argc, &argv);
+  const std::unique_ptr<Communicator> comm = mpi_communicator(session);
+  if (!comm) {
+    std::fprintf(stderr, "grainlab_mpi_tests: run it under mpirun (CTest does)\n");
+    return 2;
+  }
+  g_comm = comm.get();
+  ::testing::TestEventListeners& listeners = ::testing::UnitTest::GetInstance()->listeners();
+  if (session.rank() != 0) delete listeners.Release(listeners.default_result_printer());
+  int rc = RUN_ALL_TESTS(), worst = 0;
+  MPI_Allreduce(&rc, &worst, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
+  return worst;
+}
