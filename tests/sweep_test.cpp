@@ -10,6 +10,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 #include <fmt/format.h>
@@ -227,13 +228,122 @@ TEST(Sweep, UnderMpirunTheRanksShareTheCasesAndRankZeroWritesTheSameSummary) {
     EXPECT_EQ(s["ran"].get<int>(), 4);
     EXPECT_NE(read(log).find(fmt::format("4 case(s) run on {} ranks", np)), std::string::npos) << read(log);
   }
-  // grainlab run on several ranks is refused (one specimen over ranks is not built yet).
-  const std::string log = (dir / "run.log").string();
-  const pid_t pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", (dir / "base.toml").string(),
-                                 "--out", (dir / "run").string()},
-                                log);
-  EXPECT_NE(wait_exit(pid), 0);
-  EXPECT_NE(read(log).find("domain decomposition"), std::string::npos) << read(log);
+  fs::remove_all(dir);
+}
+
+namespace {
+
+// The fields of a CSV file, row by row.
+std::vector<std::vector<std::string>> csv_fields(const fs::path& p) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream in(read(p));
+  for (std::string line; std::getline(in, line);) {
+    rows.emplace_back();
+    std::istringstream ls(line);
+    for (std::string f; std::getline(ls, f, ',');) rows.back().push_back(f);
+  }
+  return rows;
+}
+
+// The same rows and columns, numbers equal to `rel` (relative to the column's largest value)
+// and every other field identical; returns the largest relative difference.
+double csv_difference(const fs::path& a, const fs::path& b, double rel) {
+  const auto A = csv_fields(a), B = csv_fields(b);
+  EXPECT_EQ(A.size(), B.size()) << a << " " << b;
+  if (A.size() != B.size() || A.empty()) return 1.0;
+  std::vector<double> scale(A[0].size(), 0.0);
+  for (std::size_t r = 1; r < A.size(); ++r)
+    for (std::size_t c = 0; c < A[r].size() && c < scale.size(); ++c) {
+      char* end = nullptr;
+      const double v = std::strtod(A[r][c].c_str(), &end);
+      if (end && *end == '\0') scale[c] = std::max(scale[c], std::abs(v));
+    }
+  double worst = 0.0;
+  for (std::size_t r = 0; r < A.size(); ++r) {
+    EXPECT_EQ(A[r].size(), B[r].size()) << a << " row " << r;
+    for (std::size_t c = 0; c < A[r].size() && c < B[r].size(); ++c) {
+      char *ea = nullptr, *eb = nullptr;
+      const double va = std::strtod(A[r][c].c_str(), &ea), vb = std::strtod(B[r][c].c_str(), &eb);
+      if (r == 0 || !ea || *ea != '\0' || !eb || *eb != '\0') {
+        EXPECT_EQ(A[r][c], B[r][c]) << a << " row " << r << " column " << c;
+        continue;
+      }
+      const double d = std::abs(va - vb) / std::max(scale[c], 1e-300);
+      worst = std::max(worst, d);
+      EXPECT_LE(d, rel) << a << " row " << r << " column " << A[0][c] << ": " << A[r][c] << " vs " << B[r][c];
+    }
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST(Sweep, OneSpringNetworkSpecimenRunsDecomposedOverRanksWithTheOneProcessOutputs) {
+  // A pressure-held TXC test of a 2000-particle elastic-plastic network (42 bonds break) as one
+  // process and under mpirun -np 2 and -np 3 (one specimen decomposed over the ranks; rank 0
+  // writes): history.csv and breaks.csv hold the same rows, every number equal to 1e-9 of its
+  // column's scale (the decomposition's round-off is about 1e-14), the breaks in the same order.
+  ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+  ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+  ::setenv("OMPI_MCA_btl", "self,vader", 1);
+  const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_run_{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string scenario = (dir / "txc.toml").string();
+  std::ofstream(scenario) << R"([scenario]
+units = "reduced"
+seed = 2
+[spring_network]
+particles = 2000
+grains = 4
+material = "elastic_plastic_weak"
+[triaxial]
+strain_rate = 1e-3
+max_strain = 0.03
+sample_every = 20
+pressure = 0.02
+[integration]
+dt = 0.05
+[output]
+snapshots = false
+report = false
+)";
+  const std::string log1 = (dir / "one.log").string();
+  pid_t pid = spawn_group({GRAINLAB_BINARY, "run", scenario, "--out", (dir / "one").string(), "--threads", "1"}, log1);
+  ASSERT_EQ(wait_exit(pid), 0) << read(log1);
+  const nlohmann::json one = nlohmann::json::parse(read(dir / "one" / "summary.json"));
+  ASSERT_GT(csv_fields(dir / "one" / "breaks.csv").size(), 10u) << "too few breaks to compare";
+  for (const char* np : {"2", "3"}) {
+    const fs::path out = dir / fmt::format("np{}", np);
+    const std::string log = (dir / fmt::format("np{}.log", np)).string();
+    pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--out", out.string(),
+                       "--threads", "1"},
+                      log);
+    ASSERT_EQ(wait_exit(pid), 0) << read(log);
+    EXPECT_NE(read(log).find(fmt::format("finished on {} ranks", np)), std::string::npos) << read(log);
+    const double dh = csv_difference(dir / "one" / "history.csv", out / "history.csv", 1e-9);
+    const double db = csv_difference(dir / "one" / "breaks.csv", out / "breaks.csv", 1e-9);
+    const nlohmann::json s = nlohmann::json::parse(read(out / "summary.json"));
+    EXPECT_EQ(s["ranks"].get<int>(), std::atoi(np));
+    EXPECT_EQ(s["steps"], one["steps"]);
+    EXPECT_EQ(s["bonds_broken"], one["bonds_broken"]);
+    EXPECT_NEAR(s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>(),
+                1e-9 * one["peak_shear_stress"].get<double>());
+    std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; peak %.12g against %.12g\n", np,
+                dh, db, s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>());
+  }
+  // What is not decomposed yet is refused with exit status 2 on every rank: checkpoints, and
+  // scenarios other than spring networks.
+  std::ofstream(dir / "ck.toml") << read(scenario) << "[checkpoint]\nevery_steps = 100\n";
+  const std::string settle = std::string(GRAINLAB_SOURCE_DIR) + "/examples/settle_3d.toml";
+  for (const auto& [file, says] : {std::pair{(dir / "ck.toml").string(), std::string("checkpoints")},
+                                   std::pair{settle, std::string("only spring networks")}}) {
+    const std::string log = (dir / "refused.log").string();
+    pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", file, "--out", (dir / "refused").string()},
+                      log);
+    EXPECT_EQ(wait_exit(pid), 2) << read(log);
+    EXPECT_NE(read(log).find(says), std::string::npos) << read(log);
+  }
   fs::remove_all(dir);
 }
 #endif

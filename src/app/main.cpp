@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 
 #include "app/bench.hpp"
 #include "app/mpi.hpp"
@@ -138,14 +139,39 @@ int main(int argc, char** argv) {
 
   try {
     if (*run) {
-      if (const int ranks = launched_ranks(); ranks > 1)
-        throw InputError(Diagnostic{"mpirun", 0, 0, "", "",
-                                    fmt::format("grainlab run was started on {} ranks; one specimen spread over several ranks "
-                                                "(domain decomposition) is not built yet, so each rank would run the whole "
-                                                "scenario: run it as one process, or spread a study's cases over the ranks "
-                                                "with grainlab sweep (docs/mpi.md)",
-                                                ranks)});
       const Scenario sc = load_scenario(scenario_path, parse_overrides(sets));
+      if (const int ranks = launched_ranks(); ranks > 1) {
+        if (!sc.spring_network)
+          throw InputError(Diagnostic{scenario_path, 0, 0, "", "",
+                                      fmt::format("grainlab run was started on {} ranks; of the scenarios, only spring networks "
+                                                  "([spring_network]) are decomposed over ranks yet, so each rank would run "
+                                                  "this whole scenario: run it as one process, or spread a study's cases over "
+                                                  "the ranks with grainlab sweep (docs/mpi.md)",
+                                                  ranks)});
+        // One specimen decomposed over the ranks (docs/mpi.md); an error on one rank ends them all.
+        MpiSession mpi(&argc, &argv);
+        const std::unique_ptr<Communicator> comm = mpi_communicator(mpi);
+        RunOptions opt;
+        opt.out_dir = out_dir.empty() ? "runs/" + sc.name : out_dir;
+        opt.threads = threads;
+        opt.comm = comm.get();
+        if (!resume_dir.empty() || !restart_file.empty())
+          throw InputError(Diagnostic{"mpirun", 0, 0, !resume_dir.empty() ? "--resume" : "--restart", "",
+                                      "a run decomposed over MPI ranks does not resume from checkpoints yet: resume it as one "
+                                      "process"});
+        try {
+          const auto summary = run_scenario(sc, opt);
+          if (mpi.rank() == 0)
+            std::printf("grainlab: %s finished on %d ranks: %lld steps (%s) in %.2f s, %.4g steps/s; results in %s\n",
+                        sc.name.c_str(), mpi.size(), static_cast<long long>(summary["steps"].get<long long>()),
+                        summary["stop_reason"].get<std::string>().c_str(), summary["wall_time_s"].get<double>(),
+                        summary["steps_per_s"].get<double>(), opt.out_dir.c_str());
+        } catch (const std::exception& e) {
+          std::fprintf(stderr, "error: rank %d: %s\n", mpi.rank(), e.what());
+          mpi.abort(dynamic_cast<const InputError*>(&e) ? 2 : 1);
+        }
+        return 0;
+      }
       RunOptions opt;
       opt.out_dir = out_dir.empty() ? "runs/" + sc.name : out_dir;
       opt.threads = threads;

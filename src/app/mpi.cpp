@@ -118,6 +118,15 @@ class MpiCommunicator final : public Communicator {
     return std::move(parts[0]);
   }
 
+  std::string broadcast(std::string bytes) override {
+    std::uint64_t n = bytes.size();
+    MPI_Bcast(&n, 1, MPI_UINT64_T, 0, MPI_COMM_WORLD);
+    bytes.resize(n);
+    for (std::size_t o = 0; o < bytes.size(); o += kChunk)
+      MPI_Bcast(bytes.data() + o, static_cast<int>(std::min(kChunk, bytes.size() - o)), MPI_BYTE, 0, MPI_COMM_WORLD);
+    return bytes;
+  }
+
   void exchange(const std::vector<std::vector<double>>& send, std::vector<std::vector<double>>& recv) override {
     requests_.clear();
     for (int q = 0; q < size_; ++q) {

@@ -10,6 +10,8 @@
 
 namespace grainlab {
 
+class Communicator;
+
 struct RunOptions {
   std::string out_dir;   // created if missing
   int threads = 0;       // 0: leave OpenMP's default
@@ -18,6 +20,9 @@ struct RunOptions {
   // one in out_dir/checkpoints.
   std::string restart_file;
   bool resume = false;
+  // The ranks one specimen is decomposed over (docs/mpi.md); null or one rank: this process
+  // alone. Only spring-network scenarios run decomposed; rank 0 writes the outputs.
+  Communicator* comm = nullptr;
 };
 
 struct Prepared {

@@ -4,12 +4,16 @@
 #include <omp.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
+#include <tuple>
 
 #include "analysis/cracks.hpp"
 #include "analysis/invariants.hpp"
 #include "analysis/mesostructure.hpp"
+#include "core/archive.hpp"
 #include "core/error.hpp"
 #include "core/memory.hpp"
 #include "grainlab/version.hpp"
@@ -17,6 +21,7 @@
 #include "io/lammps_data.hpp"
 #include "lab/checkpointing.hpp"
 #include "lab/outputs.hpp"
+#include "parallel/rank_decomposition.hpp"
 
 namespace grainlab {
 
@@ -119,6 +124,127 @@ void archive(Ar& ar, TriaxialLoop& T) {
      T.loading, T.samples, T.last_labels, T.stop_reason);
 }
 
+// One row of breaks.csv for break `ev` of system `s`, keyed (step, lower gid, higher gid): rows
+// are written in that order, whichever rank records them.
+struct BreakRow {
+  std::int64_t step;
+  Gid gi, gj;
+  std::string text;
+  bool operator<(const BreakRow& o) const { return std::tie(step, gi, gj) < std::tie(o.step, o.gi, o.gj); }
+};
+
+BreakRow break_row(const System& s, const BreakEvent& ev, const Vec3& L_genesis, Real shear_strain) {
+  const std::size_t b = ev.bond;
+  const Vec3 xi = s.particles.x[s.bonds.i[b]];
+  const Vec3 xm = xi + 0.5 * (s.particles.x[s.bonds.j[b]] + s.bond_shift(b) - xi);
+  const Vec3 a = s.particles.x0[s.bonds.i[b]];
+  Vec3 d = s.particles.x0[s.bonds.j[b]] - a;
+  for (int k = 0; k < 3; ++k) d[k] -= L_genesis[k] * std::round(d[k] / L_genesis[k]);
+  const Vec3 x0 = a + 0.5 * d;
+  return {ev.step, s.bonds.gi[b], s.bonds.gj[b],
+          fmt::format("{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},tensile,{:.8g},{:.8g}\n", ev.step, ev.time, xm.x(),
+                      xm.y(), xm.z(), x0.x(), x0.y(), x0.z(), bond_class_name(s.bonds.cls[b]), s.bonds.state[b].r0,
+                      shear_strain)};
+}
+
+// The system a spring-network test steps: the single System, or, with RunOptions::comm of more
+// than one rank, this rank's part of the specimen decomposed over the ranks
+// (parallel/rank_decomposition.hpp). Every rank runs the driver alike and takes the same
+// decisions (the stress is combined from every rank in rank order); only rank 0 writes, and
+// it gathers the whole system when a history row or a snapshot needs it.
+class NetworkStepper {
+ public:
+  NetworkStepper(System& sys, Communicator* comm) : sys_(sys), comm_(comm && comm->size() > 1 ? comm : nullptr) {}
+  bool decomposed() const { return comm_ != nullptr; }
+  bool writer() const { return !comm_ || comm_->rank() == 0; }
+  // After the start: the specimen (rank 0's sys) cut into the ranks' parts.
+  void decompose() {
+    if (!comm_) return;
+    Real margin = 0.0;
+    if (comm_->rank() == 0) {
+      // A particle may move a quarter of the mean diameter before the parts are cut again.
+      Real d = 0.0;
+      for (Real r : sys_.particles.radius) d += 2.0 * r;
+      margin = 0.25 * d / static_cast<Real>(std::max<std::size_t>(1, sys_.particles.size()));
+    }
+    margin = comm_->allgather({margin})[0];
+    dec_ = std::make_unique<RankDecomposition>(*comm_, comm_->rank() == 0 ? &sys_ : nullptr, margin);
+    sys_ = System{};  // rank 0 gathers the whole again when it needs it
+  }
+  // This rank's system: its step, time, box and settings are the whole system's.
+  const System& now() const { return dec_ ? dec_->part() : sys_; }
+  void advance() {
+    if (dec_) dec_->advance();
+    else sys_.advance();
+  }
+  Mat3 stress() { return dec_ ? dec_->stress() : sys_.stress(); }  // collective
+  Real pressure() { return -stress().trace() / 3.0; }               // collective
+  void set_strain_rate(const Vec3& rate) {
+    if (dec_) dec_->set_strain_rate(rate);
+    else sys_.box.strain_rate = rate;
+  }
+  void set_pressure_control(const PressureControl& pc) {
+    if (dec_) dec_->set_pressure_control(pc);
+    else sys_.pressure_control = pc;
+  }
+  // Collective: the whole system (on rank 0; an empty one elsewhere), until release_whole().
+  const System& whole() {
+    if (dec_) sys_ = dec_->gather();
+    return sys_;
+  }
+  void release_whole() {
+    if (dec_) sys_ = System{};
+  }
+  // The breaks of the last step, as rows (this rank's, when decomposed).
+  void take_breaks(const Vec3& L_genesis, Real shear_strain) {
+    const System& s = now();
+    const std::vector<BreakEvent>& events = dec_ ? dec_->last_breaks() : sys_.breaks();
+    const std::size_t first = rows_.size();
+    for (const BreakEvent& ev : events) rows_.push_back(break_row(s, ev, L_genesis, shear_strain));
+    std::sort(rows_.begin() + static_cast<std::ptrdiff_t>(first), rows_.end());
+    if (!dec_) sys_.clear_breaks();
+  }
+  // Collective: the rows taken so far, from every rank, in (step, gid) order, for rank 0 to write.
+  std::string flush_rows() {
+    std::string text;
+    if (!dec_) {
+      for (const BreakRow& r : rows_) text += r.text;
+      rows_.clear();
+      return text;
+    }
+    ByteWriter w;
+    std::vector<std::int64_t> keys;
+    std::vector<std::string> texts;
+    for (const BreakRow& r : rows_) {
+      keys.insert(keys.end(), {r.step, static_cast<std::int64_t>(r.gi), static_cast<std::int64_t>(r.gj)});
+      texts.push_back(r.text);
+    }
+    rows_.clear();
+    w(keys, texts);
+    const std::vector<std::string> all = comm_->gather(w.take());
+    std::vector<BreakRow> merged;
+    for (const std::string& bytes : all) {
+      ByteReader r(bytes.data(), bytes.size(), "break rows");
+      keys.clear();
+      texts.clear();
+      r(keys, texts);
+      for (std::size_t k = 0; k < texts.size(); ++k)
+        merged.push_back({keys[3 * k], static_cast<Gid>(keys[3 * k + 1]), static_cast<Gid>(keys[3 * k + 2]), std::move(texts[k])});
+    }
+    std::sort(merged.begin(), merged.end());
+    for (const BreakRow& r : merged) text += r.text;
+    return text;
+  }
+  // The single system (a test that runs on one process only).
+  System& single() { return sys_; }
+
+ private:
+  System& sys_;
+  Communicator* comm_;
+  std::unique_ptr<RankDecomposition> dec_;
+  std::vector<BreakRow> rows_;
+};
+
 }  // namespace
 
 void check_spring_network_memory(const Scenario& sc) {
@@ -220,20 +346,36 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   const TriaxialScenario tx = sc.triaxial.value_or(TriaxialScenario{});
   const Real B = tx.bulk_modulus;
   RunCheckpoints ck(sc, opt, "spring_network");
-  RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   System sys;
+  NetworkStepper st(sys, opt.comm);
+  if (st.decomposed() && (ck.enabled() || ck.resuming() || tx.mode == "moduli"))
+    throw InputError(Diagnostic{sc.file, 0, 0, ck.enabled() || ck.resuming() ? "checkpoint" : "triaxial.mode",
+                                ck.enabled() || ck.resuming() ? "" : tx.mode,
+                                "a run decomposed over MPI ranks does not write or resume checkpoints and does not run the "
+                                "moduli protocol yet (docs/mpi.md): run it as one process"});
+  RunOutputs out(opt.out_dir, opt.write_outputs && st.writer(), sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   TriaxialLoop T;
   nlohmann::json s;
   if (ck.resuming()) {
     // The specimen, its genesis summary and the loop come from the checkpoint: no genesis again.
     ck.restore(sys, T);
     s = nlohmann::json::parse(T.summary);
-  } else {
+  } else if (st.writer()) {
     begin_spring_network(sc, opt, tx, sys, T, s);
   }
-  const Real dt = sys.integration.dt;
+  if (st.decomposed()) {
+    // Rank 0 made the specimen: the loop's constants to every rank, then the parts.
+    ByteWriter w;
+    w(T);
+    const std::string bytes = opt.comm->broadcast(w.take());
+    ByteReader r(bytes.data(), bytes.size(), "the loop state");
+    r(T);
+    st.decompose();
+    s["ranks"] = opt.comm->size();
+  }
+  const Real dt = st.now().integration.dt;
   const Vec3 L_genesis = T.L_genesis;
-  ck.accept_stop_requests();
+  if (!st.decomposed()) ck.accept_stop_requests();
   const BondCounts& c0 = T.c0;
   std::string& stop_reason = T.stop_reason;
 
@@ -245,26 +387,29 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
                                    "plastic_broken_fraction", "cracks", "crack_length", "crack_area", "kinetic_energy"};
   out.history_header(cols);
   std::vector<Sample>& samples = T.samples;
-  if (!ck.resuming()) T.L0 = sys.box.length();
+  if (!ck.resuming()) T.L0 = st.now().box.length();
   Vec3& L0 = T.L0;
   Real& t0 = T.t0;
   Real& strain_rate = T.strain_rate;
   bool& loading = T.loading;
   std::vector<int>& last_labels = T.last_labels;
   auto checkpoint = [&]() {
-    if (!ck.due(sys)) return;
+    if (st.decomposed() || !ck.due(sys)) return;
     T.summary = s.dump();
     ck.write_loop(sys, out, T);
   };
   auto stress_row = [&]() {
-    const Mat3 sig = sys.stress();
+    const Mat3 sig = st.stress();
     const StressInvariants inv = invariants(sig);
-    const Vec3 L = sys.box.length();
+    const System& now = st.now();
+    const Vec3 L = now.box.length();
     const Vec3 e(std::log(L.x() / L0.x()), std::log(L.y() / L0.y()), std::log(L.z() / L0.z()));
     const Real ev = L.prod() / L0.prod() - 1.0;
-    const Real shear_strain = loading ? strain_rate * (sys.time - t0) : 0.0;
-    const BondCounts c = count_bonds(sys.bonds);
-    const CrackStats cr = cluster_cracks(break_points(sys, L_genesis), Vec3::Zero(), L_genesis, tx.crack_cell * sc.spring_network->diameter);
+    const Real shear_strain = loading ? strain_rate * (now.time - t0) : 0.0;
+    out.breaks_rows(st.flush_rows());  // the rows up to this step, from every rank
+    const System& whole = st.whole();  // rank 0 (the others hold an empty system and write nothing)
+    const BondCounts c = count_bonds(whole.bonds);
+    const CrackStats cr = cluster_cracks(break_points(whole, L_genesis), Vec3::Zero(), L_genesis, tx.crack_cell * sc.spring_network->diameter);
     last_labels = cr.label;
     const Real diag = L_genesis.norm();
     const Sample smp{shear_strain, inv.shear / B, inv.lode, inv.pressure / B, fraction(c.broken[kBB], c0.total[kBB]),
@@ -273,36 +418,19 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
     out.history_row(fmt::format(
         "{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},"
         "{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},{:.8g},{:.8g},{:.8g}",
-        sys.step, sys.time, shear_strain, e.x(), e.y(), e.z(), ev, sig(0, 0) / B, sig(1, 1) / B, sig(2, 2) / B, sig(0, 1) / B,
+        now.step, now.time, shear_strain, e.x(), e.y(), e.z(), ev, sig(0, 0) / B, sig(1, 1) / B, sig(2, 2) / B, sig(0, 1) / B,
         sig(0, 2) / B, sig(1, 2) / B, inv.pressure / B, inv.shear / B, inv.J3 / (B * B * B), inv.lode, smp.broken_bb,
         smp.broken_bg, fraction(c.broken[kGG], c0.total[kGG]), fraction(c.stretched, c.binder),
         fraction(c.stretched_broken, c.stretched), cr.cracks.size(), smp.crack_length, smp.crack_area,
-        sys.energies().kinetic));
+        whole.energies().kinetic));
+    st.release_whole();
     return smp;
   };
-  auto flush_breaks = [&]() {
-    if (sys.breaks().empty()) return;
-    std::string rows;
-    const Real shear_strain = loading ? strain_rate * (sys.time - t0) : 0.0;
-    for (const BreakEvent& ev : sys.breaks()) {
-      const std::size_t b = ev.bond;
-      const Vec3 xi = sys.particles.x[sys.bonds.i[b]];
-      const Vec3 xm = xi + 0.5 * (sys.particles.x[sys.bonds.j[b]] + sys.bond_shift(b) - xi);
-      const Vec3 a = sys.particles.x0[sys.bonds.i[b]];
-      Vec3 d = sys.particles.x0[sys.bonds.j[b]] - a;
-      for (int k = 0; k < 3; ++k) d[k] -= L_genesis[k] * std::round(d[k] / L_genesis[k]);
-      const Vec3 x0 = a + 0.5 * d;
-      rows += fmt::format("{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},tensile,{:.8g},{:.8g}\n", ev.step, ev.time,
-                          xm.x(), xm.y(), xm.z(), x0.x(), x0.y(), x0.z(), bond_class_name(sys.bonds.cls[b]),
-                          sys.bonds.state[b].r0, shear_strain);
-    }
-    out.breaks_rows(rows);
-    sys.clear_breaks();
-  };
   auto step_once = [&]() {
-    sys.advance();
-    flush_breaks();
-    if (sys.step >= sc.steps) {
+    st.advance();
+    st.take_breaks(L_genesis, loading ? strain_rate * (st.now().time - t0) : 0.0);
+    if (!st.decomposed()) out.breaks_rows(st.flush_rows());  // one process: as they happen
+    if (st.now().step >= sc.steps) {
       stop_reason = "step_limit";
       return false;
     }
@@ -311,8 +439,12 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
 
   const auto t_loop = std::chrono::steady_clock::now();
   const std::int64_t steps_start = T.steps_start;
-  const std::int64_t steps_resumed = sys.step;
-  if (!ck.resuming()) out.snapshot(sys);
+  const std::int64_t steps_resumed = st.now().step;
+  auto snapshot = [&](const std::vector<int>* labels) {
+    out.snapshot(st.whole(), labels);
+    st.release_whole();
+  };
+  if (!ck.resuming()) snapshot(nullptr);
 
   if (tx.mode == "moduli") {
     // Small hydrostatic, then (from the same reference state) uniaxial strain: ramp, hold, read
@@ -371,14 +503,16 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
     s["pressure_gain"] = gain;
     if (tx.mode != "hydrostatic" && T.phase == 0) {
       // Preload to P_T by the pressure control, then hold.
-      sys.pressure_control = {true, PT, gain};
+      st.set_pressure_control({true, PT, gain});
       const std::int64_t limit = steps_start + std::llround(tx.preload_time / dt);
-      while (std::abs(sys.pressure() - PT) > tx.pressure_tolerance * B) {
+      Real P = st.pressure();
+      while (std::abs(P - PT) > tx.pressure_tolerance * B) {
         if (!step_once()) break;
-        if (sys.step >= limit)
+        P = st.pressure();
+        if (st.now().step >= limit)
           throw RunError(fmt::format("the pressure control did not bring the specimen to P_T = {:g} B within {:g} tau "
                                      "(P = {:.4g} B); raise triaxial.gain or triaxial.preload_time",
-                                     tx.pressure, tx.preload_time, sys.pressure() / B));
+                                     tx.pressure, tx.preload_time, P / B));
         checkpoint();
       }
       T.phase = 1;
@@ -391,13 +525,13 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
       }
     }
     if (T.phase < 2) {
-      s["preload_steps"] = sys.step - steps_start;
+      s["preload_steps"] = st.now().step - steps_start;
       // Loading: strains and time reset.
-      L0 = sys.box.length();
-      t0 = sys.time;
+      L0 = st.now().box.length();
+      t0 = st.now().time;
       strain_rate = tx.strain_rate;
       loading = true;
-      sys.box.strain_rate = triaxial_rates(tx.mode, tx.strain_rate);
+      st.set_strain_rate(triaxial_rates(tx.mode, tx.strain_rate));
       T.peak = 0;
       samples.push_back(stress_row());
       T.phase = 2;
@@ -405,18 +539,18 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
     Real& peak = T.peak;
     while (true) {
       if (!step_once()) break;
-      if ((sys.step - steps_start) % tx.sample_every == 0) {
+      if ((st.now().step - steps_start) % tx.sample_every == 0) {
         samples.push_back(stress_row());
         peak = std::max(peak, samples.back().shear);
-        const Real reached = tx.mode == "hydrostatic" ? std::abs(std::log(sys.box.length().prod() / L0.prod()))
-                                                      : strain_rate * (sys.time - t0);
+        const Real reached = tx.mode == "hydrostatic" ? std::abs(std::log(st.now().box.length().prod() / L0.prod()))
+                                                      : strain_rate * (st.now().time - t0);
         if (reached >= tx.max_strain) break;
         if (tx.stop_fraction > 0 && samples.back().shear < tx.stop_fraction * peak && samples.size() > 3) {
           stop_reason = "post_peak";
           break;
         }
-        if (sc.snapshot_every > 0 && (sys.step - steps_start) % sc.snapshot_every < tx.sample_every)
-          out.snapshot(sys, &last_labels);
+        if (sc.snapshot_every > 0 && (st.now().step - steps_start) % sc.snapshot_every < tx.sample_every)
+          snapshot(&last_labels);
         checkpoint();
       }
     }
@@ -424,8 +558,8 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
       T.summary = s.dump();
       ck.write_loop(sys, out, T);
     }
-    if (samples.size() < 2 || (sys.step - steps_start) % tx.sample_every != 0) samples.push_back(stress_row());
-    s["steps"] = sys.step;
+    if (samples.size() < 2 || (st.now().step - steps_start) % tx.sample_every != 0) samples.push_back(stress_row());
+    s["steps"] = st.now().step;
 
     // Analysis of the loading curve.
     std::vector<Real> strain, shear;
@@ -476,14 +610,16 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
     }
   }
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
-  out.snapshot(sys, &last_labels);
-  const BondCounts cf = count_bonds(sys.bonds);
+  out.breaks_rows(st.flush_rows());
+  const System& whole = st.whole();
+  out.snapshot(whole, &last_labels);
+  const BondCounts cf = count_bonds(whole.bonds);
   s["bonds_broken"] = {{"BB", cf.broken[kBB]}, {"BG", cf.broken[kBG]}, {"GG", cf.broken[kGG]}};
   s["target_pressure"] = tx.pressure;
   s["strain_rate_per_tau"] = tx.strain_rate;
   s["stop_reason"] = stop_reason;
-  s["time_tau"] = sys.time;
-  s["neighbor_builds"] = sys.neighbor_builds();
+  s["time_tau"] = st.now().time;
+  s["neighbor_builds"] = st.now().neighbor_builds();
   s["snapshots"] = out.snapshots();
   if (ck.resuming()) s["resumed_from_step"] = ck.resume_point().header.step;
   add_timing(s, loop_s, s["steps"].get<std::int64_t>() - (ck.resuming() ? steps_resumed : 0), T.particles, t_begin);

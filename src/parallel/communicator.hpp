@@ -19,6 +19,8 @@ class Communicator {
   virtual std::vector<std::string> gather(std::string mine) = 0;
   // Rank 0 passes one buffer per rank and keeps the first; the others pass nothing and get theirs.
   virtual std::string scatter(std::vector<std::string> parts) = 0;
+  // Rank 0's bytes to every rank (the others' argument is ignored).
+  virtual std::string broadcast(std::string bytes) = 0;
   // Point to point, all ranks at once: send[q] goes to rank q, and recv[q], which the caller has
   // sized to what rank q sends it, is filled from q. Empty entries are neither sent nor awaited.
   virtual void exchange(const std::vector<std::vector<double>>& send, std::vector<std::vector<double>>& recv) = 0;

@@ -100,6 +100,8 @@ Mat3 RankDecomposition::stress_sum_all() { return sum_over_ranks(sys_.kinetic_su
 Mat3 RankDecomposition::stress() { return sys_.stress_of(stress_sum_all()); }
 
 void RankDecomposition::advance() {
+  if (redistribute_pending_) redistribute();
+  redistribute_pending_ = false;
   // The same phases, on the same bits, as Decomposition::advance for this part.
   sys_.advance_drift();
   const Real control = sys_.pressure_control.enabled ? sys_.pressure_of(stress_sum_all()) : 0.0;
@@ -129,9 +131,12 @@ void RankDecomposition::advance() {
   const bool rebuild = allgather_max(sys_.needs_rebuild() ? 1.0 : 0.0) > 0.0;
   sys_.advance_end(rebuild);
   const std::vector<std::uint32_t>& idx = sys_.index_of_gid();  // renumbered by a build
+  last_breaks_.clear();
   for (const BreakEvent& e : sys_.breaks()) {
     const Gid gi = sys_.bonds.gi[e.bond];
-    if (!(sys_.particles.fix[idx[gi]] & kGhostParticle)) breaks_.emplace_back(e.step, gi, sys_.bonds.gj[e.bond]);
+    if (sys_.particles.fix[idx[gi]] & kGhostParticle) continue;
+    breaks_.emplace_back(e.step, gi, sys_.bonds.gj[e.bond]);
+    last_breaks_.push_back(e);
   }
   sys_.clear_breaks();
   // The virial of this force evaluation, before a distribution replaces the parts.
@@ -139,7 +144,8 @@ void RankDecomposition::advance() {
   if (comm_.size() > 1) {
     Real d = 0.0;
     for (const auto& [g, x0] : x_dist_) d = std::max(d, displacement_since(sys_, X[idx[g]], x0));
-    if (allgather_max(d) > margin_) redistribute();
+    // Done at the start of the next step, so that last_breaks() stays valid until then.
+    redistribute_pending_ = allgather_max(d) > margin_;
   }
 }
 

@@ -8,9 +8,9 @@
 // - the neighbour-build decision, the largest displacement and, under pressure control, the
 //   whole system's stress sum are gathered from every rank and combined in rank order, so every
 //   rank takes the same decision and drives its box with the same bits;
-// - a distribution (at the start, and when a particle has moved `margin` since the last) sends
-//   every part to rank 0, which puts the whole system together, cuts it again and sends each
-//   rank its new part (System::save_state, so the part arrives exactly as cut).
+// - a distribution (at the start, and before the step after a particle has moved `margin` since
+//   the last) sends every part to rank 0, which puts the whole system together, cuts it again
+//   and sends each rank its new part (System::save_state, so the part arrives exactly as cut).
 //
 // With R ranks every rank's part evolves bit for bit as part r of an in-process Decomposition
 // into R parts, and so as the single system to round-off (the tests check both). Rank 0 holds
@@ -45,6 +45,14 @@ class RankDecomposition {
   std::int64_t migrations() const { return planner_ ? planner_->migrations() : 0; }
   std::int64_t periodic_migrations() const { return planner_ ? planner_->periodic_migrations() : 0; }
 
+  // The breaks of the last step that this rank records (the lower-id end is its own), with
+  // their bonds' indices in part(); valid until the next advance.
+  const std::vector<BreakEvent>& last_breaks() const { return last_breaks_; }
+  // The loading every rank applies to its part (call on every rank alike).
+  void set_strain_rate(const Vec3& rate) { sys_.box.strain_rate = rate; }
+  void set_pressure_control(const PressureControl& pc) { sys_.pressure_control = pc; }
+  Communicator& communicator() const { return comm_; }
+
   // Collective: the whole system as the owners hold it (Decomposition::gather) on rank 0; an
   // empty system elsewhere.
   System gather();
@@ -72,6 +80,8 @@ class RankDecomposition {
   Mat3 virial_sum_ = Mat3::Zero();  // every rank's virial of the last force evaluation, in rank order
   std::int64_t distributions_ = 0;
   std::vector<std::tuple<std::int64_t, Gid, Gid>> breaks_;
+  std::vector<BreakEvent> last_breaks_;
+  bool redistribute_pending_ = false;  // a particle has moved `margin`: cut again before the next step
 };
 
 }  // namespace grainlab
