@@ -282,7 +282,8 @@ TEST(Sweep, OneSpringNetworkSpecimenRunsDecomposedOverRanksWithTheOneProcessOutp
   // A pressure-held TXC test of a 2000-particle elastic-plastic network (42 bonds break) as one
   // process and under mpirun -np 2 and -np 3 (one specimen decomposed over the ranks; rank 0
   // writes): history.csv and breaks.csv hold the same rows, every number equal to 1e-9 of its
-  // column's scale (the decomposition's round-off is about 1e-14), the breaks in the same order.
+  // column's scale (the decomposition's round-off is about 1e-14), the breaks in the same order,
+  // and the same snapshots.
   ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
   ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
   ::setenv("OMPI_MCA_btl", "self,vader", 1);
@@ -305,7 +306,8 @@ pressure = 0.02
 [integration]
 dt = 0.05
 [output]
-snapshots = false
+snapshot_every = 200
+snapshot_bonds = false
 report = false
 )";
   const std::string log1 = (dir / "one.log").string();
@@ -329,6 +331,12 @@ report = false
     EXPECT_EQ(s["bonds_broken"], one["bonds_broken"]);
     EXPECT_NEAR(s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>(),
                 1e-9 * one["peak_shear_stress"].get<double>());
+    // The snapshots (of the system gathered on rank 0): as many, of as many particles.
+    EXPECT_EQ(s["snapshots"], one["snapshots"]);
+    const auto count = [](const fs::path& d) { return std::distance(fs::directory_iterator(d), fs::directory_iterator{}); };
+    EXPECT_EQ(count(out / "snapshots"), count(dir / "one" / "snapshots"));
+    const std::string last = read(out / "snapshots" / "particles_000000660.vtu");
+    EXPECT_NE(last.find("NumberOfPoints=\"2000\""), std::string::npos) << last.substr(0, 400);
     std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; peak %.12g against %.12g\n", np,
                 dh, db, s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>());
   }

@@ -63,22 +63,40 @@ struct BondCounts {
   std::size_t binder = 0, stretched = 0, stretched_broken = 0;
 };
 
-BondCounts count_bonds(const BondStore& b) {
-  BondCounts c;
-  for (std::size_t k = 0; k < b.size(); ++k) {
-    const auto cls = b.cls[k];
-    const auto fl = b.state[k].flags;
-    ++c.total[cls];
-    if (fl & kBondBroken) ++c.broken[cls];
-    if (cls != kGG) {
-      ++c.binder;
-      if (fl & kBondStretched) {
-        ++c.stretched;
-        if (fl & kBondBroken) ++c.stretched_broken;
-      }
+void count_bond(BondCounts& c, std::uint8_t cls, std::uint8_t fl) {
+  ++c.total[cls];
+  if (fl & kBondBroken) ++c.broken[cls];
+  if (cls != kGG) {
+    ++c.binder;
+    if (fl & kBondStretched) {
+      ++c.stretched;
+      if (fl & kBondBroken) ++c.stretched_broken;
     }
   }
+}
+
+BondCounts add(BondCounts a, const BondCounts& b) {
+  for (int k = 0; k < 3; ++k) {
+    a.total[k] += b.total[k];
+    a.broken[k] += b.broken[k];
+  }
+  a.binder += b.binder;
+  a.stretched += b.stretched;
+  a.stretched_broken += b.stretched_broken;
+  return a;
+}
+
+BondCounts count_bonds(const BondStore& b) {
+  BondCounts c;
+  for (std::size_t k = 0; k < b.size(); ++k) count_bond(c, b.cls[k], b.state[k].flags);
   return c;
+}
+
+// The undeformed midpoint of a bond between initial positions a and b (minimum image in L0).
+Vec3 undeformed_midpoint(const Vec3& a, const Vec3& b, const Vec3& L0) {
+  Vec3 d = b - a;
+  for (int k = 0; k < 3; ++k) d[k] -= L0[k] * std::round(d[k] / L0[k]);
+  return a + 0.5 * d;
 }
 
 Real fraction(std::size_t a, std::size_t b) { return b ? static_cast<Real>(a) / b : 0.0; }
@@ -88,10 +106,7 @@ std::vector<Vec3> break_points(const System& s, const Vec3& L0) {
   std::vector<Vec3> pts;
   for (std::size_t b = 0; b < s.bonds.size(); ++b) {
     if (!(s.bonds.state[b].flags & kBondBroken)) continue;
-    const Vec3 a = s.particles.x0[s.bonds.i[b]];
-    Vec3 d = s.particles.x0[s.bonds.j[b]] - a;
-    for (int k = 0; k < 3; ++k) d[k] -= L0[k] * std::round(d[k] / L0[k]);
-    pts.push_back(a + 0.5 * d);
+    pts.push_back(undeformed_midpoint(s.particles.x0[s.bonds.i[b]], s.particles.x0[s.bonds.j[b]], L0));
   }
   return pts;
 }
@@ -137,10 +152,7 @@ BreakRow break_row(const System& s, const BreakEvent& ev, const Vec3& L_genesis,
   const std::size_t b = ev.bond;
   const Vec3 xi = s.particles.x[s.bonds.i[b]];
   const Vec3 xm = xi + 0.5 * (s.particles.x[s.bonds.j[b]] + s.bond_shift(b) - xi);
-  const Vec3 a = s.particles.x0[s.bonds.i[b]];
-  Vec3 d = s.particles.x0[s.bonds.j[b]] - a;
-  for (int k = 0; k < 3; ++k) d[k] -= L_genesis[k] * std::round(d[k] / L_genesis[k]);
-  const Vec3 x0 = a + 0.5 * d;
+  const Vec3 x0 = undeformed_midpoint(s.particles.x0[s.bonds.i[b]], s.particles.x0[s.bonds.j[b]], L_genesis);
   return {ev.step, s.bonds.gi[b], s.bonds.gj[b],
           fmt::format("{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},tensile,{:.8g},{:.8g}\n", ev.step, ev.time, xm.x(),
                       xm.y(), xm.z(), x0.x(), x0.y(), x0.z(), bond_class_name(s.bonds.cls[b]), s.bonds.state[b].r0,
@@ -195,6 +207,80 @@ class NetworkStepper {
   void release_whole() {
     if (dec_) sys_ = System{};
   }
+  // Collective: the bonds of the whole system counted (each by the rank of its lower-id end, and
+  // those broken before the last distribution by rank 0, which keeps them).
+  BondCounts bond_counts() {
+    if (!dec_) return count_bonds(sys_.bonds);
+    BondCounts c;
+    const BondStore& B = dec_->part().bonds;
+    for (std::size_t b = 0; b < B.size(); ++b)
+      if (dec_->records(b)) count_bond(c, B.cls[b], B.state[b].flags);
+    if (const Decomposition* planner = dec_->planner()) c = add(c, count_bonds(planner->broken_aside()));
+    std::vector<double> mine;
+    for (int k = 0; k < 3; ++k) mine.insert(mine.end(), {double(c.total[k]), double(c.broken[k])});
+    mine.insert(mine.end(), {double(c.binder), double(c.stretched), double(c.stretched_broken)});
+    const std::vector<double> all = comm_->allgather(mine);
+    std::vector<double> sum(mine.size(), 0.0);
+    for (std::size_t k = 0; k < all.size(); ++k) sum[k % mine.size()] += all[k];
+    BondCounts t;
+    for (int k = 0; k < 3; ++k) {
+      t.total[k] = static_cast<std::size_t>(sum[2 * k]);
+      t.broken[k] = static_cast<std::size_t>(sum[2 * k + 1]);
+    }
+    t.binder = static_cast<std::size_t>(sum[6]);
+    t.stretched = static_cast<std::size_t>(sum[7]);
+    t.stretched_broken = static_cast<std::size_t>(sum[8]);
+    return t;
+  }
+  // Collective: the undeformed midpoints of the broken bonds (break_points), on rank 0; under MPI
+  // in (lower gid, higher gid) order, gathered from the ranks that record them.
+  std::vector<Vec3> broken_points(const Vec3& L0) {
+    if (!dec_) return break_points(sys_, L0);
+    std::vector<std::int64_t> keys;
+    std::vector<Vec3> pts;
+    const System& p = dec_->part();
+    for (std::size_t b = 0; b < p.bonds.size(); ++b)
+      if ((p.bonds.state[b].flags & kBondBroken) && dec_->records(b)) {
+        keys.insert(keys.end(), {static_cast<std::int64_t>(p.bonds.gi[b]), static_cast<std::int64_t>(p.bonds.gj[b])});
+        pts.push_back(undeformed_midpoint(p.particles.x0[p.bonds.i[b]], p.particles.x0[p.bonds.j[b]], L0));
+      }
+    if (const Decomposition* planner = dec_->planner()) {
+      const BondStore& aside = planner->broken_aside();
+      for (std::size_t b = 0; b < aside.size(); ++b) {
+        keys.insert(keys.end(), {static_cast<std::int64_t>(aside.gi[b]), static_cast<std::int64_t>(aside.gj[b])});
+        const auto& [a, c] = planner->broken_aside_x0()[b];
+        pts.push_back(undeformed_midpoint(a, c, L0));
+      }
+    }
+    ByteWriter w;
+    w(keys, pts);
+    const std::vector<std::string> all = comm_->gather(w.take());
+    std::vector<std::pair<std::pair<std::int64_t, std::int64_t>, Vec3>> merged;
+    for (const std::string& bytes : all) {
+      ByteReader r(bytes.data(), bytes.size(), "broken bonds");
+      keys.clear();
+      pts.clear();
+      r(keys, pts);
+      for (std::size_t k = 0; k < pts.size(); ++k) merged.push_back({{keys[2 * k], keys[2 * k + 1]}, pts[k]});
+    }
+    std::sort(merged.begin(), merged.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+    std::vector<Vec3> out;
+    for (const auto& m : merged) out.push_back(m.second);
+    return out;
+  }
+  // Collective: the kinetic energy of the whole system (the ranks' sums over their own
+  // particles, in rank order).
+  Real kinetic_energy() {
+    if (!dec_) return sys_.energies().kinetic;
+    const ParticleStore& P = dec_->part().particles;
+    Real e = 0.0;
+    for (std::size_t k = 0; k < P.size(); ++k)
+      if (!(P.fix[k] & kGhostParticle)) e += 0.5 * P.mass[k] * P.v[k].squaredNorm();
+    Real sum = 0.0;
+    for (double v : comm_->allgather({e})) sum += v;
+    return sum;
+  }
+
   // The breaks of the last step, as rows (this rank's, when decomposed).
   void take_breaks(const Vec3& L_genesis, Real shear_strain) {
     const System& s = now();
@@ -407,9 +493,9 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
     const Real ev = L.prod() / L0.prod() - 1.0;
     const Real shear_strain = loading ? strain_rate * (now.time - t0) : 0.0;
     out.breaks_rows(st.flush_rows());  // the rows up to this step, from every rank
-    const System& whole = st.whole();  // rank 0 (the others hold an empty system and write nothing)
-    const BondCounts c = count_bonds(whole.bonds);
-    const CrackStats cr = cluster_cracks(break_points(whole, L_genesis), Vec3::Zero(), L_genesis, tx.crack_cell * sc.spring_network->diameter);
+    const BondCounts c = st.bond_counts();
+    // On rank 0 (the others cluster nothing and write nothing).
+    const CrackStats cr = cluster_cracks(st.broken_points(L_genesis), Vec3::Zero(), L_genesis, tx.crack_cell * sc.spring_network->diameter);
     last_labels = cr.label;
     const Real diag = L_genesis.norm();
     const Sample smp{shear_strain, inv.shear / B, inv.lode, inv.pressure / B, fraction(c.broken[kBB], c0.total[kBB]),
@@ -422,8 +508,7 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
         sig(0, 2) / B, sig(1, 2) / B, inv.pressure / B, inv.shear / B, inv.J3 / (B * B * B), inv.lode, smp.broken_bb,
         smp.broken_bg, fraction(c.broken[kGG], c0.total[kGG]), fraction(c.stretched, c.binder),
         fraction(c.stretched_broken, c.stretched), cr.cracks.size(), smp.crack_length, smp.crack_area,
-        whole.energies().kinetic));
-    st.release_whole();
+        st.kinetic_energy()));
     return smp;
   };
   auto step_once = [&]() {
@@ -440,8 +525,18 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   const auto t_loop = std::chrono::steady_clock::now();
   const std::int64_t steps_start = T.steps_start;
   const std::int64_t steps_resumed = st.now().step;
+  // Under MPI the crack labels of the history rows follow the gathered (gid) order of the
+  // breaks: a snapshot labels the gathered system's own.
+  const Real crack_cell = tx.crack_cell * sc.spring_network->diameter;
   auto snapshot = [&](const std::vector<int>* labels) {
-    out.snapshot(st.whole(), labels);
+    if (!sc.snapshots || !opt.write_outputs) return;  // the same on every rank
+    const System& whole = st.whole();
+    std::vector<int> own;
+    if (labels && st.decomposed() && st.writer()) {
+      own = cluster_cracks(break_points(whole, L_genesis), Vec3::Zero(), L_genesis, crack_cell).label;
+      labels = &own;
+    }
+    out.snapshot(whole, labels);
     st.release_whole();
   };
   if (!ck.resuming()) snapshot(nullptr);
@@ -611,9 +706,8 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   }
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
   out.breaks_rows(st.flush_rows());
-  const System& whole = st.whole();
-  out.snapshot(whole, &last_labels);
-  const BondCounts cf = count_bonds(whole.bonds);
+  snapshot(&last_labels);
+  const BondCounts cf = st.bond_counts();
   s["bonds_broken"] = {{"BB", cf.broken[kBB]}, {"BG", cf.broken[kBG]}, {"GG", cf.broken[kGG]}};
   s["target_pressure"] = tx.pressure;
   s["strain_rate_per_tau"] = tx.strain_rate;
@@ -624,7 +718,7 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   if (ck.resuming()) s["resumed_from_step"] = ck.resume_point().header.step;
   add_timing(s, loop_s, s["steps"].get<std::int64_t>() - (ck.resuming() ? steps_resumed : 0), T.particles, t_begin);
   out.finish(s, sc);
-  if (final_state) *final_state = std::move(sys);
+  if (final_state) *final_state = st.decomposed() ? System(st.whole()) : std::move(sys);
   return s;
 }
 

@@ -189,8 +189,12 @@ void Decomposition::distribute(const System& whole) {
   }
   // Broken bonds act no more: they are kept here, not in the parts (their ends may be far apart).
   broken_ = BondStore{};
+  broken_x0_.clear();
   for (std::size_t b = 0; b < whole.bonds.size(); ++b)
-    if (whole.bonds.state[b].flags & kBondBroken) copy_bond(whole.bonds, b, 0, 0, broken_);
+    if (whole.bonds.state[b].flags & kBondBroken) {
+      copy_bond(whole.bonds, b, 0, 0, broken_);
+      broken_x0_.emplace_back(P.x0[whole.bonds.i[b]], P.x0[whole.bonds.j[b]]);
+    }
   for (int r = 0; r < parts(); ++r) {
     Part& part = parts_[static_cast<std::size_t>(r)];
     System s = whole;

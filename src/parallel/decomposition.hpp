@@ -91,6 +91,10 @@ class Decomposition {
   System release_part(int r) { return std::exchange(parts_[static_cast<std::size_t>(r)].sys, System{}); }
   void restore_part(int r, System s) { parts_[static_cast<std::size_t>(r)].sys = std::move(s); }
   void redistribute(const System& whole) { distribute(whole); }
+  // The bonds broken before the last distribution, which no part holds, and the initial
+  // positions (ParticleStore::x0) of their two ends.
+  const BondStore& broken_aside() const { return broken_; }
+  const std::vector<std::pair<Vec3, Vec3>>& broken_aside_x0() const { return broken_x0_; }
 
  private:
   struct Part {
@@ -106,6 +110,7 @@ class Decomposition {
 
   std::vector<Part> parts_;
   BondStore broken_;                  // bonds broken before the last distribution
+  std::vector<std::pair<Vec3, Vec3>> broken_x0_;  // their ends' initial positions
   std::vector<int> owner_;            // by gid
   std::vector<Vec3> x_dist_;          // by gid: position at the last distribution
   Box box_dist_;                      // the box then

@@ -52,6 +52,11 @@ class RankDecomposition {
   void set_strain_rate(const Vec3& rate) { sys_.box.strain_rate = rate; }
   void set_pressure_control(const PressureControl& pc) { sys_.pressure_control = pc; }
   Communicator& communicator() const { return comm_; }
+  // Rank 0's planner (the sub-domains, owners and the bonds broken before the last
+  // distribution); null on the other ranks.
+  const Decomposition* planner() const { return planner_.get(); }
+  // Whether this rank records bond b of part(): its lower-id end is its own.
+  bool records(std::size_t b) const { return !(sys_.particles.fix[sys_.bonds.i[b]] & kGhostParticle); }
 
   // Collective: the whole system as the owners hold it (Decomposition::gather) on rank 0; an
   // empty system elsewhere.
