@@ -80,9 +80,19 @@ pid_t spawn_group(const std::vector<std::string>& args, const std::string& log) 
   return pid;
 }
 
-int wait_exit(pid_t pid) {
+// Its exit status; a run still going after `timeout_s` (a hang) is killed with its process
+// group and fails the test.
+int wait_exit(pid_t pid, int timeout_s = 300) {
   int status = 0;
-  ::waitpid(pid, &status, 0);
+  for (int tenths = 0; ::waitpid(pid, &status, WNOHANG) != pid; ++tenths) {
+    if (tenths >= 10 * timeout_s) {
+      ::kill(-pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+      ADD_FAILURE() << "process " << pid << " still running after " << timeout_s << " s: killed";
+      return -1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
@@ -340,17 +350,82 @@ report = false
     std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; peak %.12g against %.12g\n", np,
                 dh, db, s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>());
   }
-  // What is not decomposed yet is refused with exit status 2 on every rank: checkpoints, and
-  // scenarios other than spring networks.
-  std::ofstream(dir / "ck.toml") << read(scenario) << "[checkpoint]\nevery_steps = 100\n";
+  // A scenario other than a spring network is refused with exit status 2 on every rank.
   const std::string settle = std::string(GRAINLAB_SOURCE_DIR) + "/examples/settle_3d.toml";
-  for (const auto& [file, says] : {std::pair{(dir / "ck.toml").string(), std::string("checkpoints")},
-                                   std::pair{settle, std::string("only spring networks")}}) {
-    const std::string log = (dir / "refused.log").string();
-    pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", file, "--out", (dir / "refused").string()},
-                      log);
-    EXPECT_EQ(wait_exit(pid), 2) << read(log);
-    EXPECT_NE(read(log).find(says), std::string::npos) << read(log);
+  const std::string refused = (dir / "refused.log").string();
+  pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", settle, "--out", (dir / "refused").string()},
+                    refused);
+  EXPECT_EQ(wait_exit(pid), 2) << read(refused);
+  EXPECT_NE(read(refused).find("only spring networks"), std::string::npos) << read(refused);
+  fs::remove_all(dir);
+}
+
+TEST(Sweep, ADecomposedRunContinuesFromItsCheckpointBitForBitOnAnyRankCount) {
+  // The TXC test above on 2 ranks with a checkpoint every 200 steps (rank 0 writes the whole
+  // system gathered, and the parts are cut again from it). Its outputs cut back to the first
+  // checkpoint (the later ones removed) and continued with --resume: on 2 ranks history.csv and
+  // breaks.csv are byte for byte the uninterrupted run's; on 3 ranks and on one process, equal
+  // to 1e-9 of each column (and byte for byte in practice).
+  ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+  ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+  ::setenv("OMPI_MCA_btl", "self,vader", 1);
+  const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_resume_{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string scenario = (dir / "txc.toml").string();
+  std::ofstream(scenario) << R"([scenario]
+units = "reduced"
+seed = 2
+[spring_network]
+particles = 2000
+grains = 4
+material = "elastic_plastic_weak"
+[triaxial]
+strain_rate = 1e-3
+max_strain = 0.03
+sample_every = 20
+pressure = 0.02
+[integration]
+dt = 0.05
+[output]
+snapshots = false
+report = false
+[checkpoint]
+every_steps = 200
+every_seconds = 0
+keep = 10
+)";
+  const fs::path ref = dir / "ref";
+  std::string log = (dir / "ref.log").string();
+  pid_t pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--out", ref.string(),
+                           "--threads", "1"},
+                          log);
+  ASSERT_EQ(wait_exit(pid), 0) << read(log);
+  ASSERT_TRUE(fs::exists(ref / "checkpoints" / "ckpt_000000000200.grainlab")) << read(log);
+  ASSERT_TRUE(fs::exists(ref / "checkpoints" / "ckpt_000000000600.grainlab")) << read(log);
+  ASSERT_GT(csv_fields(ref / "breaks.csv").size(), 10u);
+  for (const char* np : {"2", "3", "1"}) {
+    const fs::path cut = dir / fmt::format("cut{}", np);
+    fs::copy(ref, cut, fs::copy_options::recursive);
+    fs::remove(cut / "checkpoints" / "ckpt_000000000400.grainlab");
+    fs::remove(cut / "checkpoints" / "ckpt_000000000600.grainlab");
+    log = (dir / fmt::format("cut{}.log", np)).string();
+    if (std::string(np) == "1")
+      pid = spawn_group({GRAINLAB_BINARY, "run", scenario, "--resume", cut.string(), "--threads", "1"}, log);
+    else
+      pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--resume", cut.string(),
+                         "--threads", "1"},
+                        log);
+    ASSERT_EQ(wait_exit(pid), 0) << read(log);
+    const nlohmann::json s = nlohmann::json::parse(read(cut / "summary.json"));
+    EXPECT_EQ(s["resumed_from_step"].get<int>(), 200) << np;
+    if (std::string(np) == "2") {
+      EXPECT_EQ(read(ref / "history.csv"), read(cut / "history.csv"));
+      EXPECT_EQ(read(ref / "breaks.csv"), read(cut / "breaks.csv"));
+    }
+    const double dh = csv_difference(ref / "history.csv", cut / "history.csv", 1e-9);
+    const double db = csv_difference(ref / "breaks.csv", cut / "breaks.csv", 1e-9);
+    std::printf("resumed on %s rank(s) from step 200: history.csv largest difference %.3g of its column, breaks.csv %.3g\n", np, dh, db);
   }
   fs::remove_all(dir);
 }

@@ -256,6 +256,17 @@ int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
   const std::vector<double> ghosts = comm.allgather({static_cast<double>(dec.ghosts())});
   const std::vector<double> engine = comm.allgather({static_cast<double>(dec.part().memory_bytes())});
   const std::vector<double> rss = comm.allgather({peak_rss_bytes()});
+  // What a distribution costs (the parts to rank 0, the whole put together and cut again, the
+  // new parts sent): as a checkpoint's re-cut does it.
+  comm.allgather({0.0});
+  const auto t3 = Clock::now();
+  {
+    System w = dec.gather();
+    RankDecomposition again(comm, rank == 0 ? &w : nullptr, margin);
+  }
+  comm.allgather({0.0});
+  const double distribution_s = seconds(t3, Clock::now());
+
   if (rank == 0) {
     for (int r = 0; r < R; ++r)
       fmt::print("rank {}: {:.0f} own particles, {:.0f} ghosts, engine memory {:.0f} B per own particle, peak RSS {:.0f} B per own "
@@ -263,8 +274,9 @@ int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
                  r, owned[static_cast<std::size_t>(r)], ghosts[static_cast<std::size_t>(r)],
                  engine[static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)],
                  rss[static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)]);
-    fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), distributions in the loop {}, breaks since the start {}, pressure {:.4g}\n",
-               loop, 1e9 * loop / (np * steps), dec.distributions() - dist0, breaks, pressure);
+    fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), distributions in the loop {}, breaks since the start {}, pressure {:.4g}; "
+               "one distribution (gather on rank 0, cut, send) {:.2f} s\n",
+               loop, 1e9 * loop / (np * steps), dec.distributions() - dist0, breaks, pressure, distribution_s);
     double engine_total = 0.0;
     for (double e : engine) engine_total += e;
     fmt::print("particle_steps_per_s={:.6g} particles={:.0f} steps={} threads={} ranks={} bytes_per_particle={:.0f} "

@@ -155,10 +155,20 @@ int main(int argc, char** argv) {
         opt.out_dir = out_dir.empty() ? "runs/" + sc.name : out_dir;
         opt.threads = threads;
         opt.comm = comm.get();
-        if (!resume_dir.empty() || !restart_file.empty())
-          throw InputError(Diagnostic{"mpirun", 0, 0, !resume_dir.empty() ? "--resume" : "--restart", "",
-                                      "a run decomposed over MPI ranks does not resume from checkpoints yet: resume it as one "
-                                      "process"});
+        if (!resume_dir.empty()) {
+          if (!out_dir.empty() && out_dir != resume_dir)
+            throw InputError(Diagnostic{"--resume", 0, 0, "--resume", resume_dir,
+                                        fmt::format("continues the run in its own folder; --out {} names another", out_dir)});
+          opt.out_dir = resume_dir;
+        }
+        // Rank 0 reads the checkpoint and writes every output; the others step their parts.
+        if (mpi.rank() == 0) {
+          opt.restart_file = restart_file;
+          opt.resume = !resume_dir.empty();
+        } else {
+          opt.write_outputs = false;
+        }
+        install_stop_handlers();
         try {
           const auto summary = run_scenario(sc, opt);
           if (mpi.rank() == 0)
@@ -166,6 +176,12 @@ int main(int argc, char** argv) {
                         sc.name.c_str(), mpi.size(), static_cast<long long>(summary["steps"].get<long long>()),
                         summary["stop_reason"].get<std::string>().c_str(), summary["wall_time_s"].get<double>(),
                         summary["steps_per_s"].get<double>(), opt.out_dir.c_str());
+        } catch (const Interrupted& e) {
+          // Every rank stops at the same step once rank 0 has written the checkpoint.
+          if (mpi.rank() == 0)
+            std::fprintf(stderr, "grainlab: %s; continue with: mpirun -np %d grainlab run %s --resume %s\n", e.what(), mpi.size(),
+                         scenario_path.c_str(), opt.out_dir.c_str());
+          return 128 + e.signal();
         } catch (const std::exception& e) {
           std::fprintf(stderr, "error: rank %d: %s\n", mpi.rank(), e.what());
           mpi.abort(dynamic_cast<const InputError*>(&e) ? 2 : 1);

@@ -113,6 +113,18 @@ bool RunCheckpoints::due(const System& sys) const {
          std::chrono::duration<double>(std::chrono::steady_clock::now() - last_time_).count() >= settings_.every_seconds;
 }
 
+int RunCheckpoints::pending_stop() { return g_stop_signal; }
+
+void RunCheckpoints::request_stop(int signal) {
+  if (g_stop_signal == 0) g_stop_signal = signal;
+}
+
+void RunCheckpoints::written_elsewhere(std::int64_t step) {
+  last_step_ = step;
+  last_time_ = std::chrono::steady_clock::now();
+  g_stop_signal = 0;
+}
+
 void RunCheckpoints::write(const System& sys, RunOutputs& out, const std::string& driver_state) {
   std::string path;
   if (!dir_.empty()) {

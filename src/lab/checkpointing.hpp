@@ -109,6 +109,12 @@ class RunCheckpoints {
     if (at_end()) write_loop(sys, out, loop);
   }
   bool at_end() const { return settings_.at_end && enabled_; }
+  // For a run decomposed over ranks, whose rank 0 alone writes: the stop signal this process
+  // has received (0: none), a stop asked for on its behalf (another rank's signal), and the
+  // bookkeeping of a checkpoint another rank has written at `step`.
+  static int pending_stop();
+  static void request_stop(int signal);
+  void written_elsewhere(std::int64_t step);
   bool enabled() const { return enabled_; }
 
  private:

@@ -172,16 +172,29 @@ class NetworkStepper {
   // After the start: the specimen (rank 0's sys) cut into the ranks' parts.
   void decompose() {
     if (!comm_) return;
-    Real margin = 0.0;
+    margin_ = 0.0;
     if (comm_->rank() == 0) {
       // A particle may move a quarter of the mean diameter before the parts are cut again.
       Real d = 0.0;
       for (Real r : sys_.particles.radius) d += 2.0 * r;
-      margin = 0.25 * d / static_cast<Real>(std::max<std::size_t>(1, sys_.particles.size()));
+      margin_ = 0.25 * d / static_cast<Real>(std::max<std::size_t>(1, sys_.particles.size()));
     }
-    margin = comm_->allgather({margin})[0];
-    dec_ = std::make_unique<RankDecomposition>(*comm_, comm_->rank() == 0 ? &sys_ : nullptr, margin);
+    margin_ = comm_->allgather({margin_})[0];
+    recut();
+  }
+  // Collective: the parts cut again from the whole system that whole() gathered last (as a run
+  // resumed from a checkpoint of it cuts them).
+  void recut() {
+    dec_.reset();
+    dec_ = std::make_unique<RankDecomposition>(*comm_, comm_->rank() == 0 ? &sys_ : nullptr, margin_);
     sys_ = System{};  // rank 0 gathers the whole again when it needs it
+  }
+  // Collective: whether `mine` holds on any rank.
+  bool any(bool mine) {
+    if (!comm_) return mine;
+    for (double v : comm_->allgather({mine ? 1.0 : 0.0}))
+      if (v != 0.0) return true;
+    return false;
   }
   // This rank's system: its step, time, box and settings are the whole system's.
   const System& now() const { return dec_ ? dec_->part() : sys_; }
@@ -327,6 +340,7 @@ class NetworkStepper {
  private:
   System& sys_;
   Communicator* comm_;
+  Real margin_ = 0.0;
   std::unique_ptr<RankDecomposition> dec_;
   std::vector<BreakRow> rows_;
 };
@@ -434,11 +448,10 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   RunCheckpoints ck(sc, opt, "spring_network");
   System sys;
   NetworkStepper st(sys, opt.comm);
-  if (st.decomposed() && (ck.enabled() || ck.resuming() || tx.mode == "moduli"))
-    throw InputError(Diagnostic{sc.file, 0, 0, ck.enabled() || ck.resuming() ? "checkpoint" : "triaxial.mode",
-                                ck.enabled() || ck.resuming() ? "" : tx.mode,
-                                "a run decomposed over MPI ranks does not write or resume checkpoints and does not run the "
-                                "moduli protocol yet (docs/mpi.md): run it as one process"});
+  if (st.decomposed() && tx.mode == "moduli")
+    throw InputError(Diagnostic{sc.file, 0, 0, "triaxial.mode", tx.mode,
+                                "a run decomposed over MPI ranks does not run the moduli protocol yet (docs/mpi.md): run it "
+                                "as one process"});
   RunOutputs out(opt.out_dir, opt.write_outputs && st.writer(), sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   TriaxialLoop T;
   nlohmann::json s;
@@ -449,8 +462,10 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   } else if (st.writer()) {
     begin_spring_network(sc, opt, tx, sys, T, s);
   }
+  // Under MPI only rank 0 reads the checkpoint (the other ranks run as if new): it tells them.
+  const bool resuming = st.decomposed() ? st.any(ck.resuming()) : ck.resuming();
   if (st.decomposed()) {
-    // Rank 0 made the specimen: the loop's constants to every rank, then the parts.
+    // Rank 0 made the specimen or read it: the loop's state to every rank, then the parts.
     ByteWriter w;
     w(T);
     const std::string bytes = opt.comm->broadcast(w.take());
@@ -461,7 +476,7 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   }
   const Real dt = st.now().integration.dt;
   const Vec3 L_genesis = T.L_genesis;
-  if (!st.decomposed()) ck.accept_stop_requests();
+  ck.accept_stop_requests();
   const BondCounts& c0 = T.c0;
   std::string& stop_reason = T.stop_reason;
 
@@ -473,16 +488,37 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
                                    "plastic_broken_fraction", "cracks", "crack_length", "crack_area", "kinetic_energy"};
   out.history_header(cols);
   std::vector<Sample>& samples = T.samples;
-  if (!ck.resuming()) T.L0 = st.now().box.length();
+  if (!resuming) T.L0 = st.now().box.length();
   Vec3& L0 = T.L0;
   Real& t0 = T.t0;
   Real& strain_rate = T.strain_rate;
   bool& loading = T.loading;
   std::vector<int>& last_labels = T.last_labels;
-  auto checkpoint = [&]() {
-    if (st.decomposed() || !ck.due(sys)) return;
+  // A checkpoint now. Under MPI the decision is every rank's (any rank's signal or rank 0's
+  // schedule); rank 0 writes the whole system gathered, and the parts are cut again from it, as
+  // a run resumed from this checkpoint cuts them: so the resumed run continues bit for bit.
+  auto write_checkpoint = [&]() {
     T.summary = s.dump();
-    ck.write_loop(sys, out, T);
+    if (!st.decomposed()) {
+      ck.write_loop(sys, out, T);
+      return;
+    }
+    int signal = 0;
+    for (double v : opt.comm->allgather({static_cast<double>(RunCheckpoints::pending_stop())}))
+      signal = std::max(signal, static_cast<int>(v));
+    const System& whole = st.whole();
+    if (st.writer()) {
+      if (signal) RunCheckpoints::request_stop(signal);  // another rank's signal stops rank 0 too
+      ck.write_loop(whole, out, T);                      // throws Interrupted after a stop request
+    } else {
+      ck.written_elsewhere(st.now().step);
+      if (signal)
+        throw Interrupted(fmt::format("stopped by a signal at step {}; rank 0 wrote the checkpoint", st.now().step), signal, "");
+    }
+    st.recut();
+  };
+  auto checkpoint = [&]() {
+    if (st.decomposed() ? st.any(ck.due(st.now())) : ck.due(sys)) write_checkpoint();
   };
   auto stress_row = [&]() {
     const Mat3 sig = st.stress();
@@ -528,8 +564,10 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   // Under MPI the crack labels of the history rows follow the gathered (gid) order of the
   // breaks: a snapshot labels the gathered system's own.
   const Real crack_cell = tx.crack_cell * sc.spring_network->diameter;
+  // Rank 0's choice, on every rank (the others write nothing, but gather with it).
+  const bool snapshots = sc.snapshots && (st.decomposed() ? st.any(opt.write_outputs) : opt.write_outputs);
   auto snapshot = [&](const std::vector<int>* labels) {
-    if (!sc.snapshots || !opt.write_outputs) return;  // the same on every rank
+    if (!snapshots) return;
     const System& whole = st.whole();
     std::vector<int> own;
     if (labels && st.decomposed() && st.writer()) {
@@ -539,7 +577,7 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
     out.snapshot(whole, labels);
     st.release_whole();
   };
-  if (!ck.resuming()) snapshot(nullptr);
+  if (!resuming) snapshot(nullptr);
 
   if (tx.mode == "moduli") {
     // Small hydrostatic, then (from the same reference state) uniaxial strain: ramp, hold, read
@@ -649,10 +687,7 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
         checkpoint();
       }
     }
-    if (ck.at_end()) {
-      T.summary = s.dump();
-      ck.write_loop(sys, out, T);
-    }
+    if (st.decomposed() ? st.any(ck.at_end()) : ck.at_end()) write_checkpoint();
     if (samples.size() < 2 || (st.now().step - steps_start) % tx.sample_every != 0) samples.push_back(stress_row());
     s["steps"] = st.now().step;
 
@@ -716,7 +751,7 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   s["neighbor_builds"] = st.now().neighbor_builds();
   s["snapshots"] = out.snapshots();
   if (ck.resuming()) s["resumed_from_step"] = ck.resume_point().header.step;
-  add_timing(s, loop_s, s["steps"].get<std::int64_t>() - (ck.resuming() ? steps_resumed : 0), T.particles, t_begin);
+  add_timing(s, loop_s, s["steps"].get<std::int64_t>() - (resuming ? steps_resumed : 0), T.particles, t_begin);
   out.finish(s, sc);
   if (final_state) *final_state = st.decomposed() ? System(st.whole()) : std::move(sys);
   return s;

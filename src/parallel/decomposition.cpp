@@ -329,6 +329,10 @@ System Decomposition::gather() const {
   }
   for (std::size_t b = 0; b < broken_.size(); ++b) copy_bond(broken_, b, index[broken_.gi[b]], index[broken_.gj[b]], w.bonds);
   w.reset_break_accounting();
+  // Its own lists and bond index (the template's were part 0's): a system that can be
+  // checkpointed, written or stepped as it is.
+  w.build_neighbors();
+  w.adopt_virial(virial_sum_);  // the parts' sum, not part 0's
   return w;
 }
 

@@ -173,6 +173,7 @@ System RankDecomposition::gather() {
   }
   System whole = planner_->gather();
   for (std::size_t r = 0; r < all.size(); ++r) planner_->restore_part(static_cast<int>(r), System{});
+  whole.adopt_virial(virial_sum_);  // the whole's, not part 0's
   return whole;
 }
 

@@ -58,8 +58,8 @@ class RankDecomposition {
   // Whether this rank records bond b of part(): its lower-id end is its own.
   bool records(std::size_t b) const { return !(sys_.particles.fix[sys_.bonds.i[b]] & kGhostParticle); }
 
-  // Collective: the whole system as the owners hold it (Decomposition::gather) on rank 0; an
-  // empty system elsewhere.
+  // Collective: the whole system as the owners hold it (Decomposition::gather), with the whole
+  // virial of the last force evaluation, on rank 0; an empty system elsewhere.
   System gather();
   // Collective: the breaks of every rank since the last call, once each (recorded by the owner
   // of the lower-id end), (step, lower gid, higher gid) in step then id order, on rank 0.

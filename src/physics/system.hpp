@@ -217,6 +217,10 @@ class System {
   // evaluation: a decomposition keeps the whole's sum for that step.)
   Mat3 kinetic_sum() const;
   const Mat3& virial() const { return virial_; }
+  // Replaces the virial of the last force evaluation: a system gathered from the parts of a
+  // decomposition takes the parts' sum (parallel/rank_decomposition.hpp), so that it holds its
+  // own stress when it is checkpointed or cut again.
+  void adopt_virial(const Mat3& v) { virial_ = v; }
   Mat3 stress_of(const Mat3& sum) const;
   Real pressure_of(const Mat3& sum) const { return -stress_of(sum).trace() / 3.0; }
   // Whether the system holds ghost particles (found at each neighbour build).
