@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -200,6 +201,28 @@ TEST(Specimen, MissingOrForeignFilesAreInputErrors) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("not a grainlab specimen"), std::string::npos);
   }
+  std::filesystem::remove(path);
+}
+
+TEST(Specimen, AFixityBeyondTheFlagsIsAnInputErrorNamingTheParticle) {
+  // 16 would mark the particle as a decomposed part's ghost (kGhostParticle), which no specimen
+  // holds: its interactions would count half in the stress.
+  System s = shaken_bonded_lattice(10003);
+  const std::string path = (std::filesystem::temp_directory_path() / "grainlab_specimen_fix_test.json").string();
+  nlohmann::json j = nlohmann::json::parse(specimen_json(s, {{"material", "lattice"}}).dump());
+  j["particles"]["fix"][3] = 16;
+  write_file_atomic(path, j.dump());
+  try {
+    read_specimen(path);
+    FAIL() << "a fix of 16 was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("particle 3 has fix 16"), std::string::npos) << e.what();
+  }
+  j["particles"]["fix"][3] = 15;
+  write_file_atomic(path, j.dump());
+  const System r = read_specimen(path);  // 15: every fixity at once, accepted
+  EXPECT_EQ(std::count(r.particles.fix.begin(), r.particles.fix.end(), std::uint8_t{15}),
+            std::count(s.particles.fix.begin(), s.particles.fix.end(), std::uint8_t{15}) + (s.particles.fix[3] == 15 ? 0 : 1));
   std::filesystem::remove(path);
 }
 

@@ -280,7 +280,12 @@ System specimen_from_json(const json& j, const std::string& name) {
       P.inertia[i] = p["inertia"][i];
       P.inv_mass[i] = P.mass[i] > 0 ? 1.0 / P.mass[i] : 0.0;
       P.inv_inertia[i] = P.inertia[i] > 0 ? 1.0 / P.inertia[i] : 0.0;
-      P.fix[i] = p["fix"][i];
+      const unsigned fix = p["fix"][i];
+      if (fix > (kFixVelocity | kFixSpin))
+        throw bad(fmt::format("particle {} has fix {}: a sum of the fixity flags 1, 2, 4 (velocity x, y, z) and 8 (spin), "
+                              "0 to 15",
+                              i, fix));
+      P.fix[i] = static_cast<std::uint8_t>(fix);
       P.type[i] = p["type"][i];
       P.body[i] = -1;
     }

@@ -103,6 +103,9 @@ void RunCheckpoints::restore_system(System& sys) const {
   } catch (const ArchiveError& e) {
     refuse_damaged(e.what());
   }
+  // A run's checkpoint holds a whole system: ghosts belong only to the parts of a decomposition.
+  for (std::uint8_t f : sys.particles.fix)
+    if (f & kGhostParticle) refuse_damaged("a particle marked as the ghost of a decomposed part");
 }
 
 bool RunCheckpoints::due(const System& sys) const {
