@@ -243,6 +243,23 @@ TEST(Sweep, UnderMpirunTheRanksShareTheCasesAndRankZeroWritesTheSameSummary) {
 
 namespace {
 
+// A pressure-held TXC test of a 2000-particle elastic-plastic network: 660 steps, 42 breaks.
+const char* kDecomposedTxc = R"([scenario]
+units = "reduced"
+seed = 2
+[spring_network]
+particles = 2000
+grains = 4
+material = "elastic_plastic_weak"
+[triaxial]
+strain_rate = 1e-3
+max_strain = 0.03
+sample_every = 20
+pressure = 0.02
+[integration]
+dt = 0.05
+)";
+
 // The fields of a CSV file, row by row.
 std::vector<std::vector<std::string>> csv_fields(const fs::path& p) {
   std::vector<std::vector<std::string>> rows;
@@ -301,21 +318,7 @@ TEST(Sweep, OneSpringNetworkSpecimenRunsDecomposedOverRanksWithTheOneProcessOutp
   fs::remove_all(dir);
   fs::create_directories(dir);
   const std::string scenario = (dir / "txc.toml").string();
-  std::ofstream(scenario) << R"([scenario]
-units = "reduced"
-seed = 2
-[spring_network]
-particles = 2000
-grains = 4
-material = "elastic_plastic_weak"
-[triaxial]
-strain_rate = 1e-3
-max_strain = 0.03
-sample_every = 20
-pressure = 0.02
-[integration]
-dt = 0.05
-[output]
+  std::ofstream(scenario) << kDecomposedTxc << R"([output]
 snapshot_every = 200
 snapshot_bonds = false
 report = false
@@ -373,21 +376,7 @@ TEST(Sweep, ADecomposedRunContinuesFromItsCheckpointBitForBitOnAnyRankCount) {
   fs::remove_all(dir);
   fs::create_directories(dir);
   const std::string scenario = (dir / "txc.toml").string();
-  std::ofstream(scenario) << R"([scenario]
-units = "reduced"
-seed = 2
-[spring_network]
-particles = 2000
-grains = 4
-material = "elastic_plastic_weak"
-[triaxial]
-strain_rate = 1e-3
-max_strain = 0.03
-sample_every = 20
-pressure = 0.02
-[integration]
-dt = 0.05
-[output]
+  std::ofstream(scenario) << kDecomposedTxc << R"([output]
 snapshots = false
 report = false
 [checkpoint]
