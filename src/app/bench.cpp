@@ -232,7 +232,7 @@ int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
     margin = 0.25 * d / static_cast<Real>(whole->particles.size());
   }
   margin = comm.allgather({margin})[0];
-  RankDecomposition dec(comm, whole.get(), margin);
+  RankDecomposition dec(comm, whole.get(), margin, true);
   double np = 0.0;
   for (double v : comm.allgather({static_cast<double>(dec.owned())})) np += v;
   if (whole) {

@@ -229,9 +229,9 @@ class NetworkStepper {
     for (std::size_t b = 0; b < B.size(); ++b)
       if (dec_->records(b)) count_bond(c, B.cls[b], B.state[b].flags);
     if (const Decomposition* planner = dec_->planner()) c = add(c, count_bonds(planner->broken_aside()));
-    std::vector<double> mine;
-    for (int k = 0; k < 3; ++k) mine.insert(mine.end(), {double(c.total[k]), double(c.broken[k])});
-    mine.insert(mine.end(), {double(c.binder), double(c.stretched), double(c.stretched_broken)});
+    const std::vector<double> mine = {double(c.total[0]), double(c.broken[0]), double(c.total[1]), double(c.broken[1]),
+                                      double(c.total[2]), double(c.broken[2]), double(c.binder),   double(c.stretched),
+                                      double(c.stretched_broken)};
     const std::vector<double> all = comm_->allgather(mine);
     std::vector<double> sum(mine.size(), 0.0);
     for (std::size_t k = 0; k < all.size(); ++k) sum[k % mine.size()] += all[k];
@@ -334,9 +334,6 @@ class NetworkStepper {
     for (const BreakRow& r : merged) text += r.text;
     return text;
   }
-  // The single system (a test that runs on one process only).
-  System& single() { return sys_; }
-
  private:
   System& sys_;
   Communicator* comm_;

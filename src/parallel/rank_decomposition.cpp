@@ -24,7 +24,8 @@ System system_from(const std::string& bytes, const char* what) {
 
 }  // namespace
 
-RankDecomposition::RankDecomposition(Communicator& comm, const System* whole, Real margin) : comm_(comm), margin_(margin) {
+RankDecomposition::RankDecomposition(Communicator& comm, const System* whole, Real margin, bool log_breaks)
+    : comm_(comm), margin_(margin), log_breaks_(log_breaks) {
   if (comm_.rank() == 0) {
     if (!whole) throw RunError("RankDecomposition: rank 0 needs the system to decompose");
     planner_ = std::make_unique<Decomposition>(*whole, comm_.size(), margin);
@@ -135,7 +136,7 @@ void RankDecomposition::advance() {
   for (const BreakEvent& e : sys_.breaks()) {
     const Gid gi = sys_.bonds.gi[e.bond];
     if (sys_.particles.fix[idx[gi]] & kGhostParticle) continue;
-    breaks_.emplace_back(e.step, gi, sys_.bonds.gj[e.bond]);
+    if (log_breaks_) breaks_.emplace_back(e.step, gi, sys_.bonds.gj[e.bond]);
     last_breaks_.push_back(e);
   }
   sys_.clear_breaks();

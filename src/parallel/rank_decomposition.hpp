@@ -29,8 +29,9 @@ namespace grainlab {
 class RankDecomposition {
  public:
   // Collective. `whole`: on rank 0 the started system to decompose (as for Decomposition); the
-  // other ranks pass nullptr.
-  RankDecomposition(Communicator& comm, const System* whole, Real margin);
+  // other ranks pass nullptr. `log_breaks`: keep every break for gather_breaks() (a run's driver
+  // takes them step by step from last_breaks() instead).
+  RankDecomposition(Communicator& comm, const System* whole, Real margin, bool log_breaks = false);
 
   // Collective: one step of the whole system.
   void advance();
@@ -61,8 +62,9 @@ class RankDecomposition {
   // Collective: the whole system as the owners hold it (Decomposition::gather), with the whole
   // virial of the last force evaluation, on rank 0; an empty system elsewhere.
   System gather();
-  // Collective: the breaks of every rank since the last call, once each (recorded by the owner
-  // of the lower-id end), (step, lower gid, higher gid) in step then id order, on rank 0.
+  // Collective: the breaks of every rank since the last call (with log_breaks), once each
+  // (recorded by the owner of the lower-id end), (step, lower gid, higher gid) in step then id
+  // order, on rank 0.
   std::vector<std::tuple<std::int64_t, Gid, Gid>> gather_breaks();
   // Collective: the whole system's stress (Eq. 4's sum over every rank, in rank order).
   Mat3 stress();
@@ -86,6 +88,7 @@ class RankDecomposition {
   std::int64_t distributions_ = 0;
   std::vector<std::tuple<std::int64_t, Gid, Gid>> breaks_;
   std::vector<BreakEvent> last_breaks_;
+  bool log_breaks_ = false;
   bool redistribute_pending_ = false;  // a particle has moved `margin`: cut again before the next step
 };
 

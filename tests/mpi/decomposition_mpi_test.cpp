@@ -43,7 +43,7 @@ TEST(RankDecomposition, EachRankStepsItsPartAsInOneProcessWithTheSameBreaksEachR
       }
       in_process = d.gather();
     }
-    RankDecomposition rd(comm, start.get(), margin);
+    RankDecomposition rd(comm, start.get(), margin, true);
     for (int k = 0; k < steps; ++k) rd.advance();
     const System g = rd.gather();
     const Breaks got = rd.gather_breaks();
