@@ -25,7 +25,6 @@ TEST(Decomposition, PartsStepLikeTheWholeSystemWithTheSameBreaksEachRecordedOnce
   System whole = start;
   const Breaks ref = run_whole(whole, steps);
   ASSERT_GT(ref.size(), 20u);
-  const auto x_ref = positions(whole);
   const Real L = whole.box.length().x();
   std::int64_t periodic = 0;
   for (int parts : {1, 2, 3, 4}) {
@@ -40,12 +39,7 @@ TEST(Decomposition, PartsStepLikeTheWholeSystemWithTheSameBreaksEachRecordedOnce
     const System g = d.gather();
     ASSERT_EQ(g.particles.size(), whole.particles.size()) << parts;
     ASSERT_EQ(g.bonds.size(), whole.bonds.size()) << parts;  // every bond kept, once
-    Real dx = 0.0;
-    for (const auto& [gid, x] : positions(g)) {
-      Vec3 e = x - x_ref.at(gid);
-      for (int a = 0; a < 3; ++a) e[a] -= whole.box.length()[a] * std::round(e[a] / whole.box.length()[a]);
-      dx = std::max(dx, e.norm());
-    }
+    const Real dx = largest_difference(g, whole);
     if (parts == 1) {
       EXPECT_EQ(dx, 0.0);
     } else {

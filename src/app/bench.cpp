@@ -226,10 +226,7 @@ int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
   if (rank == 0) {
     whole = std::make_unique<System>(spring_network(opt.n > 0 ? opt.n : 100000, opt.data_file, ""));
     whole->start();
-    // A particle may move a quarter of the mean diameter before the parts are cut again.
-    Real d = 0.0;
-    for (Real r : whole->particles.radius) d += 2.0 * r;
-    margin = 0.25 * d / static_cast<Real>(whole->particles.size());
+    margin = decomposition_margin(*whole);
   }
   margin = comm.allgather({margin})[0];
   RankDecomposition dec(comm, whole.get(), margin, true);

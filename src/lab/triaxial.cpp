@@ -172,14 +172,7 @@ class NetworkStepper {
   // After the start: the specimen (rank 0's sys) cut into the ranks' parts.
   void decompose() {
     if (!comm_) return;
-    margin_ = 0.0;
-    if (comm_->rank() == 0) {
-      // A particle may move a quarter of the mean diameter before the parts are cut again.
-      Real d = 0.0;
-      for (Real r : sys_.particles.radius) d += 2.0 * r;
-      margin_ = 0.25 * d / static_cast<Real>(std::max<std::size_t>(1, sys_.particles.size()));
-    }
-    margin_ = comm_->allgather({margin_})[0];
+    margin_ = comm_->allgather({comm_->rank() == 0 ? decomposition_margin(sys_) : 0.0})[0];
     recut();
   }
   // Collective: the parts cut again from the whole system that whole() gathered last (as a run

@@ -153,29 +153,30 @@ void RankDecomposition::advance() {
 void RankDecomposition::redistribute() {
   std::vector<std::string> all = comm_.gather(system_bytes(sys_));
   sys_ = System{};
-  if (planner_) {
-    for (std::size_t r = 0; r < all.size(); ++r) {
-      planner_->restore_part(static_cast<int>(r), system_from(all[r], "decomposition part"));
-      std::string().swap(all[r]);
-    }
-    const System whole = planner_->gather();
-    for (std::size_t r = 0; r < all.size(); ++r) planner_->restore_part(static_cast<int>(r), System{});
-    planner_->redistribute(whole);
-  }
+  if (planner_) planner_->redistribute(assemble(std::move(all)));
   send_parts();
+}
+
+System RankDecomposition::assemble(std::vector<std::string> parts) {
+  for (std::size_t r = 0; r < parts.size(); ++r) {
+    planner_->restore_part(static_cast<int>(r), system_from(parts[r], "decomposition part"));
+    std::string().swap(parts[r]);
+  }
+  System whole = planner_->gather();
+  for (std::size_t r = 0; r < parts.size(); ++r) planner_->restore_part(static_cast<int>(r), System{});
+  whole.adopt_virial(virial_sum_);  // the whole's, not part 0's
+  return whole;
 }
 
 System RankDecomposition::gather() {
   std::vector<std::string> all = comm_.gather(system_bytes(sys_));
-  if (!planner_) return System{};
-  for (std::size_t r = 0; r < all.size(); ++r) {
-    planner_->restore_part(static_cast<int>(r), system_from(all[r], "decomposition part"));
-    std::string().swap(all[r]);
-  }
-  System whole = planner_->gather();
-  for (std::size_t r = 0; r < all.size(); ++r) planner_->restore_part(static_cast<int>(r), System{});
-  whole.adopt_virial(virial_sum_);  // the whole's, not part 0's
-  return whole;
+  return planner_ ? assemble(std::move(all)) : System{};
+}
+
+Real decomposition_margin(const System& s) {
+  Real d = 0.0;
+  for (Real r : s.particles.radius) d += 2.0 * r;
+  return 0.25 * d / static_cast<Real>(std::max<std::size_t>(1, s.particles.size()));
 }
 
 std::vector<std::tuple<std::int64_t, Gid, Gid>> RankDecomposition::gather_breaks() {

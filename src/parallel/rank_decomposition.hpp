@@ -26,6 +26,10 @@
 
 namespace grainlab {
 
+// The margin grainlab run and bench decompose with: a quarter of the mean particle diameter, how
+// far a particle may move before the parts are cut again.
+Real decomposition_margin(const System& s);
+
 class RankDecomposition {
  public:
   // Collective. `whole`: on rank 0 the started system to decompose (as for Decomposition); the
@@ -75,6 +79,8 @@ class RankDecomposition {
   Mat3 stress_sum_all();
   void send_parts();     // rank 0: each part with its ghost lists; every rank: receive its own
   void redistribute();   // collective
+  // Rank 0: the whole system from every rank's part (their save_state bytes, in rank order).
+  System assemble(std::vector<std::string> parts);
 
   Communicator& comm_;
   Real margin_ = 0;
