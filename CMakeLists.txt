@@ -43,8 +43,9 @@ if(GRAINLAB_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(GRAINLAB_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
-  add_link_options(-fsanitize=address,undefined)
+  # gcc's 'undefined' leaves out float-cast-overflow (clang's, in the fuzz build, has it).
+  add_compile_options(-fsanitize=address,undefined,float-cast-overflow -fno-omit-frame-pointer -fno-sanitize-recover=undefined,float-cast-overflow)
+  add_link_options(-fsanitize=address,undefined,float-cast-overflow)
 endif()
 
 # Version and git revision, baked into the binary and written into every summary.json.

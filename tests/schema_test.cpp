@@ -151,6 +151,9 @@ std::vector<std::string> bad_values(const KeyDef& d) {
     default: break;
   }
   if (d.kind == KeyKind::Int) bad.push_back("1.5");
+  // A float beyond int64's range: converting it to an integer would be undefined (a fuzz finding).
+  if (d.kind == KeyKind::Int) bad.push_back("-1e300");
+  if (d.kind == KeyKind::IntVector) bad.push_back("[1e300, 2, 2]");
   const bool numeric = d.kind == KeyKind::Int || d.kind == KeyKind::Float || d.kind == KeyKind::Vector ||
                        d.kind == KeyKind::Vector3 || d.kind == KeyKind::IntVector;
   if (numeric && d.range.bounded()) {

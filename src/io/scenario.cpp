@@ -310,6 +310,14 @@ class Validator {
 
 // ---------------------------------------------------------------------------------- conversion
 
+// An integer node's value, or none for any other node. toml++'s value<std::int64_t>() would also
+// convert a floating-point node, by a cast that is undefined for a value beyond int64's range
+// (a fuzzed `dimension = 1e300`); a float where an integer belongs is the validator's to report.
+std::optional<std::int64_t> integer_of(const toml::node& n) {
+  if (const auto* i = n.as_integer()) return i->get();
+  return std::nullopt;
+}
+
 class Reader {
  public:
   Reader(Validator& v, int dim) : v_(v), dim_(dim) {}
@@ -336,7 +344,7 @@ class Reader {
     return with(t, path, [](const toml::node& n) { return n.value<double>().value_or(0.0); }, 0.0);
   }
   std::int64_t integer(const toml::table& t, const std::string& path) const {
-    return with(t, path, [](const toml::node& n) { return n.value<std::int64_t>().value_or(0); }, std::int64_t{0});
+    return with(t, path, [](const toml::node& n) { return integer_of(n).value_or(0); }, std::int64_t{0});
   }
   bool boolean(const toml::table& t, const std::string& path) const {
     return with(t, path, [](const toml::node& n) { return n.value<bool>().value_or(false); }, false);
@@ -368,7 +376,7 @@ class Reader {
       std::array<int, 3> out{1, 1, 1};
       if (const toml::array* a = n.as_array())
         for (std::size_t k = 0; k < a->size() && static_cast<int>(k) < dim_; ++k)
-          out[k] = static_cast<int>(a->get(k)->value<std::int64_t>().value_or(1));
+          out[k] = static_cast<int>(integer_of(*a->get(k)).value_or(1));
       return out;
     }, std::array<int, 3>{1, 1, 1});
   }
@@ -1150,7 +1158,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
 int read_dimension(const toml::table& root) {
   if (const toml::table* sc = subtable(root, "scenario"))
     if (const toml::node* d = sc->get("dimension"))
-      if (auto v = d->value<std::int64_t>(); v && (*v == 2 || *v == 3)) return static_cast<int>(*v);
+      if (auto v = integer_of(*d); v && (*v == 2 || *v == 3)) return static_cast<int>(*v);
   return 3;
 }
 
