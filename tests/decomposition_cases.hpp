@@ -1,13 +1,17 @@
 #pragma once
 // The decomposed runs the decomposition tests share (tests/decomposition_test.cpp in one
 // process, tests/mpi/decomposition_mpi_test.cpp over MPI ranks): a 2000-particle
-// elastic-plastic spring network, loaded so that bonds yield and break within 1500 steps.
+// elastic-plastic spring network, loaded so that bonds yield and break within 1500 steps; and a
+// walled specimen of bonded, rotating, frictional spheres under unconfined compression.
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <tuple>
 #include <vector>
 
+#include <Eigen/Geometry>
+
+#include "core/rng.hpp"
 #include "io/scenario.hpp"
 #include "lab/triaxial.hpp"
 #include "physics/system.hpp"
@@ -43,6 +47,81 @@ dt = 0.05
   return s;
 }
 
+// Unconfined compression of a bonded block between two platens: the spheres (radii 0.5 +- 5%)
+// of a jittered FCC crystal (nearest neighbours at 1) that lie in a block of 6 x 6 x 12 of its
+// cells, with random velocities (up to 0.15), every pair closer than 1.1 bonded by a brittle
+// spring (eps_max 0.012), the linear law with friction 0.5 between the rest and with the
+// platens, rotation, local damping 0.2. The box is bounded on every axis and wide enough for the
+// block to bulge; the platens close at 0.05 each. Within 1500 steps bonds break (the lateral
+// ones first) and their pairs become frictional contacts with shear history, and the platens
+// carry the load.
+inline System walled_block() {
+  System s;
+  s.dim = 3;
+  s.box.dim = 3;
+  const int nx = 6, nz = 12;
+  const Real a = std::sqrt(2.0);  // FCC cell edge for nearest neighbours at 1
+  const Real wx = nx * a, hz = nz * a;
+  s.box.lo = Vec3(-0.5 * wx - 4.0, -0.5 * wx - 4.0, -0.5 * hz - 2.0);
+  s.box.hi = Vec3(0.5 * wx + 4.0, 0.5 * wx + 4.0, 0.5 * hz + 2.0);
+  LinearContact::Params law;
+  law.emod = 100.0;
+  law.krat = 1.5;
+  law.fric = 0.5;
+  s.set_linear(law);
+  s.rotation = true;
+  s.neighbor.skin = 0.1;
+  s.integration.local_damping = 0.2;
+  // The crystal is turned about x and y, so that no lattice plane lies along a cut of the
+  // bisection, and the particles start with random velocities: particles then change part.
+  Rng rng(17);
+  const Mat3 turn = (Eigen::AngleAxis<Real>(0.35, Vec3::UnitX()) * Eigen::AngleAxis<Real>(0.2, Vec3::UnitY())).toRotationMatrix();
+  const Vec3 basis[4] = {Vec3(0, 0, 0), Vec3(0.5, 0.5, 0), Vec3(0.5, 0, 0.5), Vec3(0, 0.5, 0.5)};
+  const int reach = static_cast<int>(std::ceil(0.5 * std::sqrt(2 * wx * wx + hz * hz) / a)) + 1;
+  Gid gid = 0;
+  Real zlo = 1e9, zhi = -1e9;
+  for (int i = -reach; i <= reach; ++i)
+    for (int j = -reach; j <= reach; ++j)
+      for (int k = -reach; k <= reach; ++k)
+        for (const Vec3& b : basis) {
+          const Vec3 c0 = turn * ((Vec3(i, j, k) + b) * a);
+          if (std::abs(c0.x()) >= 0.5 * wx || std::abs(c0.y()) >= 0.5 * wx || std::abs(c0.z()) >= 0.5 * hz) continue;
+          Vec3 jitter, v;
+          for (int d = 0; d < 3; ++d) jitter[d] = rng.uniform(-0.02, 0.02);
+          for (int d = 0; d < 3; ++d) v[d] = rng.uniform(-0.15, 0.15);
+          const Vec3 c = c0 + jitter;
+          const Real r = 0.5 * (1.0 + rng.uniform(-0.05, 0.05));
+          const std::size_t p = s.particles.add(gid++, c, r, 1.0, 3);
+          s.particles.v[p] = v;
+          zlo = std::min(zlo, c.z() - r);
+          zhi = std::max(zhi, c.z() + r);
+        }
+  const ParticleStore& P = s.particles;
+  for (std::size_t p = 0; p < P.size(); ++p)
+    for (std::size_t q = p + 1; q < P.size(); ++q) {
+      const Real d = (P.x[q] - P.x[p]).norm();
+      if (d < 1.1) s.bonds.add(P.gid[p], P.gid[q], static_cast<std::uint32_t>(p), static_cast<std::uint32_t>(q), 0, d);
+    }
+  SpringBond::Params bond;
+  bond.kb = 60.0;
+  bond.eps_p = 0.012;
+  bond.eps_max = 0.012;
+  bond.gamma = 0.2;
+  s.bond_params = ParamTable(bond);
+  WallMaterial wm;
+  wm.emod = 100.0;
+  wm.krat = 1.5;
+  wm.fric = 0.5;
+  s.walls.push_back(Wall::plane("bottom", 0, Vec3(0, 0, zlo), Vec3::UnitZ(), wm));
+  s.walls.push_back(Wall::plane("top", 1, Vec3(0, 0, zhi), -Vec3::UnitZ(), wm));
+  s.walls[0].velocity = Vec3(0, 0, 0.05);
+  s.walls[1].velocity = Vec3(0, 0, -0.05);
+  s.build_neighbors();
+  s.integration.dt = 0.2 * s.critical_time_step();
+  s.start();
+  return s;
+}
+
 using Breaks = std::vector<std::tuple<std::int64_t, Gid, Gid>>;
 
 // Steps the single system, recording its breaks as (step, lower gid, higher gid), sorted.
@@ -70,7 +149,8 @@ inline Real largest_difference(const System& a, const System& b) {
   Real dx = 0.0;
   for (const auto& [gid, x] : positions(a)) {
     Vec3 e = x - xb.at(gid);
-    for (int k = 0; k < 3; ++k) e[k] -= L[k] * std::round(e[k] / L[k]);
+    for (int k = 0; k < 3; ++k)
+      if (a.box.periodic[k]) e[k] -= L[k] * std::round(e[k] / L[k]);
     dx = std::max(dx, e.norm());
   }
   return dx;

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <map>
 
 #include "core/error.hpp"
@@ -93,6 +94,104 @@ TEST(Decomposition, PressureControlDrivesEveryPartWithTheWholeSystemsPressure) {
     std::printf("%d part(s): box %.6g -> %.6g (x), %zu breaks, largest position difference %.3g, box length %.3g\n", parts,
                 start.box.length().x(), g.box.length().x(), got.size(), dx, dL);
   }
+}
+
+namespace {
+
+// Contact histories as (lower gid, higher gid) -> shear force on the higher-id end.
+std::map<std::pair<Gid, Gid>, Vec3> contact_history(const System& s) {
+  std::map<std::pair<Gid, Gid>, Vec3> m;
+  for (const System::SavedContact& c : s.linear_contacts())
+    m[{std::min(c.a, c.b), std::max(c.a, c.b)}] = c.a < c.b ? c.shear : Vec3(-c.shear);
+  return m;
+}
+
+// The largest difference between two systems' histories of the same contacts (between
+// particles, and with walls), or infinity when they do not hold the same contacts.
+Real history_difference(const System& a, const System& b) {
+  const auto ha = contact_history(a), hb = contact_history(b);
+  if (ha.size() != hb.size()) return std::numeric_limits<Real>::infinity();
+  Real d = 0.0;
+  for (const auto& [key, f] : ha) {
+    const auto it = hb.find(key);
+    if (it == hb.end()) return std::numeric_limits<Real>::infinity();
+    d = std::max(d, (f - it->second).norm());
+  }
+  std::map<std::pair<std::uint32_t, Gid>, Vec3> wa, wb;
+  for (const auto& c : a.wall_contact_history()) wa[{c.wall, c.gid}] = c.shear;
+  for (const auto& c : b.wall_contact_history()) wb[{c.wall, c.gid}] = c.shear;
+  if (wa.size() != wb.size()) return std::numeric_limits<Real>::infinity();
+  for (const auto& [key, f] : wa) {
+    const auto it = wb.find(key);
+    if (it == wb.end()) return std::numeric_limits<Real>::infinity();
+    d = std::max(d, (f - it->second).norm());
+  }
+  return d;
+}
+
+}  // namespace
+
+TEST(Decomposition, AWalledBlockUnderUnconfinedCompressionStepsLikeTheWholeSystem) {
+  // A bounded box, two moving platens, frictional contacts with shear history (between grains
+  // whose bond broke, and with the platens), rotation and local damping: every part holds the
+  // platens and the contacts of its own particles; the histories and the damping go with the
+  // particles at each distribution. One part is the single system bit for bit; 2-4 parts agree
+  // to round-off in positions, spins, contact histories and platen loads, with the same breaks.
+  const System start = walled_block();
+  const int steps = 1500;
+  System whole = start;
+  const Breaks ref = run_whole(whole, steps);
+  ASSERT_GT(ref.size(), 20u);
+  const std::size_t contacts = contact_history(whole).size(), wall_contacts = whole.wall_contact_history().size();
+  ASSERT_GT(contacts, 20u) << "too few grain contacts with history to test";
+  ASSERT_GT(wall_contacts, 20u) << "too few platen contacts with history to test";
+  const Real F = whole.walls[1].force.norm(), H = whole.box.length().z();
+  ASSERT_GT(F, 0.0);
+  std::int64_t migrations = 0;
+  for (int parts : {1, 2, 3, 4}) {
+    Decomposition d(start, parts, 0.125);
+    Breaks got;
+    for (int k = 0; k < steps; ++k) {
+      d.advance();
+      for (const auto& b : d.take_breaks()) got.push_back(b);
+    }
+    const System g = d.gather();
+    ASSERT_EQ(g.particles.size(), whole.particles.size()) << parts;
+    ASSERT_EQ(g.bonds.size(), whole.bonds.size()) << parts;
+    const Real dx = largest_difference(g, whole), dh = history_difference(g, whole);
+    Real dw = 0.0;
+    for (std::size_t k = 0; k < g.particles.size(); ++k)
+      dw = std::max(dw, (g.particles.w[k] - whole.particles.w[whole.index_of_gid()[g.particles.gid[k]]]).norm());
+    Real dF = 0.0;
+    const auto loads = d.wall_loads();
+    for (std::size_t k = 0; k < 2; ++k) {
+      dF = std::max(dF, (loads[k].first - whole.walls[k].force).norm());
+      EXPECT_EQ(g.walls[k].force, loads[k].first);
+      EXPECT_EQ(g.walls[k].point, whole.walls[k].point);
+    }
+    if (parts == 1) {
+      EXPECT_EQ(dx, 0.0);
+      EXPECT_EQ(dw, 0.0);
+      EXPECT_EQ(dh, 0.0);
+      EXPECT_EQ(dF, 0.0);
+    } else {
+      EXPECT_LT(dx, 1e-9 * H) << parts << " parts";
+      EXPECT_LT(dw, 1e-9) << parts << " parts";
+      EXPECT_LT(dh, 1e-9 * F) << parts << " parts";
+      EXPECT_LT(dF, 1e-9 * F) << parts << " parts";
+      EXPECT_GE(d.distributions(), 2) << "no particle moved far enough to be redistributed";
+    }
+    migrations += d.migrations();
+    EXPECT_EQ(got, ref) << parts << " parts: break sequences differ";
+    std::printf("%d part(s): %lld distributions, %lld particles changed part, %zu breaks, %zu grain and %zu platen contacts "
+                "with history; largest differences: position %.3g (height %.3g), spin %.3g, history %.3g and platen force "
+                "%.3g (load %.3g)\n",
+                parts, static_cast<long long>(d.distributions()), static_cast<long long>(d.migrations()), got.size(), contacts,
+                wall_contacts, dx, H, dw, dh, dF, F);
+  }
+  // The platens close symmetrically, so the cut across the block's length at its middle sees
+  // no particle cross it; the cuts of 3 and 4 parts (one of them lengthwise) do.
+  EXPECT_GT(migrations, 0) << "no particle changed part";
 }
 
 TEST(Decomposition, BisectionBalancesParticlesClusteredInACorner) {

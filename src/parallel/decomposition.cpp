@@ -24,34 +24,53 @@ void copy_bond(const BondStore& from, std::size_t b, std::uint32_t ia, std::uint
   to.state.back() = from.state[b];
 }
 
-// Fractional position in [0, 1) on every axis of the box (the box is periodic on each axis used).
+// Fractional position in [0, 1) on every axis of the box: wrapped on a periodic axis, clamped on
+// a bounded one (where the particles stay inside the box).
 Vec3 frac(const System& s, const Vec3& x) {
   const Vec3 L = s.box.length();
   Vec3 f = Vec3::Zero();
   for (int a = 0; a < s.dim; ++a) {
     Real u = (x[a] - s.box.lo[a]) / L[a];
-    u -= std::floor(u);
-    f[a] = u >= 1.0 ? 0.0 : u;
+    if (s.box.periodic[a]) {
+      u -= std::floor(u);
+      f[a] = u >= 1.0 ? 0.0 : u;
+    } else {
+      f[a] = std::clamp(u, 0.0, std::nextafter(1.0, 0.0));
+    }
   }
   return f;
 }
 
-// Distance (m) from a fractional coordinate to the periodic interval [a, b) of length L.
-Real interval_distance(Real f, Real a, Real b, Real L) {
+// Distance (m) from a fractional coordinate to the interval [a, b) of an axis of length L,
+// periodic or not.
+Real interval_distance(Real f, Real a, Real b, Real L, bool periodic) {
   if (f >= a && f < b) return 0.0;
+  if (!periodic) return (f < a ? a - f : f - b) * L;
   Real up = a - f, down = f - b;  // to the start going up, from the end going up
   up -= std::floor(up);
   down -= std::floor(down);
   return std::min(up, down) * L;
 }
 
-Real box_distance(const Vec3& f, const FracBox& b, const Vec3& L, int dim) {
+Real box_distance(const Vec3& f, const FracBox& b, const Box& box, int dim) {
+  const Vec3 L = box.length();
   Real d2 = 0.0;
   for (int a = 0; a < dim; ++a) {
-    const Real d = interval_distance(f[a], b.lo[a], b.hi[a], L[a]);
+    const Real d = interval_distance(f[a], b.lo[a], b.hi[a], L[a], box.periodic[a]);
     d2 += d * d;
   }
   return std::sqrt(d2);
+}
+
+// A ghost takes its owner's motion: position and velocity, and spin and orientation when the
+// particles rotate.
+void copy_motion(const ParticleStore& from, std::size_t m, ParticleStore& to, std::size_t k) {
+  to.x[k] = from.x[m];
+  to.v[k] = from.v[m];
+  if (to.rotational && from.rotational) {
+    to.w[k] = from.w[m];
+    to.q[k] = from.q[m];
+  }
 }
 
 bool inside(const Vec3& f, const FracBox& b, int dim) {
@@ -104,13 +123,9 @@ std::vector<FracBox> rcb_partition(const std::vector<Vec3>& frac_positions, int 
 
 Decomposition::Decomposition(const System& whole, int parts, Real margin) : margin_(margin) {
   if (parts < 1) throw InputError(Diagnostic{"", 0, 0, "parts", std::to_string(parts), "at least 1"});
-  for (int a = 0; a < whole.dim; ++a)
-    if (!whole.box.periodic[a]) throw InputError(Diagnostic{"", 0, 0, "box", "", "the decomposition needs a box periodic on every axis"});
-  if (!whole.walls.empty() || whole.interface_count() > 0 || !std::holds_alternative<PairInteraction<SpringPair>>(whole.pair_model) ||
-      whole.integration.local_damping > 0.0)
+  if (whole.interface_count() > 0)
     throw InputError(Diagnostic{"", 0, 0, "system", "",
-                                "walls, interfaces, local damping and contact laws with history are not decomposed yet: "
-                                "spring networks only"});
+                                "bonded interfaces (parallel bonds, flat joints) are not decomposed yet"});
   parts_.resize(static_cast<std::size_t>(parts));
   virial_sum_ = whole.virial();
   distribute(whole);
@@ -122,12 +137,9 @@ Decomposition::Decomposition(const System& whole, int parts, Real margin) : marg
 Real Decomposition::halo_of(const System& whole) const {
   Real range = 0.0, r_max = 0.0;
   for (Real r : whole.particles.radius) r_max = std::max(r_max, r);
-  const Vec3 L = whole.box.length();
   for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
     if (whole.bonds.state[b].flags & kBondBroken) continue;
-    Vec3 d = whole.particles.x[whole.bonds.j[b]] - whole.particles.x[whole.bonds.i[b]];
-    for (int a = 0; a < whole.dim; ++a) d[a] -= L[a] * std::round(d[a] / L[a]);
-    range = std::max(range, d.norm());
+    range = std::max(range, displacement_since(whole, whole.particles.x[whole.bonds.j[b]], whole.particles.x[whole.bonds.i[b]]));
   }
   return std::max(range, 2.0 * r_max + whole.neighbor.skin) + 2.0 * margin_;
 }
@@ -172,6 +184,7 @@ void Decomposition::distribute(const System& whole) {
       // followed continuously (by the minimum image) from where it was then, left [0, 1).
       bool crossed = false;
       for (int a = 0; a < dim; ++a) {
+        if (!whole.box.periodic[a]) continue;
         const Real u0 = (x_before[g][a] - box_before.lo[a]) / box_before.length()[a];
         Real du = (P.x[k][a] - whole.box.lo[a]) / L[a] - u0;
         du -= std::round(du);
@@ -195,18 +208,27 @@ void Decomposition::distribute(const System& whole) {
       copy_bond(whole.bonds, b, 0, 0, broken_);
       broken_x0_.emplace_back(P.x0[whole.bonds.i[b]], P.x0[whole.bonds.j[b]]);
     }
+  // The contact histories and the damping travel with the particles, by gid.
+  std::vector<std::uint32_t> index(owner_.size(), 0xffffffffu);
+  for (std::size_t k = 0; k < n; ++k) index[P.gid[k]] = static_cast<std::uint32_t>(k);
+  const std::vector<System::SavedContact> contacts = whole.linear_contacts();
+  const std::vector<System::SavedWallContact> wall_contacts = whole.wall_contact_history();
+  const std::vector<Vec3>& f_damp = whole.damping_force();
+  const std::vector<Vec3>& t_damp = whole.damping_moment();
   for (int r = 0; r < parts(); ++r) {
     Part& part = parts_[static_cast<std::size_t>(r)];
     System s = whole;
+    s.forget_lists();
     s.particles = ParticleStore{};
     s.bonds = BondStore{};
-    s.clear_breaks();
+    s.saved_contacts.clear();
+    s.saved_wall_contacts.clear();
     part.owned = 0;
     part.ghosts.clear();
     std::vector<std::uint32_t> local(n, 0xffffffffu);
     for (std::size_t k = 0; k < n; ++k) {
       const bool mine = owner_[P.gid[k]] == r;
-      if (!mine && box_distance(f[k], part.box, L, dim) >= halo_) continue;
+      if (!mine && box_distance(f[k], part.box, whole.box, dim) >= halo_) continue;
       local[k] = static_cast<std::uint32_t>(s.particles.size());
       copy_particle(P, k, s.particles);
       part.owned += mine ? 1 : 0;
@@ -224,8 +246,21 @@ void Decomposition::distribute(const System& whole) {
                                    halo_));
       copy_bond(whole.bonds, b, local[i], local[j], s.bonds);
     }
+    for (const System::SavedContact& c : contacts)
+      if (local[index[c.a]] != 0xffffffffu && local[index[c.b]] != 0xffffffffu) s.saved_contacts.push_back(c);
+    for (const System::SavedWallContact& c : wall_contacts)
+      if (local[index[c.gid]] != 0xffffffffu) s.saved_wall_contacts.push_back(c);
     s.reset_break_accounting();
     s.build_neighbors();
+    if (f_damp.size() == n) {
+      std::vector<Vec3> fd(s.particles.size()), td(t_damp.size() == n ? s.particles.size() : 0);
+      for (std::size_t k = 0; k < s.particles.size(); ++k) {
+        const std::uint32_t m = index[s.particles.gid[k]];
+        fd[k] = f_damp[m];
+        if (!td.empty()) td[k] = t_damp[m];
+      }
+      s.adopt_damping(std::move(fd), std::move(td));
+    }
     // Displacements count from the positions the part holds after its build (which wraps them
     // into the box), as a part on a rank of its own sees them.
     for (std::size_t k = 0; k < s.particles.size(); ++k)
@@ -274,9 +309,7 @@ void Decomposition::advance() {
     System& s = p.sys;
     for (Gid g : p.ghosts) {
       const System& o = parts_[static_cast<std::size_t>(owner_[g])].sys;
-      const std::uint32_t k = s.index_of_gid()[g], m = o.index_of_gid()[g];
-      s.particles.x[k] = o.particles.x[m];
-      s.particles.v[k] = o.particles.v[m];
+      copy_motion(o.particles, o.index_of_gid()[g], s.particles, s.index_of_gid()[g]);
     }
   }
   // Every part builds its lists at the same steps, so all wrap and choose images alike.
@@ -306,9 +339,11 @@ System Decomposition::gather() const {
   const System& first = parts_[0].sys;
   if (parts() == 1) return first;
   System w = first;
+  w.forget_lists();
   w.particles = ParticleStore{};
   w.bonds = BondStore{};
-  w.clear_breaks();
+  w.saved_contacts.clear();
+  w.saved_wall_contacts.clear();
   // Owned particles in gid order, then each bond from the owner of its lower-id end.
   std::vector<std::pair<Gid, std::pair<int, std::uint32_t>>> owned;
   for (std::size_t r = 0; r < parts_.size(); ++r) {
@@ -328,12 +363,49 @@ System Decomposition::gather() const {
       if (owner_[B.gi[b]] == static_cast<int>(r)) copy_bond(B, b, index[B.gi[b]], index[B.gj[b]], w.bonds);
   }
   for (std::size_t b = 0; b < broken_.size(); ++b) copy_bond(broken_, b, index[broken_.gi[b]], index[broken_.gj[b]], w.bonds);
+  // Each contact's history from the owner of its lower-id end, each wall contact's from the
+  // particle's owner.
+  for (std::size_t r = 0; r < parts_.size(); ++r) {
+    const System& s = parts_[r].sys;
+    for (const System::SavedContact& c : s.linear_contacts())
+      if (owner_[std::min(c.a, c.b)] == static_cast<int>(r)) w.saved_contacts.push_back(c);
+    for (const System::SavedWallContact& c : s.wall_contact_history())
+      if (owner_[c.gid] == static_cast<int>(r)) w.saved_wall_contacts.push_back(c);
+  }
   w.reset_break_accounting();
   // Its own lists and bond index (the template's were part 0's): a system that can be
   // checkpointed, written or stepped as it is.
   w.build_neighbors();
   w.adopt_virial(virial_sum_);  // the parts' sum, not part 0's
+  // The local damping of the last force evaluation, from the owners.
+  if (!first.damping_force().empty()) {
+    const std::size_t n = w.particles.size();
+    std::vector<Vec3> fd(n), td(first.damping_moment().empty() ? 0 : n);
+    for (std::size_t k = 0; k < n; ++k) {
+      const System& o = parts_[static_cast<std::size_t>(owner_[w.particles.gid[k]])].sys;
+      const std::uint32_t m = o.index_of_gid()[w.particles.gid[k]];
+      fd[k] = o.damping_force()[m];
+      if (!td.empty()) td[k] = o.damping_moment()[m];
+    }
+    w.adopt_damping(std::move(fd), std::move(td));
+  }
+  // The walls' loads: every part's contacts with its own particles.
+  const auto loads = wall_loads();
+  for (std::size_t k = 0; k < w.walls.size(); ++k) {
+    w.walls[k].force = loads[k].first;
+    w.walls[k].moment = loads[k].second;
+  }
   return w;
+}
+
+std::vector<std::pair<Vec3, Vec3>> Decomposition::wall_loads() const {
+  std::vector<std::pair<Vec3, Vec3>> out(parts_[0].sys.walls.size(), {Vec3::Zero(), Vec3::Zero()});
+  for (const Part& p : parts_)
+    for (std::size_t k = 0; k < out.size(); ++k) {
+      out[k].first += p.sys.walls[k].force;
+      out[k].second += p.sys.walls[k].moment;
+    }
+  return out;
 }
 
 std::vector<std::tuple<std::int64_t, Gid, Gid>> Decomposition::take_breaks() {

@@ -1,5 +1,5 @@
 #pragma once
-// A periodic bonded system split into sub-domains by recursive coordinate bisection (RCB), each
+// A bonded system split into sub-domains by recursive coordinate bisection (RCB), each
 // part a System of the particles it owns and the ghosts within `halo` of its sub-domain,
 // stepped in lockstep in one process
 // (docs/mpi.md, "One specimen over several ranks"). It is the decomposition's rules, checked
@@ -8,10 +8,11 @@
 // processes instead of between these parts.
 //
 // Rules: a particle belongs to the part whose sub-domain (a box in fractional coordinates, so it
-// deforms with the periodic box) holds its wrapped position; the sub-domains are cut again at
+// deforms with the box) holds its wrapped position (clamped into the box on a bounded axis); the sub-domains are cut again at
 // every distribution, at the particles' medians, so the parts stay balanced; a part holds
 // every bond with one of its particles as an end (both ends are there: the halo covers the
-// longest bond); ghosts take their owners' positions and velocities after each drift; every part
+// longest bond); ghosts take their owners' positions and velocities (and spins and orientations)
+// after each drift; every part
 // builds its neighbour lists at the same steps (the largest displacement over all parts decides)
 // so that all wrap coordinates and choose bond images from the same bits. A cut bond is then
 // held by two parts whose copies evaluate the same expression on the same bits, so they agree
@@ -23,9 +24,17 @@
 // parts' sums (System::stress_sum, in which an interaction with a ghost end counts half and one
 // between ghosts not at all) added in part order.
 //
-// Limits of this first version: the parts are remade through the whole system when a particle
-// has moved `margin` since the last distribution (a particle changing part, a ghost set going
-// stale); no walls; spring networks only (spring bonds, the spring pair law). The same rules run
+// Contacts with history (the linear law's shear force, between particles and with walls) follow
+// the same ownership: a part holds every contact of its own particles and evaluates it from the
+// same bits as the part of the other end; at a distribution each contact's history goes with it
+// (from the owner of its lower-id end; a wall contact's from its particle's owner), as does the
+// local damping of the last force evaluation. Every part holds every wall and moves it alike; a
+// wall's load is the sum of the parts' loads from their own particles, in part order
+// (wall_loads), which a servo reads.
+//
+// Limits of this version: the parts are remade through the whole system when a particle has
+// moved `margin` since the last distribution (a particle changing part, a ghost set going
+// stale); bonded interfaces (parallel bonds, flat joints) are not decomposed. The same rules run
 // over MPI ranks in parallel/rank_decomposition.hpp, which uses this class on rank 0 to cut the
 // parts.
 #include <cstdint>
@@ -54,7 +63,8 @@ Real displacement_since(const System& s, const Vec3& x, const Vec3& x_dist);
 
 class Decomposition {
  public:
-  // `whole` must be started (forces computed), periodic in x, with no walls and no interfaces.
+  // `whole` must be started (forces computed), with no bonded interfaces; its box may be periodic
+  // on any axes.
   // `margin`: how far a particle may move before the parts are remade; the halo of each
   // distribution is the longest interaction then (an intact bond's length, a pair at contact plus
   // the skin) plus twice the margin.
@@ -80,6 +90,16 @@ class Decomposition {
   // virials of the last force evaluation, each added in part order; and its stress.
   Mat3 stress_sum() const;
   Mat3 stress() const { return parts_[0].sys.stress_of(stress_sum()); }
+  // Each wall's load (force, moment about the origin) of the last force evaluation: the parts'
+  // loads from their own particles, added in part order.
+  std::vector<std::pair<Vec3, Vec3>> wall_loads() const;
+  // Every part's wall k moves at this velocity (and radial velocity): a servo's command.
+  void set_wall_velocity(std::size_t k, const Vec3& v, Real radial = 0.0) {
+    for (Part& p : parts_) {
+      p.sys.walls[k].velocity = v;
+      p.sys.walls[k].radial_velocity = radial;
+    }
+  }
   // Breaks since the last call, once each: (step, lower gid, higher gid), in step then id order.
   std::vector<std::tuple<std::int64_t, Gid, Gid>> take_breaks();
 

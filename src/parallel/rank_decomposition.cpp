@@ -78,10 +78,27 @@ void RankDecomposition::send_parts() {
     }
   send_buf_.assign(static_cast<std::size_t>(R), {});
   recv_buf_.assign(static_cast<std::size_t>(R), {});
+  const std::size_t stride = motion_doubles();
   for (int q = 0; q < R; ++q) {
-    send_buf_[static_cast<std::size_t>(q)].resize(6 * send_[static_cast<std::size_t>(q)].size());
-    recv_buf_[static_cast<std::size_t>(q)].resize(6 * recv_[static_cast<std::size_t>(q)].size());
+    send_buf_[static_cast<std::size_t>(q)].resize(stride * send_[static_cast<std::size_t>(q)].size());
+    recv_buf_[static_cast<std::size_t>(q)].resize(stride * recv_[static_cast<std::size_t>(q)].size());
   }
+}
+
+std::size_t RankDecomposition::motion_doubles() const { return sys_.particles.rotational ? 13 : 6; }
+
+std::vector<std::pair<Vec3, Vec3>> RankDecomposition::wall_loads() {
+  std::vector<double> mine;
+  for (const Wall& w : sys_.walls)
+    for (const Vec3* v : {&w.force, &w.moment}) mine.insert(mine.end(), v->data(), v->data() + 3);
+  const std::vector<double> all = comm_.allgather(mine);
+  std::vector<std::pair<Vec3, Vec3>> out(sys_.walls.size(), {Vec3::Zero(), Vec3::Zero()});
+  for (std::size_t r = 0, at = 0; r < static_cast<std::size_t>(comm_.size()); ++r)
+    for (std::size_t k = 0; k < out.size(); ++k, at += 6) {
+      out[k].first += Vec3(all[at], all[at + 1], all[at + 2]);
+      out[k].second += Vec3(all[at + 3], all[at + 4], all[at + 5]);
+    }
+  return out;
 }
 
 Real RankDecomposition::allgather_max(Real mine) {
@@ -107,16 +124,20 @@ void RankDecomposition::advance() {
   sys_.advance_drift();
   const Real control = sys_.pressure_control.enabled ? sys_.pressure_of(stress_sum_all()) : 0.0;
   sys_.advance_box(control);
-  // Ghosts take their owners' positions and velocities (after the drift, before the forces).
+  // Ghosts take their owners' positions and velocities, and spins and orientations when the
+  // particles rotate (after the drift, before the forces).
   const std::vector<std::uint32_t>& index = sys_.index_of_gid();
-  auto& X = sys_.particles.x;
-  auto& V = sys_.particles.v;
+  ParticleStore& P = sys_.particles;
+  const bool rot = motion_doubles() > 6;
   for (std::size_t q = 0; q < send_.size(); ++q) {
     double* o = send_buf_[q].data();
     for (Gid g : send_[q]) {
       const std::uint32_t k = index[g];
-      for (int a = 0; a < 3; ++a) *o++ = X[k][a];
-      for (int a = 0; a < 3; ++a) *o++ = V[k][a];
+      for (int a = 0; a < 3; ++a) *o++ = P.x[k][a];
+      for (int a = 0; a < 3; ++a) *o++ = P.v[k][a];
+      if (!rot) continue;
+      for (int a = 0; a < 3; ++a) *o++ = P.w[k][a];
+      for (int a = 0; a < 4; ++a) *o++ = P.q[k].coeffs()[a];
     }
   }
   comm_.exchange(send_buf_, recv_buf_);
@@ -124,8 +145,11 @@ void RankDecomposition::advance() {
     const double* in = recv_buf_[q].data();
     for (Gid g : recv_[q]) {
       const std::uint32_t k = index[g];
-      for (int a = 0; a < 3; ++a) X[k][a] = *in++;
-      for (int a = 0; a < 3; ++a) V[k][a] = *in++;
+      for (int a = 0; a < 3; ++a) P.x[k][a] = *in++;
+      for (int a = 0; a < 3; ++a) P.v[k][a] = *in++;
+      if (!rot) continue;
+      for (int a = 0; a < 3; ++a) P.w[k][a] = *in++;
+      for (int a = 0; a < 4; ++a) P.q[k].coeffs()[a] = *in++;
     }
   }
   // Every rank builds its lists at the same steps, so all wrap and choose images alike.
@@ -144,7 +168,7 @@ void RankDecomposition::advance() {
   if (sys_.track_stress) virial_sum_ = sum_over_ranks(sys_.virial());
   if (comm_.size() > 1) {
     Real d = 0.0;
-    for (const auto& [g, x0] : x_dist_) d = std::max(d, displacement_since(sys_, X[idx[g]], x0));
+    for (const auto& [g, x0] : x_dist_) d = std::max(d, displacement_since(sys_, P.x[idx[g]], x0));
     // Done at the start of the next step, so that last_breaks() stays valid until then.
     redistribute_pending_ = allgather_max(d) > margin_;
   }

@@ -3,8 +3,9 @@
 // ranks"): the rules of parallel/decomposition.hpp, with each part on its own rank and the data
 // the parts share moved by a Communicator (MPI in the executable):
 //
-// - each step, every rank sends the positions and velocities of its particles that another rank
-//   holds as ghosts, in the order fixed at the distribution (one message per neighbouring rank);
+// - each step, every rank sends the positions and velocities (and spins and orientations) of its
+//   particles that another rank holds as ghosts, in the order fixed at the distribution (one
+//   message per neighbouring rank);
 // - the neighbour-build decision, the largest displacement and, under pressure control, the
 //   whole system's stress sum are gathered from every rank and combined in rank order, so every
 //   rank takes the same decision and drives its box with the same bits;
@@ -56,6 +57,15 @@ class RankDecomposition {
   // The loading every rank applies to its part (call on every rank alike).
   void set_strain_rate(const Vec3& rate) { sys_.box.strain_rate = rate; }
   void set_pressure_control(const PressureControl& pc) { sys_.pressure_control = pc; }
+  // Wall k moves at this velocity (and radial velocity) on every rank: a servo's command, which
+  // every rank computes alike from wall_loads().
+  void set_wall_velocity(std::size_t k, const Vec3& v, Real radial = 0.0) {
+    sys_.walls[k].velocity = v;
+    sys_.walls[k].radial_velocity = radial;
+  }
+  // Collective: each wall's load (force, moment about the origin) of the last force evaluation:
+  // every rank's load from its own particles, added in rank order (Decomposition::wall_loads).
+  std::vector<std::pair<Vec3, Vec3>> wall_loads();
   Communicator& communicator() const { return comm_; }
   // Rank 0's planner (the sub-domains, owners and the bonds broken before the last
   // distribution); null on the other ranks.
@@ -74,6 +84,7 @@ class RankDecomposition {
   Mat3 stress();
 
  private:
+  std::size_t motion_doubles() const;  // per ghost per step: x, v (and w, q when rotating)
   Real allgather_max(Real mine);
   Mat3 sum_over_ranks(const Mat3& mine);
   Mat3 stress_sum_all();

@@ -210,8 +210,12 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
     for (std::size_t e = 0; e < wc.idx.size(); ++e)
       if (wc.active[e] && LinearContact::has_history(wc.history[e]))
         kept_wall[w].push_back({particles.gid[wc.idx[e]], wc.history[e]});
-    std::sort(kept_wall[w].begin(), kept_wall[w].end(), [](const KeptWall& a, const KeptWall& b) { return a.gid < b.gid; });
   }
+  for (const SavedWallContact& c : saved_wall_contacts)
+    if (c.wall < walls.size()) kept_wall[c.wall].push_back({c.gid, LinearContact::History{c.shear}});
+  saved_wall_contacts.clear();
+  for (auto& kw : kept_wall)
+    std::sort(kw.begin(), kw.end(), [](const KeptWall& a, const KeptWall& b) { return a.gid < b.gid; });
 
   // Wrap periodic axes into [lo, hi).
   for (int a = 0; a < dim; ++a) {
@@ -574,6 +578,47 @@ std::vector<System::SavedContact> System::linear_contacts() const {
   return out;
 }
 
+std::vector<System::SavedWallContact> System::wall_contact_history() const {
+  std::vector<SavedWallContact> out;
+  for (std::size_t w = 0; w < wall_contacts_.size(); ++w) {
+    const WallContacts& wc = wall_contacts_[w];
+    for (std::size_t e = 0; e < wc.idx.size(); ++e)
+      if (wc.active[e] && LinearContact::has_history(wc.history[e]))
+        out.push_back({static_cast<std::uint32_t>(w), particles.gid[wc.idx[e]], wc.history[e].shear});
+  }
+  return out;
+}
+
+void System::forget_lists() {
+  list_ = PairList{};
+  std::visit([](auto& pi) { pi.state.resize(0); }, pair_model);
+  released_.clear();
+  bond_own_start_.clear();
+  cross_start_.clear();
+  cross_rstart_.clear();
+  cross_rslot_.clear();
+  cross_f_.clear();
+  wall_contacts_.clear();
+  index_of_gid_.clear();
+  x_build_.clear();
+  std::vector<Vec3>().swap(f_damp_);
+  std::vector<Vec3>().swap(t_damp_);
+  virial_blocks_.clear();
+  bond_breaks_in_block_.clear();
+  interface_events_in_block_.clear();
+  breaks_.clear();
+  interface_breaks_.clear();
+  max_disp2_ = 0.0;
+}
+
+void System::adopt_damping(std::vector<Vec3> f, std::vector<Vec3> t) {
+  const std::size_t n = particles.size();
+  if (!f.empty() && (f.size() != n || (t.size() != (particles.rotational ? n : 0))))
+    throw RunError(fmt::format("adopt_damping: {} forces and {} moments for {} particles", f.size(), t.size(), n));
+  f_damp_ = std::move(f);
+  t_damp_ = std::move(t);
+}
+
 std::size_t System::interface_count() const {
   return std::visit(
       [](const auto& set) -> std::size_t {
@@ -867,9 +912,11 @@ void System::gather() {
       particles.f[wc.idx[e]] += wc.f[e];
       if (rot) particles.t[wc.idx[e]] += wc.t[e];
     }
+    // The load on the wall: its contacts with this system's own particles (a ghost's contact is
+    // its owner's to count, parallel/decomposition.hpp).
     Vec3 fw = Vec3::Zero(), mw = Vec3::Zero();
     for (std::size_t e = 0; e < m; ++e) {
-      if (!wc.active[e]) continue;
+      if (!wc.active[e] || (has_ghosts_ && (particles.fix[wc.idx[e]] & kGhostParticle))) continue;
       fw -= wc.f[e];
       mw -= wc.c[e].cross(wc.f[e]);
     }

@@ -244,6 +244,28 @@ class System {
   };
   std::vector<SavedContact> saved_contacts;
   std::vector<SavedContact> linear_contacts() const;
+  // The same for the wall contacts: (wall index, particle gid, elastic shear force on the
+  // particle), restored at the next neighbour build and then cleared. A decomposition carries
+  // its parts' contact histories this way (parallel/decomposition.hpp); not checkpointed, since
+  // every build consumes them.
+  struct SavedWallContact {
+    std::uint32_t wall;
+    Gid gid;
+    Vec3 shear;
+  };
+  std::vector<SavedWallContact> saved_wall_contacts;
+  std::vector<SavedWallContact> wall_contact_history() const;
+  // Forgets every list derived from the particles' order (the Verlet list and the pair law's
+  // per-pair state, the wall contacts, the bond index, the local damping of the last force
+  // evaluation), for a system whose particles are replaced wholesale: the next neighbour build
+  // starts afresh, with the histories of saved_contacts and saved_wall_contacts.
+  void forget_lists();
+  // Local damping of the last force evaluation (empty without damping; the moments also for
+  // point particles), and its replacement, in the particles' current order (a decomposition's
+  // part or gathered system takes its particles' damping from where they were).
+  const std::vector<Vec3>& damping_force() const { return f_damp_; }
+  const std::vector<Vec3>& damping_moment() const { return t_damp_; }
+  void adopt_damping(std::vector<Vec3> f, std::vector<Vec3> t);
   // Whether the system has an interface store.
   bool has_interfaces() const { return interfaces.index() != 0; }
   std::size_t interface_count() const;
