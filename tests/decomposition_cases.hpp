@@ -14,6 +14,7 @@
 #include "core/rng.hpp"
 #include "io/scenario.hpp"
 #include "lab/triaxial.hpp"
+#include "parallel/decomposition.hpp"
 #include "physics/system.hpp"
 
 namespace grainlab::testing {
@@ -55,7 +56,12 @@ dt = 0.05
 // block to bulge; the platens close at 0.05 each. Within 1500 steps bonds break (the lateral
 // ones first) and their pairs become frictional contacts with shear history, and the platens
 // carry the load.
-inline System walled_block() {
+enum class Cement {
+  Springs,        // brittle spring bonds (eps_max 0.012)
+  ParallelBonds   // parallel bonds (interfaces): tensile strength and cohesion 0.5 +- 20%
+};
+
+inline System walled_block(Cement cement = Cement::Springs) {
   System s;
   s.dim = 3;
   s.box.dim = 3;
@@ -97,11 +103,30 @@ inline System walled_block() {
           zhi = std::max(zhi, c.z() + r);
         }
   const ParticleStore& P = s.particles;
+  InterfaceSet<ParallelBond> pb;
+  pb.params.linear = {100.0, 1.5, 0.5};
+  pb.params.rmul = 1.0;
+  pb.params.bemod = 100.0;
+  pb.params.bkrat = 1.5;
+  pb.params.mcf = 1.0;
+  pb.params.tan_fa = std::tan(30.0 * kPi / 180.0);
   for (std::size_t p = 0; p < P.size(); ++p)
     for (std::size_t q = p + 1; q < P.size(); ++q) {
       const Real d = (P.x[q] - P.x[p]).norm();
-      if (d < 1.1) s.bonds.add(P.gid[p], P.gid[q], static_cast<std::uint32_t>(p), static_cast<std::uint32_t>(q), 0, d);
+      if (d >= 1.1) continue;
+      const auto ip = static_cast<std::uint32_t>(p), iq = static_cast<std::uint32_t>(q);
+      if (cement == Cement::Springs) {
+        s.bonds.add(P.gid[p], P.gid[q], ip, iq, 0, d);
+      } else {
+        ParallelBond::State st;
+        st.lin.gr = d - P.radius[p] - P.radius[q];  // installed at the current gap: no force
+        st.ten = 0.5 * (1.0 + rng.uniform(-0.2, 0.2));
+        st.coh = 0.5 * (1.0 + rng.uniform(-0.2, 0.2));
+        st.flags = kInterfaceBonded;
+        pb.add(P.gid[p], P.gid[q], ip, iq, st);
+      }
     }
+  if (cement == Cement::ParallelBonds) s.interfaces = std::move(pb);
   SpringBond::Params bond;
   bond.kb = 60.0;
   bond.eps_p = 0.012;
@@ -124,15 +149,29 @@ inline System walled_block() {
 
 using Breaks = std::vector<std::tuple<std::int64_t, Gid, Gid>>;
 
-// Steps the single system, recording its breaks as (step, lower gid, higher gid), sorted.
-inline Breaks run_whole(System& whole, int steps) {
+// The interface breaks a system holds now, as a decomposition records them.
+inline std::vector<InterfaceBreakRecord> interface_breaks_of(const System& s) {
+  std::vector<InterfaceBreakRecord> out;
+  visit_interfaces(s.interfaces, [&](const auto& set) {
+    for (const InterfaceBreak& e : s.interface_breaks())
+      out.push_back({e.step, set.links.gi[e.entry], set.links.gj[e.entry], e.element, e.mode});
+  });
+  return out;
+}
+
+// Steps the single system, recording its breaks as (step, lower gid, higher gid), sorted, and
+// its interface breaks (when asked), sorted.
+inline Breaks run_whole(System& whole, int steps, std::vector<InterfaceBreakRecord>* interface_breaks = nullptr) {
   Breaks ref;
   for (int k = 0; k < steps; ++k) {
     whole.advance();
     for (const BreakEvent& e : whole.breaks()) ref.emplace_back(e.step, whole.bonds.gi[e.bond], whole.bonds.gj[e.bond]);
+    if (interface_breaks)
+      for (const InterfaceBreakRecord& b : interface_breaks_of(whole)) interface_breaks->push_back(b);
     whole.clear_breaks();
   }
   std::sort(ref.begin(), ref.end());
+  if (interface_breaks) std::sort(interface_breaks->begin(), interface_breaks->end());
   return ref;
 }
 

@@ -129,19 +129,14 @@ Real history_difference(const System& a, const System& b) {
   return d;
 }
 
-}  // namespace
-
-TEST(Decomposition, AWalledBlockUnderUnconfinedCompressionStepsLikeTheWholeSystem) {
-  // A bounded box, two moving platens, frictional contacts with shear history (between grains
-  // whose bond broke, and with the platens), rotation and local damping: every part holds the
-  // platens and the contacts of its own particles; the histories and the damping go with the
-  // particles at each distribution. One part is the single system bit for bit; 2-4 parts agree
-  // to round-off in positions, spins, contact histories and platen loads, with the same breaks.
-  const System start = walled_block();
+// Steps the walled block with its cement whole and in 1-4 parts and compares them.
+void check_walled_block(Cement cement) {
+  const System start = walled_block(cement);
   const int steps = 1500;
   System whole = start;
-  const Breaks ref = run_whole(whole, steps);
-  ASSERT_GT(ref.size(), 20u);
+  std::vector<InterfaceBreakRecord> ref_interfaces;
+  const Breaks ref = run_whole(whole, steps, &ref_interfaces);
+  ASSERT_GT(ref.size() + ref_interfaces.size(), 20u);
   const std::size_t contacts = contact_history(whole).size(), wall_contacts = whole.wall_contact_history().size();
   ASSERT_GT(contacts, 20u) << "too few grain contacts with history to test";
   ASSERT_GT(wall_contacts, 20u) << "too few platen contacts with history to test";
@@ -151,13 +146,17 @@ TEST(Decomposition, AWalledBlockUnderUnconfinedCompressionStepsLikeTheWholeSyste
   for (int parts : {1, 2, 3, 4}) {
     Decomposition d(start, parts, 0.125);
     Breaks got;
+    std::vector<InterfaceBreakRecord> got_interfaces;
     for (int k = 0; k < steps; ++k) {
       d.advance();
       for (const auto& b : d.take_breaks()) got.push_back(b);
+      for (const auto& b : d.take_interface_breaks()) got_interfaces.push_back(b);
     }
+    std::sort(got_interfaces.begin(), got_interfaces.end());
     const System g = d.gather();
     ASSERT_EQ(g.particles.size(), whole.particles.size()) << parts;
     ASSERT_EQ(g.bonds.size(), whole.bonds.size()) << parts;
+    ASSERT_EQ(g.interface_count(), whole.interface_count()) << parts;  // every interface kept, once
     const Real dx = largest_difference(g, whole), dh = history_difference(g, whole);
     Real dw = 0.0;
     for (std::size_t k = 0; k < g.particles.size(); ++k)
@@ -183,15 +182,34 @@ TEST(Decomposition, AWalledBlockUnderUnconfinedCompressionStepsLikeTheWholeSyste
     }
     migrations += d.migrations();
     EXPECT_EQ(got, ref) << parts << " parts: break sequences differ";
-    std::printf("%d part(s): %lld distributions, %lld particles changed part, %zu breaks, %zu grain and %zu platen contacts "
-                "with history; largest differences: position %.3g (height %.3g), spin %.3g, history %.3g and platen force "
-                "%.3g (load %.3g)\n",
-                parts, static_cast<long long>(d.distributions()), static_cast<long long>(d.migrations()), got.size(), contacts,
-                wall_contacts, dx, H, dw, dh, dF, F);
+    EXPECT_EQ(got_interfaces, ref_interfaces) << parts << " parts: interface break sequences differ";
+    std::printf("%d part(s): %lld distributions, %lld particles changed part, %zu bond and %zu interface breaks, %zu grain and "
+                "%zu platen contacts with history; largest differences: position %.3g (height %.3g), spin %.3g, history %.3g "
+                "and platen force %.3g (load %.3g)\n",
+                parts, static_cast<long long>(d.distributions()), static_cast<long long>(d.migrations()), got.size(),
+                got_interfaces.size(), contacts, wall_contacts, dx, H, dw, dh, dF, F);
   }
   // The platens close symmetrically, so the cut across the block's length at its middle sees
   // no particle cross it; the cuts of 3 and 4 parts (one of them lengthwise) do.
   EXPECT_GT(migrations, 0) << "no particle changed part";
+}
+
+}  // namespace
+
+TEST(Decomposition, AWalledBlockUnderUnconfinedCompressionStepsLikeTheWholeSystem) {
+  // A bounded box, two moving platens, frictional contacts with shear history (between grains
+  // whose bond broke, and with the platens), rotation and local damping: every part holds the
+  // platens and the contacts of its own particles; the histories and the damping go with the
+  // particles at each distribution. One part is the single system bit for bit; 2-4 parts agree
+  // to round-off in positions, spins, contact histories and platen loads, with the same breaks.
+  check_walled_block(Cement::Springs);
+}
+
+TEST(Decomposition, AParallelBondedBlockBreaksItsInterfacesAsTheWholeSystem) {
+  // The same block cemented by parallel bonds (interfaces with force, moment and linear-part
+  // state): a part holds every live interface of its own particles, a break is recorded by the
+  // owner of the lower-id end, a dead interface is kept aside until the system is gathered.
+  check_walled_block(Cement::ParallelBonds);
 }
 
 TEST(Decomposition, BisectionBalancesParticlesClusteredInACorner) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <type_traits>
 
 #include "core/error.hpp"
 
@@ -60,6 +61,34 @@ Real box_distance(const Vec3& f, const FracBox& b, const Box& box, int dim) {
     d2 += d * d;
   }
   return std::sqrt(d2);
+}
+
+// An interface store of the same law and parameters as m, with no interfaces.
+InterfaceModel empty_like(const InterfaceModel& m) {
+  return std::visit(
+      [](const auto& set) -> InterfaceModel {
+        using Set = std::decay_t<decltype(set)>;
+        if constexpr (std::is_same_v<Set, std::monostate>) {
+          return std::monostate{};
+        } else {
+          Set out;
+          out.params = set.params;
+          return out;
+        }
+      },
+      m);
+}
+
+// Appends interface k of `from` (its state, force and moments) to `to`, of the same law, with
+// local ends ia, ib.
+template <class Set>
+void copy_interface(const Set& from, std::size_t k, std::uint32_t ia, std::uint32_t ib, Set& to) {
+  to.links.add_link(from.links.gi[k], from.links.gj[k], ia, ib);  // gi < gj: the ends stay
+  to.state.push_back(from.state[k]);
+  to.f.push_back(from.f[k]);
+  to.ti.push_back(from.ti[k]);
+  to.tj.push_back(from.tj[k]);
+  to.fn.push_back(from.fn[k]);
 }
 
 // A ghost takes its owner's motion: position and velocity, and spin and orientation when the
@@ -123,9 +152,6 @@ std::vector<FracBox> rcb_partition(const std::vector<Vec3>& frac_positions, int 
 
 Decomposition::Decomposition(const System& whole, int parts, Real margin) : margin_(margin) {
   if (parts < 1) throw InputError(Diagnostic{"", 0, 0, "parts", std::to_string(parts), "at least 1"});
-  if (whole.interface_count() > 0)
-    throw InputError(Diagnostic{"", 0, 0, "system", "",
-                                "bonded interfaces (parallel bonds, flat joints) are not decomposed yet"});
   parts_.resize(static_cast<std::size_t>(parts));
   virial_sum_ = whole.virial();
   distribute(whole);
@@ -137,10 +163,16 @@ Decomposition::Decomposition(const System& whole, int parts, Real margin) : marg
 Real Decomposition::halo_of(const System& whole) const {
   Real range = 0.0, r_max = 0.0;
   for (Real r : whole.particles.radius) r_max = std::max(r_max, r);
+  const auto& X = whole.particles.x;
   for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
     if (whole.bonds.state[b].flags & kBondBroken) continue;
-    range = std::max(range, displacement_since(whole, whole.particles.x[whole.bonds.j[b]], whole.particles.x[whole.bonds.i[b]]));
+    range = std::max(range, displacement_since(whole, X[whole.bonds.j[b]], X[whole.bonds.i[b]]));
   }
+  visit_interfaces(whole.interfaces, [&](const auto& set) {
+    for (std::size_t k = 0; k < set.size(); ++k)
+      if (!(set.state[k].flags & kInterfaceDead))
+        range = std::max(range, displacement_since(whole, X[set.links.j[k]], X[set.links.i[k]]));
+  });
   return std::max(range, 2.0 * r_max + whole.neighbor.skin) + 2.0 * margin_;
 }
 
@@ -200,7 +232,8 @@ void Decomposition::distribute(const System& whole) {
     p.ghosts.clear();
     return;
   }
-  // Broken bonds act no more: they are kept here, not in the parts (their ends may be far apart).
+  // Broken bonds and dead interfaces act no more: they are kept here, not in the parts (their
+  // ends may be far apart).
   broken_ = BondStore{};
   broken_x0_.clear();
   for (std::size_t b = 0; b < whole.bonds.size(); ++b)
@@ -208,6 +241,12 @@ void Decomposition::distribute(const System& whole) {
       copy_bond(whole.bonds, b, 0, 0, broken_);
       broken_x0_.emplace_back(P.x0[whole.bonds.i[b]], P.x0[whole.bonds.j[b]]);
     }
+  dead_ = empty_like(whole.interfaces);
+  visit_interfaces(dead_, [&](auto& dst) {
+    const auto& src = std::get<std::decay_t<decltype(dst)>>(whole.interfaces);
+    for (std::size_t k = 0; k < src.size(); ++k)
+      if (src.state[k].flags & kInterfaceDead) copy_interface(src, k, 0, 0, dst);
+  });
   // The contact histories and the damping travel with the particles, by gid.
   std::vector<std::uint32_t> index(owner_.size(), 0xffffffffu);
   for (std::size_t k = 0; k < n; ++k) index[P.gid[k]] = static_cast<std::uint32_t>(k);
@@ -221,6 +260,7 @@ void Decomposition::distribute(const System& whole) {
     s.forget_lists();
     s.particles = ParticleStore{};
     s.bonds = BondStore{};
+    s.interfaces = empty_like(whole.interfaces);
     s.saved_contacts.clear();
     s.saved_wall_contacts.clear();
     part.owned = 0;
@@ -246,6 +286,19 @@ void Decomposition::distribute(const System& whole) {
                                    halo_));
       copy_bond(whole.bonds, b, local[i], local[j], s.bonds);
     }
+    // Live interfaces the same way as intact bonds.
+    visit_interfaces(s.interfaces, [&](auto& dst) {
+      const auto& src = std::get<std::decay_t<decltype(dst)>>(whole.interfaces);
+      for (std::size_t k = 0; k < src.size(); ++k) {
+        if (src.state[k].flags & kInterfaceDead) continue;
+        const std::uint32_t i = src.links.i[k], j = src.links.j[k];
+        if (owner_[P.gid[i]] != r && owner_[P.gid[j]] != r) continue;
+        if (local[i] == 0xffffffffu || local[j] == 0xffffffffu)
+          throw RunError(fmt::format("decomposition: interface {}-{} reaches beyond the halo {:.4g}", src.links.gi[k], src.links.gj[k],
+                                     halo_));
+        copy_interface(src, k, local[i], local[j], dst);
+      }
+    });
     for (const System::SavedContact& c : contacts)
       if (local[index[c.a]] != 0xffffffffu && local[index[c.b]] != 0xffffffffu) s.saved_contacts.push_back(c);
     for (const System::SavedWallContact& c : wall_contacts)
@@ -320,6 +373,12 @@ void Decomposition::advance() {
     System& s = parts_[r].sys;
     for (const BreakEvent& e : s.breaks())
       if (owner_[s.bonds.gi[e.bond]] == static_cast<int>(r)) breaks_.emplace_back(e.step, s.bonds.gi[e.bond], s.bonds.gj[e.bond]);
+    visit_interfaces(s.interfaces, [&](const auto& set) {
+      for (const InterfaceBreak& e : s.interface_breaks()) {
+        const Gid gi = set.links.gi[e.entry];
+        if (owner_[gi] == static_cast<int>(r)) interface_breaks_.push_back({e.step, gi, set.links.gj[e.entry], e.element, e.mode});
+      }
+    });
     s.clear_breaks();
   }
   // The virial of this force evaluation, before a distribution replaces the parts.
@@ -342,6 +401,7 @@ System Decomposition::gather() const {
   w.forget_lists();
   w.particles = ParticleStore{};
   w.bonds = BondStore{};
+  w.interfaces = empty_like(first.interfaces);
   w.saved_contacts.clear();
   w.saved_wall_contacts.clear();
   // Owned particles in gid order, then each bond from the owner of its lower-id end.
@@ -363,6 +423,18 @@ System Decomposition::gather() const {
       if (owner_[B.gi[b]] == static_cast<int>(r)) copy_bond(B, b, index[B.gi[b]], index[B.gj[b]], w.bonds);
   }
   for (std::size_t b = 0; b < broken_.size(); ++b) copy_bond(broken_, b, index[broken_.gi[b]], index[broken_.gj[b]], w.bonds);
+  // Each live interface from the owner of its lower-id end, then the dead ones.
+  visit_interfaces(w.interfaces, [&](auto& dst) {
+    using Set = std::decay_t<decltype(dst)>;
+    for (std::size_t r = 0; r < parts_.size(); ++r) {
+      const Set& src = std::get<Set>(parts_[r].sys.interfaces);
+      for (std::size_t k = 0; k < src.size(); ++k)
+        if (owner_[src.links.gi[k]] == static_cast<int>(r))
+          copy_interface(src, k, index[src.links.gi[k]], index[src.links.gj[k]], dst);
+    }
+    const Set& dead = std::get<Set>(dead_);
+    for (std::size_t k = 0; k < dead.size(); ++k) copy_interface(dead, k, index[dead.links.gi[k]], index[dead.links.gj[k]], dst);
+  });
   // Each contact's history from the owner of its lower-id end, each wall contact's from the
   // particle's owner.
   for (std::size_t r = 0; r < parts_.size(); ++r) {
@@ -412,6 +484,13 @@ std::vector<std::tuple<std::int64_t, Gid, Gid>> Decomposition::take_breaks() {
   std::sort(breaks_.begin(), breaks_.end());
   std::vector<std::tuple<std::int64_t, Gid, Gid>> out;
   out.swap(breaks_);
+  return out;
+}
+
+std::vector<InterfaceBreakRecord> Decomposition::take_interface_breaks() {
+  std::sort(interface_breaks_.begin(), interface_breaks_.end());
+  std::vector<InterfaceBreakRecord> out;
+  out.swap(interface_breaks_);
   return out;
 }
 

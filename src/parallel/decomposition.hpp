@@ -34,7 +34,8 @@
 //
 // Limits of this version: the parts are remade through the whole system when a particle has
 // moved `margin` since the last distribution (a particle changing part, a ghost set going
-// stale); bonded interfaces (parallel bonds, flat joints) are not decomposed. The same rules run
+// stale). Bonded interfaces (contact, parallel and soft bonds, flat joints) follow the rules of
+// bonds, a dead interface being kept aside as a broken bond is. The same rules run
 // over MPI ranks in parallel/rank_decomposition.hpp, which uses this class on rank 0 to cut the
 // parts.
 #include <cstdint>
@@ -45,6 +46,19 @@
 #include "physics/system.hpp"
 
 namespace grainlab {
+
+// A break of a bonded interface (a flat joint's element, or the whole bond of another law), as
+// one process and a decomposition both record it: by step, the interface's ends (lower gid
+// first), the element (-1 but for flat joints) and the mode (kInterfaceBrokeTension or Shear).
+struct InterfaceBreakRecord {
+  std::int64_t step = 0;
+  Gid gi = 0, gj = 0;
+  int element = -1;
+  int mode = 0;
+  auto key() const { return std::tie(step, gi, gj, element, mode); }
+  bool operator<(const InterfaceBreakRecord& o) const { return key() < o.key(); }
+  bool operator==(const InterfaceBreakRecord& o) const { return key() == o.key(); }
+};
 
 // A sub-domain: the fractional box [lo, hi) of the periodic box.
 struct FracBox {
@@ -102,6 +116,9 @@ class Decomposition {
   }
   // Breaks since the last call, once each: (step, lower gid, higher gid), in step then id order.
   std::vector<std::tuple<std::int64_t, Gid, Gid>> take_breaks();
+  // The interface breaks since the last call, once each (by the owner of the lower-id end), in
+  // record order.
+  std::vector<InterfaceBreakRecord> take_interface_breaks();
 
   // For a transport that steps the parts elsewhere (parallel/rank_decomposition.hpp): the
   // ghosts of part r in their order in it, the owner of a particle, part r handed out (its
@@ -130,6 +147,7 @@ class Decomposition {
 
   std::vector<Part> parts_;
   BondStore broken_;                  // bonds broken before the last distribution
+  InterfaceModel dead_;               // interfaces dead before the last distribution
   std::vector<std::pair<Vec3, Vec3>> broken_x0_;  // their ends' initial positions
   std::vector<int> owner_;            // by gid
   std::vector<Vec3> x_dist_;          // by gid: position at the last distribution
@@ -138,6 +156,7 @@ class Decomposition {
   Mat3 virial_sum_ = Mat3::Zero();    // the parts' virials of the last force evaluation
   std::int64_t distributions_ = 0, migrations_ = 0, periodic_migrations_ = 0;
   std::vector<std::tuple<std::int64_t, Gid, Gid>> breaks_;
+  std::vector<InterfaceBreakRecord> interface_breaks_;
 };
 
 }  // namespace grainlab

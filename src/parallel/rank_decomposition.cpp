@@ -163,6 +163,15 @@ void RankDecomposition::advance() {
     if (log_breaks_) breaks_.emplace_back(e.step, gi, sys_.bonds.gj[e.bond]);
     last_breaks_.push_back(e);
   }
+  last_interface_breaks_.clear();
+  visit_interfaces(sys_.interfaces, [&](const auto& set) {
+    for (const InterfaceBreak& e : sys_.interface_breaks()) {
+      const Gid gi = set.links.gi[e.entry];
+      if (sys_.particles.fix[idx[gi]] & kGhostParticle) continue;
+      if (log_breaks_) interface_breaks_.push_back({e.step, gi, set.links.gj[e.entry], e.element, e.mode});
+      last_interface_breaks_.push_back(e);
+    }
+  });
   sys_.clear_breaks();
   // The virial of this force evaluation, before a distribution replaces the parts.
   if (sys_.track_stress) virial_sum_ = sum_over_ranks(sys_.virial());
@@ -220,6 +229,28 @@ std::vector<std::tuple<std::int64_t, Gid, Gid>> RankDecomposition::gather_breaks
     std::vector<std::int64_t> v;
     r(v);
     for (std::size_t k = 0; k + 2 < v.size(); k += 3) out.emplace_back(v[k], static_cast<Gid>(v[k + 1]), static_cast<Gid>(v[k + 2]));
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::vector<InterfaceBreakRecord> RankDecomposition::gather_interface_breaks() {
+  std::vector<std::int64_t> flat;
+  for (const InterfaceBreakRecord& b : interface_breaks_)
+    for (std::int64_t v : {b.step, static_cast<std::int64_t>(b.gi), static_cast<std::int64_t>(b.gj), static_cast<std::int64_t>(b.element),
+                           static_cast<std::int64_t>(b.mode)})
+      flat.push_back(v);
+  interface_breaks_.clear();
+  ByteWriter w;
+  w(flat);
+  const std::vector<std::string> all = comm_.gather(w.take());
+  std::vector<InterfaceBreakRecord> out;
+  for (const std::string& bytes : all) {
+    ByteReader r(bytes.data(), bytes.size(), "decomposition interface breaks");
+    std::vector<std::int64_t> v;
+    r(v);
+    for (std::size_t k = 0; k + 4 < v.size(); k += 5)
+      out.push_back({v[k], static_cast<Gid>(v[k + 1]), static_cast<Gid>(v[k + 2]), static_cast<int>(v[k + 3]), static_cast<int>(v[k + 4])});
   }
   std::sort(out.begin(), out.end());
   return out;

@@ -54,6 +54,8 @@ class RankDecomposition {
   // The breaks of the last step that this rank records (the lower-id end is its own), with
   // their bonds' indices in part(); valid until the next advance.
   const std::vector<BreakEvent>& last_breaks() const { return last_breaks_; }
+  // The same for the interface breaks (entries of part().interfaces).
+  const std::vector<InterfaceBreak>& last_interface_breaks() const { return last_interface_breaks_; }
   // The loading every rank applies to its part (call on every rank alike).
   void set_strain_rate(const Vec3& rate) { sys_.box.strain_rate = rate; }
   void set_pressure_control(const PressureControl& pc) { sys_.pressure_control = pc; }
@@ -80,6 +82,8 @@ class RankDecomposition {
   // (recorded by the owner of the lower-id end), (step, lower gid, higher gid) in step then id
   // order, on rank 0.
   std::vector<std::tuple<std::int64_t, Gid, Gid>> gather_breaks();
+  // Collective: the same for the interface breaks, sorted (Decomposition::take_interface_breaks).
+  std::vector<InterfaceBreakRecord> gather_interface_breaks();
   // Collective: the whole system's stress (Eq. 4's sum over every rank, in rank order).
   Mat3 stress();
 
@@ -105,6 +109,8 @@ class RankDecomposition {
   std::int64_t distributions_ = 0;
   std::vector<std::tuple<std::int64_t, Gid, Gid>> breaks_;
   std::vector<BreakEvent> last_breaks_;
+  std::vector<InterfaceBreakRecord> interface_breaks_;
+  std::vector<InterfaceBreak> last_interface_breaks_;
   bool log_breaks_ = false;
   bool redistribute_pending_ = false;  // a particle has moved `margin`: cut again before the next step
 };

@@ -488,6 +488,8 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
   Vec3 shifts[27];
   image_shifts(box, shifts);
   const bool vir = track_stress;
+  const bool weigh = has_ghosts_;  // a decomposed part: interfaces with ghosts count by share
+  const std::uint8_t* FX = particles.fix.data();
   const bool rot = rotation;
   const int d = dim;
   const Real dt_inc = dt_increment_;
@@ -527,7 +529,7 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
       set.ti[k] = ai.cross(-res.force) - res.moment;
       set.tj[k] = aj.cross(res.force) + res.moment;
       set.fn[k] = res.fn;
-      if (vir) virial.add(dvec, res.force);
+      if (vir) virial.add(dvec, weigh ? virial_share(FX[i], FX[j]) * res.force : res.force);
     }
     interface_events_in_block_[blk] = events;
     if (vir) virial_blocks_[vblock0 + blk] = virial.matrix();

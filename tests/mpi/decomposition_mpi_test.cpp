@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <mpi.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 
@@ -74,60 +75,71 @@ TEST(RankDecomposition, EachRankStepsItsPartAsInOneProcessWithTheSameBreaksEachR
 }
 
 TEST(RankDecomposition, AWalledBlockUnderUnconfinedCompressionStepsAsInOneProcess) {
-  // Platens, frictional contacts with history, rotation and local damping (walled_block): each
-  // rank's part as the in-process part bit for bit, spins and platen loads included; the single
-  // system to round-off, with the same breaks.
+  // Platens, frictional contacts with history, rotation and local damping (walled_block),
+  // cemented by spring bonds and by parallel bonds: each rank's part as the in-process part bit
+  // for bit, spins and platen loads included; the single system to round-off, with the same
+  // bond and interface breaks.
   Communicator& comm = *g_comm;
   const int R = comm.size(), rank = comm.rank();
   const int steps = 1500;
   const Real margin = 0.125;
-  std::unique_ptr<System> start;
-  System whole, in_process;
-  Breaks ref, ref_parts;
-  std::vector<std::pair<Vec3, Vec3>> ref_loads;
-  if (rank == 0) {
-    start = std::make_unique<System>(walled_block());
-    whole = *start;
-    ref = run_whole(whole, steps);
-    Decomposition d(*start, R, margin);
-    for (int k = 0; k < steps; ++k) {
-      d.advance();
-      for (const auto& b : d.take_breaks()) ref_parts.push_back(b);
+  for (Cement cement : {Cement::Springs, Cement::ParallelBonds}) {
+    const char* name = cement == Cement::Springs ? "spring bonds" : "parallel bonds";
+    std::unique_ptr<System> start;
+    System whole, in_process;
+    Breaks ref, ref_parts;
+    std::vector<InterfaceBreakRecord> ref_interfaces, ref_interfaces_parts;
+    std::vector<std::pair<Vec3, Vec3>> ref_loads;
+    if (rank == 0) {
+      start = std::make_unique<System>(walled_block(cement));
+      whole = *start;
+      ref = run_whole(whole, steps, &ref_interfaces);
+      Decomposition d(*start, R, margin);
+      for (int k = 0; k < steps; ++k) {
+        d.advance();
+        for (const auto& b : d.take_breaks()) ref_parts.push_back(b);
+        for (const auto& b : d.take_interface_breaks()) ref_interfaces_parts.push_back(b);
+      }
+      std::sort(ref_interfaces_parts.begin(), ref_interfaces_parts.end());
+      in_process = d.gather();
+      ref_loads = d.wall_loads();
     }
-    in_process = d.gather();
-    ref_loads = d.wall_loads();
+    RankDecomposition rd(comm, start.get(), margin, true);
+    for (int k = 0; k < steps; ++k) rd.advance();
+    const auto loads = rd.wall_loads();  // on every rank
+    const System g = rd.gather();
+    const Breaks got = rd.gather_breaks();
+    const std::vector<InterfaceBreakRecord> got_interfaces = rd.gather_interface_breaks();
+    if (rank != 0) continue;
+    ASSERT_GT(ref.size() + ref_interfaces.size(), 20u) << name;
+    ASSERT_EQ(g.particles.size(), whole.particles.size()) << name;
+    ASSERT_EQ(g.bonds.size(), whole.bonds.size()) << name;
+    ASSERT_EQ(g.interface_count(), whole.interface_count()) << name;
+    EXPECT_EQ(got, ref_parts) << name;
+    EXPECT_EQ(got, ref) << name << ": the break sequence differs from the single system's";
+    EXPECT_EQ(got_interfaces, ref_interfaces_parts) << name;
+    EXPECT_EQ(got_interfaces, ref_interfaces) << name << ": the interface breaks differ from the single system's";
+    EXPECT_TRUE(positions(g) == positions(in_process))
+        << name << ": not bit for bit the in-process decomposition (largest difference " << largest_difference(g, in_process) << ")";
+    bool spins = true;
+    for (std::size_t k = 0; k < g.particles.size(); ++k)
+      spins = spins && g.particles.w[k] == in_process.particles.w[in_process.index_of_gid()[g.particles.gid[k]]];
+    EXPECT_TRUE(spins) << name << ": spins differ from the in-process decomposition";
+    ASSERT_EQ(loads.size(), 2u);
+    for (std::size_t k = 0; k < 2; ++k) {
+      EXPECT_EQ(loads[k].first, ref_loads[k].first) << name << ", wall " << k;
+      EXPECT_EQ(g.walls[k].force, ref_loads[k].first) << name << ", wall " << k;
+      EXPECT_LT((loads[k].first - whole.walls[k].force).norm(), 1e-9 * whole.walls[k].force.norm()) << name << ", wall " << k;
+    }
+    const Real dx = largest_difference(g, whole);
+    if (R == 1) EXPECT_EQ(dx, 0.0) << name;
+    else EXPECT_LT(dx, 1e-9 * whole.box.length().z()) << name;
+    if (R > 1) EXPECT_GE(rd.distributions(), 2) << name << ": no particle moved far enough to be redistributed";
+    std::printf("walled block, %s, on %d rank(s): %lld distributions, %lld particles changed rank, %zu bond and %zu interface "
+                "breaks, platen load %.6g (single system %.6g), largest position difference from the single system %.3g\n",
+                name, R, static_cast<long long>(rd.distributions()), static_cast<long long>(rd.migrations()), got.size(),
+                got_interfaces.size(), loads[1].first.z(), whole.walls[1].force.z(), dx);
   }
-  RankDecomposition rd(comm, start.get(), margin, true);
-  for (int k = 0; k < steps; ++k) rd.advance();
-  const auto loads = rd.wall_loads();  // on every rank
-  const System g = rd.gather();
-  const Breaks got = rd.gather_breaks();
-  if (rank != 0) return;
-  ASSERT_GT(ref.size(), 20u);
-  ASSERT_EQ(g.particles.size(), whole.particles.size());
-  ASSERT_EQ(g.bonds.size(), whole.bonds.size());
-  EXPECT_EQ(got, ref_parts);
-  EXPECT_EQ(got, ref) << "the break sequence differs from the single system's";
-  EXPECT_TRUE(positions(g) == positions(in_process))
-      << "not bit for bit the in-process decomposition (largest difference " << largest_difference(g, in_process) << ")";
-  bool spins = true;
-  for (std::size_t k = 0; k < g.particles.size(); ++k)
-    spins = spins && g.particles.w[k] == in_process.particles.w[in_process.index_of_gid()[g.particles.gid[k]]];
-  EXPECT_TRUE(spins) << "spins differ from the in-process decomposition";
-  ASSERT_EQ(loads.size(), 2u);
-  for (std::size_t k = 0; k < 2; ++k) {
-    EXPECT_EQ(loads[k].first, ref_loads[k].first) << "wall " << k;
-    EXPECT_EQ(g.walls[k].force, ref_loads[k].first) << "wall " << k;
-    EXPECT_LT((loads[k].first - whole.walls[k].force).norm(), 1e-9 * whole.walls[k].force.norm()) << "wall " << k;
-  }
-  const Real dx = largest_difference(g, whole);
-  if (R == 1) EXPECT_EQ(dx, 0.0);
-  else EXPECT_LT(dx, 1e-9 * whole.box.length().z());
-  if (R > 1) EXPECT_GE(rd.distributions(), 2) << "no particle moved far enough to be redistributed";
-  std::printf("walled block on %d rank(s): %lld distributions, %lld particles changed rank, %zu breaks, platen load %.6g "
-              "(single system %.6g), largest position difference from the single system %.3g\n",
-              R, static_cast<long long>(rd.distributions()), static_cast<long long>(rd.migrations()), got.size(),
-              loads[1].first.z(), whole.walls[1].force.z(), dx);
 }
 
 int main(int argc, char** argv) {
