@@ -2,7 +2,7 @@
 // The decomposed runs the decomposition tests share (tests/decomposition_test.cpp in one
 // process, tests/mpi/decomposition_mpi_test.cpp over MPI ranks): a 2000-particle
 // elastic-plastic spring network, loaded so that bonds yield and break within 1500 steps; and a
-// walled specimen of bonded, rotating, frictional spheres under unconfined compression.
+// walled specimen of 1725 bonded, rotating, frictional spheres under unconfined compression.
 #include <algorithm>
 #include <cmath>
 #include <map>

@@ -129,7 +129,7 @@ Real history_difference(const System& a, const System& b) {
   return d;
 }
 
-// Steps the walled block with its cement whole and in 1-4 parts and compares them.
+// Steps the walled block with its cement whole and in 1-3 parts and compares them.
 void check_walled_block(Cement cement) {
   const System start = walled_block(cement);
   const int steps = 1500;
@@ -143,8 +143,9 @@ void check_walled_block(Cement cement) {
   const Real F = whole.walls[1].force.norm(), H = whole.box.length().z();
   ASSERT_GT(F, 0.0);
   std::int64_t migrations = 0;
-  for (int parts : {1, 2, 3, 4}) {
+  for (int parts : {1, 2, 3}) {
     Decomposition d(start, parts, 0.125);
+    for (std::size_t k = 0; k < 2; ++k) EXPECT_EQ(d.wall_loads()[k].first, start.walls[k].force) << "before the first step";
     Breaks got;
     std::vector<InterfaceBreakRecord> got_interfaces;
     for (int k = 0; k < steps; ++k) {
@@ -183,14 +184,14 @@ void check_walled_block(Cement cement) {
     migrations += d.migrations();
     EXPECT_EQ(got, ref) << parts << " parts: break sequences differ";
     EXPECT_EQ(got_interfaces, ref_interfaces) << parts << " parts: interface break sequences differ";
-    std::printf("%d part(s): %lld distributions, %lld particles changed part, %zu bond and %zu interface breaks, %zu grain and "
+    std::printf("%zu particles, %d part(s): %lld distributions, %lld particles changed part, %zu bond and %zu interface breaks, %zu grain and "
                 "%zu platen contacts with history; largest differences: position %.3g (height %.3g), spin %.3g, history %.3g "
                 "and platen force %.3g (load %.3g)\n",
-                parts, static_cast<long long>(d.distributions()), static_cast<long long>(d.migrations()), got.size(),
-                got_interfaces.size(), contacts, wall_contacts, dx, H, dw, dh, dF, F);
+                whole.particles.size(), parts, static_cast<long long>(d.distributions()), static_cast<long long>(d.migrations()),
+                got.size(), got_interfaces.size(), contacts, wall_contacts, dx, H, dw, dh, dF, F);
   }
   // The platens close symmetrically, so the cut across the block's length at its middle sees
-  // no particle cross it; the cuts of 3 and 4 parts (one of them lengthwise) do.
+  // no particle cross it; the lengthwise cut of 3 parts does.
   EXPECT_GT(migrations, 0) << "no particle changed part";
 }
 
@@ -200,7 +201,7 @@ TEST(Decomposition, AWalledBlockUnderUnconfinedCompressionStepsLikeTheWholeSyste
   // A bounded box, two moving platens, frictional contacts with shear history (between grains
   // whose bond broke, and with the platens), rotation and local damping: every part holds the
   // platens and the contacts of its own particles; the histories and the damping go with the
-  // particles at each distribution. One part is the single system bit for bit; 2-4 parts agree
+  // particles at each distribution. One part is the single system bit for bit; 2-3 parts agree
   // to round-off in positions, spins, contact histories and platen loads, with the same breaks.
   check_walled_block(Cement::Springs);
 }

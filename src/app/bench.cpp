@@ -133,6 +133,32 @@ int soft_grains(long n, long steps) {
   return 0;
 }
 
+// The workloads of System::advance, by name, and their default step counts.
+System particle_workload(const BenchOptions& opt, long& steps, const std::string& write_data) {
+  if (!opt.data_file.empty() && opt.name != "spring_network")
+    throw InputError(Diagnostic{opt.data_file, 0, 0, "bench --data", opt.data_file,
+                                "a LAMMPS data file is read only by the spring_network workload"});
+  steps = opt.steps;
+  const long n = opt.n > 0 ? opt.n : 100000;
+  System sys;
+  if (opt.name == "granular_linear") {
+    sys = granular_linear(n);
+  } else if (opt.name == "spring_network") {
+    sys = spring_network(n, opt.data_file, write_data);
+  } else if (opt.name == "bonded_rock") {
+    sys = make_rock_block(n, MaterialType::ParallelBonded);
+  } else if (opt.name == "flat_joint_rock") {
+    sys = make_rock_block(n, MaterialType::FlatJointed);
+    if (steps <= 0) steps = 500;
+  } else {
+    throw InputError(Diagnostic{"", 0, 0, "bench NAME", opt.name,
+                                "unknown workload; available: spring_network, bonded_rock, flat_joint_rock, "
+                                "granular_linear, soft_grains, bandwidth"});
+  }
+  if (steps <= 0) steps = 1000;
+  return sys;
+}
+
 }  // namespace
 
 int run_bench(const BenchOptions& opt) {
@@ -140,28 +166,8 @@ int run_bench(const BenchOptions& opt) {
   const auto t0 = Clock::now();
   if (opt.name == "bandwidth") return bandwidth(opt.n > 0 ? opt.n : (1L << 26), opt.steps > 0 ? opt.steps : 10);
   if (opt.name == "soft_grains") return soft_grains(opt.n > 0 ? opt.n : 10000, opt.steps > 0 ? opt.steps : 2000);
-  System sys;
-  long steps = opt.steps;
-  if (!opt.data_file.empty() && opt.name != "spring_network")
-    throw InputError(Diagnostic{opt.data_file, 0, 0, "bench --data", opt.data_file,
-                                "a LAMMPS data file is read only by the spring_network workload"});
-  if (opt.name == "granular_linear") {
-    sys = granular_linear(opt.n > 0 ? opt.n : 100000);
-    if (steps <= 0) steps = 1000;
-  } else if (opt.name == "spring_network") {
-    sys = spring_network(opt.n > 0 ? opt.n : 100000, opt.data_file, opt.write_data);
-    if (steps <= 0) steps = 1000;
-  } else if (opt.name == "bonded_rock") {
-    sys = make_rock_block(opt.n > 0 ? opt.n : 100000, MaterialType::ParallelBonded);
-    if (steps <= 0) steps = 1000;
-  } else if (opt.name == "flat_joint_rock") {
-    sys = make_rock_block(opt.n > 0 ? opt.n : 100000, MaterialType::FlatJointed);
-    if (steps <= 0) steps = 500;
-  } else {
-    throw InputError(Diagnostic{"", 0, 0, "bench NAME", opt.name,
-                                "unknown workload; available: spring_network, bonded_rock, flat_joint_rock, "
-                                "granular_linear, soft_grains, bandwidth"});
-  }
+  long steps = 0;
+  System sys = particle_workload(opt, steps, opt.write_data);
   const std::size_t np = sys.particles.size();
   const auto t_setup = Clock::now();
   fmt::print("workload {}: {} particles, {} bonds, {} interfaces, {} candidate pairs, dt = {:.4g}, {} thread(s), "
@@ -211,31 +217,33 @@ int run_bench(const BenchOptions& opt) {
 }
 
 int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
-  if (opt.name != "spring_network")
+  if (opt.name == "soft_grains" || opt.name == "bandwidth")
     throw InputError(Diagnostic{"mpirun", 0, 0, "bench NAME", opt.name,
-                                "on more than one rank only the spring_network workload runs (one specimen decomposed over the "
-                                "ranks, docs/mpi.md)"});
+                                "on more than one rank the particle workloads run (spring_network, bonded_rock, flat_joint_rock, "
+                                "granular_linear: one specimen decomposed over the ranks, docs/mpi.md)"});
   if (!opt.checkpoint.empty() || !opt.write_data.empty())
     throw InputError(Diagnostic{"mpirun", 0, 0, "bench", "", "--checkpoint and --write-data are for one process"});
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
   const int rank = comm.rank(), R = comm.size();
   const auto t0 = Clock::now();
-  const long steps = opt.steps > 0 ? opt.steps : 1000;
+  long steps = 0;
   std::unique_ptr<System> whole;
   Real margin = 0.0;
   if (rank == 0) {
-    whole = std::make_unique<System>(spring_network(opt.n > 0 ? opt.n : 100000, opt.data_file, ""));
+    whole = std::make_unique<System>(particle_workload(opt, steps, ""));
     whole->start();
     margin = decomposition_margin(*whole);
   }
   margin = comm.allgather({margin})[0];
+  steps = static_cast<long>(comm.allgather({static_cast<double>(steps)})[0]);
   RankDecomposition dec(comm, whole.get(), margin, true);
   double np = 0.0;
   for (double v : comm.allgather({static_cast<double>(dec.owned())})) np += v;
   if (whole) {
-    fmt::print("workload spring_network on {} ranks: {:.0f} particles, {} bonds, dt = {:.4g}, {} thread(s) per rank, margin {:.3g}, "
-               "halo {:.3g}, set-up {:.2f} s\n",
-               R, np, whole->bonds.size(), whole->integration.dt, omp_get_max_threads(), margin, dec.halo(), seconds(t0, Clock::now()));
+    fmt::print("workload {} on {} ranks: {:.0f} particles, {} bonds, {} interfaces, {} walls, dt = {:.4g}, {} thread(s) per rank, "
+               "margin {:.3g}, halo {:.3g}, set-up {:.2f} s\n",
+               opt.name, R, np, whole->bonds.size(), whole->interface_count(), whole->walls.size(), whole->integration.dt,
+               omp_get_max_threads(), margin, dec.halo(), seconds(t0, Clock::now()));
     whole.reset();
   }
   const long warm = std::max(10L, steps / 10);
@@ -247,8 +255,16 @@ int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
   comm.allgather({0.0});
   const auto t2 = Clock::now();
   const double loop = seconds(t1, t2);
-  const std::size_t breaks = dec.gather_breaks().size();
-  const Real pressure = -dec.stress().trace() / 3.0;
+  const std::size_t breaks = dec.gather_breaks().size() + dec.gather_interface_breaks().size();
+  // The specimen's state at the end (collective, alike on every rank): the pressure of a box
+  // that tracks its stress, the normal loads of the walls.
+  std::string state;
+  if (dec.part().track_stress) state = fmt::format(", pressure {:.4g}", -dec.stress().trace() / 3.0);
+  if (!dec.part().walls.empty()) {
+    const auto loads = dec.wall_loads();
+    state += ", wall normal loads";
+    for (std::size_t k = 0; k < loads.size(); ++k) state += fmt::format(" {:.4g}", -loads[k].first.dot(dec.part().walls[k].normal));
+  }
   const std::vector<double> owned = comm.allgather({static_cast<double>(dec.owned())});
   const std::vector<double> ghosts = comm.allgather({static_cast<double>(dec.ghosts())});
   const std::vector<double> engine = comm.allgather({static_cast<double>(dec.part().memory_bytes())});
@@ -271,9 +287,9 @@ int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
                  r, owned[static_cast<std::size_t>(r)], ghosts[static_cast<std::size_t>(r)],
                  engine[static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)],
                  rss[static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)]);
-    fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), distributions in the loop {}, breaks since the start {}, pressure {:.4g}; "
+    fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), distributions in the loop {}, breaks since the start {}{}; "
                "one distribution (gather on rank 0, cut, send) {:.2f} s\n",
-               loop, 1e9 * loop / (np * steps), dec.distributions() - dist0, breaks, pressure, distribution_s);
+               loop, 1e9 * loop / (np * steps), dec.distributions() - dist0, breaks, state, distribution_s);
     double engine_total = 0.0;
     for (double e : engine) engine_total += e;
     fmt::print("particle_steps_per_s={:.6g} particles={:.0f} steps={} threads={} ranks={} bytes_per_particle={:.0f} "

@@ -185,6 +185,9 @@ int Decomposition::owner_of(const Vec3& f) const {
 
 void Decomposition::distribute(const System& whole) {
   ++distributions_;
+  // The parts' copies of the walls hold the whole system's loads until they step.
+  wall_loads_.clear();
+  for (const Wall& w : whole.walls) wall_loads_.emplace_back(w.force, w.moment);
   halo_ = halo_of(whole);
   const ParticleStore& P = whole.particles;
   const std::size_t n = P.size();
@@ -381,10 +384,17 @@ void Decomposition::advance() {
     });
     s.clear_breaks();
   }
-  // The virial of this force evaluation, before a distribution replaces the parts.
+  // The virial and the wall loads of this force evaluation, before a distribution replaces the
+  // parts (whose copies of the walls then hold the whole system's loads).
   std::vector<Mat3> partial;
-  for (const Part& p : parts_) partial.push_back(p.sys.virial());
+  std::vector<std::vector<std::pair<Vec3, Vec3>>> loads;
+  for (const Part& p : parts_) {
+    partial.push_back(p.sys.virial());
+    loads.emplace_back();
+    for (const Wall& w : p.sys.walls) loads.back().emplace_back(w.force, w.moment);
+  }
   virial_sum_ = sum_in_part_order(partial);
+  wall_loads_ = sum_wall_loads(loads);
   if (parts() > 1 && max_displacement() > margin_) distribute(gather());
 }
 
@@ -462,20 +472,19 @@ System Decomposition::gather() const {
     w.adopt_damping(std::move(fd), std::move(td));
   }
   // The walls' loads: every part's contacts with its own particles.
-  const auto loads = wall_loads();
   for (std::size_t k = 0; k < w.walls.size(); ++k) {
-    w.walls[k].force = loads[k].first;
-    w.walls[k].moment = loads[k].second;
+    w.walls[k].force = wall_loads_[k].first;
+    w.walls[k].moment = wall_loads_[k].second;
   }
   return w;
 }
 
-std::vector<std::pair<Vec3, Vec3>> Decomposition::wall_loads() const {
-  std::vector<std::pair<Vec3, Vec3>> out(parts_[0].sys.walls.size(), {Vec3::Zero(), Vec3::Zero()});
-  for (const Part& p : parts_)
+std::vector<std::pair<Vec3, Vec3>> sum_wall_loads(const std::vector<std::vector<std::pair<Vec3, Vec3>>>& partial) {
+  std::vector<std::pair<Vec3, Vec3>> out(partial.empty() ? 0 : partial[0].size(), {Vec3::Zero(), Vec3::Zero()});
+  for (const auto& p : partial)
     for (std::size_t k = 0; k < out.size(); ++k) {
-      out[k].first += p.sys.walls[k].force;
-      out[k].second += p.sys.walls[k].moment;
+      out[k].first += p[k].first;
+      out[k].second += p[k].second;
     }
   return out;
 }

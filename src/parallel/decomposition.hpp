@@ -72,6 +72,9 @@ std::vector<FracBox> rcb_partition(const std::vector<Vec3>& frac, int parts, con
 
 // The whole system's stress sum from the parts' (System::stress_sum), added in part order.
 Mat3 sum_in_part_order(const std::vector<Mat3>& partial);
+// The walls' loads (force, moment) of the whole system from the parts' (each part's from its
+// own particles), added in part order.
+std::vector<std::pair<Vec3, Vec3>> sum_wall_loads(const std::vector<std::vector<std::pair<Vec3, Vec3>>>& partial);
 // How far position x has moved from x_dist, by the minimum image on the periodic axes.
 Real displacement_since(const System& s, const Vec3& x, const Vec3& x_dist);
 
@@ -105,8 +108,9 @@ class Decomposition {
   Mat3 stress_sum() const;
   Mat3 stress() const { return parts_[0].sys.stress_of(stress_sum()); }
   // Each wall's load (force, moment about the origin) of the last force evaluation: the parts'
-  // loads from their own particles, added in part order.
-  std::vector<std::pair<Vec3, Vec3>> wall_loads() const;
+  // loads from their own particles, added in part order (sum_wall_loads); the whole system's
+  // before the first step.
+  const std::vector<std::pair<Vec3, Vec3>>& wall_loads() const { return wall_loads_; }
   // Every part's wall k moves at this velocity (and radial velocity): a servo's command.
   void set_wall_velocity(std::size_t k, const Vec3& v, Real radial = 0.0) {
     for (Part& p : parts_) {
@@ -154,6 +158,7 @@ class Decomposition {
   Box box_dist_;                      // the box then
   Real margin_ = 0, halo_ = 0;
   Mat3 virial_sum_ = Mat3::Zero();    // the parts' virials of the last force evaluation
+  std::vector<std::pair<Vec3, Vec3>> wall_loads_;  // and their walls' loads, summed
   std::int64_t distributions_ = 0, migrations_ = 0, periodic_migrations_ = 0;
   std::vector<std::tuple<std::int64_t, Gid, Gid>> breaks_;
   std::vector<InterfaceBreakRecord> interface_breaks_;

@@ -35,6 +35,8 @@ RankDecomposition::RankDecomposition(Communicator& comm, const System* whole, Re
   const std::vector<double> all = comm_.allgather(std::vector<double>(v.data(), v.data() + 9));
   virial_sum_ = Eigen::Map<const Mat3>(all.data());
   send_parts();
+  // The walls' loads until the parts have evaluated their own: the whole system's, rank 0's.
+  wall_loads_ = sum_wall_loads_over_ranks(true);
 }
 
 void RankDecomposition::send_parts() {
@@ -87,18 +89,17 @@ void RankDecomposition::send_parts() {
 
 std::size_t RankDecomposition::motion_doubles() const { return sys_.particles.rotational ? 13 : 6; }
 
-std::vector<std::pair<Vec3, Vec3>> RankDecomposition::wall_loads() {
+std::vector<std::pair<Vec3, Vec3>> RankDecomposition::sum_wall_loads_over_ranks(bool rank0_only) {
   std::vector<double> mine;
   for (const Wall& w : sys_.walls)
     for (const Vec3* v : {&w.force, &w.moment}) mine.insert(mine.end(), v->data(), v->data() + 3);
+  if (rank0_only && comm_.rank() != 0) std::fill(mine.begin(), mine.end(), 0.0);
   const std::vector<double> all = comm_.allgather(mine);
-  std::vector<std::pair<Vec3, Vec3>> out(sys_.walls.size(), {Vec3::Zero(), Vec3::Zero()});
-  for (std::size_t r = 0, at = 0; r < static_cast<std::size_t>(comm_.size()); ++r)
-    for (std::size_t k = 0; k < out.size(); ++k, at += 6) {
-      out[k].first += Vec3(all[at], all[at + 1], all[at + 2]);
-      out[k].second += Vec3(all[at + 3], all[at + 4], all[at + 5]);
-    }
-  return out;
+  std::vector<std::vector<std::pair<Vec3, Vec3>>> partial(rank0_only ? 1 : static_cast<std::size_t>(comm_.size()));
+  for (std::size_t r = 0, at = 0; r < partial.size(); ++r)
+    for (std::size_t k = 0; k < sys_.walls.size(); ++k, at += 6)
+      partial[r].emplace_back(Vec3(all[at], all[at + 1], all[at + 2]), Vec3(all[at + 3], all[at + 4], all[at + 5]));
+  return sum_wall_loads(partial);
 }
 
 Real RankDecomposition::allgather_max(Real mine) {
@@ -173,8 +174,10 @@ void RankDecomposition::advance() {
     }
   });
   sys_.clear_breaks();
-  // The virial of this force evaluation, before a distribution replaces the parts.
+  // The virial and the wall loads of this force evaluation, before a distribution replaces the
+  // parts.
   if (sys_.track_stress) virial_sum_ = sum_over_ranks(sys_.virial());
+  if (!sys_.walls.empty()) wall_loads_ = sum_wall_loads_over_ranks(false);
   if (comm_.size() > 1) {
     Real d = 0.0;
     for (const auto& [g, x0] : x_dist_) d = std::max(d, displacement_since(sys_, P.x[idx[g]], x0));
@@ -198,6 +201,10 @@ System RankDecomposition::assemble(std::vector<std::string> parts) {
   System whole = planner_->gather();
   for (std::size_t r = 0; r < parts.size(); ++r) planner_->restore_part(static_cast<int>(r), System{});
   whole.adopt_virial(virial_sum_);  // the whole's, not part 0's
+  for (std::size_t k = 0; k < whole.walls.size(); ++k) {
+    whole.walls[k].force = wall_loads_[k].first;
+    whole.walls[k].moment = wall_loads_[k].second;
+  }
   return whole;
 }
 

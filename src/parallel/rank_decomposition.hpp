@@ -65,9 +65,10 @@ class RankDecomposition {
     sys_.walls[k].velocity = v;
     sys_.walls[k].radial_velocity = radial;
   }
-  // Collective: each wall's load (force, moment about the origin) of the last force evaluation:
-  // every rank's load from its own particles, added in rank order (Decomposition::wall_loads).
-  std::vector<std::pair<Vec3, Vec3>> wall_loads();
+  // Each wall's load (force, moment about the origin) of the last force evaluation: every
+  // rank's load from its own particles, gathered each step and added in rank order
+  // (Decomposition::wall_loads), the same bits on every rank.
+  const std::vector<std::pair<Vec3, Vec3>>& wall_loads() const { return wall_loads_; }
   Communicator& communicator() const { return comm_; }
   // Rank 0's planner (the sub-domains, owners and the bonds broken before the last
   // distribution); null on the other ranks.
@@ -90,6 +91,8 @@ class RankDecomposition {
  private:
   std::size_t motion_doubles() const;  // per ghost per step: x, v (and w, q when rotating)
   Real allgather_max(Real mine);
+  // Collective: the walls' loads, every rank's added in rank order (or rank 0's alone).
+  std::vector<std::pair<Vec3, Vec3>> sum_wall_loads_over_ranks(bool rank0_only);
   Mat3 sum_over_ranks(const Mat3& mine);
   Mat3 stress_sum_all();
   void send_parts();     // rank 0: each part with its ghost lists; every rank: receive its own
@@ -112,7 +115,8 @@ class RankDecomposition {
   std::vector<InterfaceBreakRecord> interface_breaks_;
   std::vector<InterfaceBreak> last_interface_breaks_;
   bool log_breaks_ = false;
-  bool redistribute_pending_ = false;  // a particle has moved `margin`: cut again before the next step
+  bool redistribute_pending_ = false;
+  std::vector<std::pair<Vec3, Vec3>> wall_loads_;  // a particle has moved `margin`: cut again before the next step
 };
 
 }  // namespace grainlab

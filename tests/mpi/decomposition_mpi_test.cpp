@@ -105,6 +105,8 @@ TEST(RankDecomposition, AWalledBlockUnderUnconfinedCompressionStepsAsInOneProces
       ref_loads = d.wall_loads();
     }
     RankDecomposition rd(comm, start.get(), margin, true);
+    if (rank == 0)
+      for (std::size_t k = 0; k < 2; ++k) EXPECT_EQ(rd.wall_loads()[k].first, start->walls[k].force) << name << ", before the first step";
     for (int k = 0; k < steps; ++k) rd.advance();
     const auto loads = rd.wall_loads();  // on every rank
     const System g = rd.gather();
