@@ -115,8 +115,8 @@ class RankDecomposition {
   std::vector<InterfaceBreakRecord> interface_breaks_;
   std::vector<InterfaceBreak> last_interface_breaks_;
   bool log_breaks_ = false;
-  bool redistribute_pending_ = false;
-  std::vector<std::pair<Vec3, Vec3>> wall_loads_;  // a particle has moved `margin`: cut again before the next step
+  bool redistribute_pending_ = false;  // a particle has moved `margin`: cut again before the next step
+  std::vector<std::pair<Vec3, Vec3>> wall_loads_;  // every rank's of the last force evaluation, summed
 };
 
 }  // namespace grainlab
