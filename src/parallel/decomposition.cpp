@@ -91,6 +91,19 @@ void copy_interface(const Set& from, std::size_t k, std::uint32_t ia, std::uint3
   to.fn.push_back(from.fn[k]);
 }
 
+// The system without its particles, links, contact histories and lists: the settings, walls,
+// box, laws and counters that a part (or the gathered whole) starts from.
+System hollow_copy(const System& from) {
+  System s = from;
+  s.forget_lists();
+  s.particles = ParticleStore{};
+  s.bonds = BondStore{};
+  s.interfaces = empty_like(from.interfaces);
+  s.saved_contacts.clear();
+  s.saved_wall_contacts.clear();
+  return s;
+}
+
 // A ghost takes its owner's motion: position and velocity, and spin and orientation when the
 // particles rotate.
 void copy_motion(const ParticleStore& from, std::size_t m, ParticleStore& to, std::size_t k) {
@@ -257,15 +270,10 @@ void Decomposition::distribute(const System& whole) {
   const std::vector<System::SavedWallContact> wall_contacts = whole.wall_contact_history();
   const std::vector<Vec3>& f_damp = whole.damping_force();
   const std::vector<Vec3>& t_damp = whole.damping_moment();
+  const System shell = hollow_copy(whole);  // one copy of the whole, not one per part
   for (int r = 0; r < parts(); ++r) {
     Part& part = parts_[static_cast<std::size_t>(r)];
-    System s = whole;
-    s.forget_lists();
-    s.particles = ParticleStore{};
-    s.bonds = BondStore{};
-    s.interfaces = empty_like(whole.interfaces);
-    s.saved_contacts.clear();
-    s.saved_wall_contacts.clear();
+    System s = shell;
     part.owned = 0;
     part.ghosts.clear();
     std::vector<std::uint32_t> local(n, 0xffffffffu);
@@ -407,13 +415,7 @@ Mat3 Decomposition::stress_sum() const {
 System Decomposition::gather() const {
   const System& first = parts_[0].sys;
   if (parts() == 1) return first;
-  System w = first;
-  w.forget_lists();
-  w.particles = ParticleStore{};
-  w.bonds = BondStore{};
-  w.interfaces = empty_like(first.interfaces);
-  w.saved_contacts.clear();
-  w.saved_wall_contacts.clear();
+  System w = hollow_copy(first);
   // Owned particles in gid order, then each bond from the owner of its lower-id end.
   std::vector<std::pair<Gid, std::pair<int, std::uint32_t>>> owned;
   for (std::size_t r = 0; r < parts_.size(); ++r) {
