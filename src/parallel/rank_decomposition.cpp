@@ -219,24 +219,27 @@ Real decomposition_margin(const System& s) {
   return 0.25 * d / static_cast<Real>(std::max<std::size_t>(1, s.particles.size()));
 }
 
-std::vector<std::tuple<std::int64_t, Gid, Gid>> RankDecomposition::gather_breaks() {
-  std::vector<std::int64_t> flat;
-  for (const auto& [step, a, b] : breaks_) {
-    flat.push_back(step);
-    flat.push_back(static_cast<std::int64_t>(a));
-    flat.push_back(static_cast<std::int64_t>(b));
-  }
-  breaks_.clear();
+std::vector<std::int64_t> RankDecomposition::gather_int64s(const std::vector<std::int64_t>& mine) {
   ByteWriter w;
-  w(flat);
-  const std::vector<std::string> all = comm_.gather(w.take());
-  std::vector<std::tuple<std::int64_t, Gid, Gid>> out;
-  for (const std::string& bytes : all) {
+  w(mine);
+  std::vector<std::int64_t> out;
+  for (const std::string& bytes : comm_.gather(w.take())) {
     ByteReader r(bytes.data(), bytes.size(), "decomposition breaks");
     std::vector<std::int64_t> v;
     r(v);
-    for (std::size_t k = 0; k + 2 < v.size(); k += 3) out.emplace_back(v[k], static_cast<Gid>(v[k + 1]), static_cast<Gid>(v[k + 2]));
+    out.insert(out.end(), v.begin(), v.end());
   }
+  return out;
+}
+
+std::vector<std::tuple<std::int64_t, Gid, Gid>> RankDecomposition::gather_breaks() {
+  std::vector<std::int64_t> flat;
+  for (const auto& [step, a, b] : breaks_)
+    for (std::int64_t v : {step, static_cast<std::int64_t>(a), static_cast<std::int64_t>(b)}) flat.push_back(v);
+  breaks_.clear();
+  const std::vector<std::int64_t> v = gather_int64s(flat);
+  std::vector<std::tuple<std::int64_t, Gid, Gid>> out;
+  for (std::size_t k = 0; k + 2 < v.size(); k += 3) out.emplace_back(v[k], static_cast<Gid>(v[k + 1]), static_cast<Gid>(v[k + 2]));
   std::sort(out.begin(), out.end());
   return out;
 }
@@ -248,17 +251,10 @@ std::vector<InterfaceBreakRecord> RankDecomposition::gather_interface_breaks() {
                            static_cast<std::int64_t>(b.mode)})
       flat.push_back(v);
   interface_breaks_.clear();
-  ByteWriter w;
-  w(flat);
-  const std::vector<std::string> all = comm_.gather(w.take());
+  const std::vector<std::int64_t> v = gather_int64s(flat);
   std::vector<InterfaceBreakRecord> out;
-  for (const std::string& bytes : all) {
-    ByteReader r(bytes.data(), bytes.size(), "decomposition interface breaks");
-    std::vector<std::int64_t> v;
-    r(v);
-    for (std::size_t k = 0; k + 4 < v.size(); k += 5)
-      out.push_back({v[k], static_cast<Gid>(v[k + 1]), static_cast<Gid>(v[k + 2]), static_cast<int>(v[k + 3]), static_cast<int>(v[k + 4])});
-  }
+  for (std::size_t k = 0; k + 4 < v.size(); k += 5)
+    out.push_back({v[k], static_cast<Gid>(v[k + 1]), static_cast<Gid>(v[k + 2]), static_cast<int>(v[k + 3]), static_cast<int>(v[k + 4])});
   std::sort(out.begin(), out.end());
   return out;
 }

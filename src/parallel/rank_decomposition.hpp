@@ -91,6 +91,8 @@ class RankDecomposition {
  private:
   std::size_t motion_doubles() const;  // per ghost per step: x, v (and w, q when rotating)
   Real allgather_max(Real mine);
+  // Collective: every rank's numbers, in rank order, on rank 0 (empty elsewhere).
+  std::vector<std::int64_t> gather_int64s(const std::vector<std::int64_t>& mine);
   // Collective: the walls' loads, every rank's added in rank order (or rank 0's alone).
   std::vector<std::pair<Vec3, Vec3>> sum_wall_loads_over_ranks(bool rank0_only);
   Mat3 sum_over_ranks(const Mat3& mine);

@@ -59,8 +59,11 @@ TEST(RankDecomposition, EachRankStepsItsPartAsInOneProcessWithTheSameBreaksEachR
         << name << ": not bit for bit the in-process decomposition (largest difference " << largest_difference(g, in_process) << ")";
     EXPECT_TRUE(g.box.lo == in_process.box.lo && g.box.hi == in_process.box.hi) << name;
     const Real dx = largest_difference(g, whole), L = whole.box.length().x();
-    if (R == 1) EXPECT_EQ(dx, 0.0) << name;
-    else EXPECT_LT(dx, 1e-9 * L) << name;
+    if (R == 1) {
+      EXPECT_EQ(dx, 0.0) << name;
+    } else {
+      EXPECT_LT(dx, 1e-9 * L) << name;
+    }
     if (R > 1) {
       EXPECT_GE(rd.distributions(), 2) << name << ": no particle moved far enough to be redistributed";
       EXPECT_GT(rd.migrations(), 0) << name << ": no particle changed rank";
@@ -71,7 +74,9 @@ TEST(RankDecomposition, EachRankStepsItsPartAsInOneProcessWithTheSameBreaksEachR
                 name, R, static_cast<long long>(rd.distributions()), static_cast<long long>(rd.migrations()),
                 static_cast<long long>(rd.periodic_migrations()), got.size(), dx, L);
   }
-  if (rank == 0 && R > 1) EXPECT_GT(periodic, 0) << "no particle changed rank as it went across a periodic boundary";
+  if (rank == 0 && R > 1) {
+    EXPECT_GT(periodic, 0) << "no particle changed rank as it went across a periodic boundary";
+  }
 }
 
 TEST(RankDecomposition, AWalledBlockUnderUnconfinedCompressionStepsAsInOneProcess) {
@@ -105,8 +110,9 @@ TEST(RankDecomposition, AWalledBlockUnderUnconfinedCompressionStepsAsInOneProces
       ref_loads = d.wall_loads();
     }
     RankDecomposition rd(comm, start.get(), margin, true);
-    if (rank == 0)
+    if (rank == 0) {
       for (std::size_t k = 0; k < 2; ++k) EXPECT_EQ(rd.wall_loads()[k].first, start->walls[k].force) << name << ", before the first step";
+    }
     for (int k = 0; k < steps; ++k) rd.advance();
     const auto loads = rd.wall_loads();  // on every rank
     const System g = rd.gather();
@@ -134,9 +140,14 @@ TEST(RankDecomposition, AWalledBlockUnderUnconfinedCompressionStepsAsInOneProces
       EXPECT_LT((loads[k].first - whole.walls[k].force).norm(), 1e-9 * whole.walls[k].force.norm()) << name << ", wall " << k;
     }
     const Real dx = largest_difference(g, whole);
-    if (R == 1) EXPECT_EQ(dx, 0.0) << name;
-    else EXPECT_LT(dx, 1e-9 * whole.box.length().z()) << name;
-    if (R > 1) EXPECT_GE(rd.distributions(), 2) << name << ": no particle moved far enough to be redistributed";
+    if (R == 1) {
+      EXPECT_EQ(dx, 0.0) << name;
+    } else {
+      EXPECT_LT(dx, 1e-9 * whole.box.length().z()) << name;
+    }
+    if (R > 1) {
+      EXPECT_GE(rd.distributions(), 2) << name << ": no particle moved far enough to be redistributed";
+    }
     std::printf("walled block, %s, on %d rank(s): %lld distributions, %lld particles changed rank, %zu bond and %zu interface "
                 "breaks, platen load %.6g (single system %.6g), largest position difference from the single system %.3g\n",
                 name, R, static_cast<long long>(rd.distributions()), static_cast<long long>(rd.migrations()), got.size(),
