@@ -9,7 +9,14 @@ if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
   target_compile_definitions(grainlab_tests PRIVATE GRAINLAB_MPIRUN="${MPIEXEC_EXECUTABLE}")
 endif()
 include(GoogleTest)
-gtest_discover_tests(grainlab_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# CTest runs the tests -j(cores) at once, and many of them run OpenMP teams of (cores) threads:
+# libgomp's default of spinning at a barrier then makes two such tests on two cores wait on each
+# other's spinning threads (two decomposition tests under ASan: 187 s side by side, against 64 s
+# with passive waiting and 79 s one after the other). Threads that sleep at barriers cost a
+# lone test about 20% and save CI from timeouts.
+set(GRAINLAB_TEST_ENV "OMP_WAIT_POLICY=PASSIVE")
+gtest_discover_tests(grainlab_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
+  ENVIRONMENT "${GRAINLAB_TEST_ENV}")
 
 # One specimen decomposed over MPI ranks (tests/mpi): its own executable, which links MPI (the
 # library never does), run under mpirun on 2 ranks of 2 OpenMP threads each and on 3 ranks
@@ -23,9 +30,9 @@ if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
   add_test(NAME RankDecomposition.TwoRanksOfTwoThreads
     COMMAND ${MPIEXEC_EXECUTABLE} -np 2 --oversubscribe $<TARGET_FILE:grainlab_mpi_tests>)
   set_tests_properties(RankDecomposition.TwoRanksOfTwoThreads PROPERTIES TIMEOUT 600
-    ENVIRONMENT "${GRAINLAB_MPI_ENV};OMP_NUM_THREADS=2")
+    ENVIRONMENT "${GRAINLAB_MPI_ENV};${GRAINLAB_TEST_ENV};OMP_NUM_THREADS=2")
   add_test(NAME RankDecomposition.ThreeRanksOversubscribed
     COMMAND ${MPIEXEC_EXECUTABLE} -np 3 --oversubscribe $<TARGET_FILE:grainlab_mpi_tests>)
   set_tests_properties(RankDecomposition.ThreeRanksOversubscribed PROPERTIES TIMEOUT 600
-    ENVIRONMENT "${GRAINLAB_MPI_ENV};OMP_NUM_THREADS=1")
+    ENVIRONMENT "${GRAINLAB_MPI_ENV};${GRAINLAB_TEST_ENV};OMP_NUM_THREADS=1")
 endif()
