@@ -17,9 +17,11 @@
 
 #include "core/error.hpp"
 #include "lab/sweep.hpp"
+#include "process_helpers.hpp"
 
 namespace fs = std::filesystem;
 using namespace grainlab;
+using namespace grainlab::test;
 
 namespace {
 
@@ -53,48 +55,6 @@ values = [0.0, 0.02]
 key = "triaxial.mode"
 values = ["TXC", "TXE"]
 )";
-
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), {}};
-}
-
-// Starts argv[0] with the rest as arguments in a process group of its own, output to `log`.
-pid_t spawn_group(const std::vector<std::string>& args, const std::string& log) {
-  std::vector<std::string> a = args;
-  std::vector<char*> argv;
-  for (std::string& x : a) argv.push_back(x.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  posix_spawnattr_t at;
-  posix_spawnattr_init(&at);
-  posix_spawnattr_setflags(&at, POSIX_SPAWN_SETPGROUP);
-  posix_spawnattr_setpgroup(&at, 0);
-  pid_t pid = -1;
-  if (posix_spawnp(&pid, argv[0], &fa, &at, argv.data(), environ) != 0) pid = -1;
-  posix_spawn_file_actions_destroy(&fa);
-  posix_spawnattr_destroy(&at);
-  return pid;
-}
-
-// Its exit status; a run still going after `timeout_s` (a hang) is killed with its process
-// group and fails the test.
-int wait_exit(pid_t pid, int timeout_s = 300) {
-  int status = 0;
-  for (int tenths = 0; ::waitpid(pid, &status, WNOHANG) != pid; ++tenths) {
-    if (tenths >= 10 * timeout_s) {
-      ::kill(-pid, SIGKILL);
-      ::waitpid(pid, &status, 0);
-      ADD_FAILURE() << "process " << pid << " still running after " << timeout_s << " s: killed";
-      return -1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
 
 // Options for a sweep into `out` with one thread per case, `jobs` at once.
 SweepOptions options(const fs::path& out, int jobs = 1) {
@@ -218,9 +178,7 @@ TEST(Sweep, AKilledSweepRunsOnlyItsUnfinishedCasesAgainAndEndsWithTheSameResults
 TEST(Sweep, UnderMpirunTheRanksShareTheCasesAndRankZeroWritesTheSameSummary) {
   // 2 and 3 ranks (oversubscribed on 2 cores, loopback only): the cases split k mod ranks, and
   // sweep.csv equals the one-process sweep's byte for byte.
-  ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
-  ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
-  ::setenv("OMPI_MCA_btl", "self,vader", 1);
+  allow_mpirun_here();
   const fs::path dir = tiny_sweep("mpi");
   const std::string file = (dir / "sweep.toml").string();
   run_sweep(file, options(dir / "one"));
@@ -260,49 +218,6 @@ pressure = 0.02
 dt = 0.05
 )";
 
-// The fields of a CSV file, row by row.
-std::vector<std::vector<std::string>> csv_fields(const fs::path& p) {
-  std::vector<std::vector<std::string>> rows;
-  std::istringstream in(read(p));
-  for (std::string line; std::getline(in, line);) {
-    rows.emplace_back();
-    std::istringstream ls(line);
-    for (std::string f; std::getline(ls, f, ',');) rows.back().push_back(f);
-  }
-  return rows;
-}
-
-// The same rows and columns, numbers equal to `rel` (relative to the column's largest value)
-// and every other field identical; returns the largest relative difference.
-double csv_difference(const fs::path& a, const fs::path& b, double rel) {
-  const auto A = csv_fields(a), B = csv_fields(b);
-  EXPECT_EQ(A.size(), B.size()) << a << " " << b;
-  if (A.size() != B.size() || A.empty()) return 1.0;
-  std::vector<double> scale(A[0].size(), 0.0);
-  for (std::size_t r = 1; r < A.size(); ++r)
-    for (std::size_t c = 0; c < A[r].size() && c < scale.size(); ++c) {
-      char* end = nullptr;
-      const double v = std::strtod(A[r][c].c_str(), &end);
-      if (end && *end == '\0') scale[c] = std::max(scale[c], std::abs(v));
-    }
-  double worst = 0.0;
-  for (std::size_t r = 0; r < A.size(); ++r) {
-    EXPECT_EQ(A[r].size(), B[r].size()) << a << " row " << r;
-    for (std::size_t c = 0; c < A[r].size() && c < B[r].size(); ++c) {
-      char *ea = nullptr, *eb = nullptr;
-      const double va = std::strtod(A[r][c].c_str(), &ea), vb = std::strtod(B[r][c].c_str(), &eb);
-      if (r == 0 || !ea || *ea != '\0' || !eb || *eb != '\0') {
-        EXPECT_EQ(A[r][c], B[r][c]) << a << " row " << r << " column " << c;
-        continue;
-      }
-      const double d = std::abs(va - vb) / std::max(scale[c], 1e-300);
-      worst = std::max(worst, d);
-      EXPECT_LE(d, rel) << a << " row " << r << " column " << A[0][c] << ": " << A[r][c] << " vs " << B[r][c];
-    }
-  }
-  return worst;
-}
-
 }  // namespace
 
 TEST(Sweep, OneSpringNetworkSpecimenRunsDecomposedOverRanksWithTheOneProcessOutputs) {
@@ -311,9 +226,7 @@ TEST(Sweep, OneSpringNetworkSpecimenRunsDecomposedOverRanksWithTheOneProcessOutp
   // writes): history.csv and breaks.csv hold the same rows, every number equal to 1e-9 of its
   // column's scale (the decomposition's round-off is about 1e-14), the breaks in the same order,
   // and the same snapshots.
-  ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
-  ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
-  ::setenv("OMPI_MCA_btl", "self,vader", 1);
+  allow_mpirun_here();
   const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_run_{}", ::getpid());
   fs::remove_all(dir);
   fs::create_directories(dir);
@@ -369,9 +282,7 @@ TEST(Sweep, ADecomposedRunContinuesFromItsCheckpointBitForBitOnAnyRankCount) {
   // checkpoint (the later ones removed) and continued with --resume: on 2 ranks history.csv and
   // breaks.csv are byte for byte the uninterrupted run's; on 3 ranks and on one process, equal
   // to 1e-9 of each column (and byte for byte in practice).
-  ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
-  ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
-  ::setenv("OMPI_MCA_btl", "self,vader", 1);
+  allow_mpirun_here();
   const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_resume_{}", ::getpid());
   fs::remove_all(dir);
   fs::create_directories(dir);

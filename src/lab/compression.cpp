@@ -13,6 +13,7 @@
 #include "lab/checkpointing.hpp"
 #include "lab/labtest.hpp"
 #include "lab/outputs.hpp"
+#include "lab/stepper.hpp"
 #include "measure/regions.hpp"
 
 namespace grainlab {
@@ -63,7 +64,15 @@ struct Measure {
   Real area = 0.0;                         // axial loading area (m^2; 2D: width x 1)
 };
 
-Measure measure(const System& sys, const Setup& st, int dim) {
+template <class Ar>
+void archive(Ar& ar, Setup& s) {
+  ar(s.shape, s.emod, s.h0, s.width0, s.depth0, s.axis, s.platen, s.radial);
+}
+
+// The specimen's size from the walls and its wall stresses from the walls' contact sums
+// (LabStepper::wall_sums: the whole system's, under MPI too).
+Measure measure(const System& sys, const Setup& st, int dim, const std::vector<WallContactSum>& ws) {
+  auto wall_normal_force = [&](const System&, std::size_t w) { return w < ws.size() ? ws[w].normal_force : 0.0; };
   Measure m;
   const auto& W = sys.walls;
   const int ax = st.axis;
@@ -94,17 +103,18 @@ Measure measure(const System& sys, const Setup& st, int dim) {
   return m;
 }
 
-// Servo velocity (inward positive) of a wall holding `target` against `sigma`.
-Real servo(const System& sys, std::size_t w, Real area, Real sigma, Real target, Real kn, Real vlim) {
-  const int nc = wall_contacts_of(sys, w);
-  if (nc == 0) return target > 0 ? vlim : 0.0;
-  const Real gain = 0.5 * area / (kn * nc * sys.integration.dt);  // PFC servo, relaxation factor 0.5
+// Servo velocity (inward positive) of a wall with `contacts` active contacts holding `target`
+// against `sigma`.
+Real servo(std::int64_t contacts, Real dt, Real area, Real sigma, Real target, Real kn, Real vlim) {
+  if (contacts == 0) return target > 0 ? vlim : 0.0;
+  const Real gain = 0.5 * area / (kn * static_cast<Real>(contacts) * dt);  // PFC servo, relaxation factor 0.5
   return std::clamp(gain * (target - sigma), -vlim, vlim);
 }
 
-void set_wall_inward_velocity(Wall& w, Real v) {
-  if (w.type == WallType::Plane) w.velocity = v * w.normal;
-  else w.radial_velocity = -v;
+void set_wall_inward_velocity(LabStepper& run, std::size_t k, Real v) {
+  const Wall& w = run.now().walls[k];
+  if (w.type == WallType::Plane) run.set_wall_velocity(k, v * w.normal);
+  else run.set_wall_radial_velocity(k, -v);
 }
 
 Setup make_walls(System& sys, const SpecimenGeometry& geom, const nlohmann::json& vessel, int test_type, const std::string& file) {
@@ -215,14 +225,26 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   const auto t_begin = std::chrono::steady_clock::now();
   const CompressionSpec& ct = *sc.compression;
   RunCheckpoints ck(sc, opt, "compression");
-  LabSpecimen spec = load_lab_specimen(sc, opt);
+  // Under MPI (opt.comm of several ranks) rank 0 reads or makes the specimen, starts it (or
+  // reads the checkpoint) and shares the walls and the loop state; then every rank steps its part.
+  const bool rank0 = !opt.comm || opt.comm->rank() == 0;
+  LabSpecimen spec;
+  if (rank0) spec = load_lab_specimen(sc, opt);
   System& sys = spec.sys;
-  const nlohmann::json& meta = spec.meta;
-  const int dim = sys.dim;
-  Setup st = make_walls(sys, spec.geom, meta["vessel"], ct.test_type, sc.file);
-  const Real d_mean = 2.0 * mean_radius(sys);
+  LabStepper run(sys, opt.comm);
+  const int dim = sc.dim;
+  Setup st;
+  Real d_mean = 0.0;
   LoopState L;
-  ck.start(sys, L, sc.safety);
+  if (run.writer()) {
+    st = make_walls(sys, spec.geom, spec.meta["vessel"], ct.test_type, sc.file);
+    d_mean = 2.0 * mean_radius(sys);
+    ck.start(sys, L, sc.safety);
+  }
+  run.share(st);
+  run.share(d_mean);
+  run.share(L);
+  run.decompose();
   const int ax = st.axis;
   const Real kn_wall = LinearContact::stiffness(LinearContact::Params{st.emod, 1, 0, 0, 0}, 0.5 * d_mean, 0.0, dim).kn;
   const Real vlim = ct.v_limit > 0 ? ct.v_limit : 10.0 * st.h0 * ct.e_rate;
@@ -231,68 +253,89 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   out.history_header({"step", "time", "phase", "axial_strain", "radial_strain", "volumetric_strain", "axial_stress",
                       "radial_stress", "deviator_stress", "mean_stress", "ratio", "cracks_tensile", "cracks_shear",
                       "axial_strain_gauge", "radial_strain_gauge", "porosity_wall", "porosity_measured", "deviator_strain"});
-  const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
+  const bool progress = run.writer() && (sc.progress == "on" || (sc.progress == "auto" && ::isatty(2)));
   CrackLog& cracks = L.cracks;
   ck.accept_stop_requests();
-  auto collect_breaks = [&](Real axial_strain) { cracks.collect(sys, axial_strain); };
+  auto walls_now = [&]() { return measure(run.now(), st, dim, run.wall_sums()); };
+  // Rank 0's choice, on every rank (the others write nothing, but gather with it).
+  const bool snapshots = sc.snapshots && run.any(opt.write_outputs);
+  auto snapshot = [&]() {
+    if (!snapshots) return;
+    run.flush_cracks(cracks);
+    const System& whole = run.whole();
+    if (run.writer()) out.snapshot(whole, cracks.shapes());
+    run.release_whole();
+  };
+  auto checkpoint = [&]() {
+    run.flush_cracks(cracks);
+    run.checkpoint(ck, out, L);
+  };
 
   // ---------------------------------------------------------------- seating
   if (ct.test_type == 0 && L.phase == 0) {
     while (L.seat_steps < ct.step_limit && !L.seated) {
-      const Measure m = measure(sys, st, dim);
+      const Measure m = walls_now();
+      const std::vector<WallContactSum> ws = run.wall_sums();
+      const Real dt = run.now().integration.dt;
       for (std::size_t k = 0; k < 2; ++k)
-        set_wall_inward_velocity(sys.walls[st.platen[k]], servo(sys, st.platen[k], m.area, m.sigma_a, ct.Pc, kn_wall, vlim));
+        set_wall_inward_velocity(run, st.platen[k], servo(ws[st.platen[k]].contacts, dt, m.area, m.sigma_a, ct.Pc, kn_wall, vlim));
       const Real ra = st.shape == 1 ? kPi * m.width * m.h : m.h * m.depth;
-      for (std::size_t w : st.radial)
-        set_wall_inward_velocity(sys.walls[w], servo(sys, w, ra, m.sigma_r, ct.Pc, kn_wall, vlim));
-      sys.advance();
-      collect_breaks(0.0);
+      for (std::size_t w : st.radial) set_wall_inward_velocity(run, w, servo(ws[w].contacts, dt, ra, m.sigma_r, ct.Pc, kn_wall, vlim));
+      run.advance();
+      run.take_cracks(cracks, 0.0);
       if (++L.seat_steps % 100 == 0) {
-        const Measure m2 = measure(sys, st, dim);
+        const Measure m2 = walls_now();
+        const Real ratio = run.equilibrium_ratio();
         L.seated = std::abs(m2.sigma_a - ct.Pc) <= ct.PTol * ct.Pc && std::abs(m2.sigma_r - ct.Pc) <= ct.PTol * ct.Pc &&
-                   sys.equilibrium_ratio() <= ct.ratio_limit;
-        if (!L.seated) ck.sample(sys, out, L);
+                   ratio <= ct.ratio_limit;
+        if (!L.seated) checkpoint();
       }
     }
-    for (Wall& w : sys.walls) {
-      w.velocity.setZero();
-      w.radial_velocity = 0.0;
-    }
+    run.stop_walls();
     if (!L.seated) {
       // The servo could not bring the specimen to P_c in equilibrium: loading an unseated
       // specimen would report a strength at the wrong confinement.
-      const Measure m = measure(sys, st, dim);
+      const Measure m = walls_now();
+      const Real ratio = run.equilibrium_ratio();
       throw RunError(fmt::format(
           "compression: seating did not reach the confining pressure within compression.ct_stepLimit = {} steps: "
           "axial stress {:.6g} Pa, radial stress {:.6g} Pa (target P_c = {:.6g} Pa within ct_PTol = {:g}), equilibrium ratio "
           "{:.3g} (ct_ARatLimit = {:g}); raise ct_stepLimit or ct_vLimit, or loosen ct_PTol or ct_ARatLimit (outputs so far "
           "are in {})",
-          ct.step_limit, m.sigma_a, m.sigma_r, ct.Pc, ct.PTol, sys.equilibrium_ratio(), ct.ratio_limit, opt.out_dir));
+          ct.step_limit, m.sigma_a, m.sigma_r, ct.Pc, ct.PTol, ratio, ct.ratio_limit, opt.out_dir));
     }
   }
 
   // ---------------------------------------------------------------- loading
   if (L.phase == 0) {
-    // Strains reset: reference height, width and grain positions in the measurement region.
-    L.m0 = measure(sys, st, dim);
-    const Real inset_l = meta["vessel"].value("mv_insetLFac", 0.8), inset_d = meta["vessel"].value("mv_insetDFac", 0.8);
-    L.mreg = make_measurement_region(sys, 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point),
-                                     st.shape == 1, inset_l * L.m0.h, inset_d * L.m0.width, inset_d * L.m0.depth);
-    L.x_ref = L.mreg.grains.positions(sys);
-    // Gauge grains along the axis and across (x, and y in 3D), and the grains' volume for the
-    // wall-based porosity.
-    const Vec3 centre = 0.5 * (sys.walls[st.platen[0]].point + sys.walls[st.platen[1]].point);
-    L.gauge_axial = make_gauges(sys, centre, ax, 0.25 * L.m0.width);
-    L.gauge_radial = {make_gauges(sys, centre, 0, 0.25 * L.m0.width)};
-    if (dim == 3) L.gauge_radial.push_back(make_gauges(sys, centre, 1, 0.25 * L.m0.width));
-    for (Real r : sys.particles.radius) L.grain_vol += grain_volume(r, dim);
+    // Strains reset: reference height, width and grain positions in the measurement region
+    // (chosen by rank 0 from the whole system, then shared).
+    run.flush_cracks(cracks);
+    L.m0 = walls_now();
+    {
+      const System& whole = run.whole();
+      if (run.writer()) {
+        const Vec3 centre = 0.5 * (whole.walls[st.platen[0]].point + whole.walls[st.platen[1]].point);
+        const Real inset_l = spec.meta["vessel"].value("mv_insetLFac", 0.8), inset_d = spec.meta["vessel"].value("mv_insetDFac", 0.8);
+        L.mreg = make_measurement_region(whole, centre, st.shape == 1, inset_l * L.m0.h, inset_d * L.m0.width, inset_d * L.m0.depth);
+        L.x_ref = L.mreg.grains.positions(whole);
+        // Gauge grains along the axis and across (x, and y in 3D), and the grains' volume for the
+        // wall-based porosity.
+        L.gauge_axial = make_gauges(whole, centre, ax, 0.25 * L.m0.width);
+        L.gauge_radial = {make_gauges(whole, centre, 0, 0.25 * L.m0.width)};
+        if (dim == 3) L.gauge_radial.push_back(make_gauges(whole, centre, 1, 0.25 * L.m0.width));
+        for (Real r : whole.particles.radius) L.grain_vol += grain_volume(r, dim);
+      }
+      run.release_whole();
+    }
+    run.share(L);
     // The seated state (confined test): wall-based and measurement-based stresses at rest.
-    const Mat3 sm = grain_group_stress(sys, L.mreg.grains.flags(sys), L.mreg.porosity);
+    const Mat3 sm = run.group_stress(L.mreg.grains, L.mreg.porosity);
     L.seated_m_axial = -sm(ax, ax);
     for (int a = 0; a < dim; ++a)
       if (a != ax) L.seated_m_radial += -sm(a, a) / (dim - 1);
     L.phase = 1;
-    out.snapshot(sys, cracks.shapes());  // the start of loading
+    snapshot();  // the start of loading
   }
   const Measure& m0 = L.m0;
   const Real h_ref = m0.h;
@@ -300,10 +343,10 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   const GrainGroup& members = mreg.grains;
   const Real region_porosity = mreg.porosity;
   // Measurement-based strains of the grains in the measurement region (compression positive,
-  // from the small-strain tensor sym(G), tension positive).
+  // from the small-strain tensor sym(G), tension positive), on rank 0.
   auto region_strain = [&](Real& axial, Real& volumetric) {
-    const std::vector<Vec3> x_now = members.positions(sys);
-    const Mat3 G = fit_displacement_gradient(L.x_ref, x_now, dim);
+    const std::vector<Vec3> x_now = run.positions(members);
+    const Mat3 G = run.writer() ? fit_displacement_gradient(L.x_ref, x_now, dim) : Mat3(Mat3::Zero());
     axial = -G(ax, ax);
     volumetric = -(G.trace());
     return dim == 3 ? -0.5 * (G(0, 0) + G(1, 1)) : -G(0, 0);
@@ -321,21 +364,25 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   while (true) {
     if (!stages.empty()) L.direction = stages[L.stage] >= 0 ? 1 : -1;
     const Real ramp = load_ramp(L.k);
-    sys.walls[st.platen[0]].velocity = ramp * L.direction * v_platen * sys.walls[st.platen[0]].normal;
-    sys.walls[st.platen[1]].velocity = ramp * L.direction * v_platen * sys.walls[st.platen[1]].normal;
+    for (std::size_t k = 0; k < 2; ++k)
+      run.set_wall_velocity(st.platen[k], ramp * L.direction * v_platen * run.now().walls[st.platen[k]].normal);
     if (ct.test_type == 0) {
-      const Measure m = measure(sys, st, dim);
+      const Measure m = walls_now();
+      const std::vector<WallContactSum> ws = run.wall_sums();
       const Real ra = st.shape == 1 ? kPi * m.width * m.h : m.h * m.depth;
-      for (std::size_t w : st.radial) set_wall_inward_velocity(sys.walls[w], servo(sys, w, ra, m.sigma_r, ct.Pc, kn_wall, vlim));
+      for (std::size_t w : st.radial)
+        set_wall_inward_velocity(run, w, servo(ws[w].contacts, run.now().integration.dt, ra, m.sigma_r, ct.Pc, kn_wall, vlim));
     }
-    sys.advance();
+    run.advance();
     ++L.k;
-    const Real ea = (h_ref - (sys.walls[st.platen[1]].point[ax] - sys.walls[st.platen[0]].point[ax])) / h_ref;
-    collect_breaks(ea);
-    if (sc.snapshot_every > 0 && L.k % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
+    const System& now = run.now();
+    const Real ea = (h_ref - (now.walls[st.platen[1]].point[ax] - now.walls[st.platen[0]].point[ax])) / h_ref;
+    run.take_cracks(cracks, ea);
+    if (sc.snapshot_every > 0 && L.k % sc.snapshot_every == 0) snapshot();
     const bool sample = L.k % std::max<std::int64_t>(1, sc.history_every) == 0;
     if (!sample) continue;
-    const Measure m = measure(sys, st, dim);
+    run.flush_cracks(cracks);
+    const Measure m = walls_now();
     Real ev = 0.0, ea_m = 0.0;
     Real er = region_strain(ea_m, ev);
     const Real er_m = er;
@@ -344,23 +391,24 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
       er = (m0.width - w_now) / m0.width;  // wall-based radial strain
     }
     const Real sd = m.sigma_a - m.sigma_r;
-    const Real ratio = sys.equilibrium_ratio();
+    const Real ratio = run.equilibrium_ratio();
     L.ratio_sum += ratio;
     ++L.ratio_n;
-    const Mat3 sm = grain_group_stress(sys, members.flags(sys), region_porosity);
+    const Mat3 sm = run.group_stress(members, region_porosity);
     Real sr_m = 0.0;
     for (int a = 0; a < dim; ++a)
       if (a != ax) sr_m += -sm(a, a) / (dim - 1);
     const Real sd_m = -sm(ax, ax) - sr_m;
     rows.push_back({ea, er, ev, m.sigma_a, m.sigma_r, sd, ratio, cracks.total(), ea_m, er_m, sd_m});
     Real er_g = 0.0;
-    for (const GaugePair& g : L.gauge_radial) er_g -= g.strain(sys) / static_cast<Real>(L.gauge_radial.size());
+    for (const GaugePair& g : L.gauge_radial) er_g -= run.gauge_strain(g) / static_cast<Real>(L.gauge_radial.size());
+    const Real ea_g = -run.gauge_strain(L.gauge_axial);
     const Real porosity_wall = 1.0 - L.grain_vol / (m.area * m.h);
-    const Real porosity_measured = measure_region(mreg.region, sys, sys.contacts_per_particle()).porosity;
-    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g}", sys.step,
-                                sys.time, ea, er, ev, m.sigma_a, m.sigma_r, sd,
+    const Real porosity_measured = run.region_porosity(mreg.region);
+    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g}", now.step,
+                                now.time, ea, er, ev, m.sigma_a, m.sigma_r, sd,
                                 (m.sigma_a + (dim == 3 ? 2.0 : 1.0) * m.sigma_r) / (dim == 3 ? 3.0 : 2.0), ratio, cracks.tensile(),
-                                cracks.shear(), -L.gauge_axial.strain(sys), er_g, porosity_wall, porosity_measured, ea - er));
+                                cracks.shear(), ea_g, er_g, porosity_wall, porosity_measured, ea - er));
     out.breaks_rows(cracks.take_rows());
     // A confinement lost: the radial stress off P_c by more than half for kServoLostSamples
     // samples in a row (the servo at its velocity limit cannot follow the specimen). The run stops
@@ -372,7 +420,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
       if (lost) {
         std::string saved;
         if (ck.enabled()) {
-          ck.write_loop(sys, out, L);
+          run.write_checkpoint(ck, out, L);
           saved = "; the state is in the newest checkpoint";
         }
         throw RunError(fmt::format(
@@ -408,13 +456,15 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
       break;
     }
     if (ea >= ct.max_strain) break;
-    if (sys.step > 2000000000) break;
-    ck.sample(sys, out, L);
+    if (now.step > 2000000000) break;
+    checkpoint();
   }
-  ck.finish(sys, out, L);
+  run.flush_cracks(cracks);
+  if (ck.at_end()) run.write_checkpoint(ck, out, L);
   if (progress) std::fprintf(stderr, "\n");
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
-
+  run.whole();  // rank 0: the whole system into spec.sys, for the summary and the final snapshot
+  if (!run.writer()) return nlohmann::json{{"steps", run.now().step}, {"stop_reason", L.stop}};  // rank 0 reports
   // Young's modulus and Poisson's ratio: least-squares slopes of the deviator stress and of the
   // radial strain against the axial strain, all measurement-based (the grains of the measurement
   // region, away from the platens and the free faces), over the loading curve between 25% and 50%

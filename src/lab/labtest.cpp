@@ -222,12 +222,12 @@ LabSpecimen load_lab_specimen(const Scenario& sc, const RunOptions& opt) {
   return L;
 }
 
-Mat3 grain_group_stress(const System& sys, const std::vector<char>& member, Real porosity) {
+GroupStressSum grain_group_stress_sum(const System& sys, const std::vector<char>& member) {
   const auto& P = sys.particles;
-  Mat3 sum = Mat3::Zero();
-  Real vol = 0.0;
+  GroupStressSum g;
+  Mat3& sum = g.sum;
   for (std::size_t i = 0; i < P.size(); ++i)
-    if (member[i]) vol += grain_volume(P.radius[i], sys.dim);
+    if (member[i]) g.volume += grain_volume(P.radius[i], sys.dim);
   auto add = [&](std::uint32_t p, const Vec3& xc, const Vec3& f) {
     if (member[p]) sum += (xc - P.x[p]) * f.transpose();
   };
@@ -258,7 +258,12 @@ Mat3 grain_group_stress(const System& sys, const std::vector<char>& member, Real
   for (const WallContacts& wc : sys.wall_contacts())
     for (std::size_t e = 0; e < wc.idx.size(); ++e)
       if (wc.active[e]) add(wc.idx[e], wc.c[e], wc.f[e]);
-  return vol > 0 ? Mat3((1.0 - porosity) / vol * sum) : Mat3(Mat3::Zero());
+  return g;
+}
+
+Mat3 grain_group_stress(const System& sys, const std::vector<char>& member, Real porosity) {
+  const GroupStressSum g = grain_group_stress_sum(sys, member);
+  return g.volume > 0 ? Mat3((1.0 - porosity) / g.volume * g.sum) : Mat3(Mat3::Zero());
 }
 
 MeasurementRegion make_measurement_region(const System& sys, const Vec3& c, bool cylinder, Real length, Real across_w,
@@ -330,9 +335,16 @@ GaugePair make_gauges(const System& sys, const Vec3& c, int axis, Real half_band
   return g;
 }
 
-Real GaugePair::strain(const System& sys) const {
+Real GaugePair::strain(const System& sys) const { return strain(minus.positions(sys), plus.positions(sys)); }
+
+Real GaugePair::strain(const std::vector<Vec3>& x_minus, const std::vector<Vec3>& x_plus) const {
   if (minus.empty() || !(separation0 > 0)) return 0.0;
-  return (group_mean(sys, plus, axis) - group_mean(sys, minus, axis) - separation0) / separation0;
+  auto mean = [&](const std::vector<Vec3>& x) {
+    Real s = 0.0;
+    for (const Vec3& p : x) s += p[axis];
+    return x.empty() ? 0.0 : s / static_cast<Real>(x.size());
+  };
+  return (mean(x_plus) - mean(x_minus) - separation0) / separation0;
 }
 
 Real wall_normal_force(const System& sys, std::size_t w) {
@@ -364,8 +376,13 @@ Real least_squares_slope(const std::vector<Real>& a, const std::vector<Real>& b)
 }
 
 void CrackLog::collect(System& sys, Real strain) {
-  for (const InterfaceBreak& b : sys.interface_breaks()) {
-    (b.mode == kInterfaceBrokeTension ? tensile_ : shear_)++;
+  take(sys, sys.interface_breaks(), strain);
+  sys.clear_breaks();
+  record();
+}
+
+void CrackLog::take(const System& sys, const std::vector<InterfaceBreak>& breaks, Real strain) {
+  for (const InterfaceBreak& b : breaks) {
     visit_interfaces(sys.interfaces, [&](const auto& set) {
       using Law = typename std::decay_t<decltype(set)>::LawType;
       const std::uint32_t i = set.links.i[b.entry], j = set.links.j[b.entry];
@@ -380,14 +397,29 @@ void CrackLog::collect(System& sys, Real strain) {
       if constexpr (std::is_same_v<Law, ParallelBond>) law = 1;
       if constexpr (std::is_same_v<Law, SoftBond>) law = 2;
       if constexpr (std::is_same_v<Law, FlatJoint>) law = 3;
-      shapes_.push_back({xc, n, size, static_cast<std::uint8_t>(b.mode == kInterfaceBrokeTension ? 1 : 2), law, b.time,
-                         set.links.gi[b.entry], set.links.gj[b.entry]});
-      rows_ += fmt::format("{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{},{},{:.6g},{:.6g}\n", b.step, b.time, xc.x(), xc.y(),
-                           xc.z(), x0.x(), x0.y(), x0.z(), Law::kName, b.mode == kInterfaceBrokeTension ? "tensile" : "shear", size,
-                           strain);
+      const bool tensile = b.mode == kInterfaceBrokeTension;
+      Pending p;
+      p.step = b.step;
+      p.gi = set.links.gi[b.entry];
+      p.gj = set.links.gj[b.entry];
+      p.element = b.element;
+      p.tensile = tensile;
+      p.shape = {xc, n, size, static_cast<std::uint8_t>(tensile ? 1 : 2), law, b.time, p.gi, p.gj};
+      p.row = fmt::format("{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{},{},{:.6g},{:.6g}\n", b.step, b.time, xc.x(), xc.y(),
+                          xc.z(), x0.x(), x0.y(), x0.z(), Law::kName, tensile ? "tensile" : "shear", size, strain);
+      pending_.push_back(std::move(p));
     });
   }
-  sys.clear_breaks();
+}
+
+void CrackLog::record() {
+  std::stable_sort(pending_.begin(), pending_.end(), [](const Pending& a, const Pending& b) { return a.key() < b.key(); });
+  for (Pending& p : pending_) {
+    (p.tensile ? tensile_ : shear_)++;
+    shapes_.push_back(p.shape);
+    rows_ += p.row;
+  }
+  pending_.clear();
 }
 
 void quasi_static_check(json& s, const System& sys, Real e_rate, Real length, Real modulus, Real volume, const char* rate_key) {

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "io/scenario.hpp"
@@ -56,6 +57,13 @@ SpecimenGeometry specimen_geometry(const System& sys, const nlohmann::json& meta
 // (x_c - x_p) (x) F_c, F_c the force on the grain at the contact point x_c, n the region's
 // porosity (seed 000, Table 8: PFC's measurement stress).
 Mat3 grain_group_stress(const System& sys, const std::vector<char>& member, Real porosity);
+// Its parts: the sum over the flagged grains (of a decomposed part, only its own grains may be
+// flagged: each contact then counts once, on the rank of the grain it acts on), and their volume.
+struct GroupStressSum {
+  Mat3 sum = Mat3::Zero();
+  Real volume = 0.0;
+};
+GroupStressSum grain_group_stress_sum(const System& sys, const std::vector<char>& member);
 
 // A group of grains named by global id: the system re-sorts its particles (Morton order every
 // few neighbour builds), so a local index does not stay with its grain.
@@ -68,6 +76,15 @@ struct GrainGroup {
   void each(const System& sys, F&& f) const {
     const auto& ix = sys.index_of_gid();
     for (std::size_t k = 0; k < gid.size(); ++k) f(k, static_cast<std::size_t>(ix[gid[k]]));
+  }
+  // Flags by current index of the grains the system owns (a decomposed part holds some of the
+  // group, some as ghosts; a whole system, all of it).
+  std::vector<char> own_flags(const System& sys) const {
+    std::vector<char> m(sys.particles.size(), 0);
+    const auto& ix = sys.index_of_gid();
+    for (Gid g : gid)
+      if (g < ix.size() && ix[g] != 0xffffffffu && !(sys.particles.fix[ix[g]] & kGhostParticle)) m[ix[g]] = 1;
+    return m;
   }
   // Flags by current index.
   std::vector<char> flags(const System& sys) const {
@@ -103,6 +120,8 @@ struct GaugePair {
   GrainGroup minus, plus;
   Real separation0 = 0.0;
   Real strain(const System& sys) const;
+  // The same from the groups' positions (in their order).
+  Real strain(const std::vector<Vec3>& x_minus, const std::vector<Vec3>& x_plus) const;
 };
 GaugePair make_gauges(const System& sys, const Vec3& center, int axis, Real half_band);
 
@@ -116,11 +135,27 @@ Real mean_radius(const System& sys);
 Real least_squares_slope(const std::vector<Real>& a, const std::vector<Real>& b);
 
 // Every interface break becomes a crack: counts by mode, breaks.csv rows (flushed at each history
-// sample), and the crack shapes of snapshots/cracks.vtu.
+// sample), and the crack shapes of snapshots/cracks.vtu. The breaks of one step are recorded in
+// (lower gid, higher gid, element) order, whichever rank of a decomposed run took them.
 class CrackLog {
  public:
+  // A break taken but not yet recorded (a decomposed run's, until its ranks' are gathered).
+  struct Pending {
+    std::int64_t step = 0;
+    Gid gi = 0, gj = 0;
+    int element = 0;
+    bool tensile = false;
+    CrackShape shape{};
+    std::string row;
+    auto key() const { return std::make_tuple(step, gi, gj, element); }
+  };
   // Takes the breaks of the last step(s) from sys (and clears them); `strain` goes in the row.
   void collect(System& sys, Real strain);
+  // Takes `breaks` (entries of sys.interfaces) as pending: record() records them.
+  void take(const System& sys, const std::vector<InterfaceBreak>& breaks, Real strain);
+  std::vector<Pending>& pending() { return pending_; }
+  // Records the pending breaks in key order.
+  void record();
   std::string take_rows() { return std::move(rows_); }
   std::size_t tensile() const { return tensile_; }
   std::size_t shear() const { return shear_; }
@@ -135,6 +170,7 @@ class CrackLog {
   std::size_t tensile_ = 0, shear_ = 0;
   std::string rows_;
   std::vector<CrackShape> shapes_;
+  std::vector<Pending> pending_;
 };
 
 // Checkpoint fields of the lab-test helpers (core/archive.hpp, docs/checkpoints.md).

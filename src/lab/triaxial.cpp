@@ -21,6 +21,7 @@
 #include "io/lammps_data.hpp"
 #include "lab/checkpointing.hpp"
 #include "lab/outputs.hpp"
+#include "lab/stepper.hpp"
 #include "parallel/rank_decomposition.hpp"
 
 namespace grainlab {
@@ -164,37 +165,9 @@ BreakRow break_row(const System& s, const BreakEvent& ev, const Vec3& L_genesis,
 // (parallel/rank_decomposition.hpp). Every rank runs the driver alike and takes the same
 // decisions (the stress is combined from every rank in rank order); only rank 0 writes, and
 // it gathers the whole system when a history row or a snapshot needs it.
-class NetworkStepper {
+class NetworkStepper : public Stepper {
  public:
-  NetworkStepper(System& sys, Communicator* comm) : sys_(sys), comm_(comm && comm->size() > 1 ? comm : nullptr) {}
-  bool decomposed() const { return comm_ != nullptr; }
-  bool writer() const { return !comm_ || comm_->rank() == 0; }
-  // After the start: the specimen (rank 0's sys) cut into the ranks' parts.
-  void decompose() {
-    if (!comm_) return;
-    margin_ = comm_->allgather({comm_->rank() == 0 ? decomposition_margin(sys_) : 0.0})[0];
-    recut();
-  }
-  // Collective: the parts cut again from the whole system that whole() gathered last (as a run
-  // resumed from a checkpoint of it cuts them).
-  void recut() {
-    dec_.reset();
-    dec_ = std::make_unique<RankDecomposition>(*comm_, comm_->rank() == 0 ? &sys_ : nullptr, margin_);
-    sys_ = System{};  // rank 0 gathers the whole again when it needs it
-  }
-  // Collective: whether `mine` holds on any rank.
-  bool any(bool mine) {
-    if (!comm_) return mine;
-    for (double v : comm_->allgather({mine ? 1.0 : 0.0}))
-      if (v != 0.0) return true;
-    return false;
-  }
-  // This rank's system: its step, time, box and settings are the whole system's.
-  const System& now() const { return dec_ ? dec_->part() : sys_; }
-  void advance() {
-    if (dec_) dec_->advance();
-    else sys_.advance();
-  }
+  using Stepper::Stepper;
   Mat3 stress() { return dec_ ? dec_->stress() : sys_.stress(); }  // collective
   Real pressure() { return -stress().trace() / 3.0; }               // collective
   void set_strain_rate(const Vec3& rate) {
@@ -204,14 +177,6 @@ class NetworkStepper {
   void set_pressure_control(const PressureControl& pc) {
     if (dec_) dec_->set_pressure_control(pc);
     else sys_.pressure_control = pc;
-  }
-  // Collective: the whole system (on rank 0; an empty one elsewhere), until release_whole().
-  const System& whole() {
-    if (dec_) sys_ = dec_->gather();
-    return sys_;
-  }
-  void release_whole() {
-    if (dec_) sys_ = System{};
   }
   // Collective: the bonds of the whole system counted (each by the rank of its lower-id end, and
   // those broken before the last distribution by rank 0, which keeps them).
@@ -225,9 +190,7 @@ class NetworkStepper {
     const std::vector<double> mine = {double(c.total[0]), double(c.broken[0]), double(c.total[1]), double(c.broken[1]),
                                       double(c.total[2]), double(c.broken[2]), double(c.binder),   double(c.stretched),
                                       double(c.stretched_broken)};
-    const std::vector<double> all = comm_->allgather(mine);
-    std::vector<double> sum(mine.size(), 0.0);
-    for (std::size_t k = 0; k < all.size(); ++k) sum[k % mine.size()] += all[k];
+    const std::vector<double> sum = Stepper::sum(mine);
     BondCounts t;
     for (int k = 0; k < 3; ++k) {
       t.total[k] = static_cast<std::size_t>(sum[2 * k]);
@@ -282,9 +245,7 @@ class NetworkStepper {
     Real e = 0.0;
     for (std::size_t k = 0; k < P.size(); ++k)
       if (!(P.fix[k] & kGhostParticle)) e += 0.5 * P.mass[k] * P.v[k].squaredNorm();
-    Real sum = 0.0;
-    for (double v : comm_->allgather({e})) sum += v;
-    return sum;
+    return Stepper::sum({e})[0];
   }
 
   // The breaks of the last step, as rows (this rank's, when decomposed).
@@ -328,10 +289,6 @@ class NetworkStepper {
     return text;
   }
  private:
-  System& sys_;
-  Communicator* comm_;
-  Real margin_ = 0.0;
-  std::unique_ptr<RankDecomposition> dec_;
   std::vector<BreakRow> rows_;
 };
 
@@ -489,23 +446,7 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   // a run resumed from this checkpoint cuts them: so the resumed run continues bit for bit.
   auto write_checkpoint = [&]() {
     T.summary = s.dump();
-    if (!st.decomposed()) {
-      ck.write_loop(sys, out, T);
-      return;
-    }
-    int signal = 0;
-    for (double v : opt.comm->allgather({static_cast<double>(RunCheckpoints::pending_stop())}))
-      signal = std::max(signal, static_cast<int>(v));
-    const System& whole = st.whole();
-    if (st.writer()) {
-      if (signal) RunCheckpoints::request_stop(signal);  // another rank's signal stops rank 0 too
-      ck.write_loop(whole, out, T);                      // throws Interrupted after a stop request
-    } else {
-      ck.written_elsewhere(st.now().step);
-      if (signal)
-        throw Interrupted(fmt::format("stopped by a signal at step {}; rank 0 wrote the checkpoint", st.now().step), signal, "");
-    }
-    st.recut();
+    st.write_checkpoint(ck, out, T);
   };
   auto checkpoint = [&]() {
     if (st.decomposed() ? st.any(ck.due(st.now())) : ck.due(sys)) write_checkpoint();

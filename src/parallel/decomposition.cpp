@@ -491,6 +491,20 @@ std::vector<std::pair<Vec3, Vec3>> sum_wall_loads(const std::vector<std::vector<
   return out;
 }
 
+std::vector<WallContactSum> wall_contact_sums(const System& s) {
+  std::vector<WallContactSum> out(s.walls.size());
+  const std::vector<WallContacts>& wcs = s.wall_contacts();
+  for (std::size_t w = 0; w < out.size() && w < wcs.size(); ++w) {
+    const WallContacts& wc = wcs[w];
+    for (std::size_t e = 0; e < wc.idx.size(); ++e)
+      if (wc.active[e] && !(s.particles.fix[wc.idx[e]] & kGhostParticle)) {
+        out[w].normal_force += wc.fn[e];
+        ++out[w].contacts;
+      }
+  }
+  return out;
+}
+
 std::vector<std::tuple<std::int64_t, Gid, Gid>> Decomposition::take_breaks() {
   std::sort(breaks_.begin(), breaks_.end());
   std::vector<std::tuple<std::int64_t, Gid, Gid>> out;

@@ -75,6 +75,14 @@ Mat3 sum_in_part_order(const std::vector<Mat3>& partial);
 // The walls' loads (force, moment) of the whole system from the parts' (each part's from its
 // own particles), added in part order.
 std::vector<std::pair<Vec3, Vec3>> sum_wall_loads(const std::vector<std::vector<std::pair<Vec3, Vec3>>>& partial);
+// A wall's active contacts with particles of one system (a part: its own particles only) and
+// the sum of their normal forces: what a servo reads (the count sets its gain) and a lab test's
+// wall stress divides by an area (a cylinder wall's net force does not give it).
+struct WallContactSum {
+  Real normal_force = 0.0;  // (N)
+  std::int64_t contacts = 0;
+};
+std::vector<WallContactSum> wall_contact_sums(const System& s);
 // How far position x has moved from x_dist, by the minimum image on the periodic axes.
 Real displacement_since(const System& s, const Vec3& x, const Vec3& x_dist);
 

@@ -36,7 +36,7 @@ RankDecomposition::RankDecomposition(Communicator& comm, const System* whole, Re
   virial_sum_ = Eigen::Map<const Mat3>(all.data());
   send_parts();
   // The walls' loads until the parts have evaluated their own: the whole system's, rank 0's.
-  wall_loads_ = sum_wall_loads_over_ranks(true);
+  sum_walls_over_ranks(whole ? *whole : sys_, true);
 }
 
 void RankDecomposition::send_parts() {
@@ -89,17 +89,29 @@ void RankDecomposition::send_parts() {
 
 std::size_t RankDecomposition::motion_doubles() const { return sys_.particles.rotational ? 13 : 6; }
 
-std::vector<std::pair<Vec3, Vec3>> RankDecomposition::sum_wall_loads_over_ranks(bool rank0_only) {
+void RankDecomposition::sum_walls_over_ranks(const System& from, bool rank0_only) {
+  // Per wall: force, moment, normal force sum, contact count (exact in a double up to 2^53).
+  constexpr std::size_t kPerWall = 8;
   std::vector<double> mine;
-  for (const Wall& w : sys_.walls)
+  const std::vector<WallContactSum> sums = grainlab::wall_contact_sums(from);
+  for (std::size_t k = 0; k < from.walls.size(); ++k) {
+    const Wall& w = from.walls[k];
     for (const Vec3* v : {&w.force, &w.moment}) mine.insert(mine.end(), v->data(), v->data() + 3);
+    mine.push_back(sums[k].normal_force);
+    mine.push_back(static_cast<double>(sums[k].contacts));
+  }
   if (rank0_only && comm_.rank() != 0) std::fill(mine.begin(), mine.end(), 0.0);
   const std::vector<double> all = comm_.allgather(mine);
+  const std::size_t n = from.walls.size();
   std::vector<std::vector<std::pair<Vec3, Vec3>>> partial(rank0_only ? 1 : static_cast<std::size_t>(comm_.size()));
+  wall_sums_.assign(n, {});
   for (std::size_t r = 0, at = 0; r < partial.size(); ++r)
-    for (std::size_t k = 0; k < sys_.walls.size(); ++k, at += 6)
+    for (std::size_t k = 0; k < n; ++k, at += kPerWall) {
       partial[r].emplace_back(Vec3(all[at], all[at + 1], all[at + 2]), Vec3(all[at + 3], all[at + 4], all[at + 5]));
-  return sum_wall_loads(partial);
+      wall_sums_[k].normal_force += all[at + 6];
+      wall_sums_[k].contacts += static_cast<std::int64_t>(all[at + 7]);
+    }
+  wall_loads_ = sum_wall_loads(partial);
 }
 
 Real RankDecomposition::allgather_max(Real mine) {
@@ -177,7 +189,7 @@ void RankDecomposition::advance() {
   // The virial and the wall loads of this force evaluation, before a distribution replaces the
   // parts.
   if (sys_.track_stress) virial_sum_ = sum_over_ranks(sys_.virial());
-  if (!sys_.walls.empty()) wall_loads_ = sum_wall_loads_over_ranks(false);
+  if (!sys_.walls.empty()) sum_walls_over_ranks(sys_, false);
   if (comm_.size() > 1) {
     Real d = 0.0;
     for (const auto& [g, x0] : x_dist_) d = std::max(d, displacement_since(sys_, P.x[idx[g]], x0));

@@ -69,6 +69,10 @@ class RankDecomposition {
   // rank's load from its own particles, gathered each step and added in rank order
   // (Decomposition::wall_loads), the same bits on every rank.
   const std::vector<std::pair<Vec3, Vec3>>& wall_loads() const { return wall_loads_; }
+  // Each wall's active contacts and their normal forces (wall_contact_sums) of the last force
+  // evaluation, every rank's own added in rank order, gathered with the loads: the same bits on
+  // every rank (before the first step: the whole system's).
+  const std::vector<WallContactSum>& wall_contact_sums() const { return wall_sums_; }
   Communicator& communicator() const { return comm_; }
   // Rank 0's planner (the sub-domains, owners and the bonds broken before the last
   // distribution); null on the other ranks.
@@ -93,8 +97,10 @@ class RankDecomposition {
   Real allgather_max(Real mine);
   // Collective: every rank's numbers, in rank order, on rank 0 (empty elsewhere).
   std::vector<std::int64_t> gather_int64s(const std::vector<std::int64_t>& mine);
-  // Collective: the walls' loads, every rank's added in rank order (or rank 0's alone).
-  std::vector<std::pair<Vec3, Vec3>> sum_wall_loads_over_ranks(bool rank0_only);
+  // Collective: the walls' loads and contact sums of `mine` (this rank's part, or on rank 0 the
+  // whole system), every rank's added in rank order (or rank 0's alone), into wall_loads_ and
+  // wall_sums_.
+  void sum_walls_over_ranks(const System& mine, bool rank0_only);
   Mat3 sum_over_ranks(const Mat3& mine);
   Mat3 stress_sum_all();
   void send_parts();     // rank 0: each part with its ghost lists; every rank: receive its own
@@ -119,6 +125,7 @@ class RankDecomposition {
   bool log_breaks_ = false;
   bool redistribute_pending_ = false;  // a particle has moved `margin`: cut again before the next step
   std::vector<std::pair<Vec3, Vec3>> wall_loads_;  // every rank's of the last force evaluation, summed
+  std::vector<WallContactSum> wall_sums_;          // and their contacts
 };
 
 }  // namespace grainlab

@@ -1,0 +1,117 @@
+// Rock lab tests decomposed over MPI ranks (`mpirun -np N grainlab run`, docs/mpi.md): the same
+// outputs as the one-process run, to the round-off of the ranks' sums.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "lab_helpers.hpp"
+#include "process_helpers.hpp"
+
+namespace grainlab {
+namespace {
+
+namespace fs = std::filesystem;
+using test::csv_difference;
+using test::csv_fields;
+using test::read;
+using test::spawn_group;
+using test::wait_exit;
+
+#ifdef GRAINLAB_MPIRUN
+
+// The scenario of a 2D compression test of a 30 x 50 mm contact-bonded sandstone of 2-3 mm grains
+// (about 300 grains; made once per process).
+std::string compression_scenario(const fs::path& dir, const std::string& name, const std::string& test) {
+  static const std::string specimen = test::make_sandstone_2d("mpi_ct", 30.0e-3, 50.0e-3, 2.0e-3, 3.0e-3);
+  const std::string path = (dir / (name + ".toml")).string();
+  std::ofstream(path) << fmt::format(R"([scenario]
+name = "{}"
+dimension = 2
+[specimen]
+file = "{}"
+[compression]
+{}
+[integration]
+safety = 0.2
+[output]
+history_every = 100
+snapshot_every = 2000
+report = false
+)",
+                                     name, specimen, test);
+  return path;
+}
+
+// Runs `scenario` as one process and under mpirun on each rank count; history.csv and breaks.csv
+// must hold the same rows, every number within `rel` of its column's scale, and the summary the
+// same steps, stop reason and crack counts.
+void expect_same_outputs_on_ranks(const fs::path& dir, const std::string& scenario, const std::vector<const char*>& ranks,
+                                  double rel, std::size_t min_cracks) {
+  const fs::path one = dir / "one";
+  const std::string log1 = (dir / "one.log").string();
+  pid_t pid = spawn_group({GRAINLAB_BINARY, "run", scenario, "--out", one.string(), "--threads", "1"}, log1);
+  ASSERT_EQ(wait_exit(pid), 0) << read(log1);
+  const nlohmann::json s1 = nlohmann::json::parse(read(one / "summary.json"));
+  ASSERT_GT(csv_fields(one / "breaks.csv").size(), min_cracks) << "too few cracks to compare";
+  for (const char* np : ranks) {
+    const fs::path out = dir / fmt::format("np{}", np);
+    const std::string log = (dir / fmt::format("np{}.log", np)).string();
+    pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--out", out.string(),
+                       "--threads", "1"},
+                      log);
+    ASSERT_EQ(wait_exit(pid), 0) << read(log);
+    EXPECT_NE(read(log).find(fmt::format("finished on {} ranks", np)), std::string::npos) << read(log);
+    const double dh = csv_difference(one / "history.csv", out / "history.csv", rel);
+    const double db = csv_difference(one / "breaks.csv", out / "breaks.csv", rel);
+    const nlohmann::json s = nlohmann::json::parse(read(out / "summary.json"));
+    for (const char* key : {"steps", "stop_reason", "cracks_tensile", "cracks_shear", "cracks_tensile_at_peak", "cracks_shear_at_peak",
+                            "measurement_region_grains", "particles", "seating_steps"})
+      EXPECT_EQ(s[key], s1[key]) << key << " on " << np << " ranks";
+    for (const char* key : {"peak_deviator_stress_Pa", "young_modulus_Pa", "poisson_ratio", "measurement_region_porosity"})
+      EXPECT_NEAR(s[key].get<double>(), s1[key].get<double>(), rel * std::abs(s1[key].get<double>())) << key << " on " << np << " ranks";
+    const auto count = [](const fs::path& d) { return std::distance(fs::directory_iterator(d), fs::directory_iterator{}); };
+    EXPECT_EQ(count(out / "snapshots"), count(one / "snapshots"));
+    std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; %zu + %zu cracks; peak %.12g against "
+                "%.12g\n",
+                np, dh, db, s["cracks_tensile"].get<std::size_t>(), s["cracks_shear"].get<std::size_t>(),
+                s["peak_deviator_stress_Pa"].get<double>(), s1["peak_deviator_stress_Pa"].get<double>());
+  }
+}
+
+TEST(MpiRun, AnUnconfinedCompressionTestDecomposedOverRanksGivesTheOneProcessOutputs) {
+  // Platens closing on the specimen to past its peak: the platen loads, the measurement region's
+  // strains and stress, the gauges and every crack (contact bonds breaking in tension and shear,
+  // recorded by the rank of the lower-id grain, gathered at each history row) as in one process,
+  // on 2 and 3 ranks (oversubscribed).
+  test::allow_mpirun_here();
+  const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_ucs_{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  expect_same_outputs_on_ranks(dir, compression_scenario(dir, "ucs", "ct_testType = 1\nct_eRate = 0.2"), {"2", "3"}, 1e-9, 40);
+  fs::remove_all(dir);
+}
+
+TEST(MpiRun, AConfinedCompressionTestsServoSeesEveryRanksWallContacts) {
+  // Seating at P_c = 1 MPa (3500 steps) and loading with the side walls servo-controlled: each
+  // servo's gain divides by the wall's active contacts over every rank, and its stress by their
+  // normal forces. The loading stops at 0.19% axial strain (about 113 000 steps, 6 cracks). Run
+  // on, the two agree to 1e-12 of every column up to step 121 400 and then part: the stresses
+  // by 1e-9 at step 121 500, the 9th crack 9 steps apart, the peak (at 0.36%) by 0.04%, as two
+  // runs of a brittle specimen whose positions differ by round-off (1e-13) do.
+  test::allow_mpirun_here();
+  const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_txc_{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  expect_same_outputs_on_ranks(dir, compression_scenario(dir, "txc", "ct_testType = 0\nct_Pc = 1.0e6\nct_eRate = 0.2\nmax_strain = 0.0019"),
+                               {"2"}, 1e-9, 4);
+  fs::remove_all(dir);
+}
+
+#endif
+
+}  // namespace
+}  // namespace grainlab

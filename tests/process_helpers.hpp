@@ -1,0 +1,117 @@
+#pragma once
+// Tests that run grainlab as a process (sweeps, runs under mpirun): starting one, waiting for it,
+// reading what it wrote, and comparing CSV outputs to a tolerance.
+#include <gtest/gtest.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace grainlab::test {
+
+namespace fs = std::filesystem;
+
+inline std::string read(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), {}};
+}
+
+// Starts argv[0] with the rest as arguments in a process group of its own, output to `log`.
+inline pid_t spawn_group(const std::vector<std::string>& args, const std::string& log) {
+  std::vector<std::string> a = args;
+  std::vector<char*> argv;
+  for (std::string& x : a) argv.push_back(x.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  posix_spawnattr_t at;
+  posix_spawnattr_init(&at);
+  posix_spawnattr_setflags(&at, POSIX_SPAWN_SETPGROUP);
+  posix_spawnattr_setpgroup(&at, 0);
+  pid_t pid = -1;
+  if (posix_spawnp(&pid, argv[0], &fa, &at, argv.data(), environ) != 0) pid = -1;
+  posix_spawn_file_actions_destroy(&fa);
+  posix_spawnattr_destroy(&at);
+  return pid;
+}
+
+// Its exit status; a run still going after `timeout_s` (a hang) is killed with its process
+// group and fails the test.
+inline int wait_exit(pid_t pid, int timeout_s = 300) {
+  int status = 0;
+  for (int tenths = 0; ::waitpid(pid, &status, WNOHANG) != pid; ++tenths) {
+    if (tenths >= 10 * timeout_s) {
+      ::kill(-pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+      ADD_FAILURE() << "process " << pid << " still running after " << timeout_s << " s: killed";
+      return -1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+// The fields of a CSV file, row by row.
+inline std::vector<std::vector<std::string>> csv_fields(const fs::path& p) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream in(read(p));
+  for (std::string line; std::getline(in, line);) {
+    rows.emplace_back();
+    std::istringstream ls(line);
+    for (std::string f; std::getline(ls, f, ',');) rows.back().push_back(f);
+  }
+  return rows;
+}
+
+// The same rows and columns, numbers equal to `rel` (relative to the column's largest value)
+// and every other field identical; returns the largest relative difference.
+inline double csv_difference(const fs::path& a, const fs::path& b, double rel) {
+  const auto A = csv_fields(a), B = csv_fields(b);
+  EXPECT_EQ(A.size(), B.size()) << a << " " << b;
+  if (A.size() != B.size() || A.empty()) return 1.0;
+  std::vector<double> scale(A[0].size(), 0.0);
+  for (std::size_t r = 1; r < A.size(); ++r)
+    for (std::size_t c = 0; c < A[r].size() && c < scale.size(); ++c) {
+      char* end = nullptr;
+      const double v = std::strtod(A[r][c].c_str(), &end);
+      if (end && *end == '\0') scale[c] = std::max(scale[c], std::abs(v));
+    }
+  double worst = 0.0;
+  for (std::size_t r = 0; r < A.size(); ++r) {
+    EXPECT_EQ(A[r].size(), B[r].size()) << a << " row " << r;
+    for (std::size_t c = 0; c < A[r].size() && c < B[r].size(); ++c) {
+      char *ea = nullptr, *eb = nullptr;
+      const double va = std::strtod(A[r][c].c_str(), &ea), vb = std::strtod(B[r][c].c_str(), &eb);
+      if (r == 0 || !ea || *ea != '\0' || !eb || *eb != '\0') {
+        EXPECT_EQ(A[r][c], B[r][c]) << a << " row " << r << " column " << c;
+        continue;
+      }
+      const double d = std::abs(va - vb) / std::max(scale[c], 1e-300);
+      worst = std::max(worst, d);
+      EXPECT_LE(d, rel) << a << " row " << r << " column " << A[0][c] << ": " << A[r][c] << " vs " << B[r][c];
+    }
+  }
+  return worst;
+}
+
+// mpirun as root on this machine's loopback and shared memory (the tests run as root in CI).
+inline void allow_mpirun_here() {
+  ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+  ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+  ::setenv("OMPI_MCA_btl", "self,vader", 1);
+}
+
+}  // namespace grainlab::test
