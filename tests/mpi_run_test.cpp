@@ -23,17 +23,23 @@ using test::wait_exit;
 
 #ifdef GRAINLAB_MPIRUN
 
-// The scenario of a 2D compression test of a 30 x 50 mm contact-bonded sandstone of 2-3 mm grains
-// (about 300 grains; made once per process).
-std::string compression_scenario(const fs::path& dir, const std::string& name, const std::string& test) {
-  static const std::string specimen = test::make_sandstone_2d("mpi_ct", 30.0e-3, 50.0e-3, 2.0e-3, 3.0e-3);
+// The 2D specimens: a 30 x 50 mm contact-bonded sandstone of 2-3 mm grains (about 300 grains)
+// and a 40 x 40 mm block of it to carve a disk from (made once per process).
+const std::string& sandstone() {
+  static const std::string path = test::make_sandstone_2d("mpi_ct", 30.0e-3, 50.0e-3, 2.0e-3, 3.0e-3);
+  return path;
+}
+
+// A lab test's scenario: `specimen` lines of [specimen] after its file, then `test`.
+std::string lab_scenario(const fs::path& dir, const std::string& name, const std::string& file, const std::string& specimen,
+                         const std::string& test) {
   const std::string path = (dir / (name + ".toml")).string();
   std::ofstream(path) << fmt::format(R"([scenario]
 name = "{}"
 dimension = 2
 [specimen]
 file = "{}"
-[compression]
+{}
 {}
 [integration]
 safety = 0.2
@@ -42,15 +48,17 @@ history_every = 100
 snapshot_every = 2000
 report = false
 )",
-                                     name, specimen, test);
+                                     name, file, specimen, test);
   return path;
 }
 
 // Runs `scenario` as one process and under mpirun on each rank count; history.csv and breaks.csv
 // must hold the same rows, every number within `rel` of its column's scale, and the summary the
 // same steps, stop reason and crack counts.
+// `numbers`: summary values equal to `rel`; `counts`: further summary values equal.
 void expect_same_outputs_on_ranks(const fs::path& dir, const std::string& scenario, const std::vector<const char*>& ranks,
-                                  double rel, std::size_t min_cracks) {
+                                  double rel, std::size_t min_cracks, const std::vector<const char*>& numbers,
+                                  const std::vector<const char*>& counts) {
   const fs::path one = dir / "one";
   const std::string log1 = (dir / "one.log").string();
   pid_t pid = spawn_group({GRAINLAB_BINARY, "run", scenario, "--out", one.string(), "--threads", "1"}, log1);
@@ -69,16 +77,17 @@ void expect_same_outputs_on_ranks(const fs::path& dir, const std::string& scenar
     const double db = csv_difference(one / "breaks.csv", out / "breaks.csv", rel);
     const nlohmann::json s = nlohmann::json::parse(read(out / "summary.json"));
     for (const char* key : {"steps", "stop_reason", "cracks_tensile", "cracks_shear", "cracks_tensile_at_peak", "cracks_shear_at_peak",
-                            "measurement_region_grains", "particles", "seating_steps"})
+                            "particles"})
       EXPECT_EQ(s[key], s1[key]) << key << " on " << np << " ranks";
-    for (const char* key : {"peak_deviator_stress_Pa", "young_modulus_Pa", "poisson_ratio", "measurement_region_porosity"})
+    for (const char* key : counts) EXPECT_EQ(s[key], s1[key]) << key << " on " << np << " ranks";
+    for (const char* key : numbers)
       EXPECT_NEAR(s[key].get<double>(), s1[key].get<double>(), rel * std::abs(s1[key].get<double>())) << key << " on " << np << " ranks";
     const auto count = [](const fs::path& d) { return std::distance(fs::directory_iterator(d), fs::directory_iterator{}); };
     EXPECT_EQ(count(out / "snapshots"), count(one / "snapshots"));
-    std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; %zu + %zu cracks; peak %.12g against "
+    std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; %zu + %zu cracks; %s %.12g against "
                 "%.12g\n",
-                np, dh, db, s["cracks_tensile"].get<std::size_t>(), s["cracks_shear"].get<std::size_t>(),
-                s["peak_deviator_stress_Pa"].get<double>(), s1["peak_deviator_stress_Pa"].get<double>());
+                np, dh, db, s["cracks_tensile"].get<std::size_t>(), s["cracks_shear"].get<std::size_t>(), numbers.front(),
+                s[numbers.front()].get<double>(), s1[numbers.front()].get<double>());
   }
 }
 
@@ -91,7 +100,9 @@ TEST(MpiRun, AnUnconfinedCompressionTestDecomposedOverRanksGivesTheOneProcessOut
   const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_ucs_{}", ::getpid());
   fs::remove_all(dir);
   fs::create_directories(dir);
-  expect_same_outputs_on_ranks(dir, compression_scenario(dir, "ucs", "ct_testType = 1\nct_eRate = 0.2"), {"2", "3"}, 1e-9, 40);
+  expect_same_outputs_on_ranks(dir, lab_scenario(dir, "ucs", sandstone(), "", "[compression]\nct_testType = 1\nct_eRate = 0.2"), {"2", "3"}, 1e-9, 40,
+                               {"peak_deviator_stress_Pa", "young_modulus_Pa", "poisson_ratio", "measurement_region_porosity"},
+                               {"measurement_region_grains"});
   fs::remove_all(dir);
 }
 
@@ -106,8 +117,37 @@ TEST(MpiRun, AConfinedCompressionTestsServoSeesEveryRanksWallContacts) {
   const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_txc_{}", ::getpid());
   fs::remove_all(dir);
   fs::create_directories(dir);
-  expect_same_outputs_on_ranks(dir, compression_scenario(dir, "txc", "ct_testType = 0\nct_Pc = 1.0e6\nct_eRate = 0.2\nmax_strain = 0.0019"),
-                               {"2"}, 1e-9, 4);
+  expect_same_outputs_on_ranks(dir, lab_scenario(dir, "txc", sandstone(), "", "[compression]\nct_testType = 0\nct_Pc = 1.0e6\nct_eRate = 0.2\nmax_strain = 0.0019"),
+                               {"2"}, 1e-9, 4, {"peak_deviator_stress_Pa", "seated_measurement_axial_stress_Pa", "young_modulus_Pa"},
+                               {"seating_steps", "measurement_region_grains"});
+  fs::remove_all(dir);
+}
+
+TEST(MpiRun, ADirectTensionTestsGripsMoveTheirGrainsOnEveryRank) {
+  // Grip grains at both ends pulled apart (each rank sets the velocity of the grips it holds;
+  // the grip-based strain of every step is the grips' mean positions summed over the ranks), to
+  // past the tensile peak, on 2 ranks.
+  test::allow_mpirun_here();
+  const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_tension_{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  expect_same_outputs_on_ranks(dir, lab_scenario(dir, "tension", sandstone(), "", "[tension]\ntt_eRate = 0.2"), {"2"}, 1e-9, 4,
+                               {"tensile_strength_Pa", "peak_grip_stress_Pa", "tensile_young_modulus_Pa"}, {"grip_grains"});
+  fs::remove_all(dir);
+}
+
+TEST(MpiRun, ABrazilianDiskTestDecomposedOverRanksGivesTheOneProcessOutputs) {
+  // A 38 mm disk carved from a block of 2-3 mm grains, seated and split between flat platens, on
+  // 2 and 3 ranks: the platen force, the cracks and where the first ones are.
+  test::allow_mpirun_here();
+  const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_bts_{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  expect_same_outputs_on_ranks(dir,
+                               lab_scenario(dir, "bts", test::block_specimen(), "carve = \"disk\"\ncarve_W = 38.0e-3",
+                                            "[diametral]\ndc_eRate = 0.2"),
+                               {"2", "3"}, 1e-9, 4, {"peak_force_N", "bts_Pa", "early_cracks_mean_offset_over_radius"},
+                               {"seating_steps", "early_cracks"});
   fs::remove_all(dir);
 }
 

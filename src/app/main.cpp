@@ -141,11 +141,11 @@ int main(int argc, char** argv) {
     if (*run) {
       const Scenario sc = load_scenario(scenario_path, parse_overrides(sets));
       if (const int ranks = launched_ranks(); ranks > 1) {
-        if (!sc.spring_network && !sc.compression)
+        if (!sc.spring_network && !sc.compression && !sc.tension && !sc.diametral)
           throw InputError(Diagnostic{scenario_path, 0, 0, "", "",
                                       fmt::format("grainlab run was started on {} ranks; of the scenarios, only spring networks "
-                                                  "([spring_network]) and compression tests ([compression]) are decomposed over "
-                                                  "ranks yet, so each rank would run this whole scenario: run it as one process, "
+                                                  "([spring_network]) and the rock lab tests ([compression], [tension], [diametral]) "
+                                                  "are decomposed over ranks yet, so each rank would run this whole scenario: run it as one process, "
                                                   "or spread a study's cases over the ranks with grainlab sweep (docs/mpi.md)",
                                                   ranks)});
         // One specimen decomposed over the ranks (docs/mpi.md); an error on one rank ends them all.

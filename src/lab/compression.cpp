@@ -257,19 +257,9 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   CrackLog& cracks = L.cracks;
   ck.accept_stop_requests();
   auto walls_now = [&]() { return measure(run.now(), st, dim, run.wall_sums()); };
-  // Rank 0's choice, on every rank (the others write nothing, but gather with it).
-  const bool snapshots = sc.snapshots && run.any(opt.write_outputs);
-  auto snapshot = [&]() {
-    if (!snapshots) return;
-    run.flush_cracks(cracks);
-    const System& whole = run.whole();
-    if (run.writer()) out.snapshot(whole, cracks.shapes());
-    run.release_whole();
-  };
-  auto checkpoint = [&]() {
-    run.flush_cracks(cracks);
-    run.checkpoint(ck, out, L);
-  };
+  const bool snapshots = run.snapshots_on(sc, opt);
+  auto snapshot = [&]() { run.snapshot(out, cracks, snapshots); };
+  auto checkpoint = [&]() { run.checkpoint(ck, out, L, cracks); };
 
   // ---------------------------------------------------------------- seating
   if (ct.test_type == 0 && L.phase == 0) {

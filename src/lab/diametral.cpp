@@ -11,6 +11,7 @@
 #include "lab/checkpointing.hpp"
 #include "lab/labtest.hpp"
 #include "lab/outputs.hpp"
+#include "lab/stepper.hpp"
 
 namespace grainlab {
 
@@ -39,78 +40,109 @@ void archive(Ar& ar, DiametralLoop& L) {
      L.cracks);
 }
 
+// What rank 0 makes from the specimen and shares.
+struct DiametralSetup {
+  Real emod = 0.0, diameter = 0.0, thickness = 0.0, g0 = 0.0, d_mean = 0.0;
+  Vec3 c = Vec3::Zero();  // the platens' centre
+  bool bonded = false;
+  bool resuming = false;
+};
+
 }  // namespace
 
 nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* final_state) {
   const auto t_begin = std::chrono::steady_clock::now();
   const DiametralSpec& dc = *sc.diametral;
   RunCheckpoints ck(sc, opt, "diametral");
-  LabSpecimen spec = load_lab_specimen(sc, opt);
+  // Under MPI (opt.comm of several ranks) rank 0 reads or makes the specimen, sets the platens
+  // and starts it (or reads the checkpoint) and shares what it made; then every rank steps its part.
+  const bool rank0 = !opt.comm || opt.comm->rank() == 0;
+  LabSpecimen spec;
+  if (rank0) spec = load_lab_specimen(sc, opt);
   System& sys = spec.sys;
-  const SpecimenGeometry& g = spec.geom;
-  const int dim = sys.dim;
-  if (!(g.shape == "disk" || g.shape == "cylinder"))
-    throw InputError(Diagnostic{sc.file, 0, 0, "specimen", g.shape,
-                                fmt::format("the diametral-compression test needs a {} specimen; this one is a {} (carve one: specimen.carve = \"{}\")",
-                                            dim == 3 ? "cylindrical (disk)" : "disk", g.shape, dim == 3 ? "cylinder" : "disk")});
-  const Real emod = dc.emod > 0 ? dc.emod : spec.meta["vessel"].value("mv_emod", 0.0);
-  if (!(emod > 0))
-    throw InputError(Diagnostic{sc.file, 0, 0, "diametral.dc_emod", "", "missing, and the specimen file has no vessel modulus (mv_emod) to default to"});
-  const Real diameter = g.W;
-  const Real thickness = dim == 3 ? g.H : 1.0;
-  const Real extent_y = g.hi.y() - g.lo.y();
-  const Real g0 = dc.g0 > 0 ? dc.g0 : extent_y;
-  if (g0 < extent_y * (1.0 - 1e-12))
-    throw InputError(Diagnostic{sc.file, 0, 0, "diametral.dc_g0", fmt::format("{:.9g}", dc.g0),
-                                fmt::format("must be at least the specimen's extent along y, {:.9g} m: the platens would start inside it", extent_y)});
-  // The platens: planes normal to y, centred on the specimen, finite when w (and d) are given.
-  const WallMaterial wm{emod, 1.0, 0.0, 0.0, 0.0};
-  const Real yc = 0.5 * (g.lo.y() + g.hi.y());
-  const Vec3 c(g.center.x(), yc, g.center.z());
-  sys.walls.clear();
-  for (int k = 0; k < 2; ++k) {
-    const Vec3 n = k == 0 ? Vec3::UnitY() : Vec3(-Vec3::UnitY());
-    Wall w = Wall::plane(k == 0 ? "platen-" : "platen+", static_cast<Gid>(k), c - 0.5 * g0 * n, n, wm);
-    w.tangent = Vec3::UnitX();
-    w.half_width = 0.5 * dc.w;
-    w.half_depth = dim == 3 ? 0.5 * dc.d : 0.0;
-    sys.walls.push_back(w);
-  }
+  LabStepper run(sys, opt.comm);
+  const int dim = sc.dim;
+  DiametralSetup D;
   DiametralLoop L;
   L.stages = LoadStages{dc.load_code == 1 ? dc.stages : std::vector<Real>{}};
-  ck.start(sys, L, sc.safety);
+  if (run.writer()) {
+    const SpecimenGeometry& g = spec.geom;
+    if (!(g.shape == "disk" || g.shape == "cylinder"))
+      throw InputError(Diagnostic{sc.file, 0, 0, "specimen", g.shape,
+                                  fmt::format("the diametral-compression test needs a {} specimen; this one is a {} (carve one: specimen.carve = \"{}\")",
+                                              dim == 3 ? "cylindrical (disk)" : "disk", g.shape, dim == 3 ? "cylinder" : "disk")});
+    D.emod = dc.emod > 0 ? dc.emod : spec.meta["vessel"].value("mv_emod", 0.0);
+    if (!(D.emod > 0))
+      throw InputError(Diagnostic{sc.file, 0, 0, "diametral.dc_emod", "", "missing, and the specimen file has no vessel modulus (mv_emod) to default to"});
+    D.diameter = g.W;
+    D.thickness = dim == 3 ? g.H : 1.0;
+    const Real extent_y = g.hi.y() - g.lo.y();
+    D.g0 = dc.g0 > 0 ? dc.g0 : extent_y;
+    if (D.g0 < extent_y * (1.0 - 1e-12))
+      throw InputError(Diagnostic{sc.file, 0, 0, "diametral.dc_g0", fmt::format("{:.9g}", dc.g0),
+                                  fmt::format("must be at least the specimen's extent along y, {:.9g} m: the platens would start inside it", extent_y)});
+    // The platens: planes normal to y, centred on the specimen, finite when w (and d) are given.
+    const WallMaterial wm{D.emod, 1.0, 0.0, 0.0, 0.0};
+    const Real yc = 0.5 * (g.lo.y() + g.hi.y());
+    D.c = Vec3(g.center.x(), yc, g.center.z());
+    sys.walls.clear();
+    for (int k = 0; k < 2; ++k) {
+      const Vec3 n = k == 0 ? Vec3::UnitY() : Vec3(-Vec3::UnitY());
+      Wall w = Wall::plane(k == 0 ? "platen-" : "platen+", static_cast<Gid>(k), D.c - 0.5 * D.g0 * n, n, wm);
+      w.tangent = Vec3::UnitX();
+      w.half_width = 0.5 * dc.w;
+      w.half_depth = dim == 3 ? 0.5 * dc.d : 0.0;
+      sys.walls.push_back(w);
+    }
+    D.d_mean = 2.0 * mean_radius(sys);
+    // A bonded disk has failed only once it has cracked: a drop of the force with every bond
+    // intact is the disk turning on the frictionless platens (a coarse disk touches each at one
+    // or two grains, rarely on one line), and the loading goes on until it seats again.
+    visit_interfaces(sys.interfaces, [&](const auto& set) { D.bonded = set.size() > 0; });
+    D.resuming = ck.resuming();
+    ck.start(sys, L, sc.safety);
+  }
+  run.share(D);
+  run.share(L);
+  run.decompose();
+  const Real emod = D.emod, diameter = D.diameter, thickness = D.thickness, g0 = D.g0;
+  const Vec3 c = D.c;
+  const bool bonded = D.bonded;
 
   RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   out.history_header({"step", "time", "phase", "axial_strain", "axial_displacement", "axial_force", "tensile_stress", "ratio",
                       "cracks_tensile", "cracks_shear"});
-  const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
+  const bool progress = run.writer() && (sc.progress == "on" || (sc.progress == "auto" && ::isatty(2)));
+  const bool snapshots = run.snapshots_on(sc, opt);
   CrackLog& cracks = L.cracks;
-  auto gap = [&]() { return sys.walls[1].point.y() - sys.walls[0].point.y(); };
-  auto force = [&]() { return 0.5 * (wall_normal_force(sys, 0) + wall_normal_force(sys, 1)); };
+  auto gap = [&]() { return run.now().walls[1].point.y() - run.now().walls[0].point.y(); };
+  auto force = [&]() {
+    const std::vector<WallContactSum> ws = run.wall_sums();
+    return 0.5 * (ws[0].normal_force + ws[1].normal_force);
+  };
 
   // Seating: the specimen comes to rest between the platens (the carving may have released it):
   // until the equilibrium ratio is below eps_lim, or the specimen carries no force to speak of
   // (mean contact force below 1e-9 E* d^2, or E* d per unit thickness in 2D: a stress-free
   // bonded specimen, whose ratio is one of round-off noise over round-off noise).
   std::int64_t& seat_steps = L.seat_steps;
-  const Real d_mean = 2.0 * mean_radius(sys);
+  const Real d_mean = D.d_mean;
   const Real f_floor = 1e-9 * emod * d_mean * (dim == 3 ? d_mean : 1.0);
-  if (!ck.resuming()) {  // (a checkpoint is written only while loading)
+  if (!D.resuming) {  // (a checkpoint is written only while loading)
     for (; seat_steps < dc.step_limit; ++seat_steps) {
-      if (seat_steps % 100 == 0 && (!(sys.equilibrium_ratio() > dc.ratio_limit) || sys.mean_contact_force() < f_floor)) break;
-      sys.advance();
-      cracks.collect(sys, 0.0);
+      if (seat_steps % 100 == 0) {
+        const Real ratio = run.equilibrium_ratio();
+        if (!(ratio > dc.ratio_limit) || run.mean_contact_force() < f_floor) break;
+      }
+      run.advance();
+      run.take_cracks(cracks, 0.0);
     }
+    run.flush_cracks(cracks);
     L.gap_ref = gap();
-    out.snapshot(sys, cracks.shapes());  // the start of loading
+    run.snapshot(out, cracks, snapshots);  // the start of loading
   }
   const Real gap_ref = L.gap_ref;
   ck.accept_stop_requests();
-  // A bonded disk has failed only once it has cracked: a drop of the force with every bond intact
-  // is the disk turning on the frictionless platens (a coarse disk touches each at one or two
-  // grains, rarely on one line), and the loading goes on until it seats again.
-  bool bonded = false;
-  visit_interfaces(sys.interfaces, [&](const auto& set) { bonded = set.size() > 0; });
   const Real v_platen = 0.5 * dc.e_rate * g0;
   LoadStages& stages = L.stages;
   PeakTracker& pk = L.pk;
@@ -126,22 +158,22 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   std::int64_t& k = L.k;  // loading steps done
   while (true) {
     const Real v = load_ramp(k) * stages.direction() * v_platen;
-    sys.walls[0].velocity = v * sys.walls[0].normal;
-    sys.walls[1].velocity = v * sys.walls[1].normal;
-    sys.advance();
+    for (std::size_t w = 0; w < 2; ++w) run.set_wall_velocity(w, v * run.now().walls[w].normal);
+    run.advance();
     ++k;
     const Real disp = gap_ref - gap();
     const Real ea = disp / g0;
-    cracks.collect(sys, ea);
-    if (sc.snapshot_every > 0 && k % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
+    run.take_cracks(cracks, ea);
+    if (sc.snapshot_every > 0 && k % sc.snapshot_every == 0) run.snapshot(out, cracks, snapshots);
     if (k % std::max<std::int64_t>(1, sc.history_every) != 0) continue;
+    run.flush_cracks(cracks);
     const Real F = force();
-    const Real ratio = sys.equilibrium_ratio();
+    const Real ratio = run.equilibrium_ratio();
     ratio_sum += ratio;
     ++ratio_n;
     f_hist.push_back(F);
     crack_hist.push_back(cracks.total());
-    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{}", sys.step, sys.time, ea, disp, F,
+    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{}", run.now().step, run.now().time, ea, disp, F,
                                 brazilian_tensile_strength(F, diameter, thickness), ratio, cracks.tensile(), cracks.shear()));
     out.breaks_rows(cracks.take_rows());
     if (progress)
@@ -158,11 +190,14 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
       break;
     }
     if (ea >= dc.max_strain) break;
-    ck.sample(sys, out, L);
+    run.checkpoint(ck, out, L, cracks);
   }
-  ck.finish(sys, out, L);
+  run.flush_cracks(cracks);
+  if (ck.at_end()) run.write_checkpoint(ck, out, L);
   if (progress) std::fprintf(stderr, "\n");
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
+  run.whole();  // rank 0: the whole system into spec.sys, for the summary and the final snapshot
+  if (!run.writer()) return nlohmann::json{{"steps", run.now().step}, {"stop_reason", stop}};  // rank 0 reports
 
   // Where the first cracks are: the first 10% of the cracks at the peak (at least 5), their
   // tensile fraction and their mean distance from the loaded diameter (x = x_c), over the radius.

@@ -160,6 +160,11 @@ class CrackLog {
   std::size_t tensile() const { return tensile_; }
   std::size_t shear() const { return shear_; }
   std::size_t total() const { return tensile_ + shear_; }
+  // A decomposed run's ranks other than 0 hold rank 0's counts, and no rows or shapes.
+  void set_counts(std::size_t tensile, std::size_t shear) {
+    tensile_ = tensile;
+    shear_ = shear;
+  }
   const std::vector<CrackShape>& shapes() const { return shapes_; }
   template <class Ar>
   void archive_fields(Ar& ar) {

@@ -65,8 +65,7 @@ void LabStepper::stop_walls() {
   }
 }
 
-Real LabStepper::equilibrium_ratio() {
-  if (!dec_) return sys_.equilibrium_ratio();
+std::vector<double> LabStepper::equilibrium_sums() {
   // System::mean_unbalanced_force and mean_contact_force over this rank's own particles and the
   // interactions whose lower-id end it owns (each counted once over the ranks).
   const System& s = dec_->part();
@@ -105,10 +104,63 @@ Real LabStepper::equilibrium_ratio() {
         contact += wc.f[e].norm();
         contacts += 1.0;
       }
-  const std::vector<double> t = sum({unbal, free, contact, contacts});
+  return sum({unbal, free, contact, contacts});
+}
+
+Real LabStepper::equilibrium_ratio() {
+  if (!dec_) return sys_.equilibrium_ratio();
+  const std::vector<double> t = equilibrium_sums();
   const Real mean_unbal = t[1] > 0 ? t[0] / t[1] : 0.0, mean_contact = t[3] > 0 ? t[2] / t[3] : 0.0;
   if (mean_contact == 0.0) return mean_unbal > 0 ? std::numeric_limits<Real>::infinity() : 0.0;
   return mean_unbal / mean_contact;
+}
+
+Real LabStepper::mean_contact_force() {
+  if (!dec_) return sys_.mean_contact_force();
+  const std::vector<double> t = equilibrium_sums();
+  return t[3] > 0 ? t[2] / t[3] : 0.0;
+}
+
+void LabStepper::set_group_velocity(const GrainGroup& g, int axis, Real v) {
+  if (dec_) {
+    dec_->set_velocity_component(g.gid, axis, v);
+    return;
+  }
+  g.each(sys_, [&](std::size_t, std::size_t i) { sys_.particles.v[i][axis] = v; });
+}
+
+template <class F>
+std::vector<Real> LabStepper::group_sums(const std::vector<const GrainGroup*>& groups, F&& value, bool mean) {
+  std::vector<double> mine;
+  const System& s = now();
+  if (!dec_) {
+    // In the group's order, as one process always summed.
+    for (const GrainGroup* g : groups) {
+      Real t = 0.0;
+      g->each(s, [&](std::size_t, std::size_t i) { t += value(s, i); });
+      mine.push_back(t);
+    }
+  } else {
+    for (const GrainGroup* g : groups) {
+      const std::vector<char> own = g->own_flags(s);
+      Real t = 0.0;
+      for (std::size_t i = 0; i < own.size(); ++i)
+        if (own[i]) t += value(s, i);
+      mine.push_back(t);
+    }
+    mine = sum(mine);
+  }
+  if (mean)
+    for (std::size_t k = 0; k < groups.size(); ++k) mine[k] /= static_cast<Real>(std::max<std::size_t>(1, groups[k]->size()));
+  return mine;
+}
+
+std::vector<Real> LabStepper::mean_coordinates(const std::vector<const GrainGroup*>& groups, int axis) {
+  return group_sums(groups, [axis](const System& s, std::size_t i) { return s.particles.x[i][axis]; }, true);
+}
+
+std::vector<Real> LabStepper::force_sums(const std::vector<const GrainGroup*>& groups, int axis) {
+  return group_sums(groups, [axis](const System& s, std::size_t i) { return s.particles.f[i][axis]; }, false);
 }
 
 std::vector<Vec3> LabStepper::positions(const GrainGroup& g) {
@@ -176,6 +228,14 @@ void LabStepper::take_cracks(CrackLog& log, Real strain) {
   log.take(dec_->part(), dec_->last_interface_breaks(), strain);
 }
 
+void LabStepper::snapshot(RunOutputs& out, CrackLog& log, bool on) {
+  if (!on) return;
+  flush_cracks(log);
+  const System& w = whole();
+  if (writer()) out.snapshot(w, log.shapes());
+  release_whole();
+}
+
 void LabStepper::flush_cracks(CrackLog& log) {
   if (!dec_) return;
   std::vector<std::int64_t> keys;
@@ -208,6 +268,9 @@ void LabStepper::flush_cracks(CrackLog& log) {
     }
   }
   log.record();  // rank 0: every rank's; the others record nothing
+  // Every rank's decisions may read the counts (a bonded disk fails only once it has cracked).
+  const std::vector<double> counts = comm_->allgather({static_cast<double>(log.tensile()), static_cast<double>(log.shear())});
+  log.set_counts(static_cast<std::size_t>(counts[0]), static_cast<std::size_t>(counts[1]));
 }
 
 }  // namespace grainlab

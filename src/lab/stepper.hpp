@@ -105,6 +105,16 @@ class LabStepper : public Stepper {
  public:
   using Stepper::Stepper;
 
+ private:
+  // Collective: the sums of equilibrium_ratio (unbalanced force, free particles, contact force,
+  // contacts) over the whole system.
+  std::vector<double> equilibrium_sums();
+  // Collective: for each group, the sum of value(grain index) over the grains this rank owns,
+  // added over the ranks (with `mean`, over the group's size).
+  template <class F>
+  std::vector<Real> group_sums(const std::vector<const GrainGroup*>& groups, F&& value, bool mean);
+
+ public:
   // Each wall's active contacts and the sum of their normal forces, of the last force evaluation
   // (every rank's own, added in rank order; the same on every rank).
   std::vector<WallContactSum> wall_sums() const;
@@ -114,9 +124,16 @@ class LabStepper : public Stepper {
   void set_wall_radial_velocity(std::size_t k, Real radial);
   void stop_walls();
 
-  // Collective: System::equilibrium_ratio of the whole system (the ranks' sums over their own
-  // particles and the interactions they record, added in rank order).
+  // Collective: System::equilibrium_ratio and mean_contact_force of the whole system (the ranks'
+  // sums over their own particles and the interactions they record, added in rank order).
   Real equilibrium_ratio();
+  Real mean_contact_force();
+  // Velocity component `axis` of the group's grains is v, on every rank alike.
+  void set_group_velocity(const GrainGroup& g, int axis, Real v);
+  // Collective: the mean coordinate `axis` of each group's grains, on every rank.
+  std::vector<Real> mean_coordinates(const std::vector<const GrainGroup*>& groups, int axis);
+  // Collective: the sum of force component `axis` over each group's grains, on every rank.
+  std::vector<Real> force_sums(const std::vector<const GrainGroup*>& groups, int axis);
   // Collective: the group's positions in its order, on rank 0 (empty elsewhere).
   std::vector<Vec3> positions(const GrainGroup& g);
   // Collective: grain_group_stress of the group over the whole system, on every rank.
@@ -130,8 +147,20 @@ class LabStepper : public Stepper {
   // this rank's (those it records), kept until flush_cracks.
   void take_cracks(CrackLog& log, Real strain);
   // Collective: under MPI, the breaks every rank has taken since the last flush, into rank 0's
-  // crack log in (step, lower gid, higher gid, element) order, as one process records them.
+  // crack log in (step, lower gid, higher gid, element) order, as one process records them; the
+  // counts then on every rank.
   void flush_cracks(CrackLog& log);
+  // Whether a run writes snapshots: rank 0's choice, on every rank (the others write nothing, but
+  // gather with it). Collective.
+  bool snapshots_on(const Scenario& sc, const RunOptions& opt) { return sc.snapshots && any(opt.write_outputs); }
+  // Collective: a snapshot of the whole system with the cracks so far (rank 0 writes it), if `on`.
+  void snapshot(RunOutputs& out, CrackLog& log, bool on);
+  // Collective: the cracks flushed (the loop state holds them), then a checkpoint if one is due.
+  template <class Loop>
+  void checkpoint(RunCheckpoints& ck, RunOutputs& out, Loop& loop, CrackLog& log) {
+    flush_cracks(log);
+    Stepper::checkpoint(ck, out, loop);
+  }
 };
 
 }  // namespace grainlab

@@ -11,6 +11,7 @@
 #include "lab/checkpointing.hpp"
 #include "lab/labtest.hpp"
 #include "lab/outputs.hpp"
+#include "lab/stepper.hpp"
 
 namespace grainlab {
 
@@ -38,74 +39,92 @@ void archive(Ar& ar, TensionLoop& L) {
   ar(L.k, L.rows, L.pk, L.ratio_sum, L.ratio_n, L.stop, L.stages, L.cracks);
 }
 
+// What rank 0 makes from the specimen before the loading (and a resumed run makes again).
+struct TensionSetup {
+  Real h0 = 0.0, tg = 0.0, area = 0.0;  // specimen height, grip thickness (m), nominal section (m^2)
+  GrainGroup grip_lo, grip_hi;
+  MeasurementRegion mreg;
+  std::vector<Vec3> x_ref;  // the measurement region's grains at the start
+  Real sep_ref = 0.0;       // the grips' mean separation at the start (m)
+};
+
+template <class Ar>
+void archive(Ar& ar, TensionSetup& T) {
+  ar(T.h0, T.tg, T.area, T.grip_lo, T.grip_hi, T.mreg, T.x_ref, T.sep_ref);
+}
+
 }  // namespace
 
 nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* final_state) {
   const auto t_begin = std::chrono::steady_clock::now();
   RunCheckpoints ck(sc, opt, "tension");
   const TensionSpec& tt = *sc.tension;
-  LabSpecimen spec = load_lab_specimen(sc, opt);
+  // Under MPI (opt.comm of several ranks) rank 0 reads or makes the specimen, grips and starts it
+  // (or reads the checkpoint) and shares what it made; then every rank steps its part.
+  const bool rank0 = !opt.comm || opt.comm->rank() == 0;
+  LabSpecimen spec;
+  if (rank0) spec = load_lab_specimen(sc, opt);
   System& sys = spec.sys;
-  const SpecimenGeometry& g = spec.geom;
-  const int dim = sys.dim;
-  if (g.shape == "sphere" || g.shape == "disk")
-    throw InputError(Diagnostic{sc.file, 0, 0, "specimen", g.shape,
-                                "the direct-tension test needs a cylinder, a cuboid or a rectangle; carve one (specimen.carve)"});
+  LabStepper run(sys, opt.comm);
+  const int dim = sc.dim;
   const int ax = dim == 3 ? 2 : 1;
-  auto& P = sys.particles;
-  sys.walls.clear();  // gripped, not walled
-  const Real h0 = g.hi[ax] - g.lo[ax];
-  const Real tg = tt.tg > 0 ? tt.tg : 0.1 * h0;
-  if (2.0 * tg >= h0)
-    throw InputError(Diagnostic{sc.file, 0, 0, "tension.tt_tg", fmt::format("{:.9g}", tt.tg),
-                                fmt::format("the two grips ({:.6g} m each) would cover the specimen's height {:.6g} m", tg, h0)});
-  // Grip grains: centre within t_g of an end.
-  GrainGroup grip_lo, grip_hi;
-  for (std::size_t i = 0; i < P.size(); ++i) {
-    if (P.x[i][ax] <= g.lo[ax] + tg) grip_lo.gid.push_back(P.gid[i]);
-    else if (P.x[i][ax] >= g.hi[ax] - tg) grip_hi.gid.push_back(P.gid[i]);
-  }
-  if (grip_lo.empty() || grip_hi.empty())
-    throw InputError(Diagnostic{sc.file, 0, 0, "tension.tt_tg", fmt::format("{:.9g}", tg), "grips no grain at one end: make t_g larger"});
-  sys.build_neighbors();  // indexes the grains by gid
-  for (const GrainGroup* grip : {&grip_lo, &grip_hi})
-    grip->each(sys, [&](std::size_t, std::size_t i) { P.fix[i] = static_cast<std::uint8_t>((1u << ax) | kFixSpin); });
-  // Nominal cross-section.
-  const Real area = dim == 2 ? g.W : g.shape == "cylinder" ? 0.25 * kPi * g.W * g.W : g.W * g.D;
-
-  sys.integration.dt = sc.safety * sys.critical_time_step();
-  sys.start();
-  // The measurement region: inset by the vessel's factors about the centre, grips excluded.
-  const nlohmann::json& vessel = spec.meta["vessel"];
-  const Real inset_l = vessel.value("mv_insetLFac", 0.8), inset_d = vessel.value("mv_insetDFac", 0.8);
-  const Vec3 c = g.center;
-  const Real hm = std::min(inset_l * h0, h0 - 2.0 * tg);
-  const MeasurementRegion mreg = make_measurement_region(sys, c, g.shape == "cylinder", hm, inset_d * g.W, inset_d * g.D);
-  const GrainGroup& members = mreg.grains;
-  const Real region_porosity = mreg.porosity;
-  const std::vector<Vec3> x_ref = members.positions(sys);
-
   RunOutputs out(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   out.history_header({"step", "time", "phase", "axial_strain", "axial_strain_measured", "lateral_strain_measured", "axial_stress_measured",
                       "axial_stress_grips", "ratio", "cracks_tensile", "cracks_shear"});
-  const bool progress = sc.progress == "on" || (sc.progress == "auto" && ::isatty(2));
+  const bool progress = run.writer() && (sc.progress == "on" || (sc.progress == "auto" && ::isatty(2)));
+  TensionSetup T;
   TensionLoop L;
   L.stages = LoadStages{tt.load_code == 1 ? tt.stages : std::vector<Real>{}};
   CrackLog& cracks = L.cracks;
-  if (!ck.resuming()) out.snapshot(sys, cracks.shapes());
-  auto mean_pos = [&](const GrainGroup& grip) {
-    Real s = 0.0;
-    grip.each(sys, [&](std::size_t, std::size_t i) { s += P.x[i][ax]; });
-    return s / static_cast<Real>(grip.size());
-  };
-  const Real sep_ref = mean_pos(grip_hi) - mean_pos(grip_lo);
-  const Real v_grip = 0.5 * tt.e_rate * h0;
-  if (ck.resuming()) {
+  if (run.writer()) {
+    const SpecimenGeometry& g = spec.geom;
+    if (g.shape == "sphere" || g.shape == "disk")
+      throw InputError(Diagnostic{sc.file, 0, 0, "specimen", g.shape,
+                                  "the direct-tension test needs a cylinder, a cuboid or a rectangle; carve one (specimen.carve)"});
+    auto& P = sys.particles;
+    sys.walls.clear();  // gripped, not walled
+    T.h0 = g.hi[ax] - g.lo[ax];
+    T.tg = tt.tg > 0 ? tt.tg : 0.1 * T.h0;
+    if (2.0 * T.tg >= T.h0)
+      throw InputError(Diagnostic{sc.file, 0, 0, "tension.tt_tg", fmt::format("{:.9g}", tt.tg),
+                                  fmt::format("the two grips ({:.6g} m each) would cover the specimen's height {:.6g} m", T.tg, T.h0)});
+    // Grip grains: centre within t_g of an end.
+    for (std::size_t i = 0; i < P.size(); ++i) {
+      if (P.x[i][ax] <= g.lo[ax] + T.tg) T.grip_lo.gid.push_back(P.gid[i]);
+      else if (P.x[i][ax] >= g.hi[ax] - T.tg) T.grip_hi.gid.push_back(P.gid[i]);
+    }
+    if (T.grip_lo.empty() || T.grip_hi.empty())
+      throw InputError(Diagnostic{sc.file, 0, 0, "tension.tt_tg", fmt::format("{:.9g}", T.tg), "grips no grain at one end: make t_g larger"});
+    sys.build_neighbors();  // indexes the grains by gid
+    for (const GrainGroup* grip : {&T.grip_lo, &T.grip_hi})
+      grip->each(sys, [&](std::size_t, std::size_t i) { P.fix[i] = static_cast<std::uint8_t>((1u << ax) | kFixSpin); });
+    // Nominal cross-section.
+    T.area = dim == 2 ? g.W : g.shape == "cylinder" ? 0.25 * kPi * g.W * g.W : g.W * g.D;
+
+    sys.integration.dt = sc.safety * sys.critical_time_step();
+    sys.start();
+    // The measurement region: inset by the vessel's factors about the centre, grips excluded.
+    const nlohmann::json& vessel = spec.meta["vessel"];
+    const Real inset_l = vessel.value("mv_insetLFac", 0.8), inset_d = vessel.value("mv_insetDFac", 0.8);
+    const Real hm = std::min(inset_l * T.h0, T.h0 - 2.0 * T.tg);
+    T.mreg = make_measurement_region(sys, g.center, g.shape == "cylinder", hm, inset_d * g.W, inset_d * g.D);
+    T.x_ref = T.mreg.grains.positions(sys);
+    if (!ck.resuming()) out.snapshot(sys, cracks.shapes());
+    const std::vector<Real> mp = run.mean_coordinates({&T.grip_hi, &T.grip_lo}, ax);
+    T.sep_ref = mp[0] - mp[1];
     // Everything above is made again from the specimen as the first run made it; the state and
     // the loop come from the checkpoint.
-    ck.restore(sys, L);
+    if (ck.resuming()) ck.restore(sys, L);
   }
+  run.share(T);
+  run.share(L);
+  run.decompose();
+  const GrainGroup& members = T.mreg.grains;
+  const Real region_porosity = T.mreg.porosity;
+  const Real h0 = T.h0, area = T.area;
+  const Real v_grip = 0.5 * tt.e_rate * h0;
   ck.accept_stop_requests();
+  const bool snapshots = run.snapshots_on(sc, opt);
   LoadStages& stages = L.stages;
   std::vector<TensionRow>& rows = L.rows;
   PeakTracker& pk = L.pk;
@@ -120,30 +139,30 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
   std::int64_t& k = L.k;  // loading steps done
   while (true) {
     const Real v = load_ramp(k) * stages.direction() * v_grip;
-    grip_lo.each(sys, [&](std::size_t, std::size_t i) { P.v[i][ax] = -v; });
-    grip_hi.each(sys, [&](std::size_t, std::size_t i) { P.v[i][ax] = v; });
-    sys.advance();
+    run.set_group_velocity(T.grip_lo, ax, -v);
+    run.set_group_velocity(T.grip_hi, ax, v);
+    run.advance();
     ++k;
-    const Real ea = (mean_pos(grip_hi) - mean_pos(grip_lo) - sep_ref) / h0;  // grip-based, tension positive
-    cracks.collect(sys, ea);
-    if (sc.snapshot_every > 0 && k % sc.snapshot_every == 0) out.snapshot(sys, cracks.shapes());
+    const std::vector<Real> mp = run.mean_coordinates({&T.grip_hi, &T.grip_lo}, ax);
+    const Real ea = (mp[0] - mp[1] - T.sep_ref) / h0;  // grip-based, tension positive
+    run.take_cracks(cracks, ea);
+    if (sc.snapshot_every > 0 && k % sc.snapshot_every == 0) run.snapshot(out, cracks, snapshots);
     if (k % std::max<std::int64_t>(1, sc.history_every) != 0) continue;
-    const std::vector<Vec3> x_now = members.positions(sys);
-    const Mat3 G = fit_displacement_gradient(x_ref, x_now, dim);
+    run.flush_cracks(cracks);
+    const std::vector<Vec3> x_now = run.positions(members);
+    const Mat3 G = run.writer() ? fit_displacement_gradient(T.x_ref, x_now, dim) : Mat3(Mat3::Zero());
     const Real ea_m = G(ax, ax);
     const Real el_m = dim == 3 ? 0.5 * (G(0, 0) + G(1, 1)) : G(0, 0);
-    const Real s_m = grain_group_stress(sys, members.flags(sys), region_porosity)(ax, ax);
+    const Real s_m = run.group_stress(members, region_porosity)(ax, ax);
     // The grips' stress: what the specimen pulls on each grip with, over the nominal section.
-    Real f_hi = 0.0, f_lo = 0.0;
-    grip_hi.each(sys, [&](std::size_t, std::size_t i) { f_hi += P.f[i][ax]; });
-    grip_lo.each(sys, [&](std::size_t, std::size_t i) { f_lo += P.f[i][ax]; });
-    const Real s_g = 0.5 * (f_lo - f_hi) / area;
-    const Real ratio = sys.equilibrium_ratio();
+    const std::vector<Real> f = run.force_sums({&T.grip_hi, &T.grip_lo}, ax);
+    const Real s_g = 0.5 * (f[1] - f[0]) / area;
+    const Real ratio = run.equilibrium_ratio();
     ratio_sum += ratio;
     ++ratio_n;
     rows.push_back({ea, ea_m, el_m, s_m, s_g, ratio});
-    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{}", sys.step, sys.time, ea, ea_m, el_m, s_m,
-                                s_g, ratio, cracks.tensile(), cracks.shear()));
+    out.history_row(fmt::format("{},{:.9g},load,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{},{}", run.now().step, run.now().time, ea, ea_m,
+                                el_m, s_m, s_g, ratio, cracks.tensile(), cracks.shear()));
     out.breaks_rows(cracks.take_rows());
     if (progress)
       std::fprintf(stderr, "\r[grainlab] tension  axial strain %.4g  stress %.4g Pa (peak %.4g)  cracks %zu/%zu    ", ea, s_m, peak,
@@ -159,11 +178,17 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
       break;
     }
     if (ea >= tt.max_strain) break;
-    ck.sample(sys, out, L);
+    run.checkpoint(ck, out, L, cracks);
   }
-  ck.finish(sys, out, L);
+  run.flush_cracks(cracks);
+  if (ck.at_end()) run.write_checkpoint(ck, out, L);
   if (progress) std::fprintf(stderr, "\n");
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
+  run.whole();  // rank 0: the whole system into spec.sys, for the summary and the final snapshot
+  if (!run.writer()) return nlohmann::json{{"steps", run.now().step}, {"stop_reason", stop}};  // rank 0 reports
+  const SpecimenGeometry& g = spec.geom;
+  const Real tg = T.tg;
+  const GrainGroup &grip_lo = T.grip_lo, &grip_hi = T.grip_hi;
 
   // Tensile Young's modulus and Poisson's ratio: least-squares slopes, measurement-based, between
   // 25% and 50% of the peak stress before the peak.

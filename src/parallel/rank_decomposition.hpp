@@ -65,6 +65,14 @@ class RankDecomposition {
     sys_.walls[k].velocity = v;
     sys_.walls[k].radial_velocity = radial;
   }
+  // Velocity component `axis` of the particles with these gids that this rank holds is v (a
+  // driver's prescribed velocity, as of gripped grains, on every rank alike: a ghost's is its
+  // owner's at the next exchange anyway).
+  void set_velocity_component(const std::vector<Gid>& gids, int axis, Real v) {
+    const auto& ix = sys_.index_of_gid();
+    for (Gid g : gids)
+      if (g < ix.size() && ix[g] != 0xffffffffu) sys_.particles.v[ix[g]][axis] = v;
+  }
   // Each wall's load (force, moment about the origin) of the last force evaluation: every
   // rank's load from its own particles, gathered each step and added in rank order
   // (Decomposition::wall_loads), the same bits on every rank.
