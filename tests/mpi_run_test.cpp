@@ -151,6 +151,21 @@ TEST(MpiRun, ABrazilianDiskTestDecomposedOverRanksGivesTheOneProcessOutputs) {
   fs::remove_all(dir);
 }
 
+TEST(MpiRun, ADecomposedCompressionTestContinuesFromItsCheckpoint) {
+  // The unconfined test above on 2 ranks with a checkpoint every 20 000 steps (rank 0 writes the
+  // whole system gathered, with the loop state: the curve, the peak, the crack log), continued
+  // from the first on 2 ranks (byte for byte) and as one process (to 1e-9).
+  test::allow_mpirun_here();
+  const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_ct_resume_{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string scenario = lab_scenario(dir, "ucs", sandstone(), "",
+                                            "[compression]\nct_testType = 1\nct_eRate = 0.2\n[checkpoint]\nevery_steps = 20000\n"
+                                            "every_seconds = 0\nkeep = 10");
+  test::expect_resumed_runs_match(dir, scenario, 20000, {40000, 60000}, {"2", "1"});
+  fs::remove_all(dir);
+}
+
 #endif
 
 }  // namespace

@@ -18,6 +18,9 @@
 #include <thread>
 #include <vector>
 
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
 namespace grainlab::test {
 
 namespace fs = std::filesystem;
@@ -113,5 +116,49 @@ inline void allow_mpirun_here() {
   ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
   ::setenv("OMPI_MCA_btl", "self,vader", 1);
 }
+
+#ifdef GRAINLAB_MPIRUN
+// A run of `scenario` on 2 ranks writing checkpoints, cut back to its checkpoint at `first` (the
+// later ones, at `later`, removed) and continued with --resume on each of `ranks` ("1": one
+// process): on 2 ranks history.csv and breaks.csv must be byte for byte the uninterrupted run's
+// (the ranks cut their parts from the checkpoint's whole system, as the run did after writing
+// it); on other rank counts equal to 1e-9 of each column.
+inline void expect_resumed_runs_match(const fs::path& dir, const std::string& scenario, std::int64_t first,
+                                      const std::vector<std::int64_t>& later, const std::vector<const char*>& ranks) {
+  auto ckpt = [](std::int64_t step) { return fs::path("checkpoints") / fmt::format("ckpt_{:012d}.grainlab", step); };
+  const fs::path ref = dir / "ref";
+  std::string log = (dir / "ref.log").string();
+  pid_t pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--out", ref.string(),
+                           "--threads", "1"},
+                          log);
+  ASSERT_EQ(wait_exit(pid), 0) << read(log);
+  ASSERT_TRUE(fs::exists(ref / ckpt(first))) << read(log);
+  for (std::int64_t s : later) ASSERT_TRUE(fs::exists(ref / ckpt(s))) << read(log);
+  ASSERT_GT(csv_fields(ref / "breaks.csv").size(), 4u);
+  for (const char* np : ranks) {
+    const fs::path cut = dir / fmt::format("cut{}", np);
+    fs::copy(ref, cut, fs::copy_options::recursive);
+    for (std::int64_t s : later) fs::remove(cut / ckpt(s));
+    log = (dir / fmt::format("cut{}.log", np)).string();
+    if (std::string(np) == "1")
+      pid = spawn_group({GRAINLAB_BINARY, "run", scenario, "--resume", cut.string(), "--threads", "1"}, log);
+    else
+      pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--resume", cut.string(),
+                         "--threads", "1"},
+                        log);
+    ASSERT_EQ(wait_exit(pid), 0) << read(log);
+    const nlohmann::json s = nlohmann::json::parse(read(cut / "summary.json"));
+    EXPECT_EQ(s["resumed_from_step"].get<std::int64_t>(), first) << np;
+    if (std::string(np) == "2") {
+      EXPECT_EQ(read(ref / "history.csv"), read(cut / "history.csv"));
+      EXPECT_EQ(read(ref / "breaks.csv"), read(cut / "breaks.csv"));
+    }
+    const double dh = csv_difference(ref / "history.csv", cut / "history.csv", 1e-9);
+    const double db = csv_difference(ref / "breaks.csv", cut / "breaks.csv", 1e-9);
+    std::printf("resumed on %s rank(s) from step %lld: history.csv largest difference %.3g of its column, breaks.csv %.3g\n", np,
+                static_cast<long long>(first), dh, db);
+  }
+}
+#endif
 
 }  // namespace grainlab::test

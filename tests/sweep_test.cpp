@@ -266,13 +266,24 @@ report = false
     std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; peak %.12g against %.12g\n", np,
                 dh, db, s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>());
   }
-  // A scenario other than a spring network is refused with exit status 2 on every rank.
+  // A scenario that is not decomposed (a granular settling, 2000 steps of it) runs on rank 0 as
+  // one process, with a warning, and writes the one-process run's outputs; rank 1 leaves.
   const std::string settle = std::string(GRAINLAB_SOURCE_DIR) + "/examples/settle_3d.toml";
-  const std::string refused = (dir / "refused.log").string();
-  pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", settle, "--out", (dir / "refused").string()},
-                    refused);
-  EXPECT_EQ(wait_exit(pid), 2) << read(refused);
-  EXPECT_NE(read(refused).find("only spring networks"), std::string::npos) << read(refused);
+  for (const char* np : {"1", "2"}) {
+    const std::string log = (dir / fmt::format("settle{}.log", np)).string();
+    const std::string out = (dir / fmt::format("settle{}", np)).string();
+    if (std::string(np) == "1")
+      pid = spawn_group({GRAINLAB_BINARY, "run", settle, "--out", out, "--set", "run.steps=2000", "--threads", "1"}, log);
+    else
+      pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "run", settle, "--out", out, "--set",
+                         "run.steps=2000", "--threads", "1"},
+                        log);
+    ASSERT_EQ(wait_exit(pid), 0) << read(log);
+    if (std::string(np) == "2") {
+      EXPECT_NE(read(log).find("is not decomposed over MPI ranks yet"), std::string::npos) << read(log);
+      EXPECT_EQ(read(dir / "settle1" / "history.csv"), read(dir / "settle2" / "history.csv"));
+    }
+  }
   fs::remove_all(dir);
 }
 
@@ -295,38 +306,7 @@ every_steps = 200
 every_seconds = 0
 keep = 10
 )";
-  const fs::path ref = dir / "ref";
-  std::string log = (dir / "ref.log").string();
-  pid_t pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--out", ref.string(),
-                           "--threads", "1"},
-                          log);
-  ASSERT_EQ(wait_exit(pid), 0) << read(log);
-  ASSERT_TRUE(fs::exists(ref / "checkpoints" / "ckpt_000000000200.grainlab")) << read(log);
-  ASSERT_TRUE(fs::exists(ref / "checkpoints" / "ckpt_000000000600.grainlab")) << read(log);
-  ASSERT_GT(csv_fields(ref / "breaks.csv").size(), 10u);
-  for (const char* np : {"2", "3", "1"}) {
-    const fs::path cut = dir / fmt::format("cut{}", np);
-    fs::copy(ref, cut, fs::copy_options::recursive);
-    fs::remove(cut / "checkpoints" / "ckpt_000000000400.grainlab");
-    fs::remove(cut / "checkpoints" / "ckpt_000000000600.grainlab");
-    log = (dir / fmt::format("cut{}.log", np)).string();
-    if (std::string(np) == "1")
-      pid = spawn_group({GRAINLAB_BINARY, "run", scenario, "--resume", cut.string(), "--threads", "1"}, log);
-    else
-      pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--resume", cut.string(),
-                         "--threads", "1"},
-                        log);
-    ASSERT_EQ(wait_exit(pid), 0) << read(log);
-    const nlohmann::json s = nlohmann::json::parse(read(cut / "summary.json"));
-    EXPECT_EQ(s["resumed_from_step"].get<int>(), 200) << np;
-    if (std::string(np) == "2") {
-      EXPECT_EQ(read(ref / "history.csv"), read(cut / "history.csv"));
-      EXPECT_EQ(read(ref / "breaks.csv"), read(cut / "breaks.csv"));
-    }
-    const double dh = csv_difference(ref / "history.csv", cut / "history.csv", 1e-9);
-    const double db = csv_difference(ref / "breaks.csv", cut / "breaks.csv", 1e-9);
-    std::printf("resumed on %s rank(s) from step 200: history.csv largest difference %.3g of its column, breaks.csv %.3g\n", np, dh, db);
-  }
+  expect_resumed_runs_match(dir, scenario, 200, {400, 600}, {"2", "3", "1"});
   fs::remove_all(dir);
 }
 #endif

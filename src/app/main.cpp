@@ -140,14 +140,17 @@ int main(int argc, char** argv) {
   try {
     if (*run) {
       const Scenario sc = load_scenario(scenario_path, parse_overrides(sets));
-      if (const int ranks = launched_ranks(); ranks > 1) {
-        if (!sc.spring_network && !sc.compression && !sc.tension && !sc.diametral)
-          throw InputError(Diagnostic{scenario_path, 0, 0, "", "",
-                                      fmt::format("grainlab run was started on {} ranks; of the scenarios, only spring networks "
-                                                  "([spring_network]) and the rock lab tests ([compression], [tension], [diametral]) "
-                                                  "are decomposed over ranks yet, so each rank would run this whole scenario: run it as one process, "
-                                                  "or spread a study's cases over the ranks with grainlab sweep (docs/mpi.md)",
-                                                  ranks)});
+      const bool moduli = sc.spring_network && sc.triaxial && sc.triaxial->mode == "moduli";
+      const bool decomposed = (sc.spring_network && !moduli) || sc.compression || sc.tension || sc.diametral;
+      if (const int ranks = launched_ranks(); ranks > 1 && !decomposed) {
+        // Not decomposed over ranks yet: rank 0 runs the scenario as one process (the same
+        // outputs), and the other ranks leave at once, before MPI starts, so they take no core.
+        if (launched_rank() != 0) return 0;
+        std::fprintf(stderr,
+                     "grainlab: warning: %s is not decomposed over MPI ranks yet (docs/mpi.md): rank 0 runs it as one process and "
+                     "the other %d rank(s) exit; to use them, spread a study's cases over the ranks with grainlab sweep\n",
+                     moduli ? "the moduli protocol (triaxial.mode = \"moduli\")" : "this kind of scenario", ranks - 1);
+      } else if (ranks > 1) {
         // One specimen decomposed over the ranks (docs/mpi.md); an error on one rank ends them all.
         MpiSession mpi(&argc, &argv);
         const std::unique_ptr<Communicator> comm = mpi_communicator(mpi);

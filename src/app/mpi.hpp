@@ -35,5 +35,7 @@ std::unique_ptr<Communicator> mpi_communicator(const MpiSession& session);
 
 // The rank count mpirun gave this process (its environment), 1 when not launched by mpirun.
 int launched_ranks();
+// This process's rank in that launch (0 when not launched by one), from the environment alone.
+int launched_rank();
 
 }  // namespace grainlab
