@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -80,8 +81,9 @@ inline std::vector<std::vector<std::string>> csv_fields(const fs::path& p) {
 }
 
 // The same rows and columns, numbers equal to `rel` (relative to the column's largest value)
-// and every other field identical; returns the largest relative difference.
-inline double csv_difference(const fs::path& a, const fs::path& b, double rel) {
+// and every other field identical, except in the columns named in `skip`; returns the largest
+// relative difference.
+inline double csv_difference(const fs::path& a, const fs::path& b, double rel, const std::vector<std::string>& skip = {}) {
   const auto A = csv_fields(a), B = csv_fields(b);
   EXPECT_EQ(A.size(), B.size()) << a << " " << b;
   if (A.size() != B.size() || A.empty()) return 1.0;
@@ -90,19 +92,20 @@ inline double csv_difference(const fs::path& a, const fs::path& b, double rel) {
     for (std::size_t c = 0; c < A[r].size() && c < scale.size(); ++c) {
       char* end = nullptr;
       const double v = std::strtod(A[r][c].c_str(), &end);
-      if (end && *end == '\0') scale[c] = std::max(scale[c], std::abs(v));
+      if (end && *end == '\0' && std::isfinite(v)) scale[c] = std::max(scale[c], std::abs(v));
     }
   double worst = 0.0;
   for (std::size_t r = 0; r < A.size(); ++r) {
     EXPECT_EQ(A[r].size(), B[r].size()) << a << " row " << r;
     for (std::size_t c = 0; c < A[r].size() && c < B[r].size(); ++c) {
+      if (r > 0 && c < A[0].size() && std::find(skip.begin(), skip.end(), A[0][c]) != skip.end()) continue;
       char *ea = nullptr, *eb = nullptr;
       const double va = std::strtod(A[r][c].c_str(), &ea), vb = std::strtod(B[r][c].c_str(), &eb);
       if (r == 0 || !ea || *ea != '\0' || !eb || *eb != '\0') {
         EXPECT_EQ(A[r][c], B[r][c]) << a << " row " << r << " column " << c;
         continue;
       }
-      const double d = std::abs(va - vb) / std::max(scale[c], 1e-300);
+      const double d = va == vb ? 0.0 : std::abs(va - vb) / std::max(scale[c], 1e-300);  // (inf equals inf)
       worst = std::max(worst, d);
       EXPECT_LE(d, rel) << a << " row " << r << " column " << A[0][c] << ": " << A[r][c] << " vs " << B[r][c];
     }

@@ -266,24 +266,42 @@ report = false
     std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; peak %.12g against %.12g\n", np,
                 dh, db, s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>());
   }
-  // A scenario that is not decomposed (a granular settling, 2000 steps of it) runs on rank 0 as
-  // one process, with a warning, and writes the one-process run's outputs; rank 1 leaves.
+  // A granular settling (the first 5000 steps of examples/settle_3d.toml: 2000 spheres poured
+  // onto a floor between walls, linear contacts with friction, rotation, gravity) decomposed over
+  // 2 ranks: history.csv to 1e-9 of each column, but for neighbor_builds (the parts also build
+  // their lists when they are cut again). The two runs agree to 1e-12 up to step 6000; from there
+  // the pour's collisions amplify the round-off (the floor's shear force apart by 1e-10 at step
+  // 6500, by 9e-6 at 7500). A soft-grain compaction, which is not decomposed, runs on rank 0 alone
+  // with a warning, and rank 1 leaves.
   const std::string settle = std::string(GRAINLAB_SOURCE_DIR) + "/examples/settle_3d.toml";
   for (const char* np : {"1", "2"}) {
     const std::string log = (dir / fmt::format("settle{}.log", np)).string();
     const std::string out = (dir / fmt::format("settle{}", np)).string();
     if (std::string(np) == "1")
-      pid = spawn_group({GRAINLAB_BINARY, "run", settle, "--out", out, "--set", "run.steps=2000", "--threads", "1"}, log);
+      pid = spawn_group({GRAINLAB_BINARY, "run", settle, "--out", out, "--set", "run.steps=5000", "--threads", "1"}, log);
     else
       pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "run", settle, "--out", out, "--set",
-                         "run.steps=2000", "--threads", "1"},
+                         "run.steps=5000", "--threads", "1"},
                         log);
     ASSERT_EQ(wait_exit(pid), 0) << read(log);
-    if (std::string(np) == "2") {
-      EXPECT_NE(read(log).find("is not decomposed over MPI ranks yet"), std::string::npos) << read(log);
-      EXPECT_EQ(read(dir / "settle1" / "history.csv"), read(dir / "settle2" / "history.csv"));
-    }
   }
+  EXPECT_NE(read(dir / "settle2.log").find("finished on 2 ranks"), std::string::npos) << read(dir / "settle2.log");
+  const double ds = csv_difference(dir / "settle1" / "history.csv", dir / "settle2" / "history.csv", 1e-9, {"neighbor_builds"});
+  std::printf("granular settling on 2 ranks: history.csv largest difference %.3g of its column\n", ds);
+  const nlohmann::json s1 = nlohmann::json::parse(read(dir / "settle1" / "summary.json"));
+  const nlohmann::json s2 = nlohmann::json::parse(read(dir / "settle2" / "summary.json"));
+  for (const char* key : {"particles", "steps", "contacts", "wall_contacts", "sliding_contacts", "snapshots"}) EXPECT_EQ(s1[key], s2[key]) << key;
+  EXPECT_NEAR(s1["porosity"].get<double>(), s2["porosity"].get<double>(), 1e-9);
+  const std::string lattice = std::string(GRAINLAB_SOURCE_DIR) + "/examples/voids/square_lattice.toml";
+  const std::string alone = (dir / "alone.log").string();
+  pid = spawn_group({GRAINLAB_BINARY, "run", lattice, "--out", (dir / "lattice1").string(), "--threads", "1"}, alone);
+  ASSERT_EQ(wait_exit(pid), 0) << read(alone);
+  pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", lattice, "--out", (dir / "lattice2").string(),
+                     "--threads", "1"},
+                    alone);
+  ASSERT_EQ(wait_exit(pid), 0) << read(alone);
+  EXPECT_NE(read(alone).find("is not decomposed over MPI ranks yet"), std::string::npos) << read(alone);
+  EXPECT_EQ(read(dir / "lattice1" / "history.csv"), read(dir / "lattice2" / "history.csv"));
   fs::remove_all(dir);
 }
 

@@ -141,7 +141,9 @@ int main(int argc, char** argv) {
     if (*run) {
       const Scenario sc = load_scenario(scenario_path, parse_overrides(sets));
       const bool moduli = sc.spring_network && sc.triaxial && sc.triaxial->mode == "moduli";
-      const bool decomposed = (sc.spring_network && !moduli) || sc.compression || sc.tension || sc.diametral;
+      // Decomposed over ranks: every scenario but a material genesis, a soft-grain compaction and
+      // the moduli protocol (docs/mpi.md).
+      const bool decomposed = !sc.genesis && !sc.soft_grains && !moduli;
       if (const int ranks = launched_ranks(); ranks > 1 && !decomposed) {
         // Not decomposed over ranks yet: rank 0 runs the scenario as one process (the same
         // outputs), and the other ranks leave at once, before MPI starts, so they take no core.

@@ -1,4 +1,5 @@
 #include "lab/runner.hpp"
+#include "lab/stepper.hpp"
 
 #include <fmt/format.h>
 #include <omp.h>
@@ -135,25 +136,41 @@ nlohmann::json run_scenario_here(const Scenario& sc, const RunOptions& opt, Syst
   if (sc.diametral) return run_diametral(sc, opt, final_state);
   if (sc.tension) return run_tension(sc, opt, final_state);
   const auto t_begin = std::chrono::steady_clock::now();
-  // A plain granular run: its whole state is the system's (docs/checkpoints.md).
+  // A plain granular run: its whole state is the system's (docs/checkpoints.md). Under MPI
+  // (opt.comm of several ranks) rank 0 builds and starts the system (or reads the checkpoint),
+  // then every rank steps its part; the history rows and the summary are reductions over the
+  // ranks, and snapshots gather the whole system to rank 0, which writes.
   RunCheckpoints ck(sc, opt, "granular");
-  Prepared prep = prepare(sc);
-  System& sys = prep.system;
+  const bool rank0 = !opt.comm || opt.comm->rank() == 0;
+  Prepared prep;
   PlainLoop L;
-  if (ck.resuming()) ck.restore(sys, L);
+  std::size_t n = 0;
+  if (rank0) {
+    prep = prepare(sc);
+    if (ck.resuming()) ck.restore(prep.system, L);
+    else prep.system.start();
+    n = prep.system.particles.size();
+  }
+  System& sys = prep.system;
+  LabStepper run(sys, opt.comm);
+  run.share(L);
+  run.share(n);
+  run.decompose();
   const std::vector<Region> regions = make_regions(sc);
 
-  const bool out = opt.write_outputs;
-  RunOutputs outputs(opt.out_dir, out, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
+  // Rank 0's choice, on every rank (the others write nothing, but measure with it).
+  const bool out = run.any(opt.write_outputs);
+  RunOutputs outputs(opt.out_dir, opt.write_outputs, sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
+  const bool snapshots = run.snapshots_on(sc, opt);
 
   // history.csv columns
   std::vector<std::string> cols = {"step", "time_s", "kinetic_energy_J", "rotational_energy_J", "strain_energy_J",
                                    "gravitational_energy_J", "total_energy_J", "contacts", "wall_contacts",
                                    "sliding_contacts", "coordination_number", "equilibrium_ratio",
                                    "max_overlap_ratio", "neighbor_builds"};
-  if (sys.box.deforming())
+  if (run.now().box.deforming())
     for (int a = 0; a < sc.dim; ++a) cols.push_back(fmt::format("box_length_{}_m", "xyz"[a]));
-  for (const Wall& w : sys.walls)
+  for (const Wall& w : run.now().walls)
     for (int a = 0; a < sc.dim; ++a) cols.push_back(fmt::format("wall_{}_force_{}_N", w.name, "xyz"[a]));
   for (const Region& r : regions) {
     cols.push_back(r.name + "_porosity");
@@ -161,70 +178,80 @@ nlohmann::json run_scenario_here(const Scenario& sc, const RunOptions& opt, Syst
   }
   outputs.history_header(cols);
 
-  if (!ck.resuming()) sys.start();
-
   auto sample = [&]() {
-    const Energies e = sys.energies();
-    const ContactStats cs = sys.contact_stats();
-    const std::size_t n = sys.particles.size();
+    const Energies e = run.energies();
+    const ContactStats cs = run.contact_stats();
+    const Real ratio = run.equilibrium_ratio();
+    const System& s = run.now();
     std::string row = fmt::format("{},{:.10g},{:.10g},{:.10g},{:.10g},{:.10g},{:.10g},{},{},{},{:.6g},{:.6g},{:.6g},{}",
-                                  sys.step, sys.time, e.kinetic, e.rotational, e.strain, e.gravitational, e.total(),
+                                  s.step, s.time, e.kinetic, e.rotational, e.strain, e.gravitational, e.total(),
                                   cs.particle_contacts, cs.wall_contacts, cs.sliding,
-                                  n ? (2.0 * cs.particle_contacts + cs.wall_contacts) / n : 0.0, sys.equilibrium_ratio(),
-                                  cs.max_overlap_ratio, sys.neighbor_builds());
-    if (sys.box.deforming())
-      for (int a = 0; a < sc.dim; ++a) row += fmt::format(",{:.10g}", sys.box.length()[a]);
-    for (const Wall& w : sys.walls)
-      for (int a = 0; a < sc.dim; ++a) row += fmt::format(",{:.10g}", w.force[a]);
-    if (!regions.empty()) {
-      const auto contacts = sys.contacts_per_particle();
-      for (const Region& r : regions) {
-        const RegionMeasure m = measure_region(r, sys, contacts);
-        row += fmt::format(",{:.8g},{:.6g}", m.porosity, m.coordination_number);
-      }
+                                  n ? (2.0 * cs.particle_contacts + cs.wall_contacts) / n : 0.0, ratio,
+                                  cs.max_overlap_ratio, s.neighbor_builds());
+    if (s.box.deforming())
+      for (int a = 0; a < sc.dim; ++a) row += fmt::format(",{:.10g}", s.box.length()[a]);
+    for (std::size_t k = 0; k < s.walls.size(); ++k)
+      for (int a = 0; a < sc.dim; ++a) row += fmt::format(",{:.10g}", run.wall_force(k)[a]);
+    for (const Region& r : regions) {
+      const RegionMeasure m = run.measure(r);
+      row += fmt::format(",{:.8g},{:.6g}", m.porosity, m.coordination_number);
     }
     outputs.history_row(row);
   };
 
-  if (out && !ck.resuming()) {
+  const bool resuming = run.any(ck.resuming());
+  if (out && !resuming) {
     sample();
-    outputs.snapshot(sys);
+    run.snapshot(outputs, snapshots);
   }
   ck.accept_stop_requests();
-  Progress progress(sc.progress, sc.steps);
+  Progress progress(run.writer() ? sc.progress : "off", sc.steps);
   std::string& stop_reason = L.stop_reason;
   const auto t_loop = std::chrono::steady_clock::now();
-  const std::int64_t step_start = sys.step;
-  while (sys.step < sc.steps) {
-    sys.advance();
-    if (out && sys.step % sc.history_every == 0) {
+  const std::int64_t step_start = run.now().step;
+  while (run.now().step < sc.steps) {
+    run.advance();
+    const std::int64_t step = run.now().step;
+    if (out && step % sc.history_every == 0) {
       sample();
-      ck.sample(sys, outputs, L);
+      run.checkpoint(ck, outputs, L);
     }
-    if (out && sc.snapshot_every > 0 && sys.step % sc.snapshot_every == 0) outputs.snapshot(sys);
-    if (sys.step % sc.check_every == 0) {
-      if (sc.end_time > 0 && sys.time >= sc.end_time) {
+    if (out && sc.snapshot_every > 0 && step % sc.snapshot_every == 0) run.snapshot(outputs, snapshots);
+    if (step % sc.check_every == 0) {
+      if (sc.end_time > 0 && run.now().time >= sc.end_time) {
         stop_reason = "end_time";
         break;
       }
-      if (sc.ratio_limit > 0 && sys.equilibrium_ratio() < sc.ratio_limit) {
+      if (sc.ratio_limit > 0 && run.equilibrium_ratio() < sc.ratio_limit) {
         stop_reason = "equilibrium";
         break;
       }
-      progress.update(sys.step, sys.time);
+      progress.update(step, run.now().time);
     }
   }
   progress.done();
   const double loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_loop).count();
-  if (out && sys.step % sc.history_every != 0) sample();
-  if (out) outputs.snapshot(sys);
-  ck.finish(sys, outputs, L);
+  if (out && run.now().step % sc.history_every != 0) sample();
+  run.snapshot(outputs, out && snapshots);
+  if (ck.at_end()) run.write_checkpoint(ck, outputs, L);
 
-  // summary.json
-  const Energies e = sys.energies();
-  const ContactStats cs = sys.contact_stats();
-  const auto contacts = sys.contacts_per_particle();
-  const std::size_t n = sys.particles.size();
+  // summary.json: the reductions first (on every rank), then the whole system on rank 0.
+  const Energies e = run.energies();
+  const ContactStats cs = run.contact_stats();
+  const Real ratio = run.equilibrium_ratio();
+  std::vector<RegionMeasure> measured;
+  for (const Region& r : regions) measured.push_back(run.measure(r));
+  Region domain;
+  domain.name = "domain";
+  domain.lo = run.now().box.lo;
+  domain.hi = run.now().box.hi;
+  domain.dim = sc.dim;
+  const RegionMeasure whole_domain = run.measure(domain);
+  std::vector<Vec3> wall_forces;
+  for (std::size_t k = 0; k < run.now().walls.size(); ++k) wall_forces.push_back(run.wall_force(k));
+  const std::int64_t neighbor_builds = run.now().neighbor_builds();
+  run.whole();  // rank 0: the whole system into sys, for its step, time and the final state
+  if (!run.writer()) return nlohmann::json{{"steps", run.now().step}, {"stop_reason", stop_reason}};  // rank 0 reports
   nlohmann::json s = summary_header(sc, sc.dim);
   s["particles"] = n;
   s["steps"] = sys.step;
@@ -236,16 +263,17 @@ nlohmann::json run_scenario_here(const Scenario& sc, const RunOptions& opt, Syst
   s["wall_contacts"] = cs.wall_contacts;
   s["sliding_contacts"] = cs.sliding;
   s["coordination_number_global"] = n ? (2.0 * cs.particle_contacts + cs.wall_contacts) / n : 0.0;
-  s["equilibrium_ratio"] = sys.equilibrium_ratio();
+  s["equilibrium_ratio"] = ratio;
   s["max_overlap_ratio"] = cs.max_overlap_ratio;
   s["mean_overlap_ratio"] = cs.mean_overlap_ratio;
   s["kinetic_energy_J"] = e.kinetic;
   s["rotational_energy_J"] = e.rotational;
   s["strain_energy_J"] = e.strain;
-  s["neighbor_builds"] = sys.neighbor_builds();
+  s["neighbor_builds"] = neighbor_builds;
   nlohmann::json meas = nlohmann::json::object();
-  for (const Region& r : regions) {
-    const RegionMeasure m = measure_region(r, sys, contacts);
+  for (std::size_t k = 0; k < regions.size(); ++k) {
+    const Region& r = regions[k];
+    const RegionMeasure& m = measured[k];
     meas[r.name] = {{"porosity", m.porosity},
                     {"coordination_number", m.coordination_number},
                     {"grains", m.grains},
@@ -260,21 +288,16 @@ nlohmann::json run_scenario_here(const Scenario& sc, const RunOptions& opt, Syst
     s["coordination_number"] = meas[regions.front().name]["coordination_number"];
     s["porosity_region"] = regions.front().name;
   } else {
-    Region whole;
-    whole.name = "domain";
-    whole.lo = sys.box.lo;
-    whole.hi = sys.box.hi;
-    whole.dim = sc.dim;
-    const RegionMeasure m = measure_region(whole, sys, contacts);
-    s["porosity"] = m.porosity;
+    s["porosity"] = whole_domain.porosity;
     s["coordination_number"] = s["coordination_number_global"];
     s["porosity_region"] = "domain";
   }
   nlohmann::json walls = nlohmann::json::object();
-  for (const Wall& w : sys.walls) walls[w.name] = {{"force_N", {w.force.x(), w.force.y(), w.force.z()}}};
+  for (std::size_t k = 0; k < sys.walls.size(); ++k)
+    walls[sys.walls[k].name] = {{"force_N", {wall_forces[k].x(), wall_forces[k].y(), wall_forces[k].z()}}};
   s["walls"] = walls;
   s["snapshots"] = outputs.snapshots();
-  if (ck.resuming()) s["resumed_from_step"] = step_start;
+  if (resuming) s["resumed_from_step"] = step_start;
   add_timing(s, loop_s, sys.step - step_start, n, t_begin);
   outputs.finish(s, sc);
   if (final_state) *final_state = std::move(sys);

@@ -65,61 +65,16 @@ void LabStepper::stop_walls() {
   }
 }
 
-std::vector<double> LabStepper::equilibrium_sums() {
-  // System::mean_unbalanced_force and mean_contact_force over this rank's own particles and the
-  // interactions whose lower-id end it owns (each counted once over the ranks).
-  const System& s = dec_->part();
-  const ParticleStore& P = s.particles;
-  auto ghost = [&](std::uint32_t i) { return (P.fix[i] & kGhostParticle) != 0; };
-  Real unbal = 0.0, contact = 0.0, free = 0.0, contacts = 0.0;
-  for (std::size_t i = 0; i < P.size(); ++i) {
-    const std::uint8_t fx = P.fix[i];
-    if (ghost(static_cast<std::uint32_t>(i)) || P.inv_mass[i] <= 0.0 || (fx & kFixVelocity) == kFixVelocity) continue;
-    Vec3 f = P.f[i];
-    for (int a = 0; a < 3; ++a)
-      if (fx & (1u << a)) f[a] = 0.0;
-    unbal += f.norm();
-    free += 1.0;
-  }
-  for (const PairRecord& c : s.active_pairs())
-    if (!ghost(P.gid[c.i] < P.gid[c.j] ? c.i : c.j)) {
-      contact += c.force.norm();
-      contacts += 1.0;
-    }
-  for (std::size_t b = 0; b < s.bonds.size(); ++b)
-    if (!(s.bonds.state[b].flags & kBondBroken) && !ghost(s.bonds.i[b])) {
-      contact += std::abs(s.bond_force(b));
-      contacts += 1.0;
-    }
-  visit_interfaces(s.interfaces, [&](const auto& set) {
-    for (std::size_t k = 0; k < set.size(); ++k)
-      if (!(set.state[k].flags & kInterfaceDead) && !ghost(P.gid[set.links.i[k]] < P.gid[set.links.j[k]] ? set.links.i[k] : set.links.j[k])) {
-        contact += set.f[k].norm();
-        contacts += 1.0;
-      }
-  });
-  for (const WallContacts& wc : s.wall_contacts())
-    for (std::size_t e = 0; e < wc.idx.size(); ++e)
-      if (wc.active[e] && !ghost(wc.idx[e])) {
-        contact += wc.f[e].norm();
-        contacts += 1.0;
-      }
-  return sum({unbal, free, contact, contacts});
+EquilibriumSums LabStepper::equilibrium_sums() {
+  if (!dec_) return sys_.equilibrium_sums();
+  const EquilibriumSums q = dec_->part().equilibrium_sums();  // this rank's share
+  const std::vector<double> t = sum({q.unbalanced, q.free, q.contact, q.contacts});
+  return EquilibriumSums{t[0], t[1], t[2], t[3]};
 }
 
-Real LabStepper::equilibrium_ratio() {
-  if (!dec_) return sys_.equilibrium_ratio();
-  const std::vector<double> t = equilibrium_sums();
-  const Real mean_unbal = t[1] > 0 ? t[0] / t[1] : 0.0, mean_contact = t[3] > 0 ? t[2] / t[3] : 0.0;
-  if (mean_contact == 0.0) return mean_unbal > 0 ? std::numeric_limits<Real>::infinity() : 0.0;
-  return mean_unbal / mean_contact;
-}
+Real LabStepper::equilibrium_ratio() { return equilibrium_sums().ratio(); }
 
-Real LabStepper::mean_contact_force() {
-  if (!dec_) return sys_.mean_contact_force();
-  const std::vector<double> t = equilibrium_sums();
-  return t[3] > 0 ? t[2] / t[3] : 0.0;
-}
+Real LabStepper::mean_contact_force() { return equilibrium_sums().mean_contact(); }
 
 void LabStepper::set_group_velocity(const GrainGroup& g, int axis, Real v) {
   if (dec_) {
@@ -206,13 +161,41 @@ Mat3 LabStepper::group_stress(const GrainGroup& g, Real porosity) {
   return t[9] > 0 ? Mat3((1.0 - porosity) / t[9] * total) : Mat3(Mat3::Zero());
 }
 
-Real LabStepper::region_porosity(const Region& r) {
-  if (!dec_) return measure_region(r, sys_, sys_.contacts_per_particle()).porosity;
-  const ParticleStore& P = dec_->part().particles;
-  Real solid = 0.0;
-  for (std::size_t i = 0; i < P.size(); ++i)
-    if (!(P.fix[i] & kGhostParticle)) solid += r.grain_volume_inside(P.x[i], P.radius[i]);
-  return 1.0 - sum({solid})[0] / r.volume();
+RegionMeasure LabStepper::measure(const Region& r) {
+  const System& s = now();
+  RegionMeasure m = measure_region(r, s, s.contacts_per_particle());
+  if (!dec_) return m;
+  const std::vector<double> t = sum({m.solid_volume, static_cast<double>(m.grains), static_cast<double>(m.links)});
+  m.solid_volume = t[0];
+  m.grains = static_cast<std::size_t>(t[1]);
+  m.links = static_cast<std::size_t>(t[2]);
+  m.coordination_number = m.grains ? t[2] / t[1] : 0.0;
+  m.porosity = 1.0 - m.solid_volume / r.volume();
+  return m;
+}
+
+Energies LabStepper::energies() {
+  const Energies e = now().energies();
+  if (!dec_) return e;
+  const std::vector<double> t = sum({e.kinetic, e.rotational, e.strain, e.gravitational});
+  return Energies{t[0], t[1], t[2], t[3]};
+}
+
+ContactStats LabStepper::contact_stats() {
+  ContactStats c = now().contact_stats();
+  if (!dec_) return c;
+  const std::vector<double> t = sum({static_cast<double>(c.particle_contacts), static_cast<double>(c.wall_contacts),
+                                     static_cast<double>(c.sliding), c.overlap_ratio_sum, c.normal_force_sum});
+  c.particle_contacts = static_cast<std::size_t>(t[0]);
+  c.wall_contacts = static_cast<std::size_t>(t[1]);
+  c.sliding = static_cast<std::size_t>(t[2]);
+  c.overlap_ratio_sum = t[3];
+  c.normal_force_sum = t[4];
+  for (double v : comm_->allgather({c.max_overlap_ratio})) c.max_overlap_ratio = std::max(c.max_overlap_ratio, v);
+  c.mean_overlap_ratio = c.particle_contacts ? c.overlap_ratio_sum / static_cast<Real>(c.particle_contacts) : 0.0;
+  const std::size_t all = c.particle_contacts + c.wall_contacts;
+  c.mean_normal_force = all ? c.normal_force_sum / static_cast<Real>(all) : 0.0;
+  return c;
 }
 
 Real LabStepper::gauge_strain(const GaugePair& g) {
@@ -226,6 +209,13 @@ void LabStepper::take_cracks(CrackLog& log, Real strain) {
     return;
   }
   log.take(dec_->part(), dec_->last_interface_breaks(), strain);
+}
+
+void LabStepper::snapshot(RunOutputs& out, bool on) {
+  if (!on) return;
+  const System& w = whole();
+  if (writer()) out.snapshot(w);
+  release_whole();
 }
 
 void LabStepper::snapshot(RunOutputs& out, CrackLog& log, bool on) {

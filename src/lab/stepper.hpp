@@ -104,11 +104,12 @@ class Stepper {
 class LabStepper : public Stepper {
  public:
   using Stepper::Stepper;
+  using Stepper::checkpoint;
 
  private:
-  // Collective: the sums of equilibrium_ratio (unbalanced force, free particles, contact force,
-  // contacts) over the whole system.
-  std::vector<double> equilibrium_sums();
+  // Collective: the whole system's System::equilibrium_sums (every rank's share, added in rank
+  // order).
+  EquilibriumSums equilibrium_sums();
   // Collective: for each group, the sum of value(grain index) over the grains this rank owns,
   // added over the ranks (with `mean`, over the group's size).
   template <class F>
@@ -139,7 +140,15 @@ class LabStepper : public Stepper {
   // Collective: grain_group_stress of the group over the whole system, on every rank.
   Mat3 group_stress(const GrainGroup& g, Real porosity);
   // Collective: the porosity of a region (measure_region's), on every rank.
-  Real region_porosity(const Region& r);
+  Real region_porosity(const Region& r) { return measure(r).porosity; }
+  // Collective: measure_region of the whole system, on every rank.
+  RegionMeasure measure(const Region& r);
+  // Collective: the whole system's energies and contact statistics (every rank's share, added in
+  // rank order; the largest overlap over the ranks), on every rank.
+  Energies energies();
+  ContactStats contact_stats();
+  // Wall k's load (force) of the last force evaluation, the whole system's.
+  Vec3 wall_force(std::size_t k) const { return dec_ ? dec_->wall_loads()[k].first : sys_.walls[k].force; }
   // Collective: the gauge strain (GaugePair::strain), on rank 0 (0 elsewhere).
   Real gauge_strain(const GaugePair& g);
 
@@ -155,6 +164,8 @@ class LabStepper : public Stepper {
   bool snapshots_on(const Scenario& sc, const RunOptions& opt) { return sc.snapshots && any(opt.write_outputs); }
   // Collective: a snapshot of the whole system with the cracks so far (rank 0 writes it), if `on`.
   void snapshot(RunOutputs& out, CrackLog& log, bool on);
+  // Collective: a snapshot of the whole system (rank 0 writes it), if `on`.
+  void snapshot(RunOutputs& out, bool on);
   // Collective: the cracks flushed (the loop state holds them), then a checkpoint if one is due.
   template <class Loop>
   void checkpoint(RunCheckpoints& ck, RunOutputs& out, Loop& loop, CrackLog& log) {

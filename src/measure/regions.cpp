@@ -158,14 +158,16 @@ RegionMeasure measure_region(const Region& region, const System& sys, const std:
   const auto& P = sys.particles;
   const std::size_t n = P.size();
   // Periodic images are not folded in: regions are meant to lie inside the domain.
-  m.solid_volume = deterministic_sum(n, 0.0, [&](std::size_t i) { return region.grain_volume_inside(P.x[i], P.radius[i]); });
+  auto own = [&](std::size_t i) { return sys.owns(static_cast<std::uint32_t>(i)); };
+  m.solid_volume = deterministic_sum(n, 0.0, [&](std::size_t i) { return own(i) ? region.grain_volume_inside(P.x[i], P.radius[i]) : 0.0; });
   std::size_t inside = 0, links = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    if (!region.contains(P.x[i])) continue;
+    if (!own(i) || !region.contains(P.x[i])) continue;
     ++inside;
     links += contacts[i];
   }
   m.grains = inside;
+  m.links = links;
   m.coordination_number = inside ? static_cast<Real>(links) / static_cast<Real>(inside) : 0.0;
   m.porosity = 1.0 - m.solid_volume / region.volume();
   return m;

@@ -30,8 +30,11 @@ struct RegionMeasure {
   Real solid_volume = 0.0;
   Real coordination_number = 0.0;  // mean contacts (grain-grain and grain-wall) per grain inside
   std::size_t grains = 0;          // grains whose centres are inside
+  std::size_t links = 0;           // their contacts (the coordination number's numerator)
 };
 
+// Of a decomposed part, its own grains only (the parts' solid volumes, grains and links add up
+// to the whole system's).
 RegionMeasure measure_region(const Region& region, const System& sys, const std::vector<std::uint32_t>& contacts);
 
 // Exact geometric pieces, exposed for tests.

@@ -1173,10 +1173,12 @@ Energies System::energies() const {
   Energies e;
   const std::size_t n = particles.size();
   const Vec3 g = integration.gravity;
-  e.kinetic = deterministic_sum(n, 0.0, [&](std::size_t i) { return 0.5 * particles.mass[i] * particles.v[i].squaredNorm(); });
+  auto own = [&](std::size_t i) { return owns(static_cast<std::uint32_t>(i)); };
+  e.kinetic = deterministic_sum(n, 0.0, [&](std::size_t i) { return own(i) ? 0.5 * particles.mass[i] * particles.v[i].squaredNorm() : 0.0; });
   if (particles.rotational)
-    e.rotational = deterministic_sum(n, 0.0, [&](std::size_t i) { return 0.5 * particles.inertia[i] * particles.w[i].squaredNorm(); });
-  e.gravitational = deterministic_sum(n, 0.0, [&](std::size_t i) { return -particles.mass[i] * g.dot(particles.x[i]); });
+    e.rotational =
+        deterministic_sum(n, 0.0, [&](std::size_t i) { return own(i) ? 0.5 * particles.inertia[i] * particles.w[i].squaredNorm() : 0.0; });
+  e.gravitational = deterministic_sum(n, 0.0, [&](std::size_t i) { return own(i) ? -particles.mass[i] * g.dot(particles.x[i]) : 0.0; });
   std::visit(
       [&](const auto& pi) {
         using Law = typename std::decay_t<decltype(pi)>::LawType;
@@ -1184,8 +1186,8 @@ Energies System::energies() const {
         e.strain = deterministic_sum(list_.particles(), 0.0, [&](std::size_t i) {
           Real s = 0.0;
           for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
-            if (!st.active[p]) continue;
             const std::uint32_t j = list_.j[p];
+            if (!st.active[p] || !records(static_cast<std::uint32_t>(i), j)) continue;
             const auto& prm = pi.params.at(particles.type[i], particles.type[j]);
             const Stiffness k = Law::stiffness(prm, particles.radius[i], particles.radius[j], dim);
             PairGeom geom{};
@@ -1200,7 +1202,7 @@ Energies System::energies() const {
       pair_model);
   e.strain += deterministic_sum(bonds.size(), 0.0, [&](std::size_t b) {
     const SpringBond::State& s = bonds.state[b];
-    if (s.flags & kBondBroken) return 0.0;
+    if ((s.flags & kBondBroken) || !records(bonds.i[b], bonds.j[b])) return 0.0;
     const Real r = (particles.x[bonds.j[b]] + bond_shift(b) - particles.x[bonds.i[b]]).norm();
     return SpringBond::energy(bond_params.at(bonds.cls[b], bonds.cls[b]), s, r);
   });
@@ -1208,8 +1210,8 @@ Energies System::energies() const {
     using Law = typename std::decay_t<decltype(set)>::LawType;
     e.strain += deterministic_sum(set.size(), 0.0, [&](std::size_t k) {
       const auto& st = set.state[k];
-      if (st.flags & kInterfaceDead) return 0.0;
       const std::uint32_t i = set.links.i[k], j = set.links.j[k];
+      if ((st.flags & kInterfaceDead) || !records(i, j)) return 0.0;
       const Real ri = particles.radius[i], rj = particles.radius[j];
       const Real gap = (particles.x[j] + interface_shift(k) - particles.x[i]).norm() - ri - rj;
       return Law::energy(set.params, st, ri, rj, gap, dim);
@@ -1219,7 +1221,7 @@ Energies System::energies() const {
     const LinearContact::Params wl = wall_params(walls[w].material);
     const WallContacts& wc = wall_contacts_[w];
     for (std::size_t c = 0; c < wc.idx.size(); ++c) {
-      if (!wc.active[c]) continue;
+      if (!wc.active[c] || !owns(wc.idx[c])) continue;
       const auto k = LinearContact::stiffness(wl, particles.radius[wc.idx[c]], 0.0, dim);
       e.strain += LinearContact::energy(wl, k, PairGeom{}, wc.fn[c], wc.history[c]);
     }
@@ -1235,8 +1237,8 @@ ContactStats System::contact_stats() const {
         const auto& st = pi.state;
         for (std::size_t i = 0; i < list_.particles(); ++i) {
           for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
-            if (!st.active[p]) continue;
             const std::uint32_t j = list_.j[p];
+            if (!st.active[p] || !records(static_cast<std::uint32_t>(i), j)) continue;
             ++s.particle_contacts;
             const Real rsum = particles.radius[i] + particles.radius[j];
             const Real dist = (particles.x[j] + pair_shift(p) - particles.x[i]).norm();
@@ -1251,12 +1253,14 @@ ContactStats System::contact_stats() const {
       pair_model);
   for (const WallContacts& wc : wall_contacts_) {
     for (std::size_t c = 0; c < wc.idx.size(); ++c) {
-      if (!wc.active[c]) continue;
+      if (!wc.active[c] || !owns(wc.idx[c])) continue;
       ++s.wall_contacts;
       sum_fn += wc.fn[c];
       if (wc.active[c] == 2) ++s.sliding;
     }
   }
+  s.overlap_ratio_sum = sum_ratio;
+  s.normal_force_sum = sum_fn;
   if (s.particle_contacts) s.mean_overlap_ratio = sum_ratio / s.particle_contacts;
   const std::size_t all = s.particle_contacts + s.wall_contacts;
   if (all) s.mean_normal_force = sum_fn / all;
@@ -1281,26 +1285,6 @@ std::vector<std::uint32_t> System::contacts_per_particle() const {
   return c;
 }
 
-Real System::mean_unbalanced_force() const {
-  const std::size_t n = particles.size();
-  Real sum_unbal = 0.0;
-  std::size_t free = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::uint8_t fx = particles.fix[i];
-    if (particles.inv_mass[i] <= 0.0 || (fx & kFixVelocity) == kFixVelocity) continue;
-    if (fx & kFixVelocity) {  // only the free components are unbalanced
-      Vec3 f = particles.f[i];
-      for (int a = 0; a < 3; ++a)
-        if (fx & (1u << a)) f[a] = 0.0;
-      sum_unbal += f.norm();
-    } else {
-      sum_unbal += particles.f[i].norm();
-    }
-    ++free;
-  }
-  return free ? sum_unbal / static_cast<Real>(free) : 0.0;
-}
-
 Real System::bond_force(std::size_t b) const {
   const std::uint32_t i = bonds.i[b], j = bonds.j[b];
   const Vec3 d = particles.x[j] + bond_shift(b) - particles.x[i];
@@ -1311,43 +1295,61 @@ Real System::bond_force(std::size_t b) const {
   return SpringBond::evaluate_fast(bond_params.at(bonds.cls[b], bonds.cls[b]), st, r, 1.0 / r, vn, plastic_stretch);
 }
 
-Real System::mean_contact_force() const {
-  Real sum_contact = 0.0;
+Real EquilibriumSums::ratio() const {
+  const Real mean_unbal = mean_unbalanced(), mean_c = mean_contact();
+  if (mean_c == 0.0) return mean_unbal > 0 ? std::numeric_limits<Real>::infinity() : 0.0;
+  return mean_unbal / mean_c;
+}
+
+EquilibriumSums System::equilibrium_sums() const {
+  EquilibriumSums q;
+  const std::size_t n = particles.size();
+  std::size_t free = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint8_t fx = particles.fix[i];
+    if (particles.inv_mass[i] <= 0.0 || (fx & kFixVelocity) == kFixVelocity || !owns(static_cast<std::uint32_t>(i))) continue;
+    if (fx & kFixVelocity) {  // only the free components are unbalanced
+      Vec3 f = particles.f[i];
+      for (int a = 0; a < 3; ++a)
+        if (fx & (1u << a)) f[a] = 0.0;
+      q.unbalanced += f.norm();
+    } else {
+      q.unbalanced += particles.f[i].norm();
+    }
+    ++free;
+  }
+  q.free = static_cast<Real>(free);
   std::size_t contacts = 0;
   std::visit(
       [&](const auto& pi) {
-        for (std::size_t p = 0; p < pi.state.f.size(); ++p) {
-          if (!pi.state.active[p]) continue;
-          sum_contact += pi.state.f[p].norm();
-          ++contacts;
-        }
+        for (std::uint32_t i = 0; i < list_.particles(); ++i)
+          for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
+            if (!pi.state.active[p] || !records(i, list_.j[p])) continue;
+            q.contact += pi.state.f[p].norm();
+            ++contacts;
+          }
       },
       pair_model);
   for (std::size_t b = 0; b < bonds.size(); ++b) {
-    if (bonds.state[b].flags & kBondBroken) continue;
-    sum_contact += std::abs(bond_force(b));
+    if ((bonds.state[b].flags & kBondBroken) || !records(bonds.i[b], bonds.j[b])) continue;
+    q.contact += std::abs(bond_force(b));
     ++contacts;
   }
   visit_interfaces(interfaces, [&](const auto& set) {
     for (std::size_t k = 0; k < set.size(); ++k) {
-      if (set.state[k].flags & kInterfaceDead) continue;
-      sum_contact += set.f[k].norm();
+      if ((set.state[k].flags & kInterfaceDead) || !records(set.links.i[k], set.links.j[k])) continue;
+      q.contact += set.f[k].norm();
       ++contacts;
     }
   });
   for (const WallContacts& wc : wall_contacts_)
     for (std::size_t e = 0; e < wc.idx.size(); ++e)
-      if (wc.active[e]) {
-        sum_contact += wc.f[e].norm();
+      if (wc.active[e] && owns(wc.idx[e])) {
+        q.contact += wc.f[e].norm();
         ++contacts;
       }
-  return contacts ? sum_contact / static_cast<Real>(contacts) : 0.0;
-}
-
-Real System::equilibrium_ratio() const {
-  const Real mean_unbal = mean_unbalanced_force(), mean_contact = mean_contact_force();
-  if (mean_contact == 0.0) return mean_unbal > 0 ? std::numeric_limits<Real>::infinity() : 0.0;
-  return mean_unbal / mean_contact;
+  q.contacts = static_cast<Real>(contacts);
+  return q;
 }
 
 std::vector<PairRecord> System::active_pairs() const {

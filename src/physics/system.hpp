@@ -127,6 +127,19 @@ struct ContactStats {
   Real max_overlap_ratio = 0.0;       // max overlap / min radius of the pair
   Real mean_overlap_ratio = 0.0;
   Real mean_normal_force = 0.0;       // over active contacts (N)
+  Real overlap_ratio_sum = 0.0;       // the sums of the means (over particle contacts; over all)
+  Real normal_force_sum = 0.0;
+};
+
+// The sums of System::equilibrium_ratio.
+struct EquilibriumSums {
+  Real unbalanced = 0.0;   // sum of |f| over free particles (N)
+  Real free = 0.0;         // free particles
+  Real contact = 0.0;      // sum of |f| over contacts, intact bonds, live interfaces, wall contacts (N)
+  Real contacts = 0.0;     // their number
+  Real mean_unbalanced() const { return free > 0 ? unbalanced / free : 0.0; }
+  Real mean_contact() const { return contacts > 0 ? contact / contacts : 0.0; }
+  Real ratio() const;
 };
 
 class System {
@@ -189,17 +202,22 @@ class System {
   // than one contact with an equal partner). See docs/integration.md.
   Real critical_time_step() const;
 
+  // Of a decomposed part (particles flagged kGhostParticle), energies, contact_stats and
+  // equilibrium_sums are its share of the whole system's: its own particles, the interactions
+  // whose lower-id end it owns and its own particles' wall contacts, so that the parts' sums add
+  // up to the whole's (docs/mpi.md).
   Energies energies() const;
   ContactStats contact_stats() const;
   // Number of active contacts (particle-particle and particle-wall) of each particle.
   std::vector<std::uint32_t> contacts_per_particle() const;
   // PFC's mechanical ratio: mean unbalanced force over free particles divided by the mean
   // interaction force over active contacts and intact bonds (0 when nothing moves or touches).
-  Real equilibrium_ratio() const;
+  Real equilibrium_ratio() const { return equilibrium_sums().ratio(); }
   // Its two parts: the mean unbalanced force of the free particles, and the mean force of the
   // contacts, bonds, interfaces and wall contacts (N; 2D: per unit thickness).
-  Real mean_unbalanced_force() const;
-  Real mean_contact_force() const;
+  Real mean_unbalanced_force() const { return equilibrium_sums().mean_unbalanced(); }
+  Real mean_contact_force() const { return equilibrium_sums().mean_contact(); }
+  EquilibriumSums equilibrium_sums() const;
   Vec3 linear_momentum() const;
   Vec3 angular_momentum() const;  // about the origin, orbital + spin
 
@@ -225,6 +243,12 @@ class System {
   Real pressure_of(const Mat3& sum) const { return -stress_of(sum).trace() / 3.0; }
   // Whether the system holds ghost particles (found at each neighbour build).
   bool has_ghosts() const { return has_ghosts_; }
+  // Whether this system records the interaction of particles i and j: it owns the lower-id end
+  // (always, without ghosts).
+  bool records(std::uint32_t i, std::uint32_t j) const {
+    return !has_ghosts_ || !(particles.fix[particles.gid[i] < particles.gid[j] ? i : j] & kGhostParticle);
+  }
+  bool owns(std::uint32_t i) const { return !has_ghosts_ || !(particles.fix[i] & kGhostParticle); }
 
   // Bonds that broke since the last clear, in the order they broke (bond index order within a step).
   const std::vector<BreakEvent>& breaks() const { return breaks_; }
