@@ -1,5 +1,6 @@
 find_package(GTest REQUIRED)
 file(GLOB GRAINLAB_TEST_SOURCES CONFIGURE_DEPENDS *.cpp)
+list(REMOVE_ITEM GRAINLAB_TEST_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/mpi_run_test.cpp)
 add_executable(grainlab_tests ${GRAINLAB_TEST_SOURCES})
 target_link_libraries(grainlab_tests PRIVATE grainlab_lib GTest::gtest GTest::gtest_main)
 target_compile_definitions(grainlab_tests PRIVATE GRAINLAB_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
@@ -17,6 +18,19 @@ include(GoogleTest)
 set(GRAINLAB_TEST_ENV "OMP_WAIT_POLICY=PASSIVE")
 gtest_discover_tests(grainlab_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
   ENVIRONMENT "${GRAINLAB_TEST_ENV}")
+
+# `grainlab run` under mpirun against one process (mpi_run_test.cpp): each test starts several
+# mpirun jobs of 2 and 3 ranks, whose ranks poll while they wait; run alone (RUN_SERIAL) so that
+# no other test shares the two cores with them.
+if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
+  add_executable(grainlab_mpi_run_tests mpi_run_test.cpp)
+  target_link_libraries(grainlab_mpi_run_tests PRIVATE grainlab_lib GTest::gtest GTest::gtest_main)
+  target_compile_definitions(grainlab_mpi_run_tests PRIVATE GRAINLAB_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    GRAINLAB_BINARY="$<TARGET_FILE:grainlab>" GRAINLAB_MPIRUN="${MPIEXEC_EXECUTABLE}")
+  add_dependencies(grainlab_mpi_run_tests grainlab)
+  gtest_discover_tests(grainlab_mpi_run_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE
+    ENVIRONMENT "${GRAINLAB_TEST_ENV}")
+endif()
 
 # One specimen decomposed over MPI ranks (tests/mpi): its own executable, which links MPI (the
 # library never does), run under mpirun on 2 ranks of 2 OpenMP threads each and on 3 ranks

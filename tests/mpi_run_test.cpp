@@ -151,6 +151,47 @@ TEST(MpiRun, ABrazilianDiskTestDecomposedOverRanksGivesTheOneProcessOutputs) {
   fs::remove_all(dir);
 }
 
+TEST(MpiRun, TheModuliProtocolDecomposedOverRanksGivesTheOneProcessModuli) {
+  // A 2000-particle elastic spring network probed by a small hydrostatic and then, from the same
+  // state (rank 0 keeps it, the parts are cut again from it), a uniaxial strain, on 2 ranks.
+  test::allow_mpirun_here();
+  const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_moduli_{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string scenario = (dir / "moduli.toml").string();
+  std::ofstream(scenario) << R"([scenario]
+units = "reduced"
+seed = 2
+[spring_network]
+particles = 2000
+grains = 4
+material = "elastic_weak"
+[triaxial]
+mode = "moduli"
+[integration]
+dt = 0.05
+[output]
+report = false
+)";
+  const std::string log1 = (dir / "one.log").string(), log2 = (dir / "two.log").string();
+  pid_t pid = spawn_group({GRAINLAB_BINARY, "run", scenario, "--out", (dir / "one").string(), "--threads", "1"}, log1);
+  ASSERT_EQ(wait_exit(pid), 0) << read(log1);
+  pid = spawn_group({GRAINLAB_MPIRUN, "-np", "2", "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--out", (dir / "two").string(),
+                     "--threads", "1"},
+                    log2);
+  ASSERT_EQ(wait_exit(pid), 0) << read(log2);
+  EXPECT_NE(read(log2).find("finished on 2 ranks"), std::string::npos) << read(log2);
+  const nlohmann::json s1 = nlohmann::json::parse(read(dir / "one" / "summary.json"));
+  const nlohmann::json s2 = nlohmann::json::parse(read(dir / "two" / "summary.json"));
+  EXPECT_EQ(s1["steps"], s2["steps"]);
+  for (const char* key : {"bulk_modulus", "poisson_ratio", "shear_modulus", "constrained_modulus"})
+    EXPECT_NEAR(s2[key].get<double>(), s1[key].get<double>(), 1e-9 * std::abs(s1[key].get<double>())) << key;
+  csv_difference(dir / "one" / "history.csv", dir / "two" / "history.csv", 1e-9);
+  std::printf("moduli on 2 ranks: B = %.12g (one process %.12g), nu = %.12g (%.12g)\n", s2["bulk_modulus"].get<double>(),
+              s1["bulk_modulus"].get<double>(), s2["poisson_ratio"].get<double>(), s1["poisson_ratio"].get<double>());
+  fs::remove_all(dir);
+}
+
 TEST(MpiRun, ADecomposedCompressionTestContinuesFromItsCheckpoint) {
   // The unconfined test above on 2 ranks with a checkpoint every 20 000 steps (rank 0 writes the
   // whole system gathered, with the loop state: the curve, the peak, the crack log), continued

@@ -140,10 +140,9 @@ int main(int argc, char** argv) {
   try {
     if (*run) {
       const Scenario sc = load_scenario(scenario_path, parse_overrides(sets));
-      const bool moduli = sc.spring_network && sc.triaxial && sc.triaxial->mode == "moduli";
-      // Decomposed over ranks: every scenario but a material genesis, a soft-grain compaction and
-      // the moduli protocol (docs/mpi.md).
-      const bool decomposed = !sc.genesis && !sc.soft_grains && !moduli;
+      // Decomposed over ranks: every scenario but a material genesis and a soft-grain compaction
+      // (docs/mpi.md).
+      const bool decomposed = !sc.genesis && !sc.soft_grains;
       if (const int ranks = launched_ranks(); ranks > 1 && !decomposed) {
         // Not decomposed over ranks yet: rank 0 runs the scenario as one process (the same
         // outputs), and the other ranks leave at once, before MPI starts, so they take no core.
@@ -151,7 +150,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr,
                      "grainlab: warning: %s is not decomposed over MPI ranks yet (docs/mpi.md): rank 0 runs it as one process and "
                      "the other %d rank(s) exit; to use them, spread a study's cases over the ranks with grainlab sweep\n",
-                     moduli ? "the moduli protocol (triaxial.mode = \"moduli\")" : "this kind of scenario", ranks - 1);
+                     sc.genesis ? "a material genesis" : "a soft-grain compaction", ranks - 1);
       } else if (ranks > 1) {
         // One specimen decomposed over the ranks (docs/mpi.md); an error on one rank ends them all.
         MpiSession mpi(&argc, &argv);

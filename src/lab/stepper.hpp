@@ -1,5 +1,5 @@
 #pragma once
-// The system a lab test steps (docs/mpi.md, "One specimen over several ranks"): the single
+// The system a run's driver steps (docs/mpi.md, "One specimen over several ranks"): the single
 // System, or, with RunOptions::comm of more than one rank, this rank's part of the specimen
 // decomposed over the ranks (parallel/rank_decomposition.hpp).
 //
@@ -8,8 +8,9 @@
 // rank. Only rank 0 writes; it gathers the whole system when a snapshot or a checkpoint needs it,
 // and the ranks' measurements of a history row (grain positions, sums over their own grains).
 //
-// Stepper is what every driver shares; LabStepper adds what the rock lab tests of seed 000 read
-// (walls, measurement regions, gauges, the crack log).
+// Stepper is what every driver shares; LabStepper adds what the rock lab tests of seed 000 and
+// the granular runner read (walls, grips, measurement regions, gauges, energies, contact
+// statistics, the crack log).
 #include <memory>
 #include <vector>
 

@@ -395,10 +395,6 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   RunCheckpoints ck(sc, opt, "spring_network");
   System sys;
   NetworkStepper st(sys, opt.comm);
-  if (st.decomposed() && tx.mode == "moduli")
-    throw InputError(Diagnostic{sc.file, 0, 0, "triaxial.mode", tx.mode,
-                                "a run decomposed over MPI ranks does not run the moduli protocol yet (docs/mpi.md): run it "
-                                "as one process"});
   RunOutputs out(opt.out_dir, opt.write_outputs && st.writer(), sc.snapshots, ck.outputs_state(), sc.snapshot_bonds);
   TriaxialLoop T;
   nlohmann::json s;
@@ -513,23 +509,27 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
   if (tx.mode == "moduli") {
     // Small hydrostatic, then (from the same reference state) uniaxial strain: ramp, hold, read
     // the stress averaged over the last quarter of the hold.
-    const System reference = sys;
-    const Mat3 sigma0 = sys.stress();
+    // (Under MPI rank 0 keeps the reference state of the whole system and the parts are cut
+    // from it again for the second probe.)
+    System reference = st.decomposed() ? st.whole() : sys;
+    st.release_whole();
+    const Vec3 L_ref = st.now().box.length();
+    const Mat3 sigma0 = st.stress();
     auto apply = [&](const Vec3& total_strain) {
       const std::int64_t ramp = std::max<std::int64_t>(1, std::llround(tx.modulus_ramp_time / dt));
       const std::int64_t hold = std::max<std::int64_t>(4, std::llround(tx.modulus_hold_time / dt));
       // A constant rate whose product over the ramp gives exp(total) exactly in length.
       Vec3 rate = Vec3::Zero();
       for (int a = 0; a < 3; ++a) rate[a] = (std::exp(total_strain[a] / ramp) - 1.0) / dt;
-      sys.box.strain_rate = rate;
-      for (std::int64_t k = 0; k < ramp; ++k) sys.advance();
-      sys.box.strain_rate = Vec3::Zero();
+      st.set_strain_rate(rate);
+      for (std::int64_t k = 0; k < ramp; ++k) st.advance();
+      st.set_strain_rate(Vec3::Zero());
       Mat3 avg = Mat3::Zero();
       std::int64_t count = 0;
       for (std::int64_t k = 0; k < hold; ++k) {
-        sys.advance();
+        st.advance();
         if (k >= hold - hold / 4) {
-          avg += sys.stress();
+          avg += st.stress();
           ++count;
         }
       }
@@ -537,11 +537,15 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
     };
     const Real e = tx.modulus_strain;
     const Mat3 sh = apply(Vec3::Constant(-e / 3.0));
-    const Real ev = std::log(sys.box.length().prod() / reference.box.length().prod());
+    const Real ev = std::log(st.now().box.length().prod() / L_ref.prod());
     const Real bulk = ((-sh.trace() / 3.0) - (-sigma0.trace() / 3.0)) / (-ev);
-    out.snapshot(sys);
-    const std::int64_t steps_hydro = sys.step - steps_start;
-    sys = reference;
+    if (snapshots) {
+      out.snapshot(st.whole());
+      st.release_whole();
+    }
+    const std::int64_t steps_hydro = st.now().step - steps_start;
+    sys = std::move(reference);
+    if (st.decomposed()) st.recut();
     const Mat3 su = apply(Vec3(0.0, 0.0, -e));
     const Mat3 ds = su - sigma0;
     const Real lateral = 0.5 * (ds(0, 0) + ds(1, 1));
@@ -556,10 +560,10 @@ nlohmann::json run_spring_network(const Scenario& sc, const RunOptions& opt, Sys
     s["poisson_ratio_from_B_and_G"] = (3.0 * bulk - 2.0 * G) / (2.0 * (3.0 * bulk + G));
     s["modulus_strain"] = e;
     s["modulus_units"] = "k/d";
-    s["steps"] = steps_hydro + sys.step;
+    s["steps"] = steps_hydro + st.now().step;
     stop_reason = "done";
     out.history_row(fmt::format("{},{:.8g},0,0,0,{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},0,0,0,0,0,0,0,0,0,0,0,0",
-                                sys.step, sys.time, -e, std::exp(-e) - 1.0, su(0, 0) / B, su(1, 1) / B, su(2, 2) / B,
+                                st.now().step, st.now().time, -e, std::exp(-e) - 1.0, su(0, 0) / B, su(1, 1) / B, su(2, 2) / B,
                                 su(0, 1) / B, su(0, 2) / B, su(1, 2) / B, -su.trace() / (3 * B)));
   } else {
     const Real PT = tx.pressure * B;
