@@ -59,36 +59,18 @@ report = false
 void expect_same_outputs_on_ranks(const fs::path& dir, const std::string& scenario, const std::vector<const char*>& ranks,
                                   double rel, std::size_t min_cracks, const std::vector<const char*>& numbers,
                                   const std::vector<const char*>& counts) {
-  const fs::path one = dir / "one";
-  const std::string log1 = (dir / "one.log").string();
-  pid_t pid = spawn_group({GRAINLAB_BINARY, "run", scenario, "--out", one.string(), "--threads", "1"}, log1);
-  ASSERT_EQ(wait_exit(pid), 0) << read(log1);
-  const nlohmann::json s1 = nlohmann::json::parse(read(one / "summary.json"));
-  ASSERT_GT(csv_fields(one / "breaks.csv").size(), min_cracks) << "too few cracks to compare";
-  for (const char* np : ranks) {
-    const fs::path out = dir / fmt::format("np{}", np);
-    const std::string log = (dir / fmt::format("np{}.log", np)).string();
-    pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--out", out.string(),
-                       "--threads", "1"},
-                      log);
-    ASSERT_EQ(wait_exit(pid), 0) << read(log);
-    EXPECT_NE(read(log).find(fmt::format("finished on {} ranks", np)), std::string::npos) << read(log);
-    const double dh = csv_difference(one / "history.csv", out / "history.csv", rel);
-    const double db = csv_difference(one / "breaks.csv", out / "breaks.csv", rel);
-    const nlohmann::json s = nlohmann::json::parse(read(out / "summary.json"));
-    for (const char* key : {"steps", "stop_reason", "cracks_tensile", "cracks_shear", "cracks_tensile_at_peak", "cracks_shear_at_peak",
-                            "particles"})
-      EXPECT_EQ(s[key], s1[key]) << key << " on " << np << " ranks";
-    for (const char* key : counts) EXPECT_EQ(s[key], s1[key]) << key << " on " << np << " ranks";
-    for (const char* key : numbers)
-      EXPECT_NEAR(s[key].get<double>(), s1[key].get<double>(), rel * std::abs(s1[key].get<double>())) << key << " on " << np << " ranks";
-    const auto count = [](const fs::path& d) { return std::distance(fs::directory_iterator(d), fs::directory_iterator{}); };
-    EXPECT_EQ(count(out / "snapshots"), count(one / "snapshots"));
-    std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; %zu + %zu cracks; %s %.12g against "
-                "%.12g\n",
-                np, dh, db, s["cracks_tensile"].get<std::size_t>(), s["cracks_shear"].get<std::size_t>(), numbers.front(),
-                s[numbers.front()].get<double>(), s1[numbers.front()].get<double>());
-  }
+  test::expect_ranks_match_one_process(
+      dir, scenario, ranks, rel, min_cracks, [&](const char* np, const nlohmann::json& s1, const nlohmann::json& s, double dh, double db) {
+        for (const char* key : {"stop_reason", "cracks_tensile", "cracks_shear", "cracks_tensile_at_peak", "cracks_shear_at_peak", "particles"})
+          EXPECT_EQ(s[key], s1[key]) << key << " on " << np << " ranks";
+        for (const char* key : counts) EXPECT_EQ(s[key], s1[key]) << key << " on " << np << " ranks";
+        for (const char* key : numbers)
+          EXPECT_NEAR(s[key].get<double>(), s1[key].get<double>(), rel * std::abs(s1[key].get<double>())) << key << " on " << np << " ranks";
+        std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; %zu + %zu cracks; %s %.12g against "
+                    "%.12g\n",
+                    np, dh, db, s["cracks_tensile"].get<std::size_t>(), s["cracks_shear"].get<std::size_t>(), numbers.front(),
+                    s[numbers.front()].get<double>(), s1[numbers.front()].get<double>());
+      });
 }
 
 TEST(MpiRun, AnUnconfinedCompressionTestDecomposedOverRanksGivesTheOneProcessOutputs) {
@@ -138,7 +120,9 @@ TEST(MpiRun, ADirectTensionTestsGripsMoveTheirGrainsOnEveryRank) {
 
 TEST(MpiRun, ABrazilianDiskTestDecomposedOverRanksGivesTheOneProcessOutputs) {
   // A 38 mm disk carved from a block of 2-3 mm grains, seated and split between flat platens, on
-  // 2 and 3 ranks: the platen force, the cracks and where the first ones are.
+  // 2 ranks: the platen force, the cracks and where the first ones are. (3 ranks give the same,
+  // byte for byte; only the unconfined test runs on 3 here, because 3 ranks on 2 cores pay a
+  // context switch per collective, several per step.)
   test::allow_mpirun_here();
   const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_bts_{}", ::getpid());
   fs::remove_all(dir);
@@ -146,7 +130,7 @@ TEST(MpiRun, ABrazilianDiskTestDecomposedOverRanksGivesTheOneProcessOutputs) {
   expect_same_outputs_on_ranks(dir,
                                lab_scenario(dir, "bts", test::block_specimen(), "carve = \"disk\"\ncarve_W = 38.0e-3",
                                             "[diametral]\ndc_eRate = 0.2"),
-                               {"2", "3"}, 1e-9, 4, {"peak_force_N", "bts_Pa", "early_cracks_mean_offset_over_radius"},
+                               {"2"}, 1e-9, 4, {"peak_force_N", "bts_Pa", "early_cracks_mean_offset_over_radius"},
                                {"seating_steps", "early_cracks"});
   fs::remove_all(dir);
 }

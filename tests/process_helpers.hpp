@@ -121,6 +121,41 @@ inline void allow_mpirun_here() {
 }
 
 #ifdef GRAINLAB_MPIRUN
+// `scenario` run as one process into dir/one and under mpirun on each of `ranks` into dir/np<R>:
+// each must finish, say so, and write history.csv and breaks.csv equal to the one-process run's,
+// every number within `rel` of its column's scale (the one-process run must break more than
+// `min_breaks` links); check(R, one-process summary, summary, history and breaks differences)
+// checks the rest.
+template <class Check>
+void expect_ranks_match_one_process(const fs::path& dir, const std::string& scenario, const std::vector<const char*>& ranks,
+                                    double rel, std::size_t min_breaks, Check&& check) {
+  const fs::path one = dir / "one";
+  const std::string log1 = (dir / "one.log").string();
+  pid_t pid = spawn_group({GRAINLAB_BINARY, "run", scenario, "--out", one.string(), "--threads", "1"}, log1);
+  ASSERT_EQ(wait_exit(pid), 0) << read(log1);
+  const nlohmann::json s1 = nlohmann::json::parse(read(one / "summary.json"));
+  ASSERT_GT(csv_fields(one / "breaks.csv").size(), min_breaks) << "too few breaks to compare";
+  for (const char* np : ranks) {
+    const fs::path out = dir / fmt::format("np{}", np);
+    const std::string log = (dir / fmt::format("np{}.log", np)).string();
+    pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--out", out.string(),
+                       "--threads", "1"},
+                      log);
+    ASSERT_EQ(wait_exit(pid), 0) << read(log);
+    EXPECT_NE(read(log).find(fmt::format("finished on {} ranks", np)), std::string::npos) << read(log);
+    const double dh = csv_difference(one / "history.csv", out / "history.csv", rel);
+    const double db = csv_difference(one / "breaks.csv", out / "breaks.csv", rel);
+    const nlohmann::json s = nlohmann::json::parse(read(out / "summary.json"));
+    EXPECT_EQ(s["ranks"].get<int>(), std::atoi(np));
+    EXPECT_EQ(s["steps"], s1["steps"]);
+    const auto count = [](const fs::path& d) { return std::distance(fs::directory_iterator(d), fs::directory_iterator{}); };
+    if (fs::exists(one / "snapshots")) {
+      EXPECT_EQ(count(out / "snapshots"), count(one / "snapshots"));
+    }
+    check(np, s1, s, dh, db);
+  }
+}
+
 // A run of `scenario` on 2 ranks writing checkpoints, cut back to its checkpoint at `first` (the
 // later ones, at `later`, removed) and continued with --resume on each of `ranks` ("1": one
 // process): on 2 ranks history.csv and breaks.csv must be byte for byte the uninterrupted run's

@@ -236,36 +236,21 @@ snapshot_every = 200
 snapshot_bonds = false
 report = false
 )";
-  const std::string log1 = (dir / "one.log").string();
-  pid_t pid = spawn_group({GRAINLAB_BINARY, "run", scenario, "--out", (dir / "one").string(), "--threads", "1"}, log1);
-  ASSERT_EQ(wait_exit(pid), 0) << read(log1);
-  const nlohmann::json one = nlohmann::json::parse(read(dir / "one" / "summary.json"));
-  ASSERT_GT(csv_fields(dir / "one" / "breaks.csv").size(), 10u) << "too few breaks to compare";
-  for (const char* np : {"2", "3"}) {
-    const fs::path out = dir / fmt::format("np{}", np);
-    const std::string log = (dir / fmt::format("np{}.log", np)).string();
-    pid = spawn_group({GRAINLAB_MPIRUN, "-np", np, "--oversubscribe", GRAINLAB_BINARY, "run", scenario, "--out", out.string(),
-                       "--threads", "1"},
-                      log);
-    ASSERT_EQ(wait_exit(pid), 0) << read(log);
-    EXPECT_NE(read(log).find(fmt::format("finished on {} ranks", np)), std::string::npos) << read(log);
-    const double dh = csv_difference(dir / "one" / "history.csv", out / "history.csv", 1e-9);
-    const double db = csv_difference(dir / "one" / "breaks.csv", out / "breaks.csv", 1e-9);
-    const nlohmann::json s = nlohmann::json::parse(read(out / "summary.json"));
-    EXPECT_EQ(s["ranks"].get<int>(), std::atoi(np));
-    EXPECT_EQ(s["steps"], one["steps"]);
-    EXPECT_EQ(s["bonds_broken"], one["bonds_broken"]);
-    EXPECT_NEAR(s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>(),
-                1e-9 * one["peak_shear_stress"].get<double>());
-    // The snapshots (of the system gathered on rank 0): as many, of as many particles.
-    EXPECT_EQ(s["snapshots"], one["snapshots"]);
-    const auto count = [](const fs::path& d) { return std::distance(fs::directory_iterator(d), fs::directory_iterator{}); };
-    EXPECT_EQ(count(out / "snapshots"), count(dir / "one" / "snapshots"));
-    const std::string last = read(out / "snapshots" / "particles_000000660.vtu");
-    EXPECT_NE(last.find("NumberOfPoints=\"2000\""), std::string::npos) << last.substr(0, 400);
-    std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; peak %.12g against %.12g\n", np,
-                dh, db, s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>());
-  }
+  expect_ranks_match_one_process(dir, scenario, {"2", "3"}, 1e-9, 10,
+                                 [&](const char* np, const nlohmann::json& one, const nlohmann::json& s, double dh, double db) {
+                                   EXPECT_EQ(s["bonds_broken"], one["bonds_broken"]);
+                                   EXPECT_NEAR(s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>(),
+                                               1e-9 * one["peak_shear_stress"].get<double>());
+                                   // The snapshots (of the system gathered on rank 0): as many, of as many particles.
+                                   EXPECT_EQ(s["snapshots"], one["snapshots"]);
+                                   const std::string last =
+                                       read(dir / fmt::format("np{}", np) / "snapshots" / "particles_000000660.vtu");
+                                   EXPECT_NE(last.find("NumberOfPoints=\"2000\""), std::string::npos) << last.substr(0, 400);
+                                   std::printf("%s ranks: history.csv largest difference %.3g of its column, breaks.csv %.3g; peak "
+                                               "%.12g against %.12g\n",
+                                               np, dh, db, s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>());
+                                 });
+  pid_t pid = -1;
   // A granular settling (the first 5000 steps of examples/settle_3d.toml: 2000 spheres poured
   // onto a floor between walls, linear contacts with friction, rotation, gravity) decomposed over
   // 2 ranks: history.csv to 1e-9 of each column, but for neighbor_builds (the parts also build

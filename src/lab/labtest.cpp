@@ -13,6 +13,7 @@
 #include "core/error.hpp"
 #include "io/specimen.hpp"
 #include "lab/genesis_run.hpp"
+#include "parallel/communicator.hpp"
 
 namespace grainlab {
 
@@ -464,6 +465,7 @@ json finish_lab_test(json s, LabSpecimen& spec, RunOutputs& out, const CrackLog&
   s["stop_reason"] = stop;
   s["steps"] = sys.step;
   s["time_step"] = sys.integration.dt;
+  if (opt.comm && opt.comm->size() > 1) s["ranks"] = opt.comm->size();
   if (!spec.genesis_summary.is_null())
     s["genesis"] = {{"grains", spec.genesis_summary["grains"]},
                     {"porosity", spec.genesis_summary["porosity"]},

@@ -297,6 +297,7 @@ nlohmann::json run_scenario_here(const Scenario& sc, const RunOptions& opt, Syst
     walls[sys.walls[k].name] = {{"force_N", {wall_forces[k].x(), wall_forces[k].y(), wall_forces[k].z()}}};
   s["walls"] = walls;
   s["snapshots"] = outputs.snapshots();
+  if (opt.comm && opt.comm->size() > 1) s["ranks"] = opt.comm->size();
   if (resuming) s["resumed_from_step"] = step_start;
   add_timing(s, loop_s, sys.step - step_start, n, t_begin);
   outputs.finish(s, sc);
