@@ -72,7 +72,6 @@ void archive(Ar& ar, Setup& s) {
 // The specimen's size from the walls and its wall stresses from the walls' contact sums
 // (LabStepper::wall_sums: the whole system's, under MPI too).
 Measure measure(const System& sys, const Setup& st, int dim, const std::vector<WallContactSum>& ws) {
-  auto wall_normal_force = [&](const System&, std::size_t w) { return w < ws.size() ? ws[w].normal_force : 0.0; };
   Measure m;
   const auto& W = sys.walls;
   const int ax = st.axis;
@@ -87,15 +86,15 @@ Measure measure(const System& sys, const Setup& st, int dim, const std::vector<W
     m.depth = dim == 3 ? W[st.radial[3]].point.y() - W[st.radial[2]].point.y() : 1.0;
   }
   m.area = dim == 2 ? m.width : st.shape == 1 ? 0.25 * kPi * m.width * m.width : m.width * m.depth;
-  m.sigma_a = 0.5 * (wall_normal_force(sys, st.platen[0]) + wall_normal_force(sys, st.platen[1])) / m.area;
+  m.sigma_a = 0.5 * (ws[st.platen[0]].normal_force + ws[st.platen[1]].normal_force) / m.area;
   if (!st.radial.empty()) {
     if (st.shape == 1) {
-      m.sigma_r = wall_normal_force(sys, st.radial[0]) / (kPi * m.width * m.h);
+      m.sigma_r = ws[st.radial[0]].normal_force / (kPi * m.width * m.h);
     } else {
       Real s = 0.0;
       for (std::size_t k = 0; k < st.radial.size(); ++k) {
         const Real a = k < 2 ? m.h * m.depth : m.h * m.width;  // x walls: h x depth; y walls: h x width
-        s += wall_normal_force(sys, st.radial[k]) / a;
+        s += ws[st.radial[k]].normal_force / a;
       }
       m.sigma_r = s / static_cast<Real>(st.radial.size());
     }

@@ -348,23 +348,6 @@ Real GaugePair::strain(const std::vector<Vec3>& x_minus, const std::vector<Vec3>
   return (mean(x_plus) - mean(x_minus) - separation0) / separation0;
 }
 
-Real wall_normal_force(const System& sys, std::size_t w) {
-  Real f = 0.0;
-  const auto& wc = sys.wall_contacts();
-  if (w >= wc.size()) return 0.0;
-  for (std::size_t e = 0; e < wc[w].idx.size(); ++e)
-    if (wc[w].active[e]) f += wc[w].fn[e];
-  return f;
-}
-
-int wall_contacts_of(const System& sys, std::size_t w) {
-  int n = 0;
-  const auto& wc = sys.wall_contacts();
-  if (w >= wc.size()) return 0;
-  for (std::size_t e = 0; e < wc[w].idx.size(); ++e) n += wc[w].active[e] ? 1 : 0;
-  return n;
-}
-
 Real mean_radius(const System& sys) {
   Real r = 0.0;
   for (Real x : sys.particles.radius) r += x;

@@ -1,7 +1,7 @@
 #pragma once
 // What the lab tests of seed 000 share (docs/lab/specimens.md): the specimen (loaded, or made by
 // its genesis scenario, optionally carved out of the block), its geometry, the measurement-based
-// stress of a group of grains, wall forces, the crack log (breaks.csv rows, crack shapes, counts by
+// stress of a group of grains, the crack log (breaks.csv rows, crack shapes, counts by
 // failure mode) and the least-squares slope used for moduli.
 #include <nlohmann/json.hpp>
 #include <algorithm>
@@ -125,9 +125,6 @@ struct GaugePair {
 };
 GaugePair make_gauges(const System& sys, const Vec3& center, int axis, Real half_band);
 
-// Sum of the normal contact forces on wall w, and its number of active contacts.
-Real wall_normal_force(const System& sys, std::size_t w);
-int wall_contacts_of(const System& sys, std::size_t w);
 
 Real mean_radius(const System& sys);
 
