@@ -263,8 +263,8 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   // ---------------------------------------------------------------- seating
   if (ct.test_type == 0 && L.phase == 0) {
     while (L.seat_steps < ct.step_limit && !L.seated) {
-      const Measure m = walls_now();
       const std::vector<WallContactSum> ws = run.wall_sums();
+      const Measure m = measure(run.now(), st, dim, ws);
       const Real dt = run.now().integration.dt;
       for (std::size_t k = 0; k < 2; ++k)
         set_wall_inward_velocity(run, st.platen[k], servo(ws[st.platen[k]].contacts, dt, m.area, m.sigma_a, ct.Pc, kn_wall, vlim));
@@ -356,8 +356,8 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     for (std::size_t k = 0; k < 2; ++k)
       run.set_wall_velocity(st.platen[k], ramp * L.direction * v_platen * run.now().walls[st.platen[k]].normal);
     if (ct.test_type == 0) {
-      const Measure m = walls_now();
       const std::vector<WallContactSum> ws = run.wall_sums();
+      const Measure m = measure(run.now(), st, dim, ws);
       const Real ra = st.shape == 1 ? kPi * m.width * m.h : m.h * m.depth;
       for (std::size_t w : st.radial)
         set_wall_inward_velocity(run, w, servo(ws[w].contacts, run.now().integration.dt, ra, m.sigma_r, ct.Pc, kn_wall, vlim));
