@@ -93,7 +93,7 @@ TEST(MpiRun, AConfinedCompressionTestsServoSeesEveryRanksWallContacts) {
   // servo's gain divides by the wall's active contacts over every rank, and its stress by their
   // normal forces. The loading stops at 0.19% axial strain (about 113 000 steps, 6 cracks). Run
   // on, the two agree to 1e-12 of every column up to step 121 400 and then part: the stresses
-  // by 1e-9 at step 121 500, the 9th crack 9 steps apart, the peak (at 0.36%) by 0.04%, as two
+  // by 1e-9 at step 121 500, the 14th crack 9 steps apart, the peak (at 0.36%) by 0.04%, as two
   // runs of a brittle specimen whose positions differ by round-off (1e-13) do.
   test::allow_mpirun_here();
   const fs::path dir = fs::temp_directory_path() / fmt::format("grainlab_mpi_txc_{}", ::getpid());
