@@ -88,8 +88,8 @@ Real displacement_since(const System& s, const Vec3& x, const Vec3& x_dist);
 
 class Decomposition {
  public:
-  // `whole` must be started (forces computed), with no bonded interfaces; its box may be periodic
-  // on any axes.
+  // `whole` must be started (forces computed); it may hold bonds, bonded interfaces, walls and
+  // contacts with history, and its box may be periodic or bounded on any axes.
   // `margin`: how far a particle may move before the parts are remade; the halo of each
   // distribution is the longest interaction then (an intact bond's length, a pair at contact plus
   // the skin) plus twice the margin.
