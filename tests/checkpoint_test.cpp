@@ -58,9 +58,9 @@ void expect_same_state(const System& a, const System& b, const std::string& what
   EXPECT_TRUE(a.box.lo == b.box.lo && a.box.hi == b.box.hi);
   ASSERT_EQ(a.bonds.size(), b.bonds.size());
   for (std::size_t k = 0; k < a.bonds.size(); ++k) {
-    EXPECT_EQ(a.bonds.state[k].r0, b.bonds.state[k].r0);
-    EXPECT_EQ(a.bonds.state[k].req, b.bonds.state[k].req);
-    ASSERT_EQ(a.bonds.state[k].flags, b.bonds.state[k].flags) << "bond " << k;
+    EXPECT_EQ(a.bonds.r0[k], b.bonds.r0[k]);
+    EXPECT_EQ(a.bonds.req_of(k), b.bonds.req_of(k));
+    ASSERT_EQ(a.bonds.flags[k], b.bonds.flags[k]) << "bond " << k;
   }
   ASSERT_EQ(a.walls.size(), b.walls.size());
   for (std::size_t w = 0; w < a.walls.size(); ++w) EXPECT_TRUE(a.walls[w].point == b.walls[w].point && a.walls[w].force == b.walls[w].force);
@@ -571,14 +571,14 @@ TEST(Faults, ABondThatLosesItsBrokenStateOrBreaksTwiceStopsTheRun) {
     s.build_neighbors();
     s.start();
     int steps = 0;
-    while (!(s.bonds.state[0].flags & kBondBroken) && steps < 1000) {
+    while (!s.bonds.broken(0) && steps < 1000) {
       s.advance();
       ++steps;
     }
-    ASSERT_TRUE(s.bonds.state[0].flags & kBondBroken);
+    ASSERT_TRUE(s.bonds.broken(0));
     EXPECT_EQ(s.breaks().size(), 1u);
     s.build_neighbors();  // consistent: one mark, one record
-    s.bonds.state[0].flags = 0;
+    s.bonds.flags[0] = 0;
     if (twice) s.advance();  // still stretched: broken and recorded again
     try {
       s.build_neighbors();

@@ -165,7 +165,7 @@ inline Breaks run_whole(System& whole, int steps, std::vector<InterfaceBreakReco
   Breaks ref;
   for (int k = 0; k < steps; ++k) {
     whole.advance();
-    for (const BreakEvent& e : whole.breaks()) ref.emplace_back(e.step, whole.bonds.gi[e.bond], whole.bonds.gj[e.bond]);
+    for (const BreakEvent& e : whole.breaks()) ref.emplace_back(e.step, whole.bond_gi(e.bond), whole.bond_gj(e.bond));
     if (interface_breaks)
       for (const InterfaceBreakRecord& b : interface_breaks_of(whole)) interface_breaks->push_back(b);
     whole.clear_breaks();

@@ -4,7 +4,9 @@
 // pairs on random configurations.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <tuple>
 #include <vector>
 
 #include "core/rng.hpp"
@@ -79,7 +81,7 @@ TEST(Kernels, EngineBondAndPairForcesEqualADirectSumOnARandomNetwork) {
   // compressed and stretched, some bonds broken so that the pair law acts across them; the
   // engine's per-particle forces and virial against a direct sum of Eq. 1-3 over bonds and pairs.
   System s = bulk_network(1500, 3);
-  for (std::size_t b = 0; b < s.bonds.size(); b += 7) s.bonds.state[b].flags |= kBondBroken;
+  for (std::size_t b = 0; b < s.bonds.size(); b += 7) s.bonds.flags[b] |= kBondBroken;
   Rng jig(5);
   for (std::size_t i = 0; i < s.particles.size(); ++i) {
     s.particles.x[i] += Vec3(jig.normal(), jig.normal(), jig.normal()) * 0.04;
@@ -100,13 +102,13 @@ TEST(Kernels, EngineBondAndPairForcesEqualADirectSumOnARandomNetwork) {
   std::vector<std::vector<std::uint32_t>> bonded(n);
   for (std::size_t b = 0; b < s.bonds.size(); ++b) {
     const std::uint32_t i = s.bonds.i[b], j = s.bonds.j[b];
-    if (s.bonds.state[b].flags & kBondBroken) continue;
+    if (s.bonds.broken(b)) continue;
     bonded[i].push_back(j);
     bonded[j].push_back(i);
     const Vec3 d = min_image(s.particles.x[j] - s.particles.x[i]);
     const double r = d.norm();
     const Vec3 rhat = d / r;
-    SpringBond::State st = s.bonds.state[b];
+    SpringBond::State st = s.bonds.state(b);
     st.flags = 0;
     const double fs = SpringBond::evaluate(s.bond_params.at(s.bonds.cls[b], s.bonds.cls[b]), st, r,
                                            rhat.dot(s.particles.v[j] - s.particles.v[i]), s.plastic_stretch);
@@ -161,21 +163,35 @@ TEST(Kernels, BondsStaySortedByOwnerAndBreakEventsFollowARe_sort) {
   s.start();
   // Pull two particles apart until their bond breaks.
   const std::uint32_t i0 = s.bonds.i[0], j0 = s.bonds.j[0];
-  const Gid gi = s.bonds.gi[0], gj = s.bonds.gj[0];
+  const Gid gi = s.bond_gi(0), gj = s.bond_gj(0);
   const Vec3 away = (s.particles.x[j0] + s.bond_shift(0) - s.particles.x[i0]).normalized();
   s.particles.v[i0] = -2.0 * away;
   s.particles.v[j0] = 2.0 * away;
   s.particles.fix[i0] = s.particles.fix[j0] = kFixVelocity;
   for (int k = 0; k < 2000 && s.breaks().empty(); ++k) s.advance();
   ASSERT_FALSE(s.breaks().empty());
-  // Displace everything so that the Morton order changes, then rebuild (re-sorting).
+  // Displace everything so that the Morton order changes, then rebuild (re-sorting). Every bond
+  // keeps its two particles (by global id, the lower first) and its state.
+  auto bonds_by_gid = [&] {
+    std::vector<std::tuple<Gid, Gid, Real, std::uint8_t>> v;
+    for (std::size_t b = 0; b < s.bonds.size(); ++b) {
+      EXPECT_LT(s.bond_gi(b), s.bond_gj(b));
+      v.emplace_back(s.bond_gi(b), s.bond_gj(b), s.bonds.r0[b], s.bonds.flags[b] & kBondBroken);
+    }
+    std::sort(v.begin(), v.end());
+    return v;
+  };
+  const auto before = bonds_by_gid();
+  const std::vector<Gid> gid_before = s.particles.gid;
   Rng jig(2);
   for (auto& x : s.particles.x) x += Vec3(jig.normal(), jig.normal(), jig.normal()) * 0.3;
   s.build_neighbors();
+  ASSERT_NE(s.particles.gid, gid_before);  // the particles were re-sorted
+  EXPECT_EQ(bonds_by_gid(), before);
   bool found = false;
   for (const BreakEvent& e : s.breaks()) {
-    EXPECT_TRUE(s.bonds.state[e.bond].flags & kBondBroken);
-    found |= s.bonds.gi[e.bond] == gi && s.bonds.gj[e.bond] == gj;
+    EXPECT_TRUE(s.bonds.broken(e.bond));
+    found |= s.bond_gi(e.bond) == gi && s.bond_gj(e.bond) == gj;
   }
   EXPECT_TRUE(found);
   for (std::size_t b = 1; b < s.bonds.size(); ++b) {

@@ -316,10 +316,10 @@ TEST(LammpsData, RoundTripPreservesIdsPositionsBondsAndBox) {
   }
   ASSERT_EQ(a.bonds.size(), b.bonds.size());
   for (std::size_t k = 0; k < a.bonds.size(); ++k) {
-    EXPECT_EQ(a.bonds.gi[k], b.bonds.gi[k]);
-    EXPECT_EQ(a.bonds.gj[k], b.bonds.gj[k]);
+    EXPECT_EQ(a.bond_gi(k), b.bond_gi(k));
+    EXPECT_EQ(a.bond_gj(k), b.bond_gj(k));
     EXPECT_EQ(a.bonds.cls[k], b.bonds.cls[k]);
-    EXPECT_DOUBLE_EQ(a.bonds.state[k].r0, b.bonds.state[k].r0);
+    EXPECT_DOUBLE_EQ(a.bonds.r0[k], b.bonds.r0[k]);
   }
   EXPECT_EQ(a.box.lo, b.box.lo);
   EXPECT_EQ(a.box.hi, b.box.hi);
@@ -367,10 +367,11 @@ dt = 0.05
       for (std::size_t k = 0; k < n; ++k) h = (h ^ c[k]) * 1099511628211ULL;
     };
     mix(fin.particles.x.data(), fin.particles.x.size() * sizeof(Vec3));
-    for (const SpringBond::State& b : fin.bonds.state) {  // field by field: the struct has padding
-      mix(&b.r0, sizeof b.r0);
-      mix(&b.req, sizeof b.req);
-      mix(&b.flags, sizeof b.flags);
+    for (std::size_t b = 0; b < fin.bonds.size(); ++b) {
+      const SpringBond::State st = fin.bonds.state(b);
+      mix(&st.r0, sizeof st.r0);
+      mix(&st.req, sizeof st.req);
+      mix(&st.flags, sizeof st.flags);
     }
     const Mat3 st = fin.stress();
     mix(st.data(), sizeof(double) * 9);

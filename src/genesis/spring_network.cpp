@@ -192,9 +192,9 @@ LammpsData to_lammps_data(const System& sys, const std::string& title) {
   }
   std::int64_t id = 0;
   for (std::size_t b = 0; b < sys.bonds.size(); ++b) {
-    if (sys.bonds.state[b].flags & kBondBroken) continue;
-    d.bonds.push_back({++id, sys.bonds.cls[b] + 1, static_cast<std::int64_t>(sys.bonds.gi[b]) + 1,
-                       static_cast<std::int64_t>(sys.bonds.gj[b]) + 1});
+    if (sys.bonds.broken(b)) continue;
+    d.bonds.push_back({++id, sys.bonds.cls[b] + 1, static_cast<std::int64_t>(sys.bond_gi(b)) + 1,
+                       static_cast<std::int64_t>(sys.bond_gj(b)) + 1});
   }
   return d;
 }

@@ -131,7 +131,7 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
       // Per particle: bonds broken, and bonds plastically stretched (seed 001, Figures 8 and 10).
       std::vector<std::uint32_t> broken(n, 0), stretched(n, 0), intact(n, 0);
       for (std::size_t b = 0; b < sys.bonds.size(); ++b) {
-        const auto fl = sys.bonds.state[b].flags;
+        const auto fl = sys.bonds.flags[b];
         for (std::uint32_t k : {sys.bonds.i[b], sys.bonds.j[b]}) {
           if (fl & kBondBroken) ++broken[k];
           else ++intact[k];
@@ -220,14 +220,14 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
       const Vec3 xi = P.x[B.i[b]], xj = P.x[B.j[b]] + sys.bond_shift(b);
       put3(xyz, xi);
       put3(xyz, xj);
-      const auto fl = B.state[b].flags;
+      const auto fl = B.flags[b];
       broken.push_back(fl & kBondBroken ? 1 : 0);
       plastic.push_back(fl & kBondPlastic ? 1 : 0);
       stretched.push_back(fl & kBondStretched ? 1 : 0);
       cls.push_back(B.cls[b]);
-      strain.push_back(B.state[b].r0 > 0 ? (xj - xi).norm() / B.state[b].r0 - 1.0 : 0.0);
-      gi.push_back(B.gi[b]);
-      gj.push_back(B.gj[b]);
+      strain.push_back(B.r0[b] > 0 ? (xj - xi).norm() / B.r0[b] - 1.0 : 0.0);
+      gi.push_back(sys.bond_gi(b));
+      gj.push_back(sys.bond_gj(b));
     }
     doc.set_points(xyz);
     set_line_cells(doc, broken.size());
@@ -327,13 +327,13 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
     std::vector<std::uint32_t> gi, gj;
     std::size_t k = 0;
     for (std::size_t b = 0; b < sys.bonds.size(); ++b) {
-      if (!(sys.bonds.state[b].flags & kBondBroken)) continue;
+      if (!sys.bonds.broken(b)) continue;
       const Vec3 xi = P.x[sys.bonds.i[b]];
       put3(xyz, xi + 0.5 * (P.x[sys.bonds.j[b]] + sys.bond_shift(b) - xi));
       cls.push_back(sys.bonds.cls[b]);
       crack.push_back(crack_label && k < crack_label->size() ? (*crack_label)[k] : -1);
-      gi.push_back(sys.bonds.gi[b]);
-      gj.push_back(sys.bonds.gj[b]);
+      gi.push_back(sys.bond_gi(b));
+      gj.push_back(sys.bond_gj(b));
       ++k;
     }
     std::vector<std::int64_t> conn(k), offs(k);

@@ -89,7 +89,7 @@ BondCounts add(BondCounts a, const BondCounts& b) {
 
 BondCounts count_bonds(const BondStore& b) {
   BondCounts c;
-  for (std::size_t k = 0; k < b.size(); ++k) count_bond(c, b.cls[k], b.state[k].flags);
+  for (std::size_t k = 0; k < b.size(); ++k) count_bond(c, b.cls[k], b.flags[k]);
   return c;
 }
 
@@ -106,7 +106,7 @@ Real fraction(std::size_t a, std::size_t b) { return b ? static_cast<Real>(a) / 
 std::vector<Vec3> break_points(const System& s, const Vec3& L0) {
   std::vector<Vec3> pts;
   for (std::size_t b = 0; b < s.bonds.size(); ++b) {
-    if (!(s.bonds.state[b].flags & kBondBroken)) continue;
+    if (!s.bonds.broken(b)) continue;
     pts.push_back(undeformed_midpoint(s.particles.x0[s.bonds.i[b]], s.particles.x0[s.bonds.j[b]], L0));
   }
   return pts;
@@ -154,9 +154,9 @@ BreakRow break_row(const System& s, const BreakEvent& ev, const Vec3& L_genesis,
   const Vec3 xi = s.particles.x[s.bonds.i[b]];
   const Vec3 xm = xi + 0.5 * (s.particles.x[s.bonds.j[b]] + s.bond_shift(b) - xi);
   const Vec3 x0 = undeformed_midpoint(s.particles.x0[s.bonds.i[b]], s.particles.x0[s.bonds.j[b]], L_genesis);
-  return {ev.step, s.bonds.gi[b], s.bonds.gj[b],
+  return {ev.step, s.bond_gi(b), s.bond_gj(b),
           fmt::format("{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},tensile,{:.8g},{:.8g}\n", ev.step, ev.time, xm.x(),
-                      xm.y(), xm.z(), x0.x(), x0.y(), x0.z(), bond_class_name(s.bonds.cls[b]), s.bonds.state[b].r0,
+                      xm.y(), xm.z(), x0.x(), x0.y(), x0.z(), bond_class_name(s.bonds.cls[b]), s.bonds.r0[b],
                       shear_strain)};
 }
 
@@ -185,7 +185,7 @@ class NetworkStepper : public Stepper {
     BondCounts c;
     const BondStore& B = dec_->part().bonds;
     for (std::size_t b = 0; b < B.size(); ++b)
-      if (dec_->records(b)) count_bond(c, B.cls[b], B.state[b].flags);
+      if (dec_->records(b)) count_bond(c, B.cls[b], B.flags[b]);
     if (const Decomposition* planner = dec_->planner()) c = add(c, count_bonds(planner->broken_aside()));
     const std::vector<double> mine = {double(c.total[0]), double(c.broken[0]), double(c.total[1]), double(c.broken[1]),
                                       double(c.total[2]), double(c.broken[2]), double(c.binder),   double(c.stretched),
@@ -209,14 +209,14 @@ class NetworkStepper : public Stepper {
     std::vector<Vec3> pts;
     const System& p = dec_->part();
     for (std::size_t b = 0; b < p.bonds.size(); ++b)
-      if ((p.bonds.state[b].flags & kBondBroken) && dec_->records(b)) {
-        keys.insert(keys.end(), {static_cast<std::int64_t>(p.bonds.gi[b]), static_cast<std::int64_t>(p.bonds.gj[b])});
+      if (p.bonds.broken(b) && dec_->records(b)) {
+        keys.insert(keys.end(), {static_cast<std::int64_t>(p.bond_gi(b)), static_cast<std::int64_t>(p.bond_gj(b))});
         pts.push_back(undeformed_midpoint(p.particles.x0[p.bonds.i[b]], p.particles.x0[p.bonds.j[b]], L0));
       }
     if (const Decomposition* planner = dec_->planner()) {
       const BondStore& aside = planner->broken_aside();
       for (std::size_t b = 0; b < aside.size(); ++b) {
-        keys.insert(keys.end(), {static_cast<std::int64_t>(aside.gi[b]), static_cast<std::int64_t>(aside.gj[b])});
+        keys.insert(keys.end(), {static_cast<std::int64_t>(aside.i[b]), static_cast<std::int64_t>(aside.j[b])});
         const auto& [a, c] = planner->broken_aside_x0()[b];
         pts.push_back(undeformed_midpoint(a, c, L0));
       }

@@ -1,19 +1,22 @@
 #include "model/links.hpp"
 
+#include <algorithm>
 #include <utility>
 
 namespace grainlab {
 
-std::size_t LinkTopology::add_link(Gid a, Gid b, std::uint32_t ia, std::uint32_t ib) {
-  if (a > b) {
-    std::swap(a, b);
-    std::swap(ia, ib);
-  }
-  gi.push_back(a);
-  gj.push_back(b);
+std::size_t LinkEnds::add_ends(Gid a, Gid b, std::uint32_t ia, std::uint32_t ib) {
+  if (a > b) std::swap(ia, ib);
   i.push_back(ia);
   j.push_back(ib);
   image.push_back(13);  // pack_image(0, 0, 0)
+  return i.size() - 1;
+}
+
+std::size_t LinkTopology::add_link(Gid a, Gid b, std::uint32_t ia, std::uint32_t ib) {
+  add_ends(a, b, ia, ib);
+  gi.push_back(std::min(a, b));
+  gj.push_back(std::max(a, b));
   return gi.size() - 1;
 }
 
@@ -26,24 +29,28 @@ void apply(std::vector<T>& v, const std::vector<std::uint32_t>& order) {
 }
 }  // namespace
 
-void LinkTopology::permute_links(const std::vector<std::uint32_t>& order) {
-  apply(gi, order);
-  apply(gj, order);
+void LinkEnds::permute_ends(const std::vector<std::uint32_t>& order) {
   apply(i, order);
   apply(j, order);
   apply(image, order);
 }
 
-void LinkTopology::reindex(const std::vector<std::uint32_t>& index_of_gid, std::size_t particles, bool incidence) {
+void LinkEnds::renumber(const std::vector<std::uint32_t>& new_index) {
+  for (std::uint32_t& k : i) k = new_index[k];
+  for (std::uint32_t& k : j) k = new_index[k];
+}
+
+void LinkTopology::permute_links(const std::vector<std::uint32_t>& order) {
+  permute_ends(order);
+  apply(gi, order);
+  apply(gj, order);
+}
+
+void LinkTopology::reindex(const std::vector<std::uint32_t>& index_of_gid, std::size_t particles) {
   const std::size_t n = size();
   for (std::size_t b = 0; b < n; ++b) {
     i[b] = index_of_gid[gi[b]];
     j[b] = index_of_gid[gj[b]];
-  }
-  if (!incidence) {
-    pstart.clear();
-    pbond.clear();
-    return;
   }
   pstart.assign(particles + 1, 0);
   for (std::size_t b = 0; b < n; ++b) {

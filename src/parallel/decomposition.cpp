@@ -19,10 +19,10 @@ void copy_particle(const ParticleStore& from, std::size_t k, ParticleStore& to) 
   to.append_from(from, k);
 }
 
-// Appends bond b of `from` (its state and force) with local ends ia, ib.
-void copy_bond(const BondStore& from, std::size_t b, std::uint32_t ia, std::uint32_t ib, BondStore& to) {
-  to.add(from.gi[b], from.gj[b], ia, ib, from.cls[b], from.state[b].r0);
-  to.state.back() = from.state[b];
+// Appends bond b of `from` (its state), whose ends have global ids gi < gj, with ends ia, ib.
+void copy_bond(const BondStore& from, std::size_t b, Gid gi, Gid gj, std::uint32_t ia, std::uint32_t ib, BondStore& to) {
+  to.add(gi, gj, ia, ib, from.cls[b], from.r0[b]);
+  to.set_state(to.size() - 1, from.state(b));
 }
 
 // Fractional position in [0, 1) on every axis of the box: wrapped on a periodic axis, clamped on
@@ -178,7 +178,7 @@ Real Decomposition::halo_of(const System& whole) const {
   for (Real r : whole.particles.radius) r_max = std::max(r_max, r);
   const auto& X = whole.particles.x;
   for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
-    if (whole.bonds.state[b].flags & kBondBroken) continue;
+    if (whole.bonds.broken(b)) continue;
     range = std::max(range, displacement_since(whole, X[whole.bonds.j[b]], X[whole.bonds.i[b]]));
   }
   visit_interfaces(whole.interfaces, [&](const auto& set) {
@@ -253,8 +253,9 @@ void Decomposition::distribute(const System& whole) {
   broken_ = BondStore{};
   broken_x0_.clear();
   for (std::size_t b = 0; b < whole.bonds.size(); ++b)
-    if (whole.bonds.state[b].flags & kBondBroken) {
-      copy_bond(whole.bonds, b, 0, 0, broken_);
+    if (whole.bonds.broken(b)) {
+      const Gid gi = whole.bond_gi(b), gj = whole.bond_gj(b);
+      copy_bond(whole.bonds, b, gi, gj, gi, gj, broken_);
       broken_x0_.emplace_back(P.x0[whole.bonds.i[b]], P.x0[whole.bonds.j[b]]);
     }
   dead_ = empty_like(whole.interfaces);
@@ -290,12 +291,11 @@ void Decomposition::distribute(const System& whole) {
     }
     for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
       const std::uint32_t i = whole.bonds.i[b], j = whole.bonds.j[b];
-      if (whole.bonds.state[b].flags & kBondBroken) continue;
+      if (whole.bonds.broken(b)) continue;
       if (owner_[P.gid[i]] != r && owner_[P.gid[j]] != r) continue;
       if (local[i] == 0xffffffffu || local[j] == 0xffffffffu)
-        throw RunError(fmt::format("decomposition: bond {}-{} reaches beyond the halo {:.4g}", whole.bonds.gi[b], whole.bonds.gj[b],
-                                   halo_));
-      copy_bond(whole.bonds, b, local[i], local[j], s.bonds);
+        throw RunError(fmt::format("decomposition: bond {}-{} reaches beyond the halo {:.4g}", P.gid[i], P.gid[j], halo_));
+      copy_bond(whole.bonds, b, P.gid[i], P.gid[j], local[i], local[j], s.bonds);
     }
     // Live interfaces the same way as intact bonds.
     visit_interfaces(s.interfaces, [&](auto& dst) {
@@ -383,7 +383,7 @@ void Decomposition::advance() {
   for (std::size_t r = 0; r < parts_.size(); ++r) {
     System& s = parts_[r].sys;
     for (const BreakEvent& e : s.breaks())
-      if (owner_[s.bonds.gi[e.bond]] == static_cast<int>(r)) breaks_.emplace_back(e.step, s.bonds.gi[e.bond], s.bonds.gj[e.bond]);
+      if (owner_[s.bond_gi(e.bond)] == static_cast<int>(r)) breaks_.emplace_back(e.step, s.bond_gi(e.bond), s.bond_gj(e.bond));
     visit_interfaces(s.interfaces, [&](const auto& set) {
       for (const InterfaceBreak& e : s.interface_breaks()) {
         const Gid gi = set.links.gi[e.entry];
@@ -430,11 +430,16 @@ System Decomposition::gather() const {
     copy_particle(parts_[static_cast<std::size_t>(where.first)].sys.particles, where.second, w.particles);
   }
   for (std::size_t r = 0; r < parts_.size(); ++r) {
-    const BondStore& B = parts_[r].sys.bonds;
-    for (std::size_t b = 0; b < B.size(); ++b)
-      if (owner_[B.gi[b]] == static_cast<int>(r)) copy_bond(B, b, index[B.gi[b]], index[B.gj[b]], w.bonds);
+    const System& s = parts_[r].sys;
+    for (std::size_t b = 0; b < s.bonds.size(); ++b) {
+      const Gid gi = s.bond_gi(b), gj = s.bond_gj(b);
+      if (owner_[gi] == static_cast<int>(r)) copy_bond(s.bonds, b, gi, gj, index[gi], index[gj], w.bonds);
+    }
   }
-  for (std::size_t b = 0; b < broken_.size(); ++b) copy_bond(broken_, b, index[broken_.gi[b]], index[broken_.gj[b]], w.bonds);
+  for (std::size_t b = 0; b < broken_.size(); ++b) {
+    const Gid gi = broken_.i[b], gj = broken_.j[b];
+    copy_bond(broken_, b, gi, gj, index[gi], index[gj], w.bonds);
+  }
   // Each live interface from the owner of its lower-id end, then the dead ones.
   visit_interfaces(w.interfaces, [&](auto& dst) {
     using Set = std::decay_t<decltype(dst)>;

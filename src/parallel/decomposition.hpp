@@ -142,6 +142,7 @@ class Decomposition {
   void redistribute(const System& whole) { distribute(whole); }
   // The bonds broken before the last distribution, which no part holds, and the initial
   // positions (ParticleStore::x0) of their two ends.
+  // The broken bonds kept aside; their ends (i, j) are global ids, as they belong to no system.
   const BondStore& broken_aside() const { return broken_; }
   const std::vector<std::pair<Vec3, Vec3>>& broken_aside_x0() const { return broken_x0_; }
 
@@ -158,7 +159,7 @@ class Decomposition {
   Real max_displacement() const;
 
   std::vector<Part> parts_;
-  BondStore broken_;                  // bonds broken before the last distribution
+  BondStore broken_;                  // bonds broken before the last distribution (ends by gid)
   InterfaceModel dead_;               // interfaces dead before the last distribution
   std::vector<std::pair<Vec3, Vec3>> broken_x0_;  // their ends' initial positions
   std::vector<int> owner_;            // by gid

@@ -171,9 +171,8 @@ void RankDecomposition::advance() {
   const std::vector<std::uint32_t>& idx = sys_.index_of_gid();  // renumbered by a build
   last_breaks_.clear();
   for (const BreakEvent& e : sys_.breaks()) {
-    const Gid gi = sys_.bonds.gi[e.bond];
-    if (sys_.particles.fix[idx[gi]] & kGhostParticle) continue;
-    if (log_breaks_) breaks_.emplace_back(e.step, gi, sys_.bonds.gj[e.bond]);
+    if (sys_.particles.fix[sys_.bonds.i[e.bond]] & kGhostParticle) continue;
+    if (log_breaks_) breaks_.emplace_back(e.step, sys_.bond_gi(e.bond), sys_.bond_gj(e.bond));
     last_breaks_.push_back(e);
   }
   last_interface_breaks_.clear();

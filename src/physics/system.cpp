@@ -126,7 +126,7 @@ void System::check_escape() const {
 
 std::int64_t System::recorded_marks() const {
   std::int64_t n = 0;
-  for (const SpringBond::State& st : bonds.state) n += (st.flags & kBondRecorded) != 0;
+  for (std::uint8_t f : bonds.flags) n += (f & kBondRecorded) != 0;
   visit_interfaces(interfaces, [&](const auto& set) {
     using Law = typename std::decay_t<decltype(set)>::LawType;
     for (const auto& st : set.state) {
@@ -248,6 +248,12 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
     std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return code[a] < code[b]; });
     particles.permute(order);
     grid_.build(particles.x, box, min_cell);
+    // The bonds' ends follow (the interfaces find theirs by global id below).
+    if (bonds.size()) {
+      std::vector<std::uint32_t> new_index(n);
+      for (std::size_t k = 0; k < n; ++k) new_index[order[k]] = static_cast<std::uint32_t>(k);
+      bonds.renumber(new_index);
+    }
   }
   Gid max_gid = 0;
   for (Gid g : particles.gid) max_gid = std::max(max_gid, g);
@@ -259,10 +265,11 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   // indices (re-sorted whenever the particles are), so the bond kernel walks memory in order and
   // each particle owns a contiguous range (reported break events are renumbered with them).
   if (bonds.size()) {
-    link_images(bonds, false);
+    link_images(bonds);
     sort_bonds();
   }
   visit_interfaces(interfaces, [&](auto& set) {
+    set.links.reindex(index_of_gid_, particles.size());
     link_images(set.links);
   });
 
@@ -342,7 +349,7 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   ++builds_;
 }
 
-PairEntry System::linked_entry(const LinkTopology& L, std::size_t k) const {
+PairEntry System::linked_entry(const LinkEnds& L, std::size_t k) const {
   const std::uint32_t a = L.i[k], b = L.j[k];
   return a < b ? PairEntry{a, b, L.image[k]} : PairEntry{b, a, negate_image(L.image[k])};
 }
@@ -351,7 +358,7 @@ PairExclusions System::linked_pairs() const {
   std::vector<PairEntry> e;
   e.reserve(bonds.size());
   for (std::size_t b = 0; b < bonds.size(); ++b)
-    if (!(bonds.state[b].flags & kBondBroken)) e.push_back(linked_entry(bonds, b));
+    if (!bonds.broken(b)) e.push_back(linked_entry(bonds, b));
   visit_interfaces(interfaces, [&](const auto& set) {
     for (std::size_t k = 0; k < set.size(); ++k)
       if (!(set.state[k].flags & kInterfaceDead)) e.push_back(linked_entry(set.links, k));
@@ -451,8 +458,7 @@ void System::sort_bonds() {
 std::size_t System::bond_virial_blocks() const { return bonds.size() ? blocks_of(particles.size(), kBondParticleBlock) : 0; }
 
 // A link's periodic image is the nearest one (links are much shorter than half the box).
-void System::link_images(LinkTopology& links, bool incidence) {
-  links.reindex(index_of_gid_, particles.size(), incidence);
+void System::link_images(LinkEnds& links) {
   const Vec3 L = box.length();
   for (std::size_t b = 0; b < links.size(); ++b) {
     const Vec3 d = particles.x[links.j[b]] - particles.x[links.i[b]];
@@ -737,14 +743,23 @@ void System::bond_kernel() {
   const std::uint32_t* bj = bonds.j.data();
   const std::uint8_t* img = bonds.image.data();
   const std::uint8_t* cls = bonds.cls.data();
-  SpringBond::State* state = bonds.state.data();
   Vec3* fc = cross_f_.data();
   const bool weigh = has_ghosts_;  // a decomposed part: bonds to ghosts count by share
   const std::uint8_t* FX = particles.fix.data();
   // The parameters of each class (the table's diagonal), looked up once.
   SpringBond::Params prm[256];
   const int classes = std::min(256, bond_params.types);
-  for (int c = 0; c < classes; ++c) prm[c] = bond_params.at(c, c);
+  bool plastic = false;
+  for (int c = 0; c < classes; ++c) {
+    prm[c] = bond_params.at(c, c);
+    plastic |= prm[c].eps_p < prm[c].eps_max;
+  }
+  // r_eq moves only in a plastic class: stored from the first evaluation that has one, and read
+  // as r_0 before (BondStore).
+  if (plastic) bonds.hold_req();
+  const Real* r0 = bonds.r0.data();
+  Real* req = bonds.holds_req() ? bonds.req.data() : nullptr;
+  std::uint8_t* flags = bonds.flags.data();
 #pragma omp parallel for schedule(static) if (bonds.size() >= kParallelMin)
   for (std::size_t blk = 0; blk < pblocks; ++blk) {
     CentralVirialSum virial;  // bonds are central
@@ -759,15 +774,17 @@ void System::bond_kernel() {
         const std::uint32_t j = bj[b];
         const bool inside = j - begin < end - begin;  // unsigned: j in [begin, end)
         Vec3* fj_out = inside ? &acc[j - begin] : &fc[slot++];
-        SpringBond::State& st = state[b];
-        if (st.flags & kBondBroken) continue;  // its slot was cleared when it broke
+        if (flags[b] & kBondBroken) continue;  // its slot was cleared when it broke
         const Vec3 dvec = X[j] + shifts[img[b]] - xi;
         const Real r2 = dvec.squaredNorm();
         const Real r = std::sqrt(r2);
         const Real inv_r = 1.0 / r;
         const Vec3 rhat = dvec * inv_r;
         const Real vn = rhat.dot(V[j] - vi);
+        SpringBond::State st{r0[b], req ? req[b] : r0[b], flags[b]};
         const Real f = SpringBond::evaluate_fast(prm[cls[b]], st, r, inv_r, vn, eps_pd);
+        flags[b] = st.flags;
+        if (req) req[b] = st.req;
         if (st.flags & kBondBroken) {
           if (!inside) fj_out->setZero();
           ++broke;
@@ -789,9 +806,9 @@ void System::bond_kernel() {
     if (!bond_breaks_in_block_[blk]) continue;
     const std::size_t end = std::min(n, (blk + 1) * kBondParticleBlock);
     for (std::size_t b = own[blk * kBondParticleBlock]; b < own[end]; ++b) {
-      SpringBond::State& st = bonds.state[b];
-      if ((st.flags & kBondBroken) && !(st.flags & kBondRecorded)) {
-        st.flags |= kBondRecorded;
+      std::uint8_t& fl = bonds.flags[b];
+      if ((fl & kBondBroken) && !(fl & kBondRecorded)) {
+        fl |= kBondRecorded;
         released_.push_back(linked_entry(bonds, b));
         breaks_.push_back({static_cast<std::uint32_t>(b), step, time});
         ++break_records_;
@@ -936,7 +953,7 @@ void System::compute_forces(Real dt_inc) {
   std::visit([&](auto& pi) { pair_kernel(pi, dt_inc); }, pair_model);
   if (bonds.size()) {
     if (bond_own_start_.size() != particles.size() + 1 || bond_own_start_.back() != bonds.size()) {
-      link_images(bonds, false);  // bonds added since the last neighbour build
+      link_images(bonds);  // bonds added since the last neighbour build
       sort_bonds();
     }
     bond_kernel();
@@ -1133,7 +1150,7 @@ Real System::critical_time_step() const {
       },
       pair_model);
   for (std::size_t b = 0; b < bonds.size(); ++b) {
-    if (bonds.state[b].flags & kBondBroken) continue;
+    if (bonds.broken(b)) continue;
     const Real kb = bond_params.at(bonds.cls[b], bonds.cls[b]).kb;
     kt[bonds.i[b]] += kb;
     kt[bonds.j[b]] += kb;
@@ -1201,7 +1218,7 @@ Energies System::energies() const {
       },
       pair_model);
   e.strain += deterministic_sum(bonds.size(), 0.0, [&](std::size_t b) {
-    const SpringBond::State& s = bonds.state[b];
+    const SpringBond::State s = bonds.state(b);
     if ((s.flags & kBondBroken) || !records(bonds.i[b], bonds.j[b])) return 0.0;
     const Real r = (particles.x[bonds.j[b]] + bond_shift(b) - particles.x[bonds.i[b]]).norm();
     return SpringBond::energy(bond_params.at(bonds.cls[b], bonds.cls[b]), s, r);
@@ -1289,7 +1306,7 @@ Real System::bond_force(std::size_t b) const {
   const std::uint32_t i = bonds.i[b], j = bonds.j[b];
   const Vec3 d = particles.x[j] + bond_shift(b) - particles.x[i];
   const Real r = d.norm();
-  SpringBond::State st = bonds.state[b];
+  SpringBond::State st = bonds.state(b);
   if ((st.flags & kBondBroken) || !(r > 0.0)) return 0.0;
   const Real vn = d.dot(particles.v[j] - particles.v[i]) / r;
   return SpringBond::evaluate_fast(bond_params.at(bonds.cls[b], bonds.cls[b]), st, r, 1.0 / r, vn, plastic_stretch);
@@ -1331,7 +1348,7 @@ EquilibriumSums System::equilibrium_sums() const {
       },
       pair_model);
   for (std::size_t b = 0; b < bonds.size(); ++b) {
-    if ((bonds.state[b].flags & kBondBroken) || !records(bonds.i[b], bonds.j[b])) continue;
+    if (bonds.broken(b) || !records(bonds.i[b], bonds.j[b])) continue;
     q.contact += std::abs(bond_force(b));
     ++contacts;
   }
@@ -1401,9 +1418,10 @@ template <class T>
 std::size_t bytes_of(const std::vector<T>& v) {
   return v.capacity() * sizeof(T);
 }
+std::size_t bytes_of(const LinkEnds& L) { return bytes_of(L.i) + bytes_of(L.j) + bytes_of(L.image); }
 std::size_t bytes_of(const LinkTopology& L) {
-  return bytes_of(L.gi) + bytes_of(L.gj) + bytes_of(L.i) + bytes_of(L.j) + bytes_of(L.image) +
-         bytes_of(L.pstart) + bytes_of(L.pbond);
+  return bytes_of(static_cast<const LinkEnds&>(L)) + bytes_of(L.gi) + bytes_of(L.gj) + bytes_of(L.pstart) +
+         bytes_of(L.pbond);
 }
 }  // namespace
 
@@ -1413,7 +1431,8 @@ std::size_t System::memory_bytes() const {
                   bytes_of(t_damp_) + bytes_of(P.radius) + bytes_of(P.inv_mass) + bytes_of(P.inv_inertia) +
                   bytes_of(P.fix) + bytes_of(P.type) + bytes_of(P.q) + bytes_of(P.mass) + bytes_of(P.inertia) +
                   bytes_of(P.gid) + bytes_of(P.x0) + bytes_of(P.body);
-  b += bytes_of(static_cast<const LinkTopology&>(bonds)) + bytes_of(bonds.cls) + bytes_of(bonds.state);
+  b += bytes_of(static_cast<const LinkEnds&>(bonds)) + bytes_of(bonds.cls) + bytes_of(bonds.r0) + bytes_of(bonds.req) +
+       bytes_of(bonds.flags);
   visit_interfaces(interfaces, [&](const auto& set) {
     b += bytes_of(set.links) + bytes_of(set.state) + bytes_of(set.f) + bytes_of(set.ti) + bytes_of(set.tj) + bytes_of(set.fn);
   });

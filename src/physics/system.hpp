@@ -315,6 +315,9 @@ class System {
   // Image shift of pair p's partner, and of bond b's j end, for the current box.
   Vec3 pair_shift(std::size_t p) const;
   Vec3 bond_shift(std::size_t b) const;
+  // Global ids of bond b's ends, the lower first.
+  Gid bond_gi(std::size_t b) const { return particles.gid[bonds.i[b]]; }
+  Gid bond_gj(std::size_t b) const { return particles.gid[bonds.j[b]]; }
   // Force of bond b along i -> j (positive repulsive, drag included) at the current positions
   // and velocities; 0 for a broken bond.
   Real bond_force(std::size_t b) const;
@@ -334,8 +337,8 @@ class System {
   void bond_kernel();
   template <class Law>
   void interface_kernel(InterfaceSet<Law>& set);
-  void link_images(LinkTopology& links, bool incidence = true);
-  PairEntry linked_entry(const LinkTopology& L, std::size_t k) const;
+  void link_images(LinkEnds& links);
+  PairEntry linked_entry(const LinkEnds& L, std::size_t k) const;
   PairExclusions linked_pairs() const;
   void release_pairs();
   void sort_bonds();

@@ -40,8 +40,7 @@ void archive(Ar& ar, LinkTopology& l) {
 
 template <class Ar>
 void archive(Ar& ar, BondStore& b) {
-  archive(ar, static_cast<LinkTopology&>(b));
-  ar(b.cls, b.state);
+  ar(b.i, b.j, b.image, b.cls, b.r0, b.req, b.flags);
 }
 
 template <class Ar>
@@ -136,10 +135,14 @@ void System::archive_fields(Ar& ar) {
     need((f_damp_.empty() && t_damp_.empty()) || (f_damp_.size() == n && t_damp_.size() == nr),
          "damping arrays of another length");
     need(list_.start.empty() || list_.start.size() == n + 1, "a neighbour list of another particle count");
-    need(bonds.state.size() == bonds.size() && bonds.i.size() == bonds.size() && bonds.cls.size() == bonds.size(),
+    need(bonds.r0.size() == bonds.size() && bonds.flags.size() == bonds.size() &&
+             (bonds.req.empty() || bonds.req.size() == bonds.size()) && bonds.i.size() == bonds.size() &&
+             bonds.j.size() == bonds.size() && bonds.image.size() == bonds.size() &&
+             bonds.cls.size() == bonds.size(),
          "bond arrays of different lengths");
     for (std::size_t b = 0; b < bonds.size(); ++b)
-      need(bonds.i[b] < n && bonds.j[b] < n, "a bond naming a particle that does not exist");
+      need(bonds.i[b] < n && bonds.j[b] < n && particles.gid[bonds.i[b]] < particles.gid[bonds.j[b]],
+           "a bond naming a particle that does not exist, or its ends out of global-id order");
     for (std::uint32_t j : list_.j) need(j < n, "a pair naming a particle that does not exist");
     need(bond_own_start_.empty() || (bond_own_start_.size() == n + 1 && bond_own_start_.back() == bonds.size()),
          "a bond index of another size");
