@@ -89,10 +89,12 @@ void RankDecomposition::send_parts() {
 
 std::size_t RankDecomposition::motion_doubles() const { return sys_.particles.rotational ? 13 : 6; }
 
-void RankDecomposition::sum_walls_over_ranks(const System& from, bool rank0_only) {
-  // Per wall: force, moment, normal force sum, contact count (exact in a double up to 2^53).
-  constexpr std::size_t kPerWall = 8;
-  std::vector<double> mine;
+namespace {
+// Per wall: force, moment, normal force sum, contact count (exact in a double up to 2^53).
+constexpr std::size_t kPerWall = 8;
+}  // namespace
+
+void RankDecomposition::append_wall_doubles(const System& from, std::vector<double>& mine) {
   const std::vector<WallContactSum> sums = grainlab::wall_contact_sums(from);
   for (std::size_t k = 0; k < from.walls.size(); ++k) {
     const Wall& w = from.walls[k];
@@ -100,18 +102,28 @@ void RankDecomposition::sum_walls_over_ranks(const System& from, bool rank0_only
     mine.push_back(sums[k].normal_force);
     mine.push_back(static_cast<double>(sums[k].contacts));
   }
-  if (rank0_only && comm_.rank() != 0) std::fill(mine.begin(), mine.end(), 0.0);
-  const std::vector<double> all = comm_.allgather(mine);
-  const std::size_t n = from.walls.size();
-  std::vector<std::vector<std::pair<Vec3, Vec3>>> partial(rank0_only ? 1 : static_cast<std::size_t>(comm_.size()));
+}
+
+void RankDecomposition::take_wall_sums(const std::vector<double>& all, std::size_t per_rank, std::size_t offset,
+                                       std::size_t ranks) {
+  const std::size_t n = sys_.walls.size();
+  std::vector<std::vector<std::pair<Vec3, Vec3>>> partial(ranks);
   wall_sums_.assign(n, {});
-  for (std::size_t r = 0, at = 0; r < partial.size(); ++r)
-    for (std::size_t k = 0; k < n; ++k, at += kPerWall) {
+  for (std::size_t r = 0; r < ranks; ++r)
+    for (std::size_t k = 0, at = r * per_rank + offset; k < n; ++k, at += kPerWall) {
       partial[r].emplace_back(Vec3(all[at], all[at + 1], all[at + 2]), Vec3(all[at + 3], all[at + 4], all[at + 5]));
       wall_sums_[k].normal_force += all[at + 6];
       wall_sums_[k].contacts += static_cast<std::int64_t>(all[at + 7]);
     }
   wall_loads_ = sum_wall_loads(partial);
+}
+
+void RankDecomposition::sum_walls_over_ranks(const System& from, bool rank0_only) {
+  std::vector<double> mine;
+  append_wall_doubles(from, mine);
+  if (rank0_only && comm_.rank() != 0) std::fill(mine.begin(), mine.end(), 0.0);
+  const std::vector<double> all = comm_.allgather(mine);
+  take_wall_sums(all, mine.size(), 0, rank0_only ? 1 : static_cast<std::size_t>(comm_.size()));
 }
 
 Real RankDecomposition::allgather_max(Real mine) {
@@ -185,15 +197,35 @@ void RankDecomposition::advance() {
     }
   });
   sys_.clear_breaks();
-  // The virial and the wall loads of this force evaluation, before a distribution replaces the
-  // parts.
-  if (sys_.track_stress) virial_sum_ = sum_over_ranks(sys_.virial());
-  if (!sys_.walls.empty()) sum_walls_over_ranks(sys_, false);
-  if (comm_.size() > 1) {
+  // One message from every rank for what this force evaluation gives the whole system: the
+  // virial, the walls' loads and contact sums (before a distribution replaces the parts), and the
+  // largest displacement since the distribution. Each is combined in rank order, as it would be
+  // gathered alone.
+  std::vector<double> mine;
+  if (sys_.track_stress) mine.assign(sys_.virial().data(), sys_.virial().data() + 9);
+  const std::size_t at_walls = mine.size();
+  append_wall_doubles(sys_, mine);
+  const std::size_t at_moved = mine.size();
+  const int R = comm_.size();
+  if (R > 1) {
     Real d = 0.0;
     for (const auto& [g, x0] : x_dist_) d = std::max(d, displacement_since(sys_, P.x[idx[g]], x0));
+    mine.push_back(d);
+  }
+  if (mine.empty()) return;
+  const std::size_t per_rank = mine.size();
+  const std::vector<double> all = comm_.allgather(mine);
+  if (sys_.track_stress) {
+    std::vector<Mat3> partial(static_cast<std::size_t>(R));
+    for (std::size_t r = 0; r < partial.size(); ++r) partial[r] = Eigen::Map<const Mat3>(all.data() + per_rank * r);
+    virial_sum_ = sum_in_part_order(partial);
+  }
+  if (!sys_.walls.empty()) take_wall_sums(all, per_rank, at_walls, static_cast<std::size_t>(R));
+  if (R > 1) {
+    Real d = 0.0;
+    for (int r = 0; r < R; ++r) d = std::max(d, all[per_rank * static_cast<std::size_t>(r) + at_moved]);
     // Done at the start of the next step, so that last_breaks() stays valid until then.
-    redistribute_pending_ = allgather_max(d) > margin_;
+    redistribute_pending_ = d > margin_;
   }
 }
 

@@ -109,6 +109,11 @@ class RankDecomposition {
   // whole system), every rank's added in rank order (or rank 0's alone), into wall_loads_ and
   // wall_sums_.
   void sum_walls_over_ranks(const System& mine, bool rank0_only);
+  // The doubles of `from`'s walls that sum_walls_over_ranks gathers (kPerWall a wall), appended.
+  static void append_wall_doubles(const System& from, std::vector<double>& mine);
+  // wall_loads_ and wall_sums_ from the first `ranks` ranks' doubles in `all`, each rank's
+  // `per_rank` doubles holding its walls' from `offset`.
+  void take_wall_sums(const std::vector<double>& all, std::size_t per_rank, std::size_t offset, std::size_t ranks);
   Mat3 sum_over_ranks(const Mat3& mine);
   Mat3 stress_sum_all();
   void send_parts();     // rank 0: each part with its ghost lists; every rank: receive its own
