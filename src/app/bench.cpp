@@ -270,15 +270,20 @@ int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
   const std::vector<double> engine = comm.allgather({static_cast<double>(dec.part().memory_bytes())});
   const std::vector<double> rss = comm.allgather({peak_rss_bytes()});
   // What a distribution costs (the parts to rank 0, the whole put together and cut again, the
-  // new parts sent): as a checkpoint's re-cut does it.
+  // new parts sent): as a run does one when a particle has moved the margin, and as a
+  // checkpoint's re-cut does it (the whole gathered with its lists, a new decomposition).
+  const std::int64_t loop_distributions = dec.distributions() - dist0;
   comm.allgather({0.0});
   const auto t3 = Clock::now();
+  dec.redistribute();
+  comm.allgather({0.0});
+  const auto t4 = Clock::now();
   {
     System w = dec.gather();
     RankDecomposition again(comm, rank == 0 ? &w : nullptr, margin);
   }
   comm.allgather({0.0});
-  const double distribution_s = seconds(t3, Clock::now());
+  const double distribution_s = seconds(t3, t4), recut_s = seconds(t4, Clock::now());
 
   if (rank == 0) {
     for (int r = 0; r < R; ++r)
@@ -288,8 +293,8 @@ int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
                  engine[static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)],
                  rss[static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)]);
     fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), distributions in the loop {}, breaks since the start {}{}; "
-               "one distribution (gather on rank 0, cut, send) {:.2f} s\n",
-               loop, 1e9 * loop / (np * steps), dec.distributions() - dist0, breaks, state, distribution_s);
+               "one distribution (gather on rank 0, cut, send) {:.2f} s, a checkpoint's re-cut {:.2f} s\n",
+               loop, 1e9 * loop / (np * steps), loop_distributions, breaks, state, distribution_s, recut_s);
     double engine_total = 0.0;
     for (double e : engine) engine_total += e;
     fmt::print("particle_steps_per_s={:.6g} particles={:.0f} steps={} threads={} ranks={} bytes_per_particle={:.0f} "

@@ -267,8 +267,12 @@ void Decomposition::distribute(const System& whole) {
   // The contact histories and the damping travel with the particles, by gid.
   std::vector<std::uint32_t> index(owner_.size(), 0xffffffffu);
   for (std::size_t k = 0; k < n; ++k) index[P.gid[k]] = static_cast<std::uint32_t>(k);
-  const std::vector<System::SavedContact> contacts = whole.linear_contacts();
-  const std::vector<System::SavedWallContact> wall_contacts = whole.wall_contact_history();
+  // (Those of its lists, and those it holds to restore at its next build: a gathered whole
+  // that was not built holds them all there.)
+  std::vector<System::SavedContact> contacts = whole.linear_contacts();
+  contacts.insert(contacts.end(), whole.saved_contacts.begin(), whole.saved_contacts.end());
+  std::vector<System::SavedWallContact> wall_contacts = whole.wall_contact_history();
+  wall_contacts.insert(wall_contacts.end(), whole.saved_wall_contacts.begin(), whole.saved_wall_contacts.end());
   const std::vector<Vec3>& f_damp = whole.damping_force();
   const std::vector<Vec3>& t_damp = whole.damping_moment();
   const System shell = hollow_copy(whole);  // one copy of the whole, not one per part
@@ -403,7 +407,7 @@ void Decomposition::advance() {
   }
   virial_sum_ = sum_in_part_order(partial);
   wall_loads_ = sum_wall_loads(loads);
-  if (parts() > 1 && max_displacement() > margin_) distribute(gather());
+  if (parts() > 1 && max_displacement() > margin_) distribute(gather(false));
 }
 
 Mat3 Decomposition::stress_sum() const {
@@ -412,7 +416,7 @@ Mat3 Decomposition::stress_sum() const {
   return sum_in_part_order(partial) + virial_sum_;
 }
 
-System Decomposition::gather() const {
+System Decomposition::gather(bool steppable) const {
   const System& first = parts_[0].sys;
   if (parts() == 1) return first;
   System w = hollow_copy(first);
@@ -464,7 +468,7 @@ System Decomposition::gather() const {
   w.reset_break_accounting();
   // Its own lists and bond index (the template's were part 0's): a system that can be
   // checkpointed, written or stepped as it is.
-  w.build_neighbors();
+  if (steppable) w.build_neighbors();
   w.adopt_virial(virial_sum_);  // the parts' sum, not part 0's
   // The local damping of the last force evaluation, from the owners.
   if (!first.damping_force().empty()) {

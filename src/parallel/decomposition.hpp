@@ -109,8 +109,11 @@ class Decomposition {
   std::int64_t periodic_migrations() const { return periodic_migrations_; }
 
   // The system as the owners hold it: particles by gid, bonds with the lower-id end's owner's
-  // state, time and step.
-  System gather() const;
+  // state, time and step. `steppable`: with its lists built, as a system to step, checkpoint or
+  // write; without (a whole to cut again, which needs none), its contact histories stay in
+  // saved_contacts and saved_wall_contacts and its particles in gid order, and a distribution
+  // saves the whole system's neighbour build (3.1 of 16 s at 10^6 particles).
+  System gather(bool steppable = true) const;
   // The whole system's stress sum (System::stress_sum): the parts' kinetic sums now and their
   // virials of the last force evaluation, each added in part order; and its stress.
   Mat3 stress_sum() const;

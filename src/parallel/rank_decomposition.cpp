@@ -232,16 +232,16 @@ void RankDecomposition::advance() {
 void RankDecomposition::redistribute() {
   std::vector<std::string> all = comm_.gather(system_bytes(sys_));
   sys_ = System{};
-  if (planner_) planner_->redistribute(assemble(std::move(all)));
+  if (planner_) planner_->redistribute(assemble(std::move(all), false));
   send_parts();
 }
 
-System RankDecomposition::assemble(std::vector<std::string> parts) {
+System RankDecomposition::assemble(std::vector<std::string> parts, bool steppable) {
   for (std::size_t r = 0; r < parts.size(); ++r) {
     planner_->restore_part(static_cast<int>(r), system_from(parts[r], "decomposition part"));
     std::string().swap(parts[r]);
   }
-  System whole = planner_->gather();
+  System whole = planner_->gather(steppable);
   for (std::size_t r = 0; r < parts.size(); ++r) planner_->restore_part(static_cast<int>(r), System{});
   whole.adopt_virial(virial_sum_);  // the whole's, not part 0's
   for (std::size_t k = 0; k < whole.walls.size(); ++k) {

@@ -99,6 +99,10 @@ class RankDecomposition {
   std::vector<InterfaceBreakRecord> gather_interface_breaks();
   // Collective: the whole system's stress (Eq. 4's sum over every rank, in rank order).
   Mat3 stress();
+  // Collective: a distribution now, as advance() does one once a particle has moved `margin`
+  // (the parts to rank 0, the whole put together without its lists, cut again, the new parts
+  // sent).
+  void redistribute();
 
  private:
   std::size_t motion_doubles() const;  // per ghost per step: x, v (and w, q when rotating)
@@ -117,9 +121,9 @@ class RankDecomposition {
   Mat3 sum_over_ranks(const Mat3& mine);
   Mat3 stress_sum_all();
   void send_parts();     // rank 0: each part with its ghost lists; every rank: receive its own
-  void redistribute();   // collective
-  // Rank 0: the whole system from every rank's part (their save_state bytes, in rank order).
-  System assemble(std::vector<std::string> parts);
+  // Rank 0: the whole system from every rank's part (their save_state bytes, in rank order);
+  // `steppable` as for Decomposition::gather.
+  System assemble(std::vector<std::string> parts, bool steppable = true);
 
   Communicator& comm_;
   Real margin_ = 0;
