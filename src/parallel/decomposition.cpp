@@ -163,11 +163,25 @@ std::vector<FracBox> rcb_partition(const std::vector<Vec3>& frac_positions, int 
   return out;
 }
 
-Decomposition::Decomposition(const System& whole, int parts, Real margin) : margin_(margin) {
+Decomposition::Decomposition(const System& whole, int parts, Real margin, bool build_parts) : margin_(margin) {
   if (parts < 1) throw InputError(Diagnostic{"", 0, 0, "parts", std::to_string(parts), "at least 1"});
   parts_.resize(static_cast<std::size_t>(parts));
   virial_sum_ = whole.virial();
-  distribute(whole);
+  distribute(whole, build_parts);
+}
+
+void build_part(System& s) {
+  const std::vector<Gid> gid = s.particles.gid;  // in the order before the build's sort
+  std::vector<Vec3> fd = s.damping_force(), td = s.damping_moment();
+  s.build_neighbors();
+  if (fd.empty()) return;
+  const std::vector<std::uint32_t>& at = s.index_of_gid();
+  std::vector<Vec3> f(fd.size()), t(td.size());
+  for (std::size_t k = 0; k < gid.size(); ++k) {
+    f[at[gid[k]]] = fd[k];
+    if (!td.empty()) t[at[gid[k]]] = td[k];
+  }
+  s.adopt_damping(std::move(f), std::move(t));
 }
 
 // The halo of a distribution: the longest interaction now (an intact bond's length, a pair at
@@ -196,7 +210,7 @@ int Decomposition::owner_of(const Vec3& f) const {
   return static_cast<int>(parts_.size()) - 1;  // round-off at a cut
 }
 
-void Decomposition::distribute(const System& whole) {
+void Decomposition::distribute(const System& whole, bool build_parts) {
   ++distributions_;
   // The parts' copies of the walls hold the whole system's loads until they step.
   wall_loads_.clear();
@@ -319,7 +333,6 @@ void Decomposition::distribute(const System& whole) {
     for (const System::SavedWallContact& c : wall_contacts)
       if (local[index[c.gid]] != 0xffffffffu) s.saved_wall_contacts.push_back(c);
     s.reset_break_accounting();
-    s.build_neighbors();
     if (f_damp.size() == n) {
       std::vector<Vec3> fd(s.particles.size()), td(t_damp.size() == n ? s.particles.size() : 0);
       for (std::size_t k = 0; k < s.particles.size(); ++k) {
@@ -329,10 +342,15 @@ void Decomposition::distribute(const System& whole) {
       }
       s.adopt_damping(std::move(fd), std::move(td));
     }
-    // Displacements count from the positions the part holds after its build (which wraps them
-    // into the box), as a part on a rank of its own sees them.
-    for (std::size_t k = 0; k < s.particles.size(); ++k)
-      if (!(s.particles.fix[k] & kGhostParticle)) x_dist_[s.particles.gid[k]] = s.particles.x[k];
+    if (build_parts) {
+      build_part(s);
+      // Displacements count from the positions the part holds after its build (which wraps
+      // them into the box), as a part on a rank of its own sees them. (A part built on its rank
+      // counts there; the positions here serve the migration counts, which follow the minimum
+      // image.)
+      for (std::size_t k = 0; k < s.particles.size(); ++k)
+        if (!(s.particles.fix[k] & kGhostParticle)) x_dist_[s.particles.gid[k]] = s.particles.x[k];
+    }
     part.sys = std::move(s);
   }
 }

@@ -70,6 +70,11 @@ struct FracBox {
 // leaves parts_left / parts of its points on the left, recursively. dim 2 cuts x and y only.
 std::vector<FracBox> rcb_partition(const std::vector<Vec3>& frac, int parts, const Vec3& L, int dim);
 
+// A part as distribute() cuts it, made ready to step: its neighbour build (which restores the
+// contact histories it holds in saved_contacts and saved_wall_contacts), its local damping
+// following its particles into their built order. The same bits wherever it runs.
+void build_part(System& part);
+
 // The whole system's stress sum from the parts' (System::stress_sum), added in part order.
 Mat3 sum_in_part_order(const std::vector<Mat3>& partial);
 // The walls' loads (force, moment) of the whole system from the parts' (each part's from its
@@ -92,8 +97,8 @@ class Decomposition {
   // contacts with history, and its box may be periodic or bounded on any axes.
   // `margin`: how far a particle may move before the parts are remade; the halo of each
   // distribution is the longest interaction then (an intact bond's length, a pair at contact plus
-  // the skin) plus twice the margin.
-  Decomposition(const System& whole, int parts, Real margin);
+  // the skin) plus twice the margin. `build_parts`: as for redistribute().
+  Decomposition(const System& whole, int parts, Real margin, bool build_parts = true);
 
   void advance();
   int parts() const { return static_cast<int>(parts_.size()); }
@@ -142,10 +147,12 @@ class Decomposition {
   int owner(Gid g) const { return owner_[g]; }
   System release_part(int r) { return std::exchange(parts_[static_cast<std::size_t>(r)].sys, System{}); }
   void restore_part(int r, System s) { parts_[static_cast<std::size_t>(r)].sys = std::move(s); }
-  void redistribute(const System& whole) { distribute(whole); }
-  // The bonds broken before the last distribution, which no part holds, and the initial
-  // positions (ParticleStore::x0) of their two ends.
-  // The broken bonds kept aside; their ends (i, j) are global ids, as they belong to no system.
+  // `build_parts` false: the parts are left for the ranks that step them to build
+  // (build_part), each on its own rank at once instead of all here in turn.
+  void redistribute(const System& whole, bool build_parts = true) { distribute(whole, build_parts); }
+  // The bonds broken before the last distribution, which no part holds (their ends i, j are
+  // global ids, as they belong to no system), and the initial positions (ParticleStore::x0) of
+  // their two ends.
   const BondStore& broken_aside() const { return broken_; }
   const std::vector<std::pair<Vec3, Vec3>>& broken_aside_x0() const { return broken_x0_; }
 
@@ -158,7 +165,7 @@ class Decomposition {
   };
   int owner_of(const Vec3& frac) const;
   Real halo_of(const System& whole) const;
-  void distribute(const System& whole);
+  void distribute(const System& whole, bool build_parts = true);
   Real max_displacement() const;
 
   std::vector<Part> parts_;

@@ -28,7 +28,7 @@ RankDecomposition::RankDecomposition(Communicator& comm, const System* whole, Re
     : comm_(comm), margin_(margin), log_breaks_(log_breaks) {
   if (comm_.rank() == 0) {
     if (!whole) throw RunError("RankDecomposition: rank 0 needs the system to decompose");
-    planner_ = std::make_unique<Decomposition>(*whole, comm_.size(), margin);
+    planner_ = std::make_unique<Decomposition>(*whole, comm_.size(), margin, false);  // each rank builds its own
   }
   // The whole system's virial until the parts have evaluated their own (rank 0's, to every rank).
   const Mat3 v = whole ? whole->virial() : Mat3::Zero();
@@ -52,8 +52,11 @@ void RankDecomposition::send_parts() {
     for (int r = 0; r < R; ++r) {
       ByteWriter w;
       {
-        const System s = planner_->release_part(r);  // freed as soon as it is written
+        // Not built yet: its rank builds it. The contact histories it holds to restore at that
+        // build are not part of a system's state (every build consumes them), so they follow it.
+        System s = planner_->release_part(r);  // freed as soon as it is written
         s.save_state(w);
+        w(s.saved_contacts, s.saved_wall_contacts);
       }
       std::vector<std::vector<Gid>> send(static_cast<std::size_t>(R));
       for (int q = 0; q < R; ++q) send[static_cast<std::size_t>(q)] = recv[static_cast<std::size_t>(q)][static_cast<std::size_t>(r)];
@@ -64,11 +67,13 @@ void RankDecomposition::send_parts() {
   const std::string mine = comm_.scatter(std::move(out));
   ByteReader rd(mine.data(), mine.size(), "decomposition part");
   sys_.load_state(rd);
+  rd(sys_.saved_contacts, sys_.saved_wall_contacts);
   recv_.clear();
   send_.clear();
   rd(recv_, send_);
   if (recv_.size() != static_cast<std::size_t>(R) || send_.size() != static_cast<std::size_t>(R))
     throw RunError("decomposition: a part arrived with ghost lists for another rank count");
+  build_part(sys_);
   ++distributions_;
   const ParticleStore& P = sys_.particles;
   owned_ = 0;
@@ -232,7 +237,7 @@ void RankDecomposition::advance() {
 void RankDecomposition::redistribute() {
   std::vector<std::string> all = comm_.gather(system_bytes(sys_));
   sys_ = System{};
-  if (planner_) planner_->redistribute(assemble(std::move(all), false));
+  if (planner_) planner_->redistribute(assemble(std::move(all), false), false);
   send_parts();
 }
 
