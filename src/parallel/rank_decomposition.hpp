@@ -6,12 +6,15 @@
 // - each step, every rank sends the positions and velocities (and spins and orientations) of its
 //   particles that another rank holds as ghosts, in the order fixed at the distribution (one
 //   message per neighbouring rank);
-// - the neighbour-build decision, the largest displacement and, under pressure control, the
-//   whole system's stress sum are gathered from every rank and combined in rank order, so every
-//   rank takes the same decision and drives its box with the same bits;
+// - the neighbour-build decision and, under pressure control, the whole system's kinetic sum
+//   are gathered from every rank, and at the end of a step one message from every rank carries
+//   the virial, the walls' loads and contact sums and the largest displacement; each is combined
+//   in rank order, so every rank takes the same decision and drives its box and walls with the
+//   same bits;
 // - a distribution (at the start, and before the step after a particle has moved `margin` since
-//   the last) sends every part to rank 0, which puts the whole system together, cuts it again
-//   and sends each rank its new part (System::save_state, so the part arrives exactly as cut).
+//   the last) sends every part to rank 0, which puts the whole system together (without its
+//   lists), cuts it again and sends each rank its new part as cut (System::save_state and the
+//   contact histories to restore), which the rank builds (build_part).
 //
 // With R ranks every rank's part evolves bit for bit as part r of an in-process Decomposition
 // into R parts, and so as the single system to round-off (the tests check both). Rank 0 holds
