@@ -280,6 +280,7 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
     const PairExclusions linked = linked_pairs();
     list_.build(particles.x, particles.radius, box, grid_, neighbor.skin, linked.j.empty() ? nullptr : &linked);
   }
+  grid_ = CellGrid{};  // scratch of the build: 9-10 B a particle held until the next one for nothing
   const std::size_t np = list_.pairs();
 
   pi.state.resize(np);
