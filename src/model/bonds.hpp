@@ -2,7 +2,7 @@
 // Bond store of the spring-network model: the bonds' ends (model/links.hpp) plus each bond's
 // class and state. Broken bonds stay in the store (flagged) so that analyses can count and place
 // them. The ends are local indices into a system's particles, the lower global id first; a
-// bond's global ids are its ends' (System::bond_gids). A store of no system (the broken bonds a
+// bond's global ids are its ends' (System::bond_gi, bond_gj). A store of no system (the broken bonds a
 // decomposition keeps aside) holds global ids as its ends.
 //
 // The state is held as three arrays rather than an array of SpringBond::State: r_0, the flags,

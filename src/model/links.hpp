@@ -4,11 +4,10 @@
 //
 // LinkEnds holds what a link's evaluation reads: its two ends by local index, the end of the
 // lower global id first, and its periodic image. The spring-network bonds (BondStore) hold no
-// more: a bond's global ids are its ends' (System::bond_gids), and the system renumbers the ends
+// more: a bond's global ids are its ends' (System::bond_gi, bond_gj), and the system renumbers the ends
 // whenever it re-sorts its particles. LinkTopology (the rock interfaces) adds the global ids and a
 // per-particle incidence.
 #include <cstdint>
-#include <utility>
 #include <vector>
 
 #include "core/types.hpp"
