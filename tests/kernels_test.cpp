@@ -286,3 +286,51 @@ TEST(Kernels, ForcesStayBalancedWhileBondsWithinAndBetweenKernelBlocksBreak) {
   EXPECT_GT(broke, 200u);
   EXPECT_GT(s.pair_list().pairs(), 0u);  // the broken bonds' pairs joined the list
 }
+
+TEST(Kernels, ABondHoldsItsEquilibriumLengthOnlyInAPlasticClassAndItFollowsTheLaw) {
+  // Two point particles bonded at r_0 = 1 and pulled apart at a fixed velocity to 10% stretch.
+  // Plastic class (eps_p = 0.02 < eps_max = 0.5): the store holds r_eq, which is the law's at
+  // every step (r_eq = r / (1 + eps_p) once past the plateau, so the bond's own stretch stays
+  // eps_p). Elastic class (eps_p = eps_max): no r_eq is stored, and it reads as r_0.
+  for (const double eps_p : {0.02, 0.5}) {
+    const SpringBond::Params p{1.0, eps_p, 0.5, 0.0};
+    System s;
+    s.dim = 3;
+    s.rotation = false;
+    s.box.lo = Vec3::Zero();
+    s.box.hi = Vec3::Constant(6.0);
+    s.box.periodic = {true, true, true};
+    s.pair_model = PairInteraction<SpringPair>{ParamTable<SpringPair::Params>(SpringPair::Params{1.0, 0.0}), {}};
+    s.bond_params = ParamTable<SpringBond::Params>(3, p);
+    s.particles.add_point(0, Vec3(2.0, 3.0, 3.0), 0.5, 1.0);
+    s.particles.add_point(1, Vec3(3.0, 3.0, 3.0), 0.5, 1.0);
+    s.bonds.add(0, 1, 0, 1, kBB, 1.0);
+    s.particles.v[0] = Vec3(-1e-3, 0, 0);
+    s.particles.v[1] = Vec3(1e-3, 0, 0);
+    s.particles.fix[0] = s.particles.fix[1] = kFixVelocity;
+    s.integration.dt = 0.05;
+    s.build_neighbors();
+    s.start();
+    SpringBond::State ref{1.0, 1.0, 0};
+    bool plastic = false;
+    for (int k = 0; k < 1000; ++k) {
+      s.advance();
+      const double r = s.particles.x[s.bonds.j[0]].x() - s.particles.x[s.bonds.i[0]].x();
+      SpringBond::evaluate(p, ref, r, 2e-3, s.plastic_stretch);
+      ASSERT_EQ(s.bonds.req_of(0), ref.req) << "step " << k << ", eps_p " << eps_p;
+      ASSERT_EQ(s.bonds.flags[0] & (kBondPlastic | kBondBroken), ref.flags & (kBondPlastic | kBondBroken));
+      plastic = plastic || (ref.flags & kBondPlastic);
+    }
+    const double r = s.particles.x[s.bonds.j[0]].x() - s.particles.x[s.bonds.i[0]].x();
+    ASSERT_GT(r, 1.09);
+    if (eps_p < 0.5) {
+      EXPECT_TRUE(plastic);
+      EXPECT_TRUE(s.bonds.holds_req());
+      EXPECT_NEAR(s.bonds.req_of(0), r / (1.0 + eps_p), 1e-14);
+    } else {
+      EXPECT_FALSE(plastic);
+      EXPECT_FALSE(s.bonds.holds_req());
+      EXPECT_EQ(s.bonds.req_of(0), 1.0);
+    }
+  }
+}
