@@ -36,6 +36,31 @@ System bulk_network(std::size_t particles, std::uint64_t seed) {
   return make_spring_network(spec, rng, info);
 }
 
+// Two point particles 0 and 1 on the x axis, r0 apart in a periodic 6^3 box, bonded (class BB,
+// law p) with r_0 = r0, pulled apart at a fixed velocity of 1e-3 each (dt = 0.05), no pair
+// dashpot; started.
+System pulled_bonded_pair(const SpringBond::Params& p, double r0, double skin) {
+  System s;
+  s.dim = 3;
+  s.rotation = false;
+  s.box.lo = Vec3::Zero();
+  s.box.hi = Vec3::Constant(6.0);
+  s.box.periodic = {true, true, true};
+  s.pair_model = PairInteraction<SpringPair>{ParamTable<SpringPair::Params>(SpringPair::Params{1.0, 0.0}), {}};
+  s.bond_params = ParamTable<SpringBond::Params>(3, p);
+  s.particles.add_point(0, Vec3(2.0, 3.0, 3.0), 0.5, 1.0);
+  s.particles.add_point(1, Vec3(2.0 + r0, 3.0, 3.0), 0.5, 1.0);
+  s.bonds.add(0, 1, 0, 1, kBB, r0);
+  s.particles.v[0] = Vec3(-1e-3, 0, 0);
+  s.particles.v[1] = Vec3(1e-3, 0, 0);
+  s.particles.fix[0] = s.particles.fix[1] = kFixVelocity;
+  s.neighbor.skin = skin;
+  s.integration.dt = 0.05;
+  s.build_neighbors();
+  s.start();
+  return s;
+}
+
 }  // namespace
 
 TEST(Kernels, SpringBondFastEvaluationEqualsTheReferenceAlongRandomHistories) {
@@ -207,25 +232,8 @@ TEST(Kernels, BondedPairsStayOutOfTheListAndABreakHandsItsPairBackAtOnce) {
   // velocity: while the bond holds, the Verlet list is empty; the bond breaks at r = 0.97 x 1.01,
   // still inside the pair law's reach and long before the skin asks for a new list, so its pair
   // must join the list at once and the Eq. 3 repulsion act from the next step.
-  System s;
-  s.dim = 3;
-  s.rotation = false;
-  s.box.lo = Vec3::Zero();
-  s.box.hi = Vec3::Constant(6.0);
-  s.box.periodic = {true, true, true};
   const SpringPair::Params pp{1.0, 0.0};
-  s.pair_model = PairInteraction<SpringPair>{ParamTable<SpringPair::Params>(pp), {}};
-  s.bond_params = ParamTable<SpringBond::Params>(3, SpringBond::Params{1.0, 0.01, 0.01, 0.0});
-  s.particles.add_point(0, Vec3(2.0, 3.0, 3.0), 0.5, 1.0);
-  s.particles.add_point(1, Vec3(2.97, 3.0, 3.0), 0.5, 1.0);
-  s.bonds.add(0, 1, 0, 1, kBB, 0.97);
-  s.particles.v[0] = Vec3(-1e-3, 0, 0);
-  s.particles.v[1] = Vec3(1e-3, 0, 0);
-  s.particles.fix[0] = s.particles.fix[1] = kFixVelocity;
-  s.neighbor.skin = 0.3;
-  s.integration.dt = 0.05;
-  s.build_neighbors();
-  s.start();
+  System s = pulled_bonded_pair(SpringBond::Params{1.0, 0.01, 0.01, 0.0}, 0.97, 0.3);
   EXPECT_EQ(s.pair_list().pairs(), 0u);
   EXPECT_TRUE(s.particles.w.empty() && s.particles.q.empty());  // point particles: no rotational arrays
   const std::int64_t builds = s.neighbor_builds();
@@ -294,23 +302,7 @@ TEST(Kernels, ABondHoldsItsEquilibriumLengthOnlyInAPlasticClassAndItFollowsTheLa
   // eps_p). Elastic class (eps_p = eps_max): no r_eq is stored, and it reads as r_0.
   for (const double eps_p : {0.02, 0.5}) {
     const SpringBond::Params p{1.0, eps_p, 0.5, 0.0};
-    System s;
-    s.dim = 3;
-    s.rotation = false;
-    s.box.lo = Vec3::Zero();
-    s.box.hi = Vec3::Constant(6.0);
-    s.box.periodic = {true, true, true};
-    s.pair_model = PairInteraction<SpringPair>{ParamTable<SpringPair::Params>(SpringPair::Params{1.0, 0.0}), {}};
-    s.bond_params = ParamTable<SpringBond::Params>(3, p);
-    s.particles.add_point(0, Vec3(2.0, 3.0, 3.0), 0.5, 1.0);
-    s.particles.add_point(1, Vec3(3.0, 3.0, 3.0), 0.5, 1.0);
-    s.bonds.add(0, 1, 0, 1, kBB, 1.0);
-    s.particles.v[0] = Vec3(-1e-3, 0, 0);
-    s.particles.v[1] = Vec3(1e-3, 0, 0);
-    s.particles.fix[0] = s.particles.fix[1] = kFixVelocity;
-    s.integration.dt = 0.05;
-    s.build_neighbors();
-    s.start();
+    System s = pulled_bonded_pair(p, 1.0, System{}.neighbor.skin);
     SpringBond::State ref{1.0, 1.0, 0};
     bool plastic = false;
     for (int k = 0; k < 1000; ++k) {
