@@ -195,4 +195,25 @@ inline Real largest_difference(const System& a, const System& b) {
   return dx;
 }
 
+// Whether two systems hold the same bonds in the same order (ends by gid, class and state, bit
+// for bit); and two stores of a decomposition's broken bonds (ends by gid).
+inline bool same_bonds(const System& a, const System& b) {
+  if (a.bonds.size() != b.bonds.size()) return false;
+  for (std::size_t k = 0; k < a.bonds.size(); ++k) {
+    const SpringBond::State sa = a.bonds.state(k), sb = b.bonds.state(k);
+    if (a.bond_gi(k) != b.bond_gi(k) || a.bond_gj(k) != b.bond_gj(k) || a.bonds.cls[k] != b.bonds.cls[k] || sa.r0 != sb.r0 ||
+        sa.req != sb.req || sa.flags != sb.flags)
+      return false;
+  }
+  return true;
+}
+inline bool same_bonds_aside(const BondStore& a, const BondStore& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t k = 0; k < a.size(); ++k)
+    if (a.i[k] != b.i[k] || a.j[k] != b.j[k] || a.cls[k] != b.cls[k] || a.r0[k] != b.r0[k] || a.req_of(k) != b.req_of(k) ||
+        a.flags[k] != b.flags[k])
+      return false;
+  return true;
+}
+
 }  // namespace grainlab::testing

@@ -72,7 +72,7 @@ namespace {
 
 // Messages of at most 1 GiB (MPI counts are ints), a length first.
 constexpr std::size_t kChunk = std::size_t{1} << 30;
-constexpr int kTagBytes = 71, kTagGhosts = 72;
+constexpr int kTagBytes = 71, kTagGhosts = 72, kTagAll = 73;
 
 void send_bytes(const std::string& b, int dest) {
   std::uint64_t n = b.size();
@@ -131,6 +131,36 @@ class MpiCommunicator final : public Communicator {
     for (std::size_t o = 0; o < bytes.size(); o += kChunk)
       MPI_Bcast(bytes.data() + o, static_cast<int>(std::min(kChunk, bytes.size() - o)), MPI_BYTE, 0, MPI_COMM_WORLD);
     return bytes;
+  }
+
+  std::vector<std::string> alltoall(std::vector<std::string> send) override {
+    const std::size_t R = static_cast<std::size_t>(size_), me = static_cast<std::size_t>(rank_);
+    std::vector<std::uint64_t> out_n(R), in_n(R);
+    for (std::size_t q = 0; q < R; ++q) out_n[q] = send[q].size();
+    MPI_Alltoall(out_n.data(), 1, MPI_UINT64_T, in_n.data(), 1, MPI_UINT64_T, MPI_COMM_WORLD);
+    std::vector<std::string> recv(R);
+    recv[me] = std::move(send[me]);
+    requests_.clear();
+    // Every message in pieces of at most kChunk, received into place as they come.
+    for (std::size_t q = 0; q < R; ++q) {
+      if (q == me) continue;
+      recv[q].resize(in_n[q]);
+      for (std::size_t o = 0; o < in_n[q]; o += kChunk) {
+        requests_.emplace_back();
+        MPI_Irecv(recv[q].data() + o, static_cast<int>(std::min(kChunk, in_n[q] - o)), MPI_BYTE, static_cast<int>(q), kTagAll,
+                  MPI_COMM_WORLD, &requests_.back());
+      }
+    }
+    for (std::size_t q = 0; q < R; ++q) {
+      if (q == me) continue;
+      for (std::size_t o = 0; o < send[q].size(); o += kChunk) {
+        requests_.emplace_back();
+        MPI_Isend(send[q].data() + o, static_cast<int>(std::min(kChunk, send[q].size() - o)), MPI_BYTE, static_cast<int>(q), kTagAll,
+                  MPI_COMM_WORLD, &requests_.back());
+      }
+    }
+    MPI_Waitall(static_cast<int>(requests_.size()), requests_.data(), MPI_STATUSES_IGNORE);
+    return recv;
   }
 
   void exchange(const std::vector<std::vector<double>>& send, std::vector<std::vector<double>>& recv) override {

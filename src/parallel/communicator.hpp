@@ -21,6 +21,9 @@ class Communicator {
   virtual std::string scatter(std::vector<std::string> parts) = 0;
   // Rank 0's bytes to every rank (the others' argument is ignored).
   virtual std::string broadcast(std::string bytes) = 0;
+  // Every rank to every rank: send[q] goes to rank q (send has one entry per rank, empty ones
+  // included); the result's entry q is what rank q sent this one (its own entry passed through).
+  virtual std::vector<std::string> alltoall(std::vector<std::string> send) = 0;
   // Point to point, all ranks at once: send[q] goes to rank q, and recv[q], which the caller has
   // sized to what rank q sends it, is filled from q. Empty entries are neither sent nor awaited.
   virtual void exchange(const std::vector<std::vector<double>>& send, std::vector<std::vector<double>>& recv) = 0;

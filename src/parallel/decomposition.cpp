@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <numeric>
 #include <type_traits>
 
@@ -25,23 +26,6 @@ void copy_bond(const BondStore& from, std::size_t b, Gid gi, Gid gj, std::uint32
   to.set_state(to.size() - 1, from.state(b));
 }
 
-// Fractional position in [0, 1) on every axis of the box: wrapped on a periodic axis, clamped on
-// a bounded one (where the particles stay inside the box).
-Vec3 frac(const System& s, const Vec3& x) {
-  const Vec3 L = s.box.length();
-  Vec3 f = Vec3::Zero();
-  for (int a = 0; a < s.dim; ++a) {
-    Real u = (x[a] - s.box.lo[a]) / L[a];
-    if (s.box.periodic[a]) {
-      u -= std::floor(u);
-      f[a] = u >= 1.0 ? 0.0 : u;
-    } else {
-      f[a] = std::clamp(u, 0.0, std::nextafter(1.0, 0.0));
-    }
-  }
-  return f;
-}
-
 // Distance (m) from a fractional coordinate to the interval [a, b) of an axis of length L,
 // periodic or not.
 Real interval_distance(Real f, Real a, Real b, Real L, bool periodic) {
@@ -61,34 +45,6 @@ Real box_distance(const Vec3& f, const FracBox& b, const Box& box, int dim) {
     d2 += d * d;
   }
   return std::sqrt(d2);
-}
-
-// An interface store of the same law and parameters as m, with no interfaces.
-InterfaceModel empty_like(const InterfaceModel& m) {
-  return std::visit(
-      [](const auto& set) -> InterfaceModel {
-        using Set = std::decay_t<decltype(set)>;
-        if constexpr (std::is_same_v<Set, std::monostate>) {
-          return std::monostate{};
-        } else {
-          Set out;
-          out.params = set.params;
-          return out;
-        }
-      },
-      m);
-}
-
-// Appends interface k of `from` (its state, force and moments) to `to`, of the same law, with
-// local ends ia, ib.
-template <class Set>
-void copy_interface(const Set& from, std::size_t k, std::uint32_t ia, std::uint32_t ib, Set& to) {
-  to.links.add_link(from.links.gi[k], from.links.gj[k], ia, ib);  // gi < gj: the ends stay
-  to.state.push_back(from.state[k]);
-  to.f.push_back(from.f[k]);
-  to.ti.push_back(from.ti[k]);
-  to.tj.push_back(from.tj[k]);
-  to.fn.push_back(from.fn[k]);
 }
 
 // The system without its particles, links, contact histories and lists: the settings, walls,
@@ -154,6 +110,50 @@ void bisect(std::vector<Vec3>& pts, std::size_t begin, std::size_t end, FracBox 
 
 }  // namespace
 
+Vec3 fractional_position(const System& s, const Vec3& x) {
+  const Vec3 L = s.box.length();
+  Vec3 f = Vec3::Zero();
+  for (int a = 0; a < s.dim; ++a) {
+    Real u = (x[a] - s.box.lo[a]) / L[a];
+    if (s.box.periodic[a]) {
+      u -= std::floor(u);
+      f[a] = u >= 1.0 ? 0.0 : u;
+    } else {
+      f[a] = std::clamp(u, 0.0, std::nextafter(1.0, 0.0));
+    }
+  }
+  return f;
+}
+
+int Cut::owner(const Vec3& f, int dim) const {
+  for (std::size_t r = 0; r < boxes.size(); ++r)
+    if (inside(f, boxes[r], dim)) return static_cast<int>(r);
+  return static_cast<int>(boxes.size()) - 1;  // round-off at a cut
+}
+
+bool Cut::holds(int r, int owner_part, const Vec3& f, const Box& box, int dim) const {
+  return owner_part == r || box_distance(f, boxes[static_cast<std::size_t>(r)], box, dim) < halo;
+}
+
+System part_shell(const System& part, const Mat3& virial, const std::vector<std::pair<Vec3, Vec3>>& wall_loads) {
+  // What gather() and distribute() make of part 0: the whole's shell, then the part's.
+  System w = hollow_copy(part);
+  w.reset_break_accounting();
+  w.adopt_virial(virial);
+  for (std::size_t k = 0; k < w.walls.size() && k < wall_loads.size(); ++k) {
+    w.walls[k].force = wall_loads[k].first;
+    w.walls[k].moment = wall_loads[k].second;
+  }
+  return hollow_copy(w);
+}
+
+Cut Decomposition::cut() const {
+  Cut c;
+  c.halo = halo_;
+  for (const Part& p : parts_) c.boxes.push_back(p.box);
+  return c;
+}
+
 std::vector<FracBox> rcb_partition(const std::vector<Vec3>& frac_positions, int parts, const Vec3& L, int dim) {
   std::vector<Vec3> pts = frac_positions;
   std::vector<FracBox> out;
@@ -203,11 +203,72 @@ Real Decomposition::halo_of(const System& whole) const {
   return std::max(range, 2.0 * r_max + whole.neighbor.skin) + 2.0 * margin_;
 }
 
-int Decomposition::owner_of(const Vec3& f) const {
-  const int dim = parts_[0].sys.dim;
-  for (std::size_t r = 0; r < parts_.size(); ++r)
-    if (inside(f, parts_[r].box, dim)) return static_cast<int>(r);
-  return static_cast<int>(parts_.size()) - 1;  // round-off at a cut
+int Decomposition::owner_of(const Vec3& f) const { return cut().owner(f, parts_[0].sys.dim); }
+
+std::vector<Vec3> Decomposition::place(const System& shape, const std::vector<Gid>& gid, const std::vector<Vec3>& x) {
+  const std::size_t n = gid.size();
+  const Vec3 L = shape.box.length();
+  const int dim = shape.dim;
+  // New sub-domains, balanced for the particles where they are now.
+  std::vector<Vec3> f(n);
+  for (std::size_t k = 0; k < n; ++k) f[k] = fractional_position(shape, x[k]);
+  const std::vector<FracBox> boxes = rcb_partition(f, parts(), L, dim);
+  for (std::size_t r = 0; r < parts_.size(); ++r) {
+    parts_[r].box = boxes[r];
+    parts_[r].sys.dim = dim;
+  }
+  const Cut c = cut();
+  Gid max_gid = 0;
+  for (Gid g : gid) max_gid = std::max(max_gid, g);
+  const std::vector<int> before = std::move(owner_);
+  const std::vector<Vec3> x_before = std::move(x_dist_);
+  const Box box_before = box_dist_;
+  box_dist_ = shape.box;
+  owner_.assign(static_cast<std::size_t>(max_gid) + 1, -1);
+  x_dist_.assign(static_cast<std::size_t>(max_gid) + 1, Vec3::Zero());
+  for (std::size_t k = 0; k < n; ++k) {
+    const Gid g = gid[k];
+    owner_[g] = c.owner(f[k], dim);
+    x_dist_[g] = x[k];
+    if (g < before.size() && before[g] >= 0 && before[g] != owner_[g]) {
+      ++migrations_;
+      // Across a periodic boundary since the last distribution: its fractional coordinate,
+      // followed continuously (by the minimum image) from where it was then, left [0, 1).
+      bool crossed = false;
+      for (int a = 0; a < dim; ++a) {
+        if (!shape.box.periodic[a]) continue;
+        const Real u0 = (x_before[g][a] - box_before.lo[a]) / box_before.length()[a];
+        Real du = (x[k][a] - shape.box.lo[a]) / L[a] - u0;
+        du -= std::round(du);
+        crossed = crossed || u0 + du < 0.0 || u0 + du >= 1.0;
+      }
+      if (crossed) ++periodic_migrations_;
+    }
+  }
+  return f;
+}
+
+void Decomposition::replan(const System& shape, const std::vector<Gid>& gid, const std::vector<Vec3>& x, Real halo) {
+  ++distributions_;
+  halo_ = halo;
+  place(shape, gid, x);
+}
+
+void Decomposition::put_aside(const BondStore& broken, const std::vector<std::pair<Vec3, Vec3>>& broken_x0, const InterfaceModel& dead) {
+  BondStore bonds;
+  for (const BondStore* from : std::initializer_list<const BondStore*>{&broken, &broken_})
+    for (std::size_t b = 0; b < from->size(); ++b) copy_bond(*from, b, from->i[b], from->j[b], from->i[b], from->j[b], bonds);
+  broken_ = std::move(bonds);
+  broken_x0_.insert(broken_x0_.begin(), broken_x0.begin(), broken_x0.end());
+  InterfaceModel all = empty_like(dead_);
+  visit_interfaces(all, [&](auto& dst) {
+    using Set = std::decay_t<decltype(dst)>;
+    for (const InterfaceModel* from : std::initializer_list<const InterfaceModel*>{&dead, &dead_}) {
+      const Set& src = std::get<Set>(*from);
+      for (std::size_t k = 0; k < src.size(); ++k) copy_interface(src, k, 0, 0, dst);
+    }
+  });
+  dead_ = std::move(all);
 }
 
 void Decomposition::distribute(const System& whole, bool build_parts) {
@@ -218,43 +279,8 @@ void Decomposition::distribute(const System& whole, bool build_parts) {
   halo_ = halo_of(whole);
   const ParticleStore& P = whole.particles;
   const std::size_t n = P.size();
-  const Vec3 L = whole.box.length();
   const int dim = whole.dim;
-  // New sub-domains, balanced for the particles where they are now.
-  std::vector<Vec3> f(n);
-  for (std::size_t k = 0; k < n; ++k) f[k] = frac(whole, P.x[k]);
-  const std::vector<FracBox> boxes = rcb_partition(f, parts(), L, dim);
-  for (std::size_t r = 0; r < parts_.size(); ++r) {
-    parts_[r].box = boxes[r];
-    parts_[r].sys.dim = dim;
-  }
-  Gid max_gid = 0;
-  for (Gid g : P.gid) max_gid = std::max(max_gid, g);
-  const std::vector<int> before = owner_;
-  const std::vector<Vec3> x_before = x_dist_;
-  const Box box_before = box_dist_;
-  box_dist_ = whole.box;
-  owner_.assign(static_cast<std::size_t>(max_gid) + 1, -1);
-  x_dist_.assign(static_cast<std::size_t>(max_gid) + 1, Vec3::Zero());
-  for (std::size_t k = 0; k < n; ++k) {
-    const Gid g = P.gid[k];
-    owner_[g] = owner_of(f[k]);
-    x_dist_[g] = P.x[k];
-    if (g < before.size() && before[g] >= 0 && before[g] != owner_[g]) {
-      ++migrations_;
-      // Across a periodic boundary since the last distribution: its fractional coordinate,
-      // followed continuously (by the minimum image) from where it was then, left [0, 1).
-      bool crossed = false;
-      for (int a = 0; a < dim; ++a) {
-        if (!whole.box.periodic[a]) continue;
-        const Real u0 = (x_before[g][a] - box_before.lo[a]) / box_before.length()[a];
-        Real du = (P.x[k][a] - whole.box.lo[a]) / L[a] - u0;
-        du -= std::round(du);
-        crossed = crossed || u0 + du < 0.0 || u0 + du >= 1.0;
-      }
-      if (crossed) ++periodic_migrations_;
-    }
-  }
+  const std::vector<Vec3> f = place(whole, P.gid, P.x);
   if (parts() == 1) {  // the whole system, as it is: one part steps exactly as one process
     Part& p = parts_[0];
     p.sys = whole;

@@ -40,6 +40,7 @@
 // parts.
 #include <cstdint>
 #include <tuple>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -60,9 +61,53 @@ struct InterfaceBreakRecord {
   bool operator==(const InterfaceBreakRecord& o) const { return key() == o.key(); }
 };
 
+// An interface store of the same law and parameters as m, with no interfaces.
+inline InterfaceModel empty_like(const InterfaceModel& m) {
+  return std::visit(
+      [](const auto& set) -> InterfaceModel {
+        using Set = std::decay_t<decltype(set)>;
+        if constexpr (std::is_same_v<Set, std::monostate>) {
+          return std::monostate{};
+        } else {
+          Set out;
+          out.params = set.params;
+          return out;
+        }
+      },
+      m);
+}
+
+// Appends interface k of `from` (its state, force and moments) to `to`, of the same law, with
+// local ends ia, ib.
+template <class Set>
+void copy_interface(const Set& from, std::size_t k, std::uint32_t ia, std::uint32_t ib, Set& to) {
+  to.links.add_link(from.links.gi[k], from.links.gj[k], ia, ib);  // gi < gj: the ends stay
+  to.state.push_back(from.state[k]);
+  to.f.push_back(from.f[k]);
+  to.ti.push_back(from.ti[k]);
+  to.tj.push_back(from.tj[k]);
+  to.fn.push_back(from.fn[k]);
+}
+
 // A sub-domain: the fractional box [lo, hi) of the periodic box.
 struct FracBox {
   Vec3 lo = Vec3::Zero(), hi = Vec3::Ones();
+};
+
+// A particle's fractional position in the box: in [0, 1) on every axis, wrapped on a periodic
+// axis, clamped on a bounded one (where the particles stay inside the box). A distribution
+// places particles by it.
+Vec3 fractional_position(const System& s, const Vec3& x);
+
+// The sub-domains of a distribution and its halo: who owns a particle and which parts hold it.
+struct Cut {
+  std::vector<FracBox> boxes;
+  Real halo = 0;
+  // The part whose sub-domain holds fractional position f (the last one at a cut's round-off).
+  int owner(const Vec3& f, int dim) const;
+  // Whether part r holds a particle at f owned by part `owner`: its own, or a ghost within the
+  // halo of its sub-domain.
+  bool holds(int r, int owner, const Vec3& f, const Box& box, int dim) const;
 };
 
 // Recursive coordinate bisection of fractional positions (each in [0, 1)^3) into `parts` boxes
@@ -74,6 +119,12 @@ std::vector<FracBox> rcb_partition(const std::vector<Vec3>& frac, int parts, con
 // contact histories it holds in saved_contacts and saved_wall_contacts), its local damping
 // following its particles into their built order. The same bits wherever it runs.
 void build_part(System& part);
+
+// The system a distribution's parts start from, as Decomposition cuts them from a gathered
+// whole: `part`'s settings, box, walls and counters without its particles, links, contact
+// histories or lists, with the whole system's virial and walls' loads (each part's copy holds
+// them until it steps).
+System part_shell(const System& part, const Mat3& virial, const std::vector<std::pair<Vec3, Vec3>>& wall_loads);
 
 // The whole system's stress sum from the parts' (System::stress_sum), added in part order.
 Mat3 sum_in_part_order(const std::vector<Mat3>& partial);
@@ -150,6 +201,15 @@ class Decomposition {
   // `build_parts` false: the parts are left for the ranks that step them to build
   // (build_part), each on its own rank at once instead of all here in turn.
   void redistribute(const System& whole, bool build_parts = true) { distribute(whole, build_parts); }
+  // For a transport whose parts move their particles among themselves instead (each rank sends
+  // what it holds straight to the ranks that hold it next): the sub-domains and owners of a
+  // distribution from every particle's position (gid and x, in gid order, as the whole a
+  // distribution cuts holds them) and the halo, with the counts of particles that changed part;
+  // then the bonds broken and the interfaces dead since the last distribution (ends by gid, in
+  // part order), put aside before those already there, as a distribution of the whole would.
+  void replan(const System& shape, const std::vector<Gid>& gid, const std::vector<Vec3>& x, Real halo);
+  void put_aside(const BondStore& broken, const std::vector<std::pair<Vec3, Vec3>>& broken_x0, const InterfaceModel& dead);
+  Cut cut() const;
   // The bonds broken before the last distribution, which no part holds (their ends i, j are
   // global ids, as they belong to no system), and the initial positions (ParticleStore::x0) of
   // their two ends.
@@ -164,6 +224,9 @@ class Decomposition {
     std::vector<Gid> ghosts;             // gids of the ghosts
   };
   int owner_of(const Vec3& frac) const;
+  // The sub-domains and owners from positions (gid and x, as a whole holds them), and the
+  // migration counts; returns the fractional positions.
+  std::vector<Vec3> place(const System& shape, const std::vector<Gid>& gid, const std::vector<Vec3>& x);
   Real halo_of(const System& whole) const;
   void distribute(const System& whole, bool build_parts = true);
   Real max_displacement() const;

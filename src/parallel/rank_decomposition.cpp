@@ -1,9 +1,14 @@
 #include "parallel/rank_decomposition.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
+#include <tuple>
+#include <type_traits>
 
 #include "core/archive.hpp"
 #include "core/error.hpp"
+#include "physics/state_archive.hpp"
 
 namespace grainlab {
 
@@ -73,6 +78,11 @@ void RankDecomposition::send_parts() {
   rd(recv_, send_);
   if (recv_.size() != static_cast<std::size_t>(R) || send_.size() != static_cast<std::size_t>(R))
     throw RunError("decomposition: a part arrived with ghost lists for another rank count");
+  start_part();
+}
+
+void RankDecomposition::start_part() {
+  const int R = comm_.size();
   build_part(sys_);
   ++distributions_;
   const ParticleStore& P = sys_.particles;
@@ -234,11 +244,331 @@ void RankDecomposition::advance() {
   }
 }
 
+
+
 void RankDecomposition::redistribute() {
+  if (comm_.size() > 1) {
+    migrate();
+    return;
+  }
+  // One rank: the whole system, as it is (Decomposition keeps one part as the whole).
   std::vector<std::string> all = comm_.gather(system_bytes(sys_));
   sys_ = System{};
-  if (planner_) planner_->redistribute(assemble(std::move(all), false), false);
+  planner_->redistribute(assemble(std::move(all), false), false);
   send_parts();
+}
+
+namespace {
+
+// A bond as it moves between ranks: its ends by gid, its class and state.
+struct BondRecord {
+  Gid gi = 0, gj = 0;
+  Real r0 = 0, req = 0;
+  std::uint8_t cls = 0, flags = 0;
+  std::uint8_t pad[6] = {};  // no uninitialised bytes on the wire
+};
+
+BondRecord bond_record(const System& s, std::size_t b) {
+  BondRecord r;
+  r.gi = s.bond_gi(b);
+  r.gj = s.bond_gj(b);
+  r.r0 = s.bonds.r0[b];
+  r.req = s.bonds.req_of(b);
+  r.cls = s.bonds.cls[b];
+  r.flags = s.bonds.flags[b];
+  return r;
+}
+
+// Appends a bond record to `to` with local ends ia, ib (as Decomposition copies a bond).
+void add_bond(const BondRecord& r, std::uint32_t ia, std::uint32_t ib, BondStore& to) {
+  to.add(r.gi, r.gj, ia, ib, r.cls, r.r0);
+  to.set_state(to.size() - 1, {r.r0, r.req, r.flags});
+}
+
+// What one rank sends another at a distribution (and, to rank 0, what it puts aside).
+struct Parcel {
+  ParticleStore particles;  // this rank's own particles that the other holds next
+  std::vector<Vec3> f_damp, t_damp;
+  bool damped = false;
+  std::vector<BondRecord> bonds;  // intact, the lower-id end this rank's own, an end the other's own next
+  InterfaceModel interfaces;      // live, the same way
+  std::vector<System::SavedContact> contacts;          // both ends held by the other next
+  std::vector<System::SavedWallContact> wall_contacts;  // the particle held by the other next
+  std::vector<BondRecord> broken;                       // to rank 0: broken since the last distribution
+  std::vector<std::pair<Vec3, Vec3>> broken_x0;
+  InterfaceModel dead;
+
+  template <class Ar>
+  void fields(Ar& ar) {
+    ar(particles, f_damp, t_damp, damped, bonds, contacts, wall_contacts, broken, broken_x0);
+    std::visit(
+        [&](auto& set) {
+          if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) ar(set);
+        },
+        interfaces);
+    std::visit(
+        [&](auto& set) {
+          if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) ar(set);
+        },
+        dead);
+  }
+};
+
+}  // namespace
+
+void RankDecomposition::migrate() {
+  const int R = comm_.size(), me = comm_.rank();
+  const ParticleStore& P = sys_.particles;
+  const std::size_t n = P.size();
+  const int dim = sys_.dim;
+  const auto ghost = [&](std::size_t k) { return (P.fix[k] & kGhostParticle) != 0; };
+
+  // The halo (Decomposition::halo_of): the longest intact bond or live interface and the largest
+  // radius of any rank. Every intact bond and live interface is held by a rank that owns one of
+  // its ends, from the owners' bits, so the maxima are the whole system's.
+  Real range = 0.0, r_max = 0.0;
+  for (std::size_t k = 0; k < n; ++k)
+    if (!ghost(k)) r_max = std::max(r_max, P.radius[k]);
+  for (std::size_t b = 0; b < sys_.bonds.size(); ++b)
+    if (!sys_.bonds.broken(b)) range = std::max(range, displacement_since(sys_, P.x[sys_.bonds.j[b]], P.x[sys_.bonds.i[b]]));
+  visit_interfaces(sys_.interfaces, [&](const auto& set) {
+    for (std::size_t k = 0; k < set.size(); ++k)
+      if (!(set.state[k].flags & kInterfaceDead)) range = std::max(range, displacement_since(sys_, P.x[set.links.j[k]], P.x[set.links.i[k]]));
+  });
+  const std::vector<double> extents = comm_.allgather({range, r_max});
+  for (int r = 0; r < R; ++r) {
+    range = std::max(range, extents[2 * static_cast<std::size_t>(r)]);
+    r_max = std::max(r_max, extents[2 * static_cast<std::size_t>(r) + 1]);
+  }
+  const Real halo = std::max(range, 2.0 * r_max + sys_.neighbor.skin) + 2.0 * margin_;
+
+  // Rank 0 cuts the sub-domains from every particle's position, in gid order (the order of the
+  // whole system that Decomposition cuts), and sends them with the parts' shell.
+  std::string plan;
+  {
+    std::vector<Gid> gid;
+    std::vector<Vec3> x;
+    for (std::size_t k = 0; k < n; ++k)
+      if (!ghost(k)) {
+        gid.push_back(P.gid[k]);
+        x.push_back(P.x[k]);
+      }
+    ByteWriter w;
+    w(gid, x);
+    std::vector<std::string> all = comm_.gather(w.take());
+    if (planner_) {
+      std::vector<std::pair<Gid, Vec3>> at;
+      for (std::string& bytes : all) {
+        ByteReader rd(bytes.data(), bytes.size(), "decomposition positions");
+        rd(gid, x);
+        std::string().swap(bytes);
+        for (std::size_t k = 0; k < gid.size(); ++k) at.emplace_back(gid[k], x[k]);
+      }
+      std::sort(at.begin(), at.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+      gid.resize(at.size());
+      x.resize(at.size());
+      for (std::size_t k = 0; k < at.size(); ++k) std::tie(gid[k], x[k]) = at[k];
+      std::vector<std::pair<Gid, Vec3>>().swap(at);
+      planner_->replan(sys_, gid, x, halo);
+      const Cut c = planner_->cut();
+      const std::string shell = system_bytes(part_shell(system_from(system_bytes(part_shell(sys_, virial_sum_, wall_loads_)), "decomposition shell"),
+                                                        virial_sum_, wall_loads_));
+      ByteWriter pw;
+      pw(c.boxes, shell);
+      plan = pw.take();
+    }
+  }
+  plan = comm_.broadcast(std::move(plan));
+  Cut cut;
+  cut.halo = halo;
+  System s;
+  {
+    std::string shell;
+    ByteReader rd(plan.data(), plan.size(), "decomposition plan");
+    rd(cut.boxes, shell);
+    if (cut.boxes.size() != static_cast<std::size_t>(R)) throw RunError("decomposition: a plan for another rank count");
+    s = system_from(shell, "decomposition shell");
+  }
+
+  // Where each particle this rank holds goes: its owner next, and the parts that hold it (CSR).
+  std::vector<Vec3> f(n);
+  std::vector<int> owner(n);
+  std::vector<std::uint32_t> held_start(n + 1, 0);
+  std::vector<int> held_by;
+  for (std::size_t k = 0; k < n; ++k) {
+    f[k] = fractional_position(sys_, P.x[k]);
+    owner[k] = cut.owner(f[k], dim);
+    for (int r = 0; r < R; ++r)
+      if (cut.holds(r, owner[k], f[k], sys_.box, dim)) held_by.push_back(r);
+    held_start[k + 1] = static_cast<std::uint32_t>(held_by.size());
+  }
+  const auto holders = [&](std::size_t k) {
+    return std::pair(held_by.begin() + held_start[k], held_by.begin() + held_start[k + 1]);
+  };
+  const auto held_by_part = [&](std::size_t k, int r) {
+    const auto [a, b] = holders(k);
+    return std::find(a, b, r) != b;
+  };
+  const std::vector<std::uint32_t>& ix = sys_.index_of_gid();
+
+  std::vector<Parcel> out(static_cast<std::size_t>(R));
+  const bool damped = !sys_.damping_force().empty();
+  for (Parcel& p : out) {
+    p.interfaces = empty_like(sys_.interfaces);
+    p.dead = empty_like(sys_.interfaces);
+    p.damped = damped;
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    if (ghost(k)) continue;
+    const auto [a, b] = holders(k);
+    for (auto it = a; it != b; ++it) {
+      Parcel& p = out[static_cast<std::size_t>(*it)];
+      if (p.particles.size() == 0) p.particles.set_rotational(P.rotational);
+      p.particles.append_from(P, k);
+      if (!damped) continue;
+      p.f_damp.push_back(sys_.damping_force()[k]);
+      if (!sys_.damping_moment().empty()) p.t_damp.push_back(sys_.damping_moment()[k]);
+    }
+  }
+  // Each bond by the rank of its lower-id end (i): to its ends' owners next, or aside.
+  for (std::size_t b = 0; b < sys_.bonds.size(); ++b) {
+    const std::uint32_t i = sys_.bonds.i[b], j = sys_.bonds.j[b];
+    if (ghost(i)) continue;
+    const BondRecord rec = bond_record(sys_, b);
+    if (sys_.bonds.broken(b)) {
+      out[0].broken.push_back(rec);
+      out[0].broken_x0.emplace_back(P.x0[i], P.x0[j]);
+      continue;
+    }
+    out[static_cast<std::size_t>(owner[i])].bonds.push_back(rec);
+    if (owner[j] != owner[i]) out[static_cast<std::size_t>(owner[j])].bonds.push_back(rec);
+  }
+  visit_interfaces(sys_.interfaces, [&](const auto& set) {
+    using Set = std::decay_t<decltype(set)>;
+    for (std::size_t k = 0; k < set.size(); ++k) {
+      const std::uint32_t i = ix[set.links.gi[k]], j = ix[set.links.gj[k]];
+      if (ghost(i)) continue;
+      if (set.state[k].flags & kInterfaceDead) {
+        copy_interface(set, k, 0, 0, std::get<Set>(out[0].dead));
+        continue;
+      }
+      copy_interface(set, k, 0, 0, std::get<Set>(out[static_cast<std::size_t>(owner[i])].interfaces));
+      if (owner[j] != owner[i]) copy_interface(set, k, 0, 0, std::get<Set>(out[static_cast<std::size_t>(owner[j])].interfaces));
+    }
+  });
+  // Each contact's history from the owner of its lower-id end, to the parts that hold both ends
+  // next; each wall contact's from its particle's owner, to the parts that hold the particle.
+  for (const System::SavedContact& c : sys_.linear_contacts()) {
+    const std::uint32_t ka = ix[c.a], kb = ix[c.b];
+    if (ghost(ix[std::min(c.a, c.b)])) continue;
+    const auto [a, b] = holders(ka);
+    for (auto it = a; it != b; ++it)
+      if (held_by_part(kb, *it)) out[static_cast<std::size_t>(*it)].contacts.push_back(c);
+  }
+  for (const System::SavedWallContact& c : sys_.wall_contact_history()) {
+    const std::uint32_t k = ix[c.gid];
+    if (ghost(k)) continue;
+    const auto [a, b] = holders(k);
+    for (auto it = a; it != b; ++it) out[static_cast<std::size_t>(*it)].wall_contacts.push_back(c);
+  }
+  std::vector<std::string> bytes(static_cast<std::size_t>(R));
+  for (int r = 0; r < R; ++r) {
+    ByteWriter w;
+    out[static_cast<std::size_t>(r)].fields(w);
+    bytes[static_cast<std::size_t>(r)] = w.take();
+    out[static_cast<std::size_t>(r)] = Parcel{};
+  }
+  const InterfaceModel law = empty_like(sys_.interfaces);
+  sys_ = System{};  // all it holds is on its way
+  f = {};
+  owner = {};
+  held_by = {};
+  bytes = comm_.alltoall(std::move(bytes));
+
+  // The new part, in the order Decomposition::distribute makes it from the gathered whole:
+  // particles by gid, then each sender's bonds, interfaces and contact histories in rank order
+  // (the whole holds them in the order of the parts that own their lower-id ends).
+  std::vector<Parcel> in(static_cast<std::size_t>(R));
+  for (int r = 0; r < R; ++r) {
+    Parcel& p = in[static_cast<std::size_t>(r)];
+    p.interfaces = law;
+    p.dead = law;
+    std::string& b = bytes[static_cast<std::size_t>(r)];
+    ByteReader rd(b.data(), b.size(), "decomposition parcel");
+    p.fields(rd);
+    std::string().swap(b);
+  }
+  std::vector<std::pair<Gid, std::pair<std::uint32_t, std::uint32_t>>> order;  // gid, (sender, index)
+  Gid max_gid = 0;
+  for (std::uint32_t r = 0; r < in.size(); ++r)
+    for (std::uint32_t k = 0; k < in[r].particles.size(); ++k) {
+      order.push_back({in[r].particles.gid[k], {r, k}});
+      max_gid = std::max(max_gid, in[r].particles.gid[k]);
+    }
+  std::sort(order.begin(), order.end());
+  std::vector<std::uint32_t> local(order.empty() ? 0 : static_cast<std::size_t>(max_gid) + 1, 0xffffffffu);
+  const bool damp = std::any_of(in.begin(), in.end(), [](const Parcel& p) { return p.damped; });
+  std::vector<Vec3> fd, td;
+  recv_.assign(static_cast<std::size_t>(R), {});
+  send_.assign(static_cast<std::size_t>(R), {});
+  for (const auto& [g, from] : order) {
+    const Parcel& p = in[from.first];
+    local[g] = static_cast<std::uint32_t>(s.particles.size());
+    if (s.particles.size() == 0) s.particles.set_rotational(p.particles.rotational);
+    s.particles.append_from(p.particles, from.second);
+    const Vec3 fk = fractional_position(s, s.particles.x.back());
+    const int o = cut.owner(fk, dim);
+    if (o != me) {
+      s.particles.fix.back() |= kGhostParticle;
+      recv_[static_cast<std::size_t>(o)].push_back(g);
+    } else {
+      // The ranks that hold it as a ghost, which it now sends its motion to each step.
+      for (int r = 0; r < R; ++r)
+        if (r != me && cut.holds(r, me, fk, s.box, dim)) send_[static_cast<std::size_t>(r)].push_back(g);
+    }
+    if (!damp) continue;
+    fd.push_back(p.f_damp[from.second]);
+    if (!p.t_damp.empty()) td.push_back(p.t_damp[from.second]);
+  }
+  const auto end_of = [&](Gid g) {
+    const std::uint32_t k = g < local.size() ? local[g] : 0xffffffffu;
+    if (k == 0xffffffffu) throw RunError(fmt::format("decomposition: a link of particle {} reaches beyond the halo {:.4g}", g, cut.halo));
+    return k;
+  };
+  for (const Parcel& p : in)
+    for (const BondRecord& r : p.bonds) add_bond(r, end_of(r.gi), end_of(r.gj), s.bonds);
+  visit_interfaces(s.interfaces, [&](auto& dst) {
+    using Set = std::decay_t<decltype(dst)>;
+    for (const Parcel& p : in) {
+      const Set& src = std::get<Set>(p.interfaces);
+      for (std::size_t k = 0; k < src.size(); ++k) copy_interface(src, k, end_of(src.links.gi[k]), end_of(src.links.gj[k]), dst);
+    }
+  });
+  for (const Parcel& p : in) {
+    s.saved_contacts.insert(s.saved_contacts.end(), p.contacts.begin(), p.contacts.end());
+    s.saved_wall_contacts.insert(s.saved_wall_contacts.end(), p.wall_contacts.begin(), p.wall_contacts.end());
+  }
+  s.reset_break_accounting();
+  if (damp) s.adopt_damping(std::move(fd), std::move(td));
+  if (planner_) {
+    // The bonds broken and interfaces dead since the last distribution, in rank order.
+    BondStore broken;
+    std::vector<std::pair<Vec3, Vec3>> x0;
+    InterfaceModel dead = law;
+    for (const Parcel& p : in) {
+      for (const BondRecord& r : p.broken) add_bond(r, r.gi, r.gj, broken);
+      x0.insert(x0.end(), p.broken_x0.begin(), p.broken_x0.end());
+      visit_interfaces(dead, [&](auto& dst) {
+        using Set = std::decay_t<decltype(dst)>;
+        const Set& src = std::get<Set>(p.dead);
+        for (std::size_t k = 0; k < src.size(); ++k) copy_interface(src, k, 0, 0, dst);
+      });
+    }
+    planner_->put_aside(broken, x0, dead);
+  }
+  in.clear();
+  sys_ = std::move(s);
+  start_part();
 }
 
 System RankDecomposition::assemble(std::vector<std::string> parts, bool steppable) {

@@ -11,14 +11,17 @@
 //   the virial, the walls' loads and contact sums and the largest displacement; each is combined
 //   in rank order, so every rank takes the same decision and drives its box and walls with the
 //   same bits;
-// - a distribution (at the start, and before the step after a particle has moved `margin` since
-//   the last) sends every part to rank 0, which puts the whole system together (without its
-//   lists), cuts it again and sends each rank its new part as cut (System::save_state and the
-//   contact histories to restore), which the rank builds (build_part).
+// - the first distribution cuts the whole system on rank 0 and sends each rank its part as cut
+//   (System::save_state and the contact histories to restore), which the rank builds
+//   (build_part); each later one (before the step after a particle has moved `margin` since the
+//   last) moves the particles between the ranks that hold them (redistribute()), rank 0 only
+//   cutting the sub-domains from every particle's position.
 //
 // With R ranks every rank's part evolves bit for bit as part r of an in-process Decomposition
 // into R parts, and so as the single system to round-off (the tests check both). Rank 0 holds
-// the whole system while it distributes; between distributions each rank holds its part only.
+// the whole system at the first distribution and when it gathers it (snapshots, checkpoints,
+// the end); otherwise each rank holds its part only (and rank 0 a gid, a position and an owner
+// per particle while it cuts).
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -102,9 +105,16 @@ class RankDecomposition {
   std::vector<InterfaceBreakRecord> gather_interface_breaks();
   // Collective: the whole system's stress (Eq. 4's sum over every rank, in rank order).
   Mat3 stress();
-  // Collective: a distribution now, as advance() does one once a particle has moved `margin`
-  // (the parts to rank 0, the whole put together without its lists, cut again, the new parts
-  // sent).
+  // Collective: a distribution now, as advance() does one once a particle has moved `margin`.
+  // Rank 0 gets every particle's position (its gid and x: 32 bytes) and every rank's longest
+  // interaction, cuts the sub-domains anew (Decomposition::replan) and sends them to every
+  // rank; then each rank sends what it holds straight to the ranks that hold it next (its own
+  // particles to their new owners and to the ranks that hold them as ghosts, the bonds,
+  // interfaces and contact histories whose lower-id end it owns, to the owners of their ends),
+  // and each rank puts its new part together from what it received, in the order the
+  // in-process Decomposition cuts it from the gathered whole (so, bit for bit, the same part).
+  // The bonds broken and interfaces dead since the last distribution go to rank 0, which keeps
+  // them aside. No rank holds more than its parts old and new.
   void redistribute();
 
  private:
@@ -124,6 +134,11 @@ class RankDecomposition {
   Mat3 sum_over_ranks(const Mat3& mine);
   Mat3 stress_sum_all();
   void send_parts();     // rank 0: each part with its ghost lists; every rank: receive its own
+  // Every rank: a distribution by messages between the ranks (see redistribute()).
+  void migrate();
+  // The part now in sys_ (not built), with its ghost lists in recv_ and send_, made ready to
+  // step: built, its own particles counted and their positions kept.
+  void start_part();
   // Rank 0: the whole system from every rank's part (their save_state bytes, in rank order);
   // `steppable` as for Decomposition::gather.
   System assemble(std::vector<std::string> parts, bool steppable = true);

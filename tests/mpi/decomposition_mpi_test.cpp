@@ -34,6 +34,9 @@ TEST(RankDecomposition, EachRankStepsItsPartAsInOneProcessWithTheSameBreaksEachR
     std::unique_ptr<System> start;
     System whole, in_process;
     Breaks ref, ref_parts;
+    BondStore ref_aside;
+    std::vector<std::pair<Vec3, Vec3>> ref_aside_x0;
+    std::int64_t ref_migrations = 0;
     if (rank == 0) {  // the references: the single system, and the same parts in one process
       start = std::make_unique<System>(network(loading));
       whole = *start;
@@ -44,6 +47,9 @@ TEST(RankDecomposition, EachRankStepsItsPartAsInOneProcessWithTheSameBreaksEachR
         for (const auto& b : d.take_breaks()) ref_parts.push_back(b);
       }
       in_process = d.gather();
+      ref_aside = d.broken_aside();
+      ref_aside_x0 = d.broken_aside_x0();
+      ref_migrations = d.migrations();
     }
     RankDecomposition rd(comm, start.get(), margin, true);
     for (int k = 0; k < steps; ++k) rd.advance();
@@ -58,6 +64,16 @@ TEST(RankDecomposition, EachRankStepsItsPartAsInOneProcessWithTheSameBreaksEachR
     EXPECT_TRUE(positions(g) == positions(in_process))
         << name << ": not bit for bit the in-process decomposition (largest difference " << largest_difference(g, in_process) << ")";
     EXPECT_TRUE(g.box.lo == in_process.box.lo && g.box.hi == in_process.box.hi) << name;
+    // The ranks move their particles, bonds and broken bonds among themselves at each
+    // distribution: the same bonds in the same order and state, the same ones kept aside on
+    // rank 0, the same particles changing part.
+    EXPECT_TRUE(same_bonds(g, in_process)) << name << ": the bonds differ from the in-process decomposition's";
+    EXPECT_TRUE(same_bonds_aside(rd.planner()->broken_aside(), ref_aside)) << name;
+    EXPECT_TRUE(rd.planner()->broken_aside_x0() == ref_aside_x0) << name;
+    if (R > 1) {
+      EXPECT_GT(ref_aside.size(), 0u) << name << ": no broken bond was put aside";
+    }
+    EXPECT_EQ(rd.migrations(), ref_migrations) << name;
     const Real dx = largest_difference(g, whole), L = whole.box.length().x();
     if (R == 1) {
       EXPECT_EQ(dx, 0.0) << name;
@@ -95,6 +111,7 @@ TEST(RankDecomposition, AWalledBlockUnderUnconfinedCompressionStepsAsInOneProces
     Breaks ref, ref_parts;
     std::vector<InterfaceBreakRecord> ref_interfaces, ref_interfaces_parts;
     std::vector<std::pair<Vec3, Vec3>> ref_loads;
+    std::int64_t ref_migrations = 0;
     if (rank == 0) {
       start = std::make_unique<System>(walled_block(cement));
       whole = *start;
@@ -108,6 +125,7 @@ TEST(RankDecomposition, AWalledBlockUnderUnconfinedCompressionStepsAsInOneProces
       std::sort(ref_interfaces_parts.begin(), ref_interfaces_parts.end());
       in_process = d.gather();
       ref_loads = d.wall_loads();
+      ref_migrations = d.migrations();
     }
     RankDecomposition rd(comm, start.get(), margin, true);
     if (rank == 0) {
@@ -129,6 +147,8 @@ TEST(RankDecomposition, AWalledBlockUnderUnconfinedCompressionStepsAsInOneProces
     EXPECT_EQ(got_interfaces, ref_interfaces) << name << ": the interface breaks differ from the single system's";
     EXPECT_TRUE(positions(g) == positions(in_process))
         << name << ": not bit for bit the in-process decomposition (largest difference " << largest_difference(g, in_process) << ")";
+    EXPECT_TRUE(same_bonds(g, in_process)) << name;
+    EXPECT_EQ(rd.migrations(), ref_migrations) << name;
     bool spins = true;
     for (std::size_t k = 0; k < g.particles.size(); ++k)
       spins = spins && g.particles.w[k] == in_process.particles.w[in_process.index_of_gid()[g.particles.gid[k]]];
