@@ -8,7 +8,9 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "core/error.hpp"
@@ -33,6 +35,19 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+// The resident set now and its high-water mark since the last reset_rss_peak() (Linux's VmRSS and
+// VmHWM of /proc/self/status; 0 where the file or the field is missing), in bytes.
+double rss_field(const char* field) {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  const std::size_t n = std::strlen(field);
+  while (std::getline(in, line))
+    if (line.compare(0, n, field) == 0) return 1024.0 * std::atof(line.c_str() + n + 1);
+  return 0.0;
+}
+// Starts the high-water mark again from the resident set now (Linux: "5" to /proc/self/clear_refs).
+void reset_rss_peak() { std::ofstream("/proc/self/clear_refs") << "5"; }
 
 // Dense granular packing with linear contacts in a periodic box under slow isotropic
 // compression (genesis/generate.hpp: dense_cubic_packing).
@@ -269,15 +284,19 @@ int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
   const std::vector<double> ghosts = comm.allgather({static_cast<double>(dec.ghosts())});
   const std::vector<double> engine = comm.allgather({static_cast<double>(dec.part().memory_bytes())});
   const std::vector<double> rss = comm.allgather({peak_rss_bytes()});
-  // What a distribution costs (the parts to rank 0, the whole put together and cut again, the
-  // new parts sent): as a run does one when a particle has moved the margin, and as a
-  // checkpoint's re-cut does it (the whole gathered with its lists, a new decomposition).
+  // What a distribution costs: as a run does one when a particle has moved the margin (the
+  // parts moved between the ranks, RankDecomposition::redistribute), with the memory it takes on
+  // each rank, and as a checkpoint's re-cut does it (the whole gathered with its lists on rank 0,
+  // a new decomposition).
   const std::int64_t loop_distributions = dec.distributions() - dist0;
+  reset_rss_peak();
+  const double rss_before = rss_field("VmRSS");
   comm.allgather({0.0});
   const auto t3 = Clock::now();
   dec.redistribute();
   comm.allgather({0.0});
   const auto t4 = Clock::now();
+  const std::vector<double> dist_rss = comm.allgather({rss_before, rss_field("VmHWM")});
   {
     System w = dec.gather();
     RankDecomposition again(comm, rank == 0 ? &w : nullptr, margin);
@@ -293,8 +312,13 @@ int run_bench_ranks(const BenchOptions& opt, Communicator& comm) {
                  engine[static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)],
                  rss[static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)]);
     fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), distributions in the loop {}, breaks since the start {}{}; "
-               "one distribution (gather on rank 0, cut, send) {:.2f} s, a checkpoint's re-cut {:.2f} s\n",
+               "one distribution (positions to rank 0, cut, parts moved between the ranks) {:.2f} s, a checkpoint's re-cut "
+               "(the whole gathered on rank 0, decomposed anew) {:.2f} s\n",
                loop, 1e9 * loop / (np * steps), loop_distributions, breaks, state, distribution_s, recut_s);
+    for (int r = 0; r < R; ++r)
+      fmt::print("rank {}: resident set before the distribution {:.0f} B, its peak during it {:.0f} B per own particle\n", r,
+                 dist_rss[2 * static_cast<std::size_t>(r)] / owned[static_cast<std::size_t>(r)],
+                 dist_rss[2 * static_cast<std::size_t>(r) + 1] / owned[static_cast<std::size_t>(r)]);
     double engine_total = 0.0;
     for (double e : engine) engine_total += e;
     fmt::print("particle_steps_per_s={:.6g} particles={:.0f} steps={} threads={} ranks={} bytes_per_particle={:.0f} "
