@@ -412,6 +412,7 @@ void RankDecomposition::migrate() {
   const std::vector<std::uint32_t>& ix = sys_.index_of_gid();
 
   std::vector<Parcel> out(static_cast<std::size_t>(R));
+  out[static_cast<std::size_t>(me)].bonds.reserve(sys_.bonds.size());  // most stay
   const bool damped = !sys_.damping_force().empty();
   for (Parcel& p : out) {
     p.interfaces = empty_like(sys_.interfaces);
@@ -471,9 +472,14 @@ void RankDecomposition::migrate() {
     const auto [a, b] = holders(k);
     for (auto it = a; it != b; ++it) out[static_cast<std::size_t>(*it)].wall_contacts.push_back(c);
   }
+  // What stays on this rank (most of its part) is kept as it is; the rest goes as bytes.
+  Parcel kept = std::move(out[static_cast<std::size_t>(me)]);
   std::vector<std::string> bytes(static_cast<std::size_t>(R));
   for (int r = 0; r < R; ++r) {
-    ByteWriter w;
+    if (r == me) continue;
+    ByteWriter counter{ByteWriter::CountOnly{}}, w;  // counted first, so the bytes are reserved once
+    out[static_cast<std::size_t>(r)].fields(counter);
+    w.reserve(counter.size());
     out[static_cast<std::size_t>(r)].fields(w);
     bytes[static_cast<std::size_t>(r)] = w.take();
     out[static_cast<std::size_t>(r)] = Parcel{};
@@ -491,6 +497,10 @@ void RankDecomposition::migrate() {
   std::vector<Parcel> in(static_cast<std::size_t>(R));
   for (int r = 0; r < R; ++r) {
     Parcel& p = in[static_cast<std::size_t>(r)];
+    if (r == me) {
+      p = std::move(kept);
+      continue;
+    }
     p.interfaces = law;
     p.dead = law;
     std::string& b = bytes[static_cast<std::size_t>(r)];
