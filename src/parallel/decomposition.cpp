@@ -252,6 +252,12 @@ void Decomposition::replan(const System& shape, const std::vector<Gid>& gid, con
   ++distributions_;
   halo_ = halo;
   place(shape, gid, x);
+  // The parts are the transport's: their owned counts are known here, their ghosts are not.
+  for (Part& p : parts_) {
+    p.owned = 0;
+    p.ghosts.clear();
+  }
+  for (Gid g : gid) ++parts_[static_cast<std::size_t>(owner_[g])].owned;
 }
 
 void Decomposition::put_aside(const BondStore& broken, const std::vector<std::pair<Vec3, Vec3>>& broken_x0, const InterfaceModel& dead) {

@@ -37,7 +37,8 @@
 // stale). Bonded interfaces (contact, parallel and soft bonds, flat joints) follow the rules of
 // bonds, a dead interface being kept aside as a broken bond is. The same rules run
 // over MPI ranks in parallel/rank_decomposition.hpp, which uses this class on rank 0 to cut the
-// parts.
+// parts at the start, and later to place the sub-domains (replan) while the ranks move the
+// particles among themselves.
 #include <cstdint>
 #include <tuple>
 #include <type_traits>
@@ -207,6 +208,7 @@ class Decomposition {
   // distribution cuts holds them) and the halo, with the counts of particles that changed part;
   // then the bonds broken and the interfaces dead since the last distribution (ends by gid, in
   // part order), put aside before those already there, as a distribution of the whole would.
+  // After replan, owned(r) counts part r's particles and ghosts(r) is empty (the transport's).
   void replan(const System& shape, const std::vector<Gid>& gid, const std::vector<Vec3>& x, Real halo);
   void put_aside(const BondStore& broken, const std::vector<std::pair<Vec3, Vec3>>& broken_x0, const InterfaceModel& dead);
   Cut cut() const;
