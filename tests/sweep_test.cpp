@@ -250,6 +250,38 @@ report = false
                                                "%.12g against %.12g\n",
                                                np, dh, db, s["peak_shear_stress"].get<double>(), one["peak_shear_stress"].get<double>());
                                  });
+  // A weak-interface composite of 1500 particles loaded fast (2138 breaks in 1100 steps): some
+  // break while an end lies just outside the periodic box, wrapped on 2 ranks (the parts build
+  // at every distribution) and not yet in one process. breaks.csv writes each midpoint wrapped
+  // into the box, so the rows agree (before, 2 of them were one period apart).
+  {
+    const fs::path weak = dir / "weak";
+    fs::create_directories(weak);
+    const std::string weak_scenario = (weak / "weak.toml").string();
+    std::ofstream(weak_scenario) << R"([scenario]
+units = "reduced"
+seed = 1
+[spring_network]
+particles = 1500
+grains = 4
+material = "elastic_weak"
+[triaxial]
+strain_rate = 2e-3
+max_strain = 0.1
+sample_every = 100
+[integration]
+dt = 0.05
+[output]
+report = false
+)";
+    expect_ranks_match_one_process(weak, weak_scenario, {"2"}, 1e-9, 1000,
+                                   [&](const char*, const nlohmann::json& one, const nlohmann::json& s, double dh, double db) {
+                                     EXPECT_EQ(s["bonds_broken"], one["bonds_broken"]);
+                                     std::printf("weak composite on 2 ranks: history.csv largest difference %.3g, breaks.csv %.3g of "
+                                                 "its column\n",
+                                                 dh, db);
+                                   });
+  }
   pid_t pid = -1;
   // A granular settling (the first 5000 steps of examples/settle_3d.toml: 2000 spheres poured
   // onto a floor between walls, linear contacts with friction, rotation, gravity) decomposed over

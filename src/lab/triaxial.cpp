@@ -152,7 +152,16 @@ struct BreakRow {
 BreakRow break_row(const System& s, const BreakEvent& ev, const Vec3& L_genesis, Real shear_strain) {
   const std::size_t b = ev.bond;
   const Vec3 xi = s.particles.x[s.bonds.i[b]];
-  const Vec3 xm = xi + 0.5 * (s.particles.x[s.bonds.j[b]] + s.bond_shift(b) - xi);
+  Vec3 xm = xi + 0.5 * (s.particles.x[s.bonds.j[b]] + s.bond_shift(b) - xi);
+  // Into the box on its periodic axes: a particle is wrapped only at a neighbour build, and a
+  // decomposed run's parts build at every distribution too, so the same midpoint may lie one
+  // period apart in the two runs until it is wrapped.
+  const Vec3 L = s.box.length();
+  for (int a = 0; a < s.dim; ++a)
+    if (s.box.periodic[a]) {
+      xm[a] -= L[a] * std::floor((xm[a] - s.box.lo[a]) / L[a]);
+      if (xm[a] >= s.box.hi[a]) xm[a] = s.box.lo[a];  // round-off at the upper edge
+    }
   const Vec3 x0 = undeformed_midpoint(s.particles.x0[s.bonds.i[b]], s.particles.x0[s.bonds.j[b]], L_genesis);
   return {ev.step, s.bond_gi(b), s.bond_gj(b),
           fmt::format("{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},tensile,{:.8g},{:.8g}\n", ev.step, ev.time, xm.x(),
