@@ -184,24 +184,21 @@ void build_part(System& s) {
   s.adopt_damping(std::move(f), std::move(t));
 }
 
-// The halo of a distribution: the longest interaction now (an intact bond's length, a pair at
-// contact plus the skin) plus twice the margin, since both ends of a bond may move by the margin
-// before the next distribution.
-Real Decomposition::halo_of(const System& whole) const {
-  Real range = 0.0, r_max = 0.0;
-  for (Real r : whole.particles.radius) r_max = std::max(r_max, r);
-  const auto& X = whole.particles.x;
-  for (std::size_t b = 0; b < whole.bonds.size(); ++b) {
-    if (whole.bonds.broken(b)) continue;
-    range = std::max(range, displacement_since(whole, X[whole.bonds.j[b]], X[whole.bonds.i[b]]));
-  }
-  visit_interfaces(whole.interfaces, [&](const auto& set) {
+Reach reach_of(const System& s) {
+  Reach out;
+  for (Real r : s.particles.radius) out.r_max = std::max(out.r_max, r);
+  const auto& X = s.particles.x;
+  for (std::size_t b = 0; b < s.bonds.size(); ++b)
+    if (!s.bonds.broken(b)) out.range = std::max(out.range, displacement_since(s, X[s.bonds.j[b]], X[s.bonds.i[b]]));
+  visit_interfaces(s.interfaces, [&](const auto& set) {
     for (std::size_t k = 0; k < set.size(); ++k)
       if (!(set.state[k].flags & kInterfaceDead))
-        range = std::max(range, displacement_since(whole, X[set.links.j[k]], X[set.links.i[k]]));
+        out.range = std::max(out.range, displacement_since(s, X[set.links.j[k]], X[set.links.i[k]]));
   });
-  return std::max(range, 2.0 * r_max + whole.neighbor.skin) + 2.0 * margin_;
+  return out;
 }
+
+Real Decomposition::halo_of(const System& whole) const { return halo_from(reach_of(whole), whole.neighbor.skin, margin_); }
 
 int Decomposition::owner_of(const Vec3& f) const { return cut().owner(f, parts_[0].sys.dim); }
 

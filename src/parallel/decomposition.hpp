@@ -39,6 +39,7 @@
 // over MPI ranks in parallel/rank_decomposition.hpp, which uses this class on rank 0 to cut the
 // parts at the start, and later to place the sub-domains (replan) while the ranks move the
 // particles among themselves.
+#include <algorithm>
 #include <cstdint>
 #include <tuple>
 #include <type_traits>
@@ -126,6 +127,16 @@ void build_part(System& part);
 // histories or lists, with the whole system's virial and walls' loads (each part's copy holds
 // them until it steps).
 System part_shell(const System& part, const Mat3& virial, const std::vector<std::pair<Vec3, Vec3>>& wall_loads);
+
+// How far a system's interactions reach: its longest intact bond or live interface (by the
+// minimum image) and its largest radius; and the halo of a distribution from it, the longest
+// interaction (a pair at contact plus the skin, at least) plus twice the margin, since both ends
+// may move by the margin before the next distribution.
+struct Reach {
+  Real range = 0, r_max = 0;
+};
+Reach reach_of(const System& s);
+inline Real halo_from(const Reach& r, Real skin, Real margin) { return std::max(r.range, 2.0 * r.r_max + skin) + 2.0 * margin; }
 
 // The whole system's stress sum from the parts' (System::stress_sum), added in part order.
 Mat3 sum_in_part_order(const std::vector<Mat3>& partial);

@@ -244,8 +244,6 @@ void RankDecomposition::advance() {
   }
 }
 
-
-
 void RankDecomposition::redistribute() {
   if (comm_.size() > 1) {
     migrate();
@@ -298,19 +296,11 @@ struct Parcel {
   std::vector<std::pair<Vec3, Vec3>> broken_x0;
   InterfaceModel dead;
 
+  // Both interface stores hold the law every rank has (the reader's are made empty_like it).
   template <class Ar>
   void fields(Ar& ar) {
     ar(particles, f_damp, t_damp, damped, bonds, contacts, wall_contacts, broken, broken_x0);
-    std::visit(
-        [&](auto& set) {
-          if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) ar(set);
-        },
-        interfaces);
-    std::visit(
-        [&](auto& set) {
-          if constexpr (!std::is_same_v<std::decay_t<decltype(set)>, std::monostate>) ar(set);
-        },
-        dead);
+    for (InterfaceModel* m : {&interfaces, &dead}) visit_interfaces(*m, [&](auto& set) { ar(set); });
   }
 };
 
@@ -323,24 +313,16 @@ void RankDecomposition::migrate() {
   const int dim = sys_.dim;
   const auto ghost = [&](std::size_t k) { return (P.fix[k] & kGhostParticle) != 0; };
 
-  // The halo (Decomposition::halo_of): the longest intact bond or live interface and the largest
-  // radius of any rank. Every intact bond and live interface is held by a rank that owns one of
-  // its ends, from the owners' bits, so the maxima are the whole system's.
-  Real range = 0.0, r_max = 0.0;
-  for (std::size_t k = 0; k < n; ++k)
-    if (!ghost(k)) r_max = std::max(r_max, P.radius[k]);
-  for (std::size_t b = 0; b < sys_.bonds.size(); ++b)
-    if (!sys_.bonds.broken(b)) range = std::max(range, displacement_since(sys_, P.x[sys_.bonds.j[b]], P.x[sys_.bonds.i[b]]));
-  visit_interfaces(sys_.interfaces, [&](const auto& set) {
-    for (std::size_t k = 0; k < set.size(); ++k)
-      if (!(set.state[k].flags & kInterfaceDead)) range = std::max(range, displacement_since(sys_, P.x[set.links.j[k]], P.x[set.links.i[k]]));
-  });
-  const std::vector<double> extents = comm_.allgather({range, r_max});
+  // The halo (Decomposition::halo_of) from every rank's reach: each intact bond and live
+  // interface is held by a rank that owns one of its ends, from the owners' bits, so the maxima
+  // are the whole system's.
+  Reach reach = reach_of(sys_);
+  const std::vector<double> extents = comm_.allgather({reach.range, reach.r_max});
   for (int r = 0; r < R; ++r) {
-    range = std::max(range, extents[2 * static_cast<std::size_t>(r)]);
-    r_max = std::max(r_max, extents[2 * static_cast<std::size_t>(r) + 1]);
+    reach.range = std::max(reach.range, extents[2 * static_cast<std::size_t>(r)]);
+    reach.r_max = std::max(reach.r_max, extents[2 * static_cast<std::size_t>(r) + 1]);
   }
-  const Real halo = std::max(range, 2.0 * r_max + sys_.neighbor.skin) + 2.0 * margin_;
+  const Real halo = halo_from(reach, sys_.neighbor.skin, margin_);
 
   // Rank 0 cuts the sub-domains from every particle's position, in gid order (the order of the
   // whole system that Decomposition cuts), and sends them with the parts' shell.
@@ -371,8 +353,8 @@ void RankDecomposition::migrate() {
       std::vector<std::pair<Gid, Vec3>>().swap(at);
       planner_->replan(sys_, gid, x, halo);
       const Cut c = planner_->cut();
-      const std::string shell = system_bytes(part_shell(system_from(system_bytes(part_shell(sys_, virial_sum_, wall_loads_)), "decomposition shell"),
-                                                        virial_sum_, wall_loads_));
+      // (Every rank reads it from these bytes, as a part sent whole was read.)
+      const std::string shell = system_bytes(part_shell(sys_, virial_sum_, wall_loads_));
       ByteWriter pw;
       pw(c.boxes, shell);
       plan = pw.take();
