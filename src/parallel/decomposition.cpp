@@ -200,8 +200,6 @@ Reach reach_of(const System& s) {
 
 Real Decomposition::halo_of(const System& whole) const { return halo_from(reach_of(whole), whole.neighbor.skin, margin_); }
 
-int Decomposition::owner_of(const Vec3& f) const { return cut().owner(f, parts_[0].sys.dim); }
-
 std::vector<Vec3> Decomposition::place(const System& shape, const std::vector<Gid>& gid, const std::vector<Vec3>& x) {
   const std::size_t n = gid.size();
   const Vec3 L = shape.box.length();

@@ -236,7 +236,6 @@ class Decomposition {
     std::size_t owned = 0;               // its own particles (the rest are ghosts)
     std::vector<Gid> ghosts;             // gids of the ghosts
   };
-  int owner_of(const Vec3& frac) const;
   // The sub-domains and owners from positions (gid and x, as a whole holds them), and the
   // migration counts; returns the fractional positions.
   std::vector<Vec3> place(const System& shape, const std::vector<Gid>& gid, const std::vector<Vec3>& x);
