@@ -729,24 +729,114 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
 // kernel walks fixed blocks of particles; a bond with both ends in the block adds its force to
 // both there (in bond order), and a bond to another block keeps its force on j in its slot,
 // which gather adds. Each particle's sum is the same for any thread count.
+namespace {
+
+// What one block of the bond kernel reads and writes, as plain pointers held in the block's own
+// registers: the flags are bytes, and a store through a byte pointer may alias anything, so
+// pointers the block had to load from a shared structure would be loaded again after every
+// bond's flags store.
+struct BondBlockArgs {
+  const Vec3* x;
+  const Vec3* v;
+  Vec3* f;
+  const std::uint8_t* fix;
+  const std::uint32_t* own;  // the bonds of particle i are own[i] .. own[i + 1]
+  const std::uint32_t* j;
+  const std::uint8_t* image;
+  const std::uint8_t* cls;
+  const Real* r0;
+  Real* req;  // null while no bond's r_eq has moved from r_0
+  std::uint8_t* flags;
+  Vec3* cross_f;  // the forces on j of the bonds between blocks, in slot order
+  const Vec3* shifts;
+  const SpringBond::Params* prm;
+  Real eps_pd;
+};
+
+// One block [begin, end) of particles, whose first bond between blocks has slot `slot`. kVir:
+// sum the virial; kWeigh: a decomposed part, whose bonds to ghosts count by share; kReq: the bonds
+// hold r_eq. Returns the bonds that broke; adds the block's virial to `virial_out`.
+template <bool kVir, bool kWeigh, bool kReq>
+std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t end, std::uint32_t slot,
+                         CentralVirialSum& virial_out) {
+  CentralVirialSum virial = virial_out;  // held in registers: a byte store may alias the caller's
+  const Vec3* const X = a.x;
+  const Vec3* const V = a.v;
+  const std::uint8_t* const FX = a.fix;
+  const std::uint32_t* const own = a.own;
+  const std::uint32_t* const bj = a.j;
+  const std::uint8_t* const img = a.image;
+  const std::uint8_t* const cls = a.cls;
+  const Real* const r0 = a.r0;
+  Real* const req = a.req;
+  std::uint8_t* const flags = a.flags;
+  Vec3* const fc = a.cross_f;
+  const Vec3* const shifts = a.shifts;
+  const SpringBond::Params* const prm = a.prm;
+  const Real eps_pd = a.eps_pd;
+  std::uint32_t broke = 0;
+  Vec3 acc[kBondParticleBlock];
+  for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
+  for (std::size_t i = begin; i < end; ++i) {
+    const Vec3 xi = X[i], vi = V[i];
+    // i's sum stays in registers over its bonds: the same additions in the same order as
+    // acc[i - begin] -= fj, without a load and store per bond chained through memory (the
+    // compiler cannot tell that acc[j - begin] is never acc[i - begin]). A bond to i's own
+    // periodic image (j == i) adds its end's force here too.
+    Vec3 fi = acc[i - begin];
+    for (std::uint32_t b = own[i]; b < own[i + 1]; ++b) {
+      const std::uint32_t j = bj[b];
+      const bool inside = j - begin < end - begin;  // unsigned: j in [begin, end)
+      Vec3* fj_out = inside ? &acc[j - begin] : &fc[slot++];
+      if (flags[b] & kBondBroken) continue;  // its slot was cleared when it broke
+      const Vec3 dvec = X[j] + shifts[img[b]] - xi;
+      const Real r2 = dvec.squaredNorm();
+      const Real r = std::sqrt(r2);
+      const Real inv_r = 1.0 / r;
+      const Vec3 rhat = dvec * inv_r;
+      const Real vn = rhat.dot(V[j] - vi);
+      SpringBond::State st{r0[b], kReq ? req[b] : r0[b], flags[b]};
+      const Real f = SpringBond::evaluate_fast(prm[cls[b]], st, r, inv_r, vn, eps_pd);
+      flags[b] = st.flags;
+      if constexpr (kReq) req[b] = st.req;
+      if (st.flags & kBondBroken) {
+        if (!inside) fj_out->setZero();
+        ++broke;
+        continue;
+      }
+      const Vec3 fj = f * rhat;
+      fi -= fj;
+      if (j == i) fi += fj;
+      else if (inside) *fj_out += fj;
+      else *fj_out = fj;
+      if constexpr (kVir) {
+        if constexpr (kWeigh) virial.add(dvec, virial_share(FX[i], FX[j]) * fj);
+        else virial.add(dvec, fj);
+      }
+    }
+    acc[i - begin] = fi;
+  }
+  for (std::size_t k = begin; k < end; ++k) a.f[k] = acc[k - begin];
+  virial_out = virial;
+  return broke;
+}
+
+using BondBlockFn = std::uint32_t (*)(const BondBlockArgs&, std::size_t, std::size_t, std::uint32_t,
+                                      CentralVirialSum&);
+
+template <bool kVir, bool kWeigh>
+BondBlockFn bond_block_for(bool with_req) {
+  return with_req ? &bond_block<kVir, kWeigh, true> : &bond_block<kVir, kWeigh, false>;
+}
+
+}  // namespace
+
 void System::bond_kernel() {
   const std::size_t n = particles.size();
-  const auto& X = particles.x;
-  const auto& V = particles.v;
   Vec3 shifts[27];
   image_shifts(box, shifts);
-  const bool vir = track_stress;
   const std::size_t pblocks = blocks_of(n, kBondParticleBlock);
   bond_breaks_in_block_.assign(pblocks, 0);
-  const Real eps_pd = plastic_stretch;
-  const std::uint32_t* own = bond_own_start_.data();
-  const std::uint32_t* cstart = cross_start_.data();
-  const std::uint32_t* bj = bonds.j.data();
-  const std::uint8_t* img = bonds.image.data();
-  const std::uint8_t* cls = bonds.cls.data();
-  Vec3* fc = cross_f_.data();
-  const bool weigh = has_ghosts_;  // a decomposed part: bonds to ghosts count by share
-  const std::uint8_t* FX = particles.fix.data();
   // The parameters of each class (the table's diagonal), looked up once.
   SpringBond::Params prm[256];
   const int classes = std::min(256, bond_params.types);
@@ -758,50 +848,27 @@ void System::bond_kernel() {
   // r_eq moves only in a plastic class: stored from the first evaluation that has one, and read
   // as r_0 before (BondStore).
   if (plastic) bonds.hold_req();
-  const Real* r0 = bonds.r0.data();
-  Real* req = bonds.holds_req() ? bonds.req.data() : nullptr;
-  std::uint8_t* flags = bonds.flags.data();
+  const BondBlockArgs args{particles.x.data(), particles.v.data(), particles.f.data(), particles.fix.data(),
+                           bond_own_start_.data(), bonds.j.data(), bonds.image.data(), bonds.cls.data(),
+                           bonds.r0.data(), bonds.holds_req() ? bonds.req.data() : nullptr,
+                           bonds.flags.data(), cross_f_.data(), shifts, prm, plastic_stretch};
+  // Each combination of the virial, the ghosts' weights and r_eq is compiled on its own, so that
+  // the common case carries neither the tests nor their registers.
+  const bool with_req = args.req != nullptr;
+  const BondBlockFn block = !track_stress ? bond_block_for<false, false>(with_req)
+                            : has_ghosts_ ? bond_block_for<true, true>(with_req)  // bonds to ghosts count by share
+                                          : bond_block_for<true, false>(with_req);
+  const std::uint32_t* cstart = cross_start_.data();
+  const std::size_t vblock0 = blocks_of(n, kPairBlock);
+  const bool vir = track_stress;
 #pragma omp parallel for schedule(static) if (bonds.size() >= kParallelMin)
   for (std::size_t blk = 0; blk < pblocks; ++blk) {
     CentralVirialSum virial;  // bonds are central
-    std::uint32_t broke = 0;
     const std::size_t begin = blk * kBondParticleBlock, end = std::min(n, begin + kBondParticleBlock);
-    Vec3 acc[kBondParticleBlock];
-    for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
-    std::uint32_t slot = cstart[blk];
-    for (std::size_t i = begin; i < end; ++i) {
-      const Vec3 xi = X[i], vi = V[i];
-      for (std::uint32_t b = own[i]; b < own[i + 1]; ++b) {
-        const std::uint32_t j = bj[b];
-        const bool inside = j - begin < end - begin;  // unsigned: j in [begin, end)
-        Vec3* fj_out = inside ? &acc[j - begin] : &fc[slot++];
-        if (flags[b] & kBondBroken) continue;  // its slot was cleared when it broke
-        const Vec3 dvec = X[j] + shifts[img[b]] - xi;
-        const Real r2 = dvec.squaredNorm();
-        const Real r = std::sqrt(r2);
-        const Real inv_r = 1.0 / r;
-        const Vec3 rhat = dvec * inv_r;
-        const Real vn = rhat.dot(V[j] - vi);
-        SpringBond::State st{r0[b], req ? req[b] : r0[b], flags[b]};
-        const Real f = SpringBond::evaluate_fast(prm[cls[b]], st, r, inv_r, vn, eps_pd);
-        flags[b] = st.flags;
-        if (req) req[b] = st.req;
-        if (st.flags & kBondBroken) {
-          if (!inside) fj_out->setZero();
-          ++broke;
-          continue;
-        }
-        const Vec3 fj = f * rhat;
-        acc[i - begin] -= fj;
-        if (inside) *fj_out += fj;
-        else *fj_out = fj;
-        if (vir) virial.add(dvec, weigh ? virial_share(FX[i], FX[j]) * fj : fj);
-      }
-    }
-    for (std::size_t k = begin; k < end; ++k) particles.f[k] = acc[k - begin];
-    bond_breaks_in_block_[blk] = broke;
-    if (vir) virial_blocks_[blocks_of(n, kPairBlock) + blk] = virial.matrix();
+    bond_breaks_in_block_[blk] = block(args, begin, end, cstart[blk], virial);
+    if (vir) virial_blocks_[vblock0 + blk] = virial.matrix();
   }
+  const std::uint32_t* own = bond_own_start_.data();
   // Report new breaks in bond order, and let the pair law act across them from the next step.
   for (std::size_t blk = 0; blk < pblocks; ++blk) {
     if (!bond_breaks_in_block_[blk]) continue;
