@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -334,6 +335,63 @@ TEST(LammpsData, RoundTripPreservesIdsPositionsBondsAndBox) {
     EXPECT_NE(std::string(e.what()).find("not a number"), std::string::npos) << e.what();
   }
   fs::remove(p);
+}
+
+// A replicated network is the original tiled: the same bonds in every copy, and, being periodic
+// at the original's box, the same stress under the same loading (to round-off: the sums run over
+// the copies in another order).
+TEST(SpringNetwork, AReplicatedNetworkCarriesTheOriginalsStressUnderTheSameLoading) {
+  SpringNetworkSpec spec;
+  spec.particles = 600;
+  spec.grains = 4;
+  spec.bond = {SpringBond::Params{1.0, 0.5, 0.5, 0.1}, SpringBond::Params{1.0, 0.5, 0.05, 0.1},
+               SpringBond::Params{10.0, 1e9, 1e9, 0.1}};
+  spec.pair = {SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}, SpringPair::Params{1.0, 0.1}};
+  const auto make = [&](std::array<int, 3> copies, SpringNetworkInfo& info) {
+    SpringNetworkSpec sp = spec;
+    sp.replicate = copies;
+    Rng rng(3);
+    System s = make_spring_network(sp, rng, info);
+    s.integration.dt = 0.05;
+    s.track_stress = true;
+    s.box.strain_rate = Vec3(1e-3, 1e-3, -2e-3);  // fast enough to break weak interface bonds
+    s.build_neighbors();
+    s.start();
+    return s;
+  };
+  SpringNetworkInfo ia, ib;
+  System a = make({1, 1, 1}, ia);
+  System b = make({2, 1, 3}, ib);
+  ASSERT_EQ(b.particles.size(), 6 * a.particles.size());
+  ASSERT_EQ(b.bonds.size(), 6 * a.bonds.size());
+  for (int c = 0; c < 3; ++c) EXPECT_EQ(ib.bonds[c], 6 * ia.bonds[c]);
+  EXPECT_EQ(ib.grains, 24u);
+  EXPECT_DOUBLE_EQ(ib.bonds_per_particle, ia.bonds_per_particle);
+  EXPECT_EQ(b.box.length(), Vec3(2 * a.box.length().x(), a.box.length().y(), 3 * a.box.length().z()));
+  // Global ids are unique and copy c of particle k has gid k + N c.
+  std::vector<Gid> gids(b.particles.gid.begin(), b.particles.gid.end());
+  std::sort(gids.begin(), gids.end());
+  EXPECT_EQ(std::adjacent_find(gids.begin(), gids.end()), gids.end());
+  EXPECT_EQ(gids.back(), 6 * a.particles.size() - 1);
+  const Real scale = std::max(1.0, a.stress().cwiseAbs().maxCoeff());
+  EXPECT_LT((a.stress() - b.stress()).cwiseAbs().maxCoeff(), 1e-12 * scale);
+  for (int step = 0; step < 400; ++step) {
+    a.advance();
+    b.advance();
+  }
+  const Real peak = a.stress().cwiseAbs().maxCoeff();
+  EXPECT_GT(peak, 1e-3);  // it was loaded
+  EXPECT_LT((a.stress() - b.stress()).cwiseAbs().maxCoeff(), 1e-9 * peak);
+  EXPECT_GT(a.bonds.size() - a.bonds.intact(), 0u);
+  EXPECT_EQ(b.bonds.size() - b.bonds.intact(), 6 * (a.bonds.size() - a.bonds.intact()));
+  // Ids past the largest a checkpoint can hold are refused.
+  SpringNetworkSpec big = spec;
+  big.particles = 20;
+  big.grains = 0;
+  big.replicate = {1000, 1000, 1000};
+  Rng rng(1);
+  SpringNetworkInfo info;
+  EXPECT_THROW(make_spring_network(big, rng, info), InputError);
 }
 
 TEST(SpringNetwork, OneAndTwoThreadsGiveIdenticalBreakSequencesAndStresses) {

@@ -61,12 +61,13 @@ System granular_linear(long n) {
 // The spring network of seed 001 (bulk binder, elastic_strong bonds) made by grainlab's genesis
 // or read from a LAMMPS data file, loaded in periodic triaxial compression at constant mean
 // pressure (Eq. 4-5) with dt = 0.05 tau: the workload of issue 6's LAMMPS figures.
-System spring_network(long n, const std::string& data_file, const std::string& write_data) {
+System spring_network(long n, const std::string& data_file, const std::string& write_data, const std::array<int, 3>& copies) {
   std::string text = fmt::format(
       "[scenario]\nname = \"bench_spring_network\"\nunits = \"reduced\"\nseed = 1\n"
-      "[spring_network]\nparticles = {}\nmaterial = \"elastic_strong\"\n{}"
+      "[spring_network]\nparticles = {}\nmaterial = \"elastic_strong\"\nreplicate = [{}, {}, {}]\n{}"
       "[triaxial]\nmode = \"TXC\"\n[integration]\ndt = 0.05\n",
-      std::max(2L, n), data_file.empty() ? std::string() : fmt::format("data_file = \"{}\"\n", data_file));
+      std::max(2L, n), copies[0], copies[1], copies[2],
+      data_file.empty() ? std::string() : fmt::format("data_file = \"{}\"\n", data_file));
   const Scenario sc = parse_scenario(text, "bench spring_network");
   SpringNetworkInfo info;
   const auto t0 = Clock::now();
@@ -150,6 +151,8 @@ int soft_grains(long n, long steps) {
 
 // The workloads of System::advance, by name, and their default step counts.
 System particle_workload(const BenchOptions& opt, long& steps, const std::string& write_data) {
+  if (opt.replicate != std::array<int, 3>{1, 1, 1} && opt.name != "spring_network")
+    throw InputError(Diagnostic{"", 0, 0, "bench --replicate", opt.name, "only the spring_network workload is replicated"});
   if (!opt.data_file.empty() && opt.name != "spring_network")
     throw InputError(Diagnostic{opt.data_file, 0, 0, "bench --data", opt.data_file,
                                 "a LAMMPS data file is read only by the spring_network workload"});
@@ -159,7 +162,7 @@ System particle_workload(const BenchOptions& opt, long& steps, const std::string
   if (opt.name == "granular_linear") {
     sys = granular_linear(n);
   } else if (opt.name == "spring_network") {
-    sys = spring_network(n, opt.data_file, write_data);
+    sys = spring_network(n, opt.data_file, write_data, opt.replicate);
   } else if (opt.name == "bonded_rock") {
     sys = make_rock_block(n, MaterialType::ParallelBonded);
   } else if (opt.name == "flat_joint_rock") {

@@ -1,4 +1,5 @@
 #pragma once
+#include <array>
 #include <string>
 
 #include "parallel/communicator.hpp"
@@ -12,6 +13,7 @@ struct BenchOptions {
   int threads = 0;  // 0: OpenMP default
   std::string data_file;   // spring_network: read the specimen from this LAMMPS data file
   std::string write_data;  // spring_network: write the specimen it made to this LAMMPS data file
+  std::array<int, 3> replicate{1, 1, 1};  // spring_network: copies of the specimen along x, y, z
   std::string checkpoint;  // write a checkpoint of the final state here and time it (docs/checkpoints.md)
 };
 

@@ -85,6 +85,8 @@ int main(int argc, char** argv) {
   bench->add_option("--threads", bopt.threads, "OpenMP threads");
   bench->add_option("--data", bopt.data_file, "spring_network: LAMMPS data file (atom style bond) to run instead");
   bench->add_option("--write-data", bopt.write_data, "spring_network: write the specimen made to this LAMMPS data file");
+  bench->add_option("--replicate", bopt.replicate, "spring_network: copies of the specimen along x, y, z (3 integers)")
+      ->delimiter(',')->check(CLI::Range(1, 1000));
   bench->add_option("--checkpoint", bopt.checkpoint, "Write a checkpoint of the final state to this file and time it");
 
   auto* analyze = app.add_subcommand("analyze", "Analyse a saved state");

@@ -149,6 +149,11 @@ System make_spring_network(const SpringNetworkSpec& spec, Rng& rng, SpringNetwor
     }
   }
 
+  if (spec.replicate != std::array<int, 3>{1, 1, 1}) {
+    replicate_network(sys, spec.replicate);
+    info.box_length = sys.box.length().x();
+  }
+
   // What was made.
   info.particles = sys.particles.size();
   for (std::size_t i = 0; i < info.particles; ++i) (sys.particles.type[i] ? info.grain_particles : info.binder_particles)++;
@@ -158,7 +163,8 @@ System make_spring_network(const SpringNetworkSpec& spec, Rng& rng, SpringNetwor
   std::map<int, std::size_t> per_grain;
   for (std::int32_t b : sys.particles.body)
     if (b >= 0) ++per_grain[b];
-  info.grains = spec.data_file.empty() ? spec.grains : per_grain.size();
+  const std::size_t copies = static_cast<std::size_t>(spec.replicate[0]) * spec.replicate[1] * spec.replicate[2];
+  info.grains = spec.data_file.empty() ? spec.grains * copies : per_grain.size();
   if (!per_grain.empty()) {
     info.min_particles_per_grain = per_grain.begin()->second;
     for (const auto& [g, c] : per_grain) {
@@ -168,6 +174,70 @@ System make_spring_network(const SpringNetworkSpec& spec, Rng& rng, SpringNetwor
     info.particles_per_grain = static_cast<Real>(info.grain_particles) / per_grain.size();
   }
   return sys;
+}
+
+void replicate_network(System& sys, const std::array<int, 3>& counts) {
+  const std::size_t n = sys.particles.size();
+  const std::size_t copies = static_cast<std::size_t>(counts[0]) * counts[1] * counts[2];
+  const Vec3 L = sys.box.length();
+  Gid max_gid = 0;
+  std::int32_t bodies = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    max_gid = std::max(max_gid, sys.particles.gid[k]);
+    bodies = std::max(bodies, sys.particles.body[k] + 1);
+  }
+  const std::uint64_t gids = static_cast<std::uint64_t>(max_gid) + 1;
+  if (copies * gids > 0xfffffffeULL)
+    throw InputError(Diagnostic{"", 0, 0, "spring_network.replicate", fmt::format("{} copies", copies),
+                                fmt::format("{} copies of global ids up to {} pass the largest id, 4294967294", copies, max_gid)});
+  // The nearest image of every bond's j end, as the reader and the genesis take it.
+  std::vector<std::array<int, 3>> image(sys.bonds.size());
+  for (std::size_t b = 0; b < sys.bonds.size(); ++b) {
+    const Vec3 raw = sys.particles.x[sys.bonds.j[b]] - sys.particles.x[sys.bonds.i[b]];
+    for (int a = 0; a < 3; ++a) {
+      const Real m = -std::round(raw[a] / L[a]);
+      if (std::abs(raw[a] + m * L[a]) >= 0.5 * L[a] * counts[a])
+        throw RunError(fmt::format("replicate: bond {} is longer than half the replicated box", b));
+      image[b][a] = static_cast<int>(m);
+    }
+  }
+  ParticleStore& P = sys.particles;
+  const ParticleStore orig = P;
+  const BondStore ob = sys.bonds;
+  P.resize(0);
+  sys.bonds = BondStore{};
+  const auto copy_index = [&](int cx, int cy, int cz) {
+    return static_cast<std::size_t>(cx) + counts[0] * (static_cast<std::size_t>(cy) + counts[1] * static_cast<std::size_t>(cz));
+  };
+  for (int cz = 0; cz < counts[2]; ++cz)
+    for (int cy = 0; cy < counts[1]; ++cy)
+      for (int cx = 0; cx < counts[0]; ++cx) {
+        const std::size_t c = copy_index(cx, cy, cz);
+        const Vec3 off(cx * L.x(), cy * L.y(), cz * L.z());
+        for (std::size_t k = 0; k < n; ++k) {
+          const std::size_t q = P.add_point(static_cast<Gid>(orig.gid[k] + c * gids), orig.x[k] + off, orig.radius[k], orig.mass[k]);
+          P.type[q] = orig.type[k];
+          P.body[q] = orig.body[k] >= 0 ? static_cast<std::int32_t>(orig.body[k] + c * bodies) : -1;
+          P.fix[q] = orig.fix[k];
+          P.v[q] = orig.v[k];
+        }
+      }
+  sys.box.hi = sys.box.lo + Vec3(L.x() * counts[0], L.y() * counts[1], L.z() * counts[2]);
+  const auto wrap = [](int c, int m) { return ((c % m) + m) % m; };
+  for (int cz = 0; cz < counts[2]; ++cz)
+    for (int cy = 0; cy < counts[1]; ++cy)
+      for (int cx = 0; cx < counts[0]; ++cx) {
+        const std::size_t c = copy_index(cx, cy, cz);
+        for (std::size_t b = 0; b < ob.size(); ++b) {
+          const auto& m = image[b];
+          const std::size_t cj = copy_index(wrap(cx + m[0], counts[0]), wrap(cy + m[1], counts[1]), wrap(cz + m[2], counts[2]));
+          std::uint32_t ia = static_cast<std::uint32_t>(c * n + ob.i[b]), ib = static_cast<std::uint32_t>(cj * n + ob.j[b]);
+          if (P.gid[ia] > P.gid[ib]) std::swap(ia, ib);
+          const std::size_t nb = sys.bonds.size();
+          sys.bonds.add(P.gid[ia], P.gid[ib], ia, ib, ob.cls[b], ob.r0[b]);
+          sys.bonds.set_state(nb, ob.state(b));
+        }
+      }
 }
 
 LammpsData to_lammps_data(const System& sys, const std::string& title) {

@@ -35,7 +35,16 @@ struct SpringNetworkSpec {
   int packing_iterations = 20000;
   Real packing_overlap = 1e-2;     // stop when overlaps are below this fraction of d
   std::string data_file;           // read the specimen from this LAMMPS data file instead
+  std::array<int, 3> replicate{1, 1, 1};  // copies of the periodic specimen along x, y, z
 };
+
+// Tiles a periodic network nx x ny x nz times (LAMMPS's replicate): copy c = (cx, cy, cz) of
+// particle k is at x_k + (cx Lx, cy Ly, cz Lz) with gid k + N (cx + nx (cy + ny cz)); a bond
+// joins its ends in the copies that keep its nearest-image vector, so every copy has the bonds,
+// lengths r_0, classes and states of the original, and bonds across the original's faces join
+// neighbouring copies. Grain bodies are numbered per copy. Every bond must be shorter than half
+// the replicated box (RunError otherwise).
+void replicate_network(System& sys, const std::array<int, 3>& counts);
 
 struct SpringNetworkInfo {
   std::size_t particles = 0, binder_particles = 0, grain_particles = 0, grains = 0;

@@ -886,6 +886,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
     n.data_file = rd.str(*sn, P + "data_file");
     if (!n.data_file.empty() && std::filesystem::path(n.data_file).is_relative())
       n.data_file = (std::filesystem::path(file).parent_path() / n.data_file).string();
+    n.replicate = rd.ints(*sn, P + "replicate");
     if (n.data_file.empty() && !sn->contains("particles"))
       val.error(sn, "spring_network.particles", "missing; required unless spring_network.data_file is given", false);
     // Table 1 presets (seed 001): k_b,BB = k_b,BG = k, k_b,GG = 10 k; eps_max,BB = 0.5;

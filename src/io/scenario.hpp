@@ -56,6 +56,7 @@ struct SpringNetworkScenario {
   Real grain_volume_fraction = 0.64, plastic_stretch = 0.05, packing_overlap = 0.01;
   int packing_iterations = 20000;
   std::string data_file;  // resolved against the scenario's folder
+  std::array<int, 3> replicate{1, 1, 1};  // copies along x, y, z
   // Bond (k, eps_p, eps_max) and pair (k_p) per class BB, BG, GG after the material preset.
   std::array<std::array<Real, 3>, 3> bond{};
   std::array<Real, 3> pair_k{1.0, 1.0, 1.0};

@@ -241,6 +241,10 @@ std::vector<KeyDef> make_schema() {
   add(B("spring_network.data_file", K::String).def("\"\"")
           .meaning("Read particles and bonds from this LAMMPS data file (atom style bond or bpm/sphere; atom type 1 "
                    "binder, 2 grain; bond type 1 BB, 2 BG, 3 GG) instead of making them. Relative to the scenario file."));
+  add(B("spring_network.replicate", K::IntVector).def("[1, 1, 1]").range(closed(1, 1000))
+          .meaning("Copies of the periodic specimen along x, y and z (LAMMPS's replicate), made or read: "
+                   "the specimen is tiled, bonds across its faces join the neighbouring copies, and each copy's "
+                   "grains are grains of their own. A large specimen from a small one, periodic at the small box."));
   add(B("spring_network.bonds", K::Table).meaning("Bond parameters per class: BB binder-binder, BG binder-grain, GG grain-grain."));
   for (const char* c : {"BB", "BG", "GG"}) {
     const std::string base = std::string("spring_network.bonds.") + c;

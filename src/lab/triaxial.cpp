@@ -51,6 +51,7 @@ SpringNetworkSpec spec_of(const SpringNetworkScenario& n) {
   s.packing_iterations = n.packing_iterations;
   s.packing_overlap = n.packing_overlap;
   s.data_file = n.data_file;
+  s.replicate = n.replicate;
   for (int c = 0; c < 3; ++c) {
     s.bond[c] = {n.bond[c][0], n.bond[c][1], n.bond[c][2], n.damping};
     s.pair[c] = {n.pair_k[c], n.damping};
