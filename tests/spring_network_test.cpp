@@ -392,6 +392,17 @@ TEST(SpringNetwork, AReplicatedNetworkCarriesTheOriginalsStressUnderTheSameLoadi
   Rng rng(1);
   SpringNetworkInfo info;
   EXPECT_THROW(make_spring_network(big, rng, info), InputError);
+  // So is a replica beyond the machine's memory, before anything is made.
+  const Scenario huge = parse_scenario(
+      "[scenario]\nname = \"r\"\nunits = \"reduced\"\n[spring_network]\nparticles = 1000000\n"
+      "replicate = [100, 100, 100]\n[triaxial]\nmode = \"TXC\"\n",
+      "replicate.toml");
+  try {
+    check_spring_network_memory(huge);
+    FAIL() << "a replica of 10^12 particles was not refused";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("spring_network.replicate"), std::string::npos) << e.what();
+  }
 }
 
 TEST(SpringNetwork, OneAndTwoThreadsGiveIdenticalBreakSequencesAndStresses) {

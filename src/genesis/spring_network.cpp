@@ -220,6 +220,7 @@ void replicate_network(System& sys, const std::array<int, 3>& counts) {
           P.body[q] = orig.body[k] >= 0 ? static_cast<std::int32_t>(orig.body[k] + c * bodies) : -1;
           P.fix[q] = orig.fix[k];
           P.v[q] = orig.v[k];
+          P.x0[q] = orig.x0[k] + off;
         }
       }
   sys.box.hi = sys.box.lo + Vec3(L.x() * counts[0], L.y() * counts[1], L.z() * counts[2]);

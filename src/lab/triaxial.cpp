@@ -305,10 +305,17 @@ class NetworkStepper : public Stepper {
 }  // namespace
 
 void check_spring_network_memory(const Scenario& sc) {
-  if (sc.spring_network->data_file.empty())
-    refuse_beyond_memory(Diagnostic{sc.file, 0, 0, "spring_network.particles", std::to_string(sc.spring_network->particles), ""},
-                         static_cast<double>(sc.spring_network->particles), 2.0e3, "the particles",
-                         "the peak of genesis measured for 10^6 particles");
+  const SpringNetworkScenario& n = *sc.spring_network;
+  if (!n.data_file.empty()) return;  // its size is known once read
+  refuse_beyond_memory(Diagnostic{sc.file, 0, 0, "spring_network.particles", std::to_string(n.particles), ""},
+                       static_cast<double>(n.particles), 2.0e3, "the particles",
+                       "the peak of genesis measured for 10^6 particles");
+  const double copies = static_cast<double>(n.replicate[0]) * n.replicate[1] * n.replicate[2];
+  if (copies > 1)
+    refuse_beyond_memory(Diagnostic{sc.file, 0, 0, "spring_network.replicate",
+                                    fmt::format("[{}, {}, {}]", n.replicate[0], n.replicate[1], n.replicate[2]), ""},
+                         static_cast<double>(n.particles) * copies, 500.0, "the replicated particles",
+                         "the peak measured replicating 10^6 particles to 1.2 x 10^7");
 }
 
 Prepared prepare_spring_network(const Scenario& sc, SpringNetworkInfo* info_out) {
