@@ -33,6 +33,10 @@ add_compile_options(-Wall -Wextra -Wpedantic -Wno-unknown-pragmas)
 # sqrt without errno: the same results, and loops over square roots can be vectorised (grainlab
 # never reads errno after a math call).
 add_compile_options(-fno-math-errno)
+# No fused multiply-adds formed by the compiler (g++ contracts a * b + c by default, also in C++20
+# mode): code compiled for a wider instruction set (the AVX-512 bond kernel, the native preset)
+# then rounds as the generic build does, so that results are the same on every build.
+add_compile_options(-ffp-contract=off)
 if(GRAINLAB_NATIVE)
   add_compile_options(-march=native)
 endif()

@@ -326,3 +326,41 @@ TEST(Kernels, ABondHoldsItsEquilibriumLengthOnlyInAPlasticClassAndItFollowsTheLa
     }
   }
 }
+
+// The bond kernel that evaluates 8 bonds at a time (AVX-512, where the CPU has it) gives the
+// scalar kernel's forces, flags, breaks and virial bit for bit: a stretched network with random
+// velocities, bonds breaking within and between blocks, stepped by both.
+TEST(Kernels, VectorBondKernelEqualsTheScalarKernelBitForBit) {
+  System a = bulk_network(2200, 5);
+  a.integration.dt = 0.02;
+  a.track_stress = true;
+  const Vec3 c = a.box.center();
+  const Vec3 g(1.5, 1.0, 0.9);
+  a.box.lo = c + (a.box.lo - c).cwiseProduct(g);
+  a.box.hi = c + (a.box.hi - c).cwiseProduct(g);
+  for (auto& x : a.particles.x) x = c + (x - c).cwiseProduct(g);
+  Rng rng(11);
+  for (auto& v : a.particles.v) v = Vec3(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1));
+  System b = a;
+  b.vector_bonds = false;
+  for (System* s : {&a, &b}) {
+    s->build_neighbors();
+    s->start();
+  }
+  std::size_t broke = 0;
+  for (int k = 0; k < 30; ++k) {
+    a.advance();
+    b.advance();
+    ASSERT_EQ(a.breaks().size(), b.breaks().size()) << "step " << k;
+    broke += a.breaks().size();
+    a.clear_breaks();
+    b.clear_breaks();
+    for (std::size_t i = 0; i < a.particles.size(); ++i) {
+      ASSERT_EQ(a.particles.f[i], b.particles.f[i]) << "particle " << i << ", step " << k;
+      ASSERT_EQ(a.particles.x[i], b.particles.x[i]) << "particle " << i << ", step " << k;
+    }
+    ASSERT_EQ(a.bonds.flags, b.bonds.flags) << "step " << k;
+    ASSERT_EQ(a.virial(), b.virial()) << "step " << k;
+  }
+  EXPECT_GT(broke, 100u);
+}

@@ -6,6 +6,10 @@
 #include <cmath>
 #include <limits>
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
 #include "core/error.hpp"
 #include "core/parallel.hpp"
 
@@ -821,6 +825,160 @@ std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t 
   return broke;
 }
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#define GRAINLAB_AVX512_BONDS 1
+// The block of bond_block<kVir, false, false> with each particle's bonds evaluated 8 at a time
+// (AVX-512): the partners' positions and velocities gathered, the law of evaluate_fast applied
+// lane by lane with the same operations in the same order (no fused multiply-adds: the build
+// contracts none), and the sums then applied one bond after another in bond order, so that the
+// forces, flags and virial are bit for bit those of the scalar block. Elastic classes only (no
+// r_eq), no ghost weights.
+// GCC 12's AVX-512 headers start masked operations from an undefined vector, which
+// -Wmaybe-uninitialized reports in every caller.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+template <bool kVir>
+__attribute__((target("avx512f,avx512vl,avx512bw,avx512dq")))
+std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::size_t end, std::uint32_t slot,
+                                CentralVirialSum& virial_out) {
+  const Vec3* const X = a.x;
+  const Vec3* const V = a.v;
+  const std::uint32_t* const own = a.own;
+  const std::uint32_t* const bj = a.j;
+  const std::uint8_t* const img = a.image;
+  const std::uint8_t* const cls = a.cls;
+  const Real* const r0 = a.r0;
+  std::uint8_t* const flags = a.flags;
+  Vec3* const fc = a.cross_f;
+  const double* const xs = reinterpret_cast<const double*>(X);
+  const double* const vs = reinterpret_cast<const double*>(V);
+  const double* const sh = reinterpret_cast<const double*>(a.shifts);
+  const double* const pr = reinterpret_cast<const double*>(a.prm);
+  static_assert(sizeof(Vec3) == 3 * sizeof(double) && sizeof(SpringBond::Params) == 4 * sizeof(double));
+  CentralVirialSum virial = virial_out;
+  std::uint32_t broke = 0;
+  Vec3 acc[kBondParticleBlock];
+  for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
+  alignas(64) double ox[8], oy[8], oz[8], vxx[8], vyy[8], vzz[8], vxy[8], vxz[8], vyz[8];
+  const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0), half = _mm512_set1_pd(0.5);
+  const __m512d pd_limit = _mm512_set1_pd(1.0 + a.eps_pd);
+  const __m512i sign = _mm512_set1_epi64(static_cast<long long>(0x8000000000000000ULL));
+  const __m256i broken_bit = _mm256_set1_epi32(kBondBroken), stretched_bit = _mm256_set1_epi32(kBondStretched);
+  for (std::size_t i = begin; i < end; ++i) {
+    const Vec3 xi = X[i], vi = V[i];
+    Vec3 fi = acc[i - begin];
+    const __m512d xix = _mm512_set1_pd(xi.x()), xiy = _mm512_set1_pd(xi.y()), xiz = _mm512_set1_pd(xi.z());
+    const __m512d vix = _mm512_set1_pd(vi.x()), viy = _mm512_set1_pd(vi.y()), viz = _mm512_set1_pd(vi.z());
+    for (std::uint32_t b0 = own[i]; b0 < own[i + 1]; b0 += 8) {
+      const unsigned cnt = std::min<std::uint32_t>(8, own[i + 1] - b0);
+      const __mmask8 m = static_cast<__mmask8>((1u << cnt) - 1u);
+      const __m256i j = _mm256_maskz_loadu_epi32(m, bj + b0);
+      const __m256i fl = _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(m, flags + b0));
+      const __mmask8 live = _mm256_mask_testn_epi32_mask(m, fl, broken_bit);  // its slot was cleared when it broke
+      const __m256i j3 = _mm256_add_epi32(_mm256_add_epi32(j, j), j);
+      const __m256i im = _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(m, img + b0));
+      const __m256i im3 = _mm256_add_epi32(_mm256_add_epi32(im, im), im);
+      const __m256i c4 = _mm256_slli_epi32(_mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(m, cls + b0)), 2);
+      // The image and the class are mostly the same for all 8 bonds: one load then, not a gather.
+      const std::uint8_t img0 = img[b0], cls0 = cls[b0];
+      const __m256i im0 = _mm256_set1_epi32(img0), cl0 = _mm256_set1_epi32(cls0 << 2);
+      const bool one_image = _mm256_mask_cmpneq_epi32_mask(m, im3, _mm256_add_epi32(_mm256_add_epi32(im0, im0), im0)) == 0;
+      const bool one_class = _mm256_mask_cmpneq_epi32_mask(m, c4, cl0) == 0;
+      __m512d shx, shy, shz;
+      if (one_image) {
+        shx = _mm512_set1_pd(a.shifts[img0].x());
+        shy = _mm512_set1_pd(a.shifts[img0].y());
+        shz = _mm512_set1_pd(a.shifts[img0].z());
+      } else {
+        shx = _mm512_mask_i32gather_pd(zero, live, im3, sh, 8);
+        shy = _mm512_mask_i32gather_pd(zero, live, im3, sh + 1, 8);
+        shz = _mm512_mask_i32gather_pd(zero, live, im3, sh + 2, 8);
+      }
+      // dvec = X[j] + shift - x_i
+      const __m512d dx = _mm512_sub_pd(_mm512_add_pd(_mm512_mask_i32gather_pd(zero, live, j3, xs, 8), shx), xix);
+      const __m512d dy = _mm512_sub_pd(_mm512_add_pd(_mm512_mask_i32gather_pd(zero, live, j3, xs + 1, 8), shy), xiy);
+      const __m512d dz = _mm512_sub_pd(_mm512_add_pd(_mm512_mask_i32gather_pd(zero, live, j3, xs + 2, 8), shz), xiz);
+      const __m512d r2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
+      const __m512d r = _mm512_sqrt_pd(r2);
+      const __m512d inv_r = _mm512_div_pd(one, r);
+      const __m512d rx = _mm512_mul_pd(dx, inv_r), ry = _mm512_mul_pd(dy, inv_r), rz = _mm512_mul_pd(dz, inv_r);
+      const __m512d dvx = _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, live, j3, vs, 8), vix);
+      const __m512d dvy = _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, live, j3, vs + 1, 8), viy);
+      const __m512d dvz = _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, live, j3, vs + 2, 8), viz);
+      const __m512d vn = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(rx, dvx), _mm512_mul_pd(ry, dvy)), _mm512_mul_pd(rz, dvz));
+      // SpringBond::evaluate_fast with r_eq = r_0.
+      const SpringBond::Params& p0 = a.prm[cls0];
+      const __m512d kb = one_class ? _mm512_set1_pd(p0.kb) : _mm512_mask_i32gather_pd(one, live, c4, pr, 8);
+      const __m512d eps_p = one_class ? _mm512_set1_pd(p0.eps_p) : _mm512_mask_i32gather_pd(one, live, c4, pr + 1, 8);
+      const __m512d eps_max = one_class ? _mm512_set1_pd(p0.eps_max) : _mm512_mask_i32gather_pd(one, live, c4, pr + 2, 8);
+      const __m512d gamma = one_class ? _mm512_set1_pd(p0.gamma) : _mm512_mask_i32gather_pd(one, live, c4, pr + 3, 8);
+      const __m512d req = _mm512_maskz_loadu_pd(live, r0 + b0);
+      const __mmask8 brk = _mm512_mask_cmp_pd_mask(live, r, _mm512_mul_pd(req, _mm512_add_pd(one, eps_max)), _CMP_GT_OQ);
+      const __mmask8 str = _mm512_mask_cmp_pd_mask(live & ~brk, r, _mm512_mul_pd(req, pd_limit), _CMP_GE_OQ);
+      __m256i nfl = _mm256_mask_or_epi32(fl, brk, fl, broken_bit);
+      nfl = _mm256_mask_or_epi32(nfl, str, nfl, stretched_bit);
+      _mm_mask_storeu_epi8(flags + b0, live, _mm256_cvtepi32_epi8(nfl));
+      const __m512d q = _mm512_mul_pd(req, inv_r);
+      const __m512d fcm = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(half, kb), req), _mm512_sub_pd(_mm512_mul_pd(q, q), one));
+      const __m512d neg_kb = _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(kb), sign));
+      // std::min(r - r_eq, r_eq eps_p) is (b < a) ? b : a, and min_pd(x, y) is (x < y) ? x : y.
+      const __m512d ft = _mm512_mul_pd(neg_kb, _mm512_min_pd(_mm512_mul_pd(req, eps_p), _mm512_sub_pd(r, req)));
+      const __m512d mc = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask(r, req, _CMP_LE_OQ), one);
+      const __m512d f = _mm512_sub_pd(_mm512_add_pd(ft, _mm512_mul_pd(mc, _mm512_sub_pd(fcm, ft))), _mm512_mul_pd(gamma, vn));
+      const __m512d fx = _mm512_mul_pd(f, rx), fy = _mm512_mul_pd(f, ry), fz = _mm512_mul_pd(f, rz);
+      _mm512_store_pd(ox, fx);
+      _mm512_store_pd(oy, fy);
+      _mm512_store_pd(oz, fz);
+      if constexpr (kVir) {
+        _mm512_store_pd(vxx, _mm512_mul_pd(dx, fx));
+        _mm512_store_pd(vyy, _mm512_mul_pd(dy, fy));
+        _mm512_store_pd(vzz, _mm512_mul_pd(dz, fz));
+        _mm512_store_pd(vxy, _mm512_mul_pd(dx, fy));
+        _mm512_store_pd(vxz, _mm512_mul_pd(dx, fz));
+        _mm512_store_pd(vyz, _mm512_mul_pd(dy, fz));
+      }
+      // The sums, bond after bond.
+      for (unsigned k = 0; k < cnt; ++k) {
+        const std::uint32_t jk = bj[b0 + k];
+        const bool inside = jk - begin < end - begin;  // unsigned: j in [begin, end)
+        Vec3* fj_out = inside ? &acc[jk - begin] : &fc[slot++];
+        if (!((live >> k) & 1u)) continue;
+        if ((brk >> k) & 1u) {
+          if (!inside) fj_out->setZero();
+          ++broke;
+          continue;
+        }
+        const Vec3 fj(ox[k], oy[k], oz[k]);
+        fi -= fj;
+        if (jk == i) fi += fj;
+        else if (inside) *fj_out += fj;
+        else *fj_out = fj;
+        if constexpr (kVir) {
+          virial.xx += vxx[k];
+          virial.yy += vyy[k];
+          virial.zz += vzz[k];
+          virial.xy += vxy[k];
+          virial.xz += vxz[k];
+          virial.yz += vyz[k];
+        }
+      }
+    }
+    acc[i - begin] = fi;
+  }
+  for (std::size_t k = begin; k < end; ++k) a.f[k] = acc[k - begin];
+  virial_out = virial;
+  return broke;
+}
+
+#pragma GCC diagnostic pop
+
+bool cpu_has_avx512_bonds() {
+  static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                          __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq");
+  return has;
+}
+#endif
+
 using BondBlockFn = std::uint32_t (*)(const BondBlockArgs&, std::size_t, std::size_t, std::uint32_t,
                                       CentralVirialSum&);
 
@@ -855,9 +1013,15 @@ void System::bond_kernel() {
   // Each combination of the virial, the ghosts' weights and r_eq is compiled on its own, so that
   // the common case carries neither the tests nor their registers.
   const bool with_req = args.req != nullptr;
-  const BondBlockFn block = !track_stress ? bond_block_for<false, false>(with_req)
-                            : has_ghosts_ ? bond_block_for<true, true>(with_req)  // bonds to ghosts count by share
-                                          : bond_block_for<true, false>(with_req);
+  BondBlockFn block = !track_stress ? bond_block_for<false, false>(with_req)
+                      : has_ghosts_ ? bond_block_for<true, true>(with_req)  // bonds to ghosts count by share
+                                    : bond_block_for<true, false>(with_req);
+#ifdef GRAINLAB_AVX512_BONDS
+  // The gathers index doubles by 32-bit signed offsets 3 j.
+  const bool fits = n < static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()) / 3;
+  if (vector_bonds && fits && !with_req && !has_ghosts_ && cpu_has_avx512_bonds())
+    block = track_stress ? &bond_block_avx512<true> : &bond_block_avx512<false>;
+#endif
   const std::uint32_t* cstart = cross_start_.data();
   const std::size_t vblock0 = blocks_of(n, kPairBlock);
   const bool vir = track_stress;

@@ -155,6 +155,9 @@ class System {
   Real plastic_stretch = 0.05;  // eps_pd: r/r0 - 1 that marks a bond as plastically stretched
   bool rotation = true;         // false: point particles, no angular degrees of freedom
   bool track_stress = false;    // accumulate the virial every step (stress(), pressure control)
+  // Evaluate elastic spring bonds 8 at a time where the CPU has AVX-512 (the same operations in
+  // the same order as one at a time: identical results; false forces the scalar kernel).
+  bool vector_bonds = true;
   PressureControl pressure_control;
   IntegrationSettings integration;
   NeighborSettings neighbor;
