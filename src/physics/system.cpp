@@ -757,6 +757,16 @@ struct BondBlockArgs {
   Real eps_pd;
 };
 
+// A bond's force fj on its j end: -fj to the owner's sum fi; +fj to j's block accumulator (inside)
+// or, for a bond to another block, into its slot; a bond to the owner's own periodic image
+// (self) adds +fj to fi. Both bond kernels sum through this, so they add in the same order.
+inline void add_bond_force(const Vec3& fj, bool self, bool inside, Vec3& fi, Vec3& out) {
+  fi -= fj;
+  if (self) fi += fj;
+  else if (inside) out += fj;
+  else out = fj;
+}
+
 // One block [begin, end) of particles, whose first bond between blocks has slot `slot`. kVir:
 // sum the virial; kWeigh: a decomposed part, whose bonds to ghosts count by share; kReq: the bonds
 // hold r_eq. Returns the bonds that broke; adds the block's virial to `virial_out`.
@@ -809,10 +819,7 @@ std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t 
         continue;
       }
       const Vec3 fj = f * rhat;
-      fi -= fj;
-      if (j == i) fi += fj;
-      else if (inside) *fj_out += fj;
-      else *fj_out = fj;
+      add_bond_force(fj, j == i, inside, fi, *fj_out);
       if constexpr (kVir) {
         if constexpr (kWeigh) virial.add(dvec, virial_share(FX[i], FX[j]) * fj);
         else virial.add(dvec, fj);
@@ -949,10 +956,7 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
           continue;
         }
         const Vec3 fj(ox[k], oy[k], oz[k]);
-        fi -= fj;
-        if (jk == i) fi += fj;
-        else if (inside) *fj_out += fj;
-        else *fj_out = fj;
+        add_bond_force(fj, jk == i, inside, fi, *fj_out);
         if constexpr (kVir) {
           virial.xx += vxx[k];
           virial.yy += vyy[k];
