@@ -757,23 +757,36 @@ struct BondBlockArgs {
   Real eps_pd;
 };
 
-// A bond's force fj on its j end: -fj to the owner's sum fi; +fj to j's block accumulator (inside)
-// or, for a bond to another block, into its slot; a bond to the owner's own periodic image
-// (self) adds +fj to fi. Both bond kernels sum through this, so they add in the same order.
-inline void add_bond_force(const Vec3& fj, bool self, bool inside, Vec3& fi, Vec3& out) {
-  fi -= fj;
-  if (self) fi += fj;
-  else if (inside) out += fj;
-  else out = fj;
+// The sums of a block in lanes. A particle's bonds are taken in groups of kLanes (bonds own[i] +
+// kLanes g .. own[i] + kLanes g + kLanes - 1), and the bond at position k of its group adds to lane
+// k: of the owner's sum over its groups, and of the block's virial over all its particles. Each
+// sum of lanes is then taken in one fixed tree (lane_tree). The vector kernel holds one lane per
+// vector element, so both kernels add the same numbers in the same order.
+constexpr unsigned kLanes = 8;
+inline Real lane_tree(const Real* v) { return ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7])); }
+
+// How far ahead (in particles) a block prefetches its partners' positions and velocities: their
+// order is spatial but not sequential, and a miss found only at its load stalls the bond.
+constexpr std::size_t kPrefetchAhead = 4;
+inline void prefetch_partners(const BondBlockArgs& a, std::size_t i, std::size_t end) {
+  if (kPrefetchAhead == 0 || i + kPrefetchAhead >= end) return;
+  for (std::uint32_t b = a.own[i + kPrefetchAhead]; b < a.own[i + kPrefetchAhead + 1]; ++b) {
+    __builtin_prefetch(&a.x[a.j[b]]);
+    __builtin_prefetch(&a.v[a.j[b]]);
+  }
 }
 
 // One block [begin, end) of particles, whose first bond between blocks has slot `slot`. kVir:
 // sum the virial; kWeigh: a decomposed part, whose bonds to ghosts count by share; kReq: the bonds
 // hold r_eq. Returns the bonds that broke; adds the block's virial to `virial_out`.
+//
+// A bond's force fj on its j end goes -fj to the owner's lane sum; +fj to j's block accumulator
+// (j in the block) or into the bond's slot (j in another block); a bond to the owner's own
+// periodic image (j == i) adds to neither, as its two ends' forces cancel. Bonds to j in the block
+// add in bond order; the owner's lane sum is subtracted from its accumulator after its last bond.
 template <bool kVir, bool kWeigh, bool kReq>
 std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t end, std::uint32_t slot,
                          CentralVirialSum& virial_out) {
-  CentralVirialSum virial = virial_out;  // held in registers: a byte store may alias the caller's
   const Vec3* const X = a.x;
   const Vec3* const V = a.v;
   const std::uint8_t* const FX = a.fix;
@@ -791,14 +804,13 @@ std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t 
   std::uint32_t broke = 0;
   Vec3 acc[kBondParticleBlock];
   for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
+  alignas(64) Real vir[6][kLanes] = {};  // xx, yy, zz, xy, xz, yz
   for (std::size_t i = begin; i < end; ++i) {
+    prefetch_partners(a, i, end);
     const Vec3 xi = X[i], vi = V[i];
-    // i's sum stays in registers over its bonds: the same additions in the same order as
-    // acc[i - begin] -= fj, without a load and store per bond chained through memory (the
-    // compiler cannot tell that acc[j - begin] is never acc[i - begin]). A bond to i's own
-    // periodic image (j == i) adds its end's force here too.
-    Vec3 fi = acc[i - begin];
+    alignas(64) Real fo[3][kLanes] = {};  // the owner's sum of its bonds' fj
     for (std::uint32_t b = own[i]; b < own[i + 1]; ++b) {
+      const unsigned k = (b - own[i]) % kLanes;
       const std::uint32_t j = bj[b];
       const bool inside = j - begin < end - begin;  // unsigned: j in [begin, end)
       Vec3* fj_out = inside ? &acc[j - begin] : &fc[slot++];
@@ -819,31 +831,80 @@ std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t 
         continue;
       }
       const Vec3 fj = f * rhat;
-      add_bond_force(fj, j == i, inside, fi, *fj_out);
+      if (j != i) {
+        for (int c = 0; c < 3; ++c) fo[c][k] += fj[c];
+        if (inside) *fj_out += fj;
+        else *fj_out = fj;
+      }
       if constexpr (kVir) {
-        if constexpr (kWeigh) virial.add(dvec, virial_share(FX[i], FX[j]) * fj);
-        else virial.add(dvec, fj);
+        const Vec3 fw = kWeigh ? Vec3(virial_share(FX[i], FX[j]) * fj) : fj;
+        vir[0][k] += dvec.x() * fw.x();
+        vir[1][k] += dvec.y() * fw.y();
+        vir[2][k] += dvec.z() * fw.z();
+        vir[3][k] += dvec.x() * fw.y();
+        vir[4][k] += dvec.x() * fw.z();
+        vir[5][k] += dvec.y() * fw.z();
       }
     }
-    acc[i - begin] = fi;
+    Vec3& fi = acc[i - begin];
+    for (int c = 0; c < 3; ++c) fi[c] -= lane_tree(fo[c]);
   }
   for (std::size_t k = begin; k < end; ++k) a.f[k] = acc[k - begin];
-  virial_out = virial;
+  if constexpr (kVir) {
+    virial_out.xx += lane_tree(vir[0]);
+    virial_out.yy += lane_tree(vir[1]);
+    virial_out.zz += lane_tree(vir[2]);
+    virial_out.xy += lane_tree(vir[3]);
+    virial_out.xz += lane_tree(vir[4]);
+    virial_out.yz += lane_tree(vir[5]);
+  }
   return broke;
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #define GRAINLAB_AVX512_BONDS 1
 // The block of bond_block<kVir, false, false> with each particle's bonds evaluated 8 at a time
-// (AVX-512): the partners' positions and velocities gathered, the law of evaluate_fast applied
-// lane by lane with the same operations in the same order (no fused multiply-adds: the build
-// contracts none), and the sums then applied one bond after another in bond order, so that the
-// forces, flags and virial are bit for bit those of the scalar block. Elastic classes only (no
-// r_eq), no ghost weights.
+// (AVX-512), a bond per lane of kLanes: the partners' positions and velocities gathered, the law of
+// evaluate_fast applied lane by lane with the same operations in the same order (no fused
+// multiply-adds: the build contracts none), the owner's and the virial's lane sums held in
+// vectors, the forces on partners in the block added in bond order and those on partners in other
+// blocks scattered to their slots. So the forces, flags and virial are bit for bit those of the
+// scalar block. Elastic classes only (no r_eq), no ghost weights.
 // GCC 12's AVX-512 headers start masked operations from an undefined vector, which
-// -Wmaybe-uninitialized reports in every caller.
+// -Wmaybe-uninitialized and -Wuninitialized report in every caller.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+// The sum of 8 lanes in lane_tree's order: ((v0 + v4) + (v2 + v6)) + ((v1 + v5) + (v3 + v7)).
+__attribute__((target("avx512f,avx512vl,avx512bw,avx512dq"))) inline double lane_tree(__m512d v) {
+  const __m512d t = _mm512_add_pd(v, _mm512_shuffle_f64x2(v, v, _MM_SHUFFLE(1, 0, 3, 2)));  // v_k + v_(k+4)
+  const __m256d lo = _mm512_castpd512_pd256(t);
+  const __m256d u = _mm256_add_pd(lo, _mm256_permute2f128_pd(lo, lo, 1));  // t_0 + t_2, t_1 + t_3
+  const __m128d w = _mm256_castpd256_pd128(u);
+  return _mm_cvtsd_f64(_mm_add_sd(w, _mm_unpackhi_pd(w, w)));
+}
+
+// x, y and z of the 8 Vec3 base[jj[k]] in lanes k: a 3-double load each, then a transpose (the
+// gathers it replaces are microcoded, about 8 cycles each on the CPUs measured).
+__attribute__((target("avx512f,avx512vl,avx512bw,avx512dq"))) inline void load_lanes(const double* base, const std::uint32_t* jj,
+                                                                              __m512d& ox, __m512d& oy, __m512d& oz) {
+  __m512d z[4];
+  for (int k = 0; k < 4; ++k) {
+    const __m256d lo = _mm256_maskz_loadu_pd(7, base + 3 * static_cast<std::size_t>(jj[k]));
+    const __m256d hi = _mm256_maskz_loadu_pd(7, base + 3 * static_cast<std::size_t>(jj[k + 4]));
+    z[k] = _mm512_insertf64x4(_mm512_castpd256_pd512(lo), hi, 1);  // x_k y_k z_k 0 x_k+4 y_k+4 z_k+4 0
+  }
+  const __m512d t0 = _mm512_unpacklo_pd(z[0], z[1]);  // x0 x1 z0 z1 x4 x5 z4 z5
+  const __m512d t1 = _mm512_unpackhi_pd(z[0], z[1]);  // y0 y1 0 0 y4 y5 0 0
+  const __m512d t2 = _mm512_unpacklo_pd(z[2], z[3]);  // x2 x3 z2 z3 x6 x7 z6 z7
+  const __m512d t3 = _mm512_unpackhi_pd(z[2], z[3]);
+  const __m512i first_pairs = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+  const __m512i second_pairs = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+  ox = _mm512_permutex2var_pd(t0, first_pairs, t2);
+  oy = _mm512_permutex2var_pd(t1, first_pairs, t3);
+  oz = _mm512_permutex2var_pd(t0, second_pairs, t2);
+}
+
 template <bool kVir>
 __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq")))
 std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::size_t end, std::uint32_t slot,
@@ -856,33 +917,38 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
   const std::uint8_t* const cls = a.cls;
   const Real* const r0 = a.r0;
   std::uint8_t* const flags = a.flags;
-  Vec3* const fc = a.cross_f;
+  double* const fcs = reinterpret_cast<double*>(a.cross_f);
   const double* const xs = reinterpret_cast<const double*>(X);
   const double* const vs = reinterpret_cast<const double*>(V);
   const double* const sh = reinterpret_cast<const double*>(a.shifts);
   const double* const pr = reinterpret_cast<const double*>(a.prm);
   static_assert(sizeof(Vec3) == 3 * sizeof(double) && sizeof(SpringBond::Params) == 4 * sizeof(double));
-  CentralVirialSum virial = virial_out;
   std::uint32_t broke = 0;
   Vec3 acc[kBondParticleBlock];
   for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
-  alignas(64) double ox[8], oy[8], oz[8], vxx[8], vyy[8], vzz[8], vxy[8], vxz[8], vyz[8];
+  alignas(64) double ox[8], oy[8], oz[8];
   const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0), half = _mm512_set1_pd(0.5);
   const __m512d pd_limit = _mm512_set1_pd(1.0 + a.eps_pd);
   const __m512i sign = _mm512_set1_epi64(static_cast<long long>(0x8000000000000000ULL));
   const __m256i broken_bit = _mm256_set1_epi32(kBondBroken), stretched_bit = _mm256_set1_epi32(kBondStretched);
+  const __m256i first = _mm256_set1_epi32(static_cast<int>(begin));
+  const __m256i span = _mm256_set1_epi32(static_cast<int>(end - begin));
+  __m512d wxx = zero, wyy = zero, wzz = zero, wxy = zero, wxz = zero, wyz = zero;  // the virial's lanes
   for (std::size_t i = begin; i < end; ++i) {
+    prefetch_partners(a, i, end);
     const Vec3 xi = X[i], vi = V[i];
-    Vec3 fi = acc[i - begin];
     const __m512d xix = _mm512_set1_pd(xi.x()), xiy = _mm512_set1_pd(xi.y()), xiz = _mm512_set1_pd(xi.z());
     const __m512d vix = _mm512_set1_pd(vi.x()), viy = _mm512_set1_pd(vi.y()), viz = _mm512_set1_pd(vi.z());
+    const __m256i self_index = _mm256_set1_epi32(static_cast<int>(i));
+    __m512d sx = zero, sy = zero, sz = zero;  // the owner's lane sums
     for (std::uint32_t b0 = own[i]; b0 < own[i + 1]; b0 += 8) {
       const unsigned cnt = std::min<std::uint32_t>(8, own[i + 1] - b0);
       const __mmask8 m = static_cast<__mmask8>((1u << cnt) - 1u);
       const __m256i j = _mm256_maskz_loadu_epi32(m, bj + b0);
       const __m256i fl = _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(m, flags + b0));
       const __mmask8 live = _mm256_mask_testn_epi32_mask(m, fl, broken_bit);  // its slot was cleared when it broke
-      const __m256i j3 = _mm256_add_epi32(_mm256_add_epi32(j, j), j);
+      const __mmask8 ins = _mm256_mask_cmplt_epu32_mask(m, _mm256_sub_epi32(j, first), span);  // j in the block
+      const __mmask8 self = _mm256_mask_cmpeq_epi32_mask(m, j, self_index);
       const __m256i im = _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(m, img + b0));
       const __m256i im3 = _mm256_add_epi32(_mm256_add_epi32(im, im), im);
       const __m256i c4 = _mm256_slli_epi32(_mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(m, cls + b0)), 2);
@@ -901,17 +967,20 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
         shy = _mm512_mask_i32gather_pd(zero, live, im3, sh + 1, 8);
         shz = _mm512_mask_i32gather_pd(zero, live, im3, sh + 2, 8);
       }
-      // dvec = X[j] + shift - x_i
-      const __m512d dx = _mm512_sub_pd(_mm512_add_pd(_mm512_mask_i32gather_pd(zero, live, j3, xs, 8), shx), xix);
-      const __m512d dy = _mm512_sub_pd(_mm512_add_pd(_mm512_mask_i32gather_pd(zero, live, j3, xs + 1, 8), shy), xiy);
-      const __m512d dz = _mm512_sub_pd(_mm512_add_pd(_mm512_mask_i32gather_pd(zero, live, j3, xs + 2, 8), shz), xiz);
+      // dvec = X[j] + shift - x_i (lanes past the particle's bonds read X[0] and V[0])
+      alignas(32) std::uint32_t jj[8];
+      _mm256_store_si256(reinterpret_cast<__m256i*>(jj), j);
+      __m512d xjx, xjy, xjz, vjx, vjy, vjz;
+      load_lanes(xs, jj, xjx, xjy, xjz);
+      load_lanes(vs, jj, vjx, vjy, vjz);
+      const __m512d dx = _mm512_sub_pd(_mm512_add_pd(xjx, shx), xix);
+      const __m512d dy = _mm512_sub_pd(_mm512_add_pd(xjy, shy), xiy);
+      const __m512d dz = _mm512_sub_pd(_mm512_add_pd(xjz, shz), xiz);
       const __m512d r2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
       const __m512d r = _mm512_sqrt_pd(r2);
       const __m512d inv_r = _mm512_div_pd(one, r);
       const __m512d rx = _mm512_mul_pd(dx, inv_r), ry = _mm512_mul_pd(dy, inv_r), rz = _mm512_mul_pd(dz, inv_r);
-      const __m512d dvx = _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, live, j3, vs, 8), vix);
-      const __m512d dvy = _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, live, j3, vs + 1, 8), viy);
-      const __m512d dvz = _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, live, j3, vs + 2, 8), viz);
+      const __m512d dvx = _mm512_sub_pd(vjx, vix), dvy = _mm512_sub_pd(vjy, viy), dvz = _mm512_sub_pd(vjz, viz);
       const __m512d vn = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(rx, dvx), _mm512_mul_pd(ry, dvy)), _mm512_mul_pd(rz, dvz));
       // SpringBond::evaluate_fast with r_eq = r_0.
       const SpringBond::Params& p0 = a.prm[cls0];
@@ -932,45 +1001,72 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
       const __m512d ft = _mm512_mul_pd(neg_kb, _mm512_min_pd(_mm512_mul_pd(req, eps_p), _mm512_sub_pd(r, req)));
       const __m512d mc = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask(r, req, _CMP_LE_OQ), one);
       const __m512d f = _mm512_sub_pd(_mm512_add_pd(ft, _mm512_mul_pd(mc, _mm512_sub_pd(fcm, ft))), _mm512_mul_pd(gamma, vn));
-      const __m512d fx = _mm512_mul_pd(f, rx), fy = _mm512_mul_pd(f, ry), fz = _mm512_mul_pd(f, rz);
-      _mm512_store_pd(ox, fx);
-      _mm512_store_pd(oy, fy);
-      _mm512_store_pd(oz, fz);
+      // fj of the intact bonds; zero in every other lane (a bond that broke now clears its slot).
+      const __mmask8 ok = live & ~brk;
+      const __m512d fx = _mm512_maskz_mul_pd(ok, f, rx), fy = _mm512_maskz_mul_pd(ok, f, ry), fz = _mm512_maskz_mul_pd(ok, f, rz);
+      const __mmask8 pair = ok & ~self;
+      sx = _mm512_mask_add_pd(sx, pair, sx, fx);
+      sy = _mm512_mask_add_pd(sy, pair, sy, fy);
+      sz = _mm512_mask_add_pd(sz, pair, sz, fz);
       if constexpr (kVir) {
-        _mm512_store_pd(vxx, _mm512_mul_pd(dx, fx));
-        _mm512_store_pd(vyy, _mm512_mul_pd(dy, fy));
-        _mm512_store_pd(vzz, _mm512_mul_pd(dz, fz));
-        _mm512_store_pd(vxy, _mm512_mul_pd(dx, fy));
-        _mm512_store_pd(vxz, _mm512_mul_pd(dx, fz));
-        _mm512_store_pd(vyz, _mm512_mul_pd(dy, fz));
+        wxx = _mm512_mask_add_pd(wxx, ok, wxx, _mm512_mul_pd(dx, fx));
+        wyy = _mm512_mask_add_pd(wyy, ok, wyy, _mm512_mul_pd(dy, fy));
+        wzz = _mm512_mask_add_pd(wzz, ok, wzz, _mm512_mul_pd(dz, fz));
+        wxy = _mm512_mask_add_pd(wxy, ok, wxy, _mm512_mul_pd(dx, fy));
+        wxz = _mm512_mask_add_pd(wxz, ok, wxz, _mm512_mul_pd(dx, fz));
+        wyz = _mm512_mask_add_pd(wyz, ok, wyz, _mm512_mul_pd(dy, fz));
       }
-      // The sums, bond after bond.
-      for (unsigned k = 0; k < cnt; ++k) {
-        const std::uint32_t jk = bj[b0 + k];
-        const bool inside = jk - begin < end - begin;  // unsigned: j in [begin, end)
-        Vec3* fj_out = inside ? &acc[jk - begin] : &fc[slot++];
-        if (!((live >> k) & 1u)) continue;
-        if ((brk >> k) & 1u) {
-          if (!inside) fj_out->setZero();
-          ++broke;
-          continue;
-        }
-        const Vec3 fj(ox[k], oy[k], oz[k]);
-        add_bond_force(fj, jk == i, inside, fi, *fj_out);
-        if constexpr (kVir) {
-          virial.xx += vxx[k];
-          virial.yy += vyy[k];
-          virial.zz += vzz[k];
-          virial.xy += vxy[k];
-          virial.xz += vxz[k];
-          virial.yz += vyz[k];
+      // Partners in the block, in bond order (two bonds of a group may share j, through images).
+      const unsigned to_acc = pair & ins;
+      if (to_acc) {
+        _mm512_store_pd(ox, fx);
+        _mm512_store_pd(oy, fy);
+        _mm512_store_pd(oz, fz);
+        for (unsigned mm = to_acc; mm; mm &= mm - 1) {
+          const unsigned k = static_cast<unsigned>(__builtin_ctz(mm));
+          Vec3& t = acc[bj[b0 + k] - begin];
+          t.x() += ox[k];
+          t.y() += oy[k];
+          t.z() += oz[k];
         }
       }
+      // Partners in other blocks: each bond its slot, the next ones in bond order (a bond that
+      // broke now clears its slot).
+      const unsigned out = m & ~ins;
+      if (out) {
+        const unsigned write = out & live;
+        if (!to_acc && write) {
+          _mm512_store_pd(ox, fx);
+          _mm512_store_pd(oy, fy);
+          _mm512_store_pd(oz, fz);
+        }
+        for (unsigned mm = out; mm; mm &= mm - 1) {
+          const unsigned k = static_cast<unsigned>(__builtin_ctz(mm));
+          if ((write >> k) & 1u) {
+            double* const t = fcs + 3 * static_cast<std::size_t>(slot);
+            t[0] = ox[k];
+            t[1] = oy[k];
+            t[2] = oz[k];
+          }
+          ++slot;
+        }
+      }
+      broke += static_cast<std::uint32_t>(__builtin_popcount(brk));
     }
-    acc[i - begin] = fi;
+    Vec3& fi = acc[i - begin];
+    fi.x() -= lane_tree(sx);
+    fi.y() -= lane_tree(sy);
+    fi.z() -= lane_tree(sz);
   }
   for (std::size_t k = begin; k < end; ++k) a.f[k] = acc[k - begin];
-  virial_out = virial;
+  if constexpr (kVir) {
+    virial_out.xx += lane_tree(wxx);
+    virial_out.yy += lane_tree(wyy);
+    virial_out.zz += lane_tree(wzz);
+    virial_out.xy += lane_tree(wxy);
+    virial_out.xz += lane_tree(wxz);
+    virial_out.yz += lane_tree(wyz);
+  }
   return broke;
 }
 
@@ -1021,9 +1117,7 @@ void System::bond_kernel() {
                       : has_ghosts_ ? bond_block_for<true, true>(with_req)  // bonds to ghosts count by share
                                     : bond_block_for<true, false>(with_req);
 #ifdef GRAINLAB_AVX512_BONDS
-  // The gathers index doubles by 32-bit signed offsets 3 j.
-  const bool fits = n < static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()) / 3;
-  if (vector_bonds && fits && !with_req && !has_ghosts_ && cpu_has_avx512_bonds())
+  if (vector_bonds && !with_req && !has_ghosts_ && cpu_has_avx512_bonds())
     block = track_stress ? &bond_block_avx512<true> : &bond_block_avx512<false>;
 #endif
   const std::uint32_t* cstart = cross_start_.data();
@@ -1100,6 +1194,10 @@ void System::wall_kernel(Real dt_inc) {
   }
 }
 
+namespace {
+constexpr std::size_t kGatherAhead = 16;  // particles ahead whose bond slots the gather prefetches
+}  // namespace
+
 void System::gather() {
   const std::size_t n = particles.size();
   const bool rot = particles.rotational;
@@ -1109,29 +1207,47 @@ void System::gather() {
       [&](auto& pi) {
         using Law = typename std::decay_t<decltype(pi)>::LawType;
         const auto& st = pi.state;
+        // Every array as a local pointer: the stores to f and t may alias anything the loop
+        // reaches through `this`, which would be loaded again after each particle.
+        const Vec3* const pf = st.f.data();
+        const Vec3* const pti = Law::kMoments ? st.ti.data() : nullptr;
+        const Vec3* const ptj = Law::kMoments ? st.tj.data() : nullptr;
+        const std::uint32_t* const start = list_.start.data();
+        const std::uint32_t* const rstart = list_.rstart.data();
+        const std::uint32_t* const rpair = list_.rpair.data();
+        const std::uint32_t* const cstart = has_bonds ? cross_rstart_.data() : nullptr;
+        const std::uint32_t* const cslot = cross_rslot_.data();
+        const Vec3* const cf = cross_f_.data();
+        const Real* const mass = particles.mass.data();
+        Vec3* const F = particles.f.data();
+        Vec3* const T = rot ? particles.t.data() : nullptr;
         // Fixed order for every particle: gravity, own pairs, reverse pairs, owned bonds, bonds
         // of which it is the j end.
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
         for (std::size_t i = 0; i < n; ++i) {
-          Vec3 fi = particles.mass[i] * g;
+          Vec3 fi = mass[i] * g;
           Vec3 ti = Vec3::Zero();
           // An inactive pair's force and moments are zero (the kernel clears them), so the sums
           // need no test.
-          for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
-            fi += st.f[p];
-            if constexpr (Law::kMoments) ti += st.ti[p];
+          for (std::uint32_t p = start[i]; p < start[i + 1]; ++p) {
+            fi += pf[p];
+            if constexpr (Law::kMoments) ti += pti[p];
           }
-          for (std::uint32_t k = list_.rstart[i]; k < list_.rstart[i + 1]; ++k) {
-            const std::uint32_t p = list_.rpair[k];
-            fi -= st.f[p];
-            if constexpr (Law::kMoments) ti += st.tj[p];
+          for (std::uint32_t k = rstart[i]; k < rstart[i + 1]; ++k) {
+            const std::uint32_t p = rpair[k];
+            fi -= pf[p];
+            if constexpr (Law::kMoments) ti += ptj[p];
           }
           if (has_bonds) {
-            fi += particles.f[i];  // the bonds it owns (bond_kernel)
-            for (std::uint32_t k = cross_rstart_[i]; k < cross_rstart_[i + 1]; ++k) fi += cross_f_[cross_rslot_[k]];
+            fi += F[i];  // the bonds it owns (bond_kernel)
+            // The slots are in their owners' order, not this one: fetched some particles ahead.
+            if (i + kGatherAhead < n)
+              for (std::uint32_t k = cstart[i + kGatherAhead]; k < cstart[i + kGatherAhead + 1]; ++k)
+                __builtin_prefetch(&cf[cslot[k]]);
+            for (std::uint32_t k = cstart[i]; k < cstart[i + 1]; ++k) fi += cf[cslot[k]];
           }
-          particles.f[i] = fi;
-          if (rot) particles.t[i] = ti;
+          F[i] = fi;
+          if (rot) T[i] = ti;
         }
       },
       pair_model);
@@ -1630,10 +1746,30 @@ Vec3 System::angular_momentum() const {
 }
 
 Mat3 System::kinetic_sum() const {
-  return deterministic_sum(particles.size(), Mat3(Mat3::Zero()), [&](std::size_t i) -> Mat3 {
-    if (particles.fix[i] & kGhostParticle) return Mat3::Zero();
-    return particles.mass[i] * outer(particles.v[i], particles.v[i]);
+  // m v (x) v is symmetric: six sums, each element's terms m (v_a v_b) added in the order of the
+  // full matrix's (a Mat3 per particle is summed through memory, nine terms at a time).
+  struct Sym {
+    Real xx = 0, yy = 0, zz = 0, xy = 0, xz = 0, yz = 0;
+    Sym& operator+=(const Sym& o) {
+      xx += o.xx;
+      yy += o.yy;
+      zz += o.zz;
+      xy += o.xy;
+      xz += o.xz;
+      yz += o.yz;
+      return *this;
+    }
+  };
+  const Sym s = deterministic_sum(particles.size(), Sym{}, [&](std::size_t i) -> Sym {
+    if (particles.fix[i] & kGhostParticle) return Sym{};
+    const Real m = particles.mass[i];
+    const Vec3& v = particles.v[i];
+    return {m * (v.x() * v.x()), m * (v.y() * v.y()), m * (v.z() * v.z()),
+            m * (v.x() * v.y()), m * (v.x() * v.z()), m * (v.y() * v.z())};
   });
+  Mat3 k;
+  k << s.xx, s.xy, s.xz, s.xy, s.yy, s.yz, s.xz, s.yz, s.zz;
+  return k;
 }
 
 Mat3 System::stress_of(const Mat3& sum) const {
