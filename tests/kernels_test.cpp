@@ -329,9 +329,17 @@ TEST(Kernels, ABondHoldsItsEquilibriumLengthOnlyInAPlasticClassAndItFollowsTheLa
 
 // The bond kernel that evaluates 8 bonds at a time (AVX-512, where the CPU has it) gives the
 // scalar kernel's forces, flags, breaks and virial bit for bit: a stretched network with random
-// velocities, bonds breaking within and between blocks, stepped by both.
+// velocities, bonds breaking within and between blocks, stepped by both; with the network's
+// elastic classes, with a plastic class whose bonds yield (r_eq moves) and unload, and with every
+// seventh particle a ghost (a decomposed part's virial counts a bond to a ghost by half).
 TEST(Kernels, VectorBondKernelEqualsTheScalarKernelBitForBit) {
+  for (const int variant : {0, 1, 2}) {
+  const bool plastic = variant == 1, ghosts = variant == 2;
+  SCOPED_TRACE(plastic ? "plastic class" : ghosts ? "ghosts" : "elastic classes");
   System a = bulk_network(2200, 5);
+  if (plastic) a.bond_params = ParamTable<SpringBond::Params>(3, SpringBond::Params{1.0, 0.05, 0.5, 0.1});
+  if (ghosts)
+    for (std::size_t i = 0; i < a.particles.size(); i += 7) a.particles.fix[i] |= kGhostParticle;
   a.integration.dt = 0.02;
   a.track_stress = true;
   const Vec3 c = a.box.center();
@@ -360,7 +368,15 @@ TEST(Kernels, VectorBondKernelEqualsTheScalarKernelBitForBit) {
       ASSERT_EQ(a.particles.x[i], b.particles.x[i]) << "particle " << i << ", step " << k;
     }
     ASSERT_EQ(a.bonds.flags, b.bonds.flags) << "step " << k;
+    ASSERT_EQ(a.bonds.req, b.bonds.req) << "step " << k;
     ASSERT_EQ(a.virial(), b.virial()) << "step " << k;
   }
   EXPECT_GT(broke, 100u);
+  if (plastic) {
+    ASSERT_TRUE(a.bonds.holds_req());
+    std::size_t yielded = 0;
+    for (std::size_t q = 0; q < a.bonds.size(); ++q) yielded += (a.bonds.flags[q] & kBondPlastic) ? 1 : 0;
+    EXPECT_GT(yielded, 1000u);
+  }
+  }
 }

@@ -174,6 +174,7 @@ System particle_workload(const BenchOptions& opt, long& steps, const std::string
                                 "granular_linear, soft_grains, bandwidth"});
   }
   if (steps <= 0) steps = 1000;
+  sys.vector_bonds = !opt.scalar_bonds;
   return sys;
 }
 

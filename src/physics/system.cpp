@@ -863,13 +863,13 @@ std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t 
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #define GRAINLAB_AVX512_BONDS 1
-// The block of bond_block<kVir, false, false> with each particle's bonds evaluated 8 at a time
-// (AVX-512), a bond per lane of kLanes: the partners' positions and velocities gathered, the law of
-// evaluate_fast applied lane by lane with the same operations in the same order (no fused
-// multiply-adds: the build contracts none), the owner's and the virial's lane sums held in
-// vectors, the forces on partners in the block added in bond order and those on partners in other
-// blocks scattered to their slots. So the forces, flags and virial are bit for bit those of the
-// scalar block. Elastic classes only (no r_eq), no ghost weights.
+// The block of bond_block<kVir, kWeigh, kReq> with each particle's bonds evaluated 8 at a time
+// (AVX-512), a bond per lane of kLanes: the partners' positions and velocities loaded and
+// transposed, the law of evaluate_fast (plastic flow included) applied lane by lane with the same
+// operations in the same order (no fused multiply-adds: the build contracts none), the owner's and
+// the virial's lane sums held in vectors, the forces on partners in the block added in bond order
+// and those on partners in other blocks written to their slots. So the forces, flags, r_eq and
+// virial are bit for bit those of the scalar block.
 // GCC 12's AVX-512 headers start masked operations from an undefined vector, which
 // -Wmaybe-uninitialized and -Wuninitialized report in every caller.
 #pragma GCC diagnostic push
@@ -905,12 +905,13 @@ __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq"))) inline void load_l
   oz = _mm512_permutex2var_pd(t0, second_pairs, t2);
 }
 
-template <bool kVir>
+template <bool kVir, bool kWeigh, bool kReq>
 __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq")))
 std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::size_t end, std::uint32_t slot,
                                 CentralVirialSum& virial_out) {
   const Vec3* const X = a.x;
   const Vec3* const V = a.v;
+  const std::uint8_t* const FX = a.fix;
   const std::uint32_t* const own = a.own;
   const std::uint32_t* const bj = a.j;
   const std::uint8_t* const img = a.image;
@@ -931,6 +932,7 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
   const __m512d pd_limit = _mm512_set1_pd(1.0 + a.eps_pd);
   const __m512i sign = _mm512_set1_epi64(static_cast<long long>(0x8000000000000000ULL));
   const __m256i broken_bit = _mm256_set1_epi32(kBondBroken), stretched_bit = _mm256_set1_epi32(kBondStretched);
+  const __m256i plastic_bit = _mm256_set1_epi32(kBondPlastic);
   const __m256i first = _mm256_set1_epi32(static_cast<int>(begin));
   const __m256i span = _mm256_set1_epi32(static_cast<int>(end - begin));
   __m512d wxx = zero, wyy = zero, wzz = zero, wxy = zero, wxz = zero, wyz = zero;  // the virial's lanes
@@ -982,17 +984,35 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
       const __m512d rx = _mm512_mul_pd(dx, inv_r), ry = _mm512_mul_pd(dy, inv_r), rz = _mm512_mul_pd(dz, inv_r);
       const __m512d dvx = _mm512_sub_pd(vjx, vix), dvy = _mm512_sub_pd(vjy, viy), dvz = _mm512_sub_pd(vjz, viz);
       const __m512d vn = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(rx, dvx), _mm512_mul_pd(ry, dvy)), _mm512_mul_pd(rz, dvz));
-      // SpringBond::evaluate_fast with r_eq = r_0.
+      // SpringBond::evaluate_fast (r_eq = r_0 unless kReq).
       const SpringBond::Params& p0 = a.prm[cls0];
       const __m512d kb = one_class ? _mm512_set1_pd(p0.kb) : _mm512_mask_i32gather_pd(one, live, c4, pr, 8);
       const __m512d eps_p = one_class ? _mm512_set1_pd(p0.eps_p) : _mm512_mask_i32gather_pd(one, live, c4, pr + 1, 8);
       const __m512d eps_max = one_class ? _mm512_set1_pd(p0.eps_max) : _mm512_mask_i32gather_pd(one, live, c4, pr + 2, 8);
       const __m512d gamma = one_class ? _mm512_set1_pd(p0.gamma) : _mm512_mask_i32gather_pd(one, live, c4, pr + 3, 8);
-      const __m512d req = _mm512_maskz_loadu_pd(live, r0 + b0);
-      const __mmask8 brk = _mm512_mask_cmp_pd_mask(live, r, _mm512_mul_pd(req, _mm512_add_pd(one, eps_max)), _CMP_GT_OQ);
-      const __mmask8 str = _mm512_mask_cmp_pd_mask(live & ~brk, r, _mm512_mul_pd(req, pd_limit), _CMP_GE_OQ);
+      const __m512d len0 = _mm512_maskz_loadu_pd(live, r0 + b0);
+      const __mmask8 brk = _mm512_mask_cmp_pd_mask(live, r, _mm512_mul_pd(len0, _mm512_add_pd(one, eps_max)), _CMP_GT_OQ);
+      const __mmask8 str = _mm512_mask_cmp_pd_mask(live & ~brk, r, _mm512_mul_pd(len0, pd_limit), _CMP_GE_OQ);
       __m256i nfl = _mm256_mask_or_epi32(fl, brk, fl, broken_bit);
       nfl = _mm256_mask_or_epi32(nfl, str, nfl, stretched_bit);
+      __m512d req = len0;
+      if constexpr (kReq) {
+        // SpringBond::plastic_flow in the lanes of a plastic class (eps_p < eps_max).
+        req = _mm512_maskz_loadu_pd(live, a.req + b0);
+        const __mmask8 pl = _mm512_mask_cmp_pd_mask(live & ~brk, eps_p, eps_max, _CMP_LT_OQ);
+        if (pl) {
+          const __m512d eps = _mm512_sub_pd(_mm512_div_pd(r, req), one);
+          const __mmask8 up = _mm512_mask_cmp_pd_mask(pl, eps, eps_p, _CMP_GT_OQ);
+          const __mmask8 was = _mm256_mask_test_epi32_mask(pl & ~up, fl, plastic_bit);
+          const __mmask8 down = _mm512_mask_cmp_pd_mask(
+              was, eps, _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(eps_p), sign)), _CMP_LT_OQ);
+          req = _mm512_mask_div_pd(req, up, r, _mm512_add_pd(one, eps_p));
+          // std::max(r_0, x) is (r_0 < x) ? x : r_0, and max_pd(x, y) is (x > y) ? x : y.
+          req = _mm512_mask_max_pd(req, down, _mm512_div_pd(r, _mm512_sub_pd(one, eps_p)), len0);
+          nfl = _mm256_mask_or_epi32(nfl, up, nfl, plastic_bit);
+        }
+        _mm512_mask_storeu_pd(a.req + b0, live, req);
+      }
       _mm_mask_storeu_epi8(flags + b0, live, _mm256_cvtepi32_epi8(nfl));
       const __m512d q = _mm512_mul_pd(req, inv_r);
       const __m512d fcm = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(half, kb), req), _mm512_sub_pd(_mm512_mul_pd(q, q), one));
@@ -1009,12 +1029,23 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
       sy = _mm512_mask_add_pd(sy, pair, sy, fy);
       sz = _mm512_mask_add_pd(sz, pair, sz, fz);
       if constexpr (kVir) {
-        wxx = _mm512_mask_add_pd(wxx, ok, wxx, _mm512_mul_pd(dx, fx));
-        wyy = _mm512_mask_add_pd(wyy, ok, wyy, _mm512_mul_pd(dy, fy));
-        wzz = _mm512_mask_add_pd(wzz, ok, wzz, _mm512_mul_pd(dz, fz));
-        wxy = _mm512_mask_add_pd(wxy, ok, wxy, _mm512_mul_pd(dx, fy));
-        wxz = _mm512_mask_add_pd(wxz, ok, wxz, _mm512_mul_pd(dx, fz));
-        wyz = _mm512_mask_add_pd(wyz, ok, wyz, _mm512_mul_pd(dy, fz));
+        __m512d wx = fx, wy = fy, wz = fz;
+        if constexpr (kWeigh) {  // virial_share: half for each end this part owns
+          alignas(32) std::int32_t owned[8];
+          for (int k = 0; k < 8; ++k) owned[k] = (FX[jj[k]] & kGhostParticle) ? 0 : 1;
+          const __m256i both = _mm256_add_epi32(_mm256_set1_epi32((FX[i] & kGhostParticle) ? 0 : 1),
+                                                _mm256_load_si256(reinterpret_cast<const __m256i*>(owned)));
+          const __m512d share = _mm512_mul_pd(half, _mm512_cvtepi32_pd(both));
+          wx = _mm512_mul_pd(share, fx);
+          wy = _mm512_mul_pd(share, fy);
+          wz = _mm512_mul_pd(share, fz);
+        }
+        wxx = _mm512_mask_add_pd(wxx, ok, wxx, _mm512_mul_pd(dx, wx));
+        wyy = _mm512_mask_add_pd(wyy, ok, wyy, _mm512_mul_pd(dy, wy));
+        wzz = _mm512_mask_add_pd(wzz, ok, wzz, _mm512_mul_pd(dz, wz));
+        wxy = _mm512_mask_add_pd(wxy, ok, wxy, _mm512_mul_pd(dx, wy));
+        wxz = _mm512_mask_add_pd(wxz, ok, wxz, _mm512_mul_pd(dx, wz));
+        wyz = _mm512_mask_add_pd(wyz, ok, wyz, _mm512_mul_pd(dy, wz));
       }
       // Partners in the block, in bond order (two bonds of a group may share j, through images).
       const unsigned to_acc = pair & ins;
@@ -1117,8 +1148,10 @@ void System::bond_kernel() {
                       : has_ghosts_ ? bond_block_for<true, true>(with_req)  // bonds to ghosts count by share
                                     : bond_block_for<true, false>(with_req);
 #ifdef GRAINLAB_AVX512_BONDS
-  if (vector_bonds && !with_req && !has_ghosts_ && cpu_has_avx512_bonds())
-    block = track_stress ? &bond_block_avx512<true> : &bond_block_avx512<false>;
+  if (vector_bonds && cpu_has_avx512_bonds())
+    block = !track_stress ? (with_req ? &bond_block_avx512<false, false, true> : &bond_block_avx512<false, false, false>)
+            : has_ghosts_ ? (with_req ? &bond_block_avx512<true, true, true> : &bond_block_avx512<true, true, false>)
+                          : (with_req ? &bond_block_avx512<true, false, true> : &bond_block_avx512<true, false, false>);
 #endif
   const std::uint32_t* cstart = cross_start_.data();
   const std::size_t vblock0 = blocks_of(n, kPairBlock);
