@@ -334,49 +334,49 @@ TEST(Kernels, ABondHoldsItsEquilibriumLengthOnlyInAPlasticClassAndItFollowsTheLa
 // seventh particle a ghost (a decomposed part's virial counts a bond to a ghost by half).
 TEST(Kernels, VectorBondKernelEqualsTheScalarKernelBitForBit) {
   for (const int variant : {0, 1, 2}) {
-  const bool plastic = variant == 1, ghosts = variant == 2;
-  SCOPED_TRACE(plastic ? "plastic class" : ghosts ? "ghosts" : "elastic classes");
-  System a = bulk_network(2200, 5);
-  if (plastic) a.bond_params = ParamTable<SpringBond::Params>(3, SpringBond::Params{1.0, 0.05, 0.5, 0.1});
-  if (ghosts)
-    for (std::size_t i = 0; i < a.particles.size(); i += 7) a.particles.fix[i] |= kGhostParticle;
-  a.integration.dt = 0.02;
-  a.track_stress = true;
-  const Vec3 c = a.box.center();
-  const Vec3 g(1.5, 1.0, 0.9);
-  a.box.lo = c + (a.box.lo - c).cwiseProduct(g);
-  a.box.hi = c + (a.box.hi - c).cwiseProduct(g);
-  for (auto& x : a.particles.x) x = c + (x - c).cwiseProduct(g);
-  Rng rng(11);
-  for (auto& v : a.particles.v) v = Vec3(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1));
-  System b = a;
-  b.vector_bonds = false;
-  for (System* s : {&a, &b}) {
-    s->build_neighbors();
-    s->start();
-  }
-  std::size_t broke = 0;
-  for (int k = 0; k < 30; ++k) {
-    a.advance();
-    b.advance();
-    ASSERT_EQ(a.breaks().size(), b.breaks().size()) << "step " << k;
-    broke += a.breaks().size();
-    a.clear_breaks();
-    b.clear_breaks();
-    for (std::size_t i = 0; i < a.particles.size(); ++i) {
-      ASSERT_EQ(a.particles.f[i], b.particles.f[i]) << "particle " << i << ", step " << k;
-      ASSERT_EQ(a.particles.x[i], b.particles.x[i]) << "particle " << i << ", step " << k;
+    const bool plastic = variant == 1, ghosts = variant == 2;
+    SCOPED_TRACE(plastic ? "plastic class" : ghosts ? "ghosts" : "elastic classes");
+    System a = bulk_network(2200, 5);
+    if (plastic) a.bond_params = ParamTable<SpringBond::Params>(3, SpringBond::Params{1.0, 0.05, 0.5, 0.1});
+    if (ghosts)
+      for (std::size_t i = 0; i < a.particles.size(); i += 7) a.particles.fix[i] |= kGhostParticle;
+    a.integration.dt = 0.02;
+    a.track_stress = true;
+    const Vec3 c = a.box.center();
+    const Vec3 g(1.5, 1.0, 0.9);
+    a.box.lo = c + (a.box.lo - c).cwiseProduct(g);
+    a.box.hi = c + (a.box.hi - c).cwiseProduct(g);
+    for (auto& x : a.particles.x) x = c + (x - c).cwiseProduct(g);
+    Rng rng(11);
+    for (auto& v : a.particles.v) v = Vec3(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1));
+    System b = a;
+    b.vector_bonds = false;
+    for (System* s : {&a, &b}) {
+      s->build_neighbors();
+      s->start();
     }
-    ASSERT_EQ(a.bonds.flags, b.bonds.flags) << "step " << k;
-    ASSERT_EQ(a.bonds.req, b.bonds.req) << "step " << k;
-    ASSERT_EQ(a.virial(), b.virial()) << "step " << k;
-  }
-  EXPECT_GT(broke, 100u);
-  if (plastic) {
-    ASSERT_TRUE(a.bonds.holds_req());
-    std::size_t yielded = 0;
-    for (std::size_t q = 0; q < a.bonds.size(); ++q) yielded += (a.bonds.flags[q] & kBondPlastic) ? 1 : 0;
-    EXPECT_GT(yielded, 1000u);
-  }
+    std::size_t broke = 0;
+    for (int k = 0; k < 30; ++k) {
+      a.advance();
+      b.advance();
+      ASSERT_EQ(a.breaks().size(), b.breaks().size()) << "step " << k;
+      broke += a.breaks().size();
+      a.clear_breaks();
+      b.clear_breaks();
+      for (std::size_t i = 0; i < a.particles.size(); ++i) {
+        ASSERT_EQ(a.particles.f[i], b.particles.f[i]) << "particle " << i << ", step " << k;
+        ASSERT_EQ(a.particles.x[i], b.particles.x[i]) << "particle " << i << ", step " << k;
+      }
+      ASSERT_EQ(a.bonds.flags, b.bonds.flags) << "step " << k;
+      ASSERT_EQ(a.bonds.req, b.bonds.req) << "step " << k;
+      ASSERT_EQ(a.virial(), b.virial()) << "step " << k;
+    }
+    EXPECT_GT(broke, 100u);
+    if (plastic) {
+      ASSERT_TRUE(a.bonds.holds_req());
+      std::size_t yielded = 0;
+      for (std::size_t q = 0; q < a.bonds.size(); ++q) yielded += (a.bonds.flags[q] & kBondPlastic) ? 1 : 0;
+      EXPECT_GT(yielded, 1000u);
+    }
   }
 }

@@ -36,8 +36,6 @@ constexpr std::size_t kBondParticleBlock = 1024;
 constexpr std::size_t kBondBlock = 1024;  // interfaces per block of the interface kernel
 inline std::size_t blocks_of(std::size_t n, std::size_t block) { return (n + block - 1) / block; }
 
-inline Mat3 outer(const Vec3& a, const Vec3& b) { return a * b.transpose(); }
-
 // The share of an interaction's virial that a decomposed part counts: half for each end it owns
 // (a ghost is owned by another part, which counts the other half).
 inline Real virial_share(std::uint8_t fix_i, std::uint8_t fix_j) {
@@ -769,7 +767,7 @@ inline Real lane_tree(const Real* v) { return ((v[0] + v[4]) + (v[2] + v[6])) + 
 // order is spatial but not sequential, and a miss found only at its load stalls the bond.
 constexpr std::size_t kPrefetchAhead = 4;
 inline void prefetch_partners(const BondBlockArgs& a, std::size_t i, std::size_t end) {
-  if (kPrefetchAhead == 0 || i + kPrefetchAhead >= end) return;
+  if (i + kPrefetchAhead >= end) return;
   for (std::uint32_t b = a.own[i + kPrefetchAhead]; b < a.own[i + kPrefetchAhead + 1]; ++b) {
     __builtin_prefetch(&a.x[a.j[b]]);
     __builtin_prefetch(&a.v[a.j[b]]);
@@ -884,8 +882,8 @@ __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq"))) inline double lane
   return _mm_cvtsd_f64(_mm_add_sd(w, _mm_unpackhi_pd(w, w)));
 }
 
-// x, y and z of the 8 Vec3 base[jj[k]] in lanes k: a 3-double load each, then a transpose (the
-// gathers it replaces are microcoded, about 8 cycles each on the CPUs measured).
+// x, y and z of the 8 Vec3 base[jj[k]] in lanes k: a 3-double load each, then a transpose. Six
+// gathers (microcoded) were 17% slower for the whole step with the network in L2.
 __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq"))) inline void load_lanes(const double* base, const std::uint32_t* jj,
                                                                               __m512d& ox, __m512d& oy, __m512d& oz) {
   __m512d z[4];
@@ -1227,10 +1225,6 @@ void System::wall_kernel(Real dt_inc) {
   }
 }
 
-namespace {
-constexpr std::size_t kGatherAhead = 16;  // particles ahead whose bond slots the gather prefetches
-}  // namespace
-
 void System::gather() {
   const std::size_t n = particles.size();
   const bool rot = particles.rotational;
@@ -1273,10 +1267,6 @@ void System::gather() {
           }
           if (has_bonds) {
             fi += F[i];  // the bonds it owns (bond_kernel)
-            // The slots are in their owners' order, not this one: fetched some particles ahead.
-            if (i + kGatherAhead < n)
-              for (std::uint32_t k = cstart[i + kGatherAhead]; k < cstart[i + kGatherAhead + 1]; ++k)
-                __builtin_prefetch(&cf[cslot[k]]);
             for (std::uint32_t k = cstart[i]; k < cstart[i + 1]; ++k) fi += cf[cslot[k]];
           }
           F[i] = fi;
