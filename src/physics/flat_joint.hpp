@@ -55,7 +55,13 @@ struct FlatJoint {
     int nal = 4;        // N_alpha, fjm_Nal (3D)
     int dim = 3;
     std::vector<ElementShape> shape;  // for R_bar = 1 (set by make_shapes)
+    // The shapes by lane, as the element kernel reads them (lane_shapes): per chunk of kLanes
+    // elements, u, v, area, kuu, kvv, kuv and rmax of each, kLanes values each. Derived from
+    // shape, not stored in checkpoints.
+    std::vector<Real> lanes;
   };
+  static constexpr std::size_t kLanes = 8;     // elements per chunk of the element kernel
+  static constexpr std::size_t kShapeFields = 7;
 
   struct Element {
     Real gap = 0.0;              // g_e (m)
@@ -89,6 +95,7 @@ struct FlatJoint {
         e.rmax = 0.5 * L;
         p.shape.push_back(e);
       }
+      lane_shapes(p);
       return;
     }
     const Real da = 2.0 * kPi / p.nal;
@@ -116,6 +123,22 @@ struct FlatJoint {
             e.rmax = std::max(e.rmax, std::hypot(rr * std::cos(tt) - e.u, rr * std::sin(tt) - e.v));
         p.shape.push_back(e);
       }
+    }
+    lane_shapes(p);
+  }
+
+  // Fills p.lanes from p.shape. A lane past the last element holds a unit element (area, second
+  // moments and rmax 1), so that the kernel divides by 1 there.
+  static void lane_shapes(Params& p) {
+    const std::size_t ne = p.shape.size(), chunks = (ne + kLanes - 1) / kLanes;
+    p.lanes.assign(chunks * kShapeFields * kLanes, 0.0);
+    for (std::size_t k = 0; k < chunks * kLanes; ++k) {
+      ElementShape e;
+      e.area = e.kuu = e.kvv = e.rmax = 1.0;
+      if (k < ne) e = p.shape[k];
+      Real* const c = &p.lanes[(k / kLanes) * kShapeFields * kLanes + k % kLanes];
+      const Real fields[kShapeFields] = {e.u, e.v, e.area, e.kuu, e.kvv, e.kuv, e.rmax};
+      for (std::size_t f = 0; f < kShapeFields; ++f) c[f * kLanes] = fields[f];
     }
   }
 
@@ -163,11 +186,34 @@ struct FlatJoint {
     t2 = n.cross(t1);
   }
 
-  static InterfaceResult evaluate(const Params& p, State& s, const InterfaceGeom& g) {
+  // What the element kernel reads of one interface's step: the frame (t1, t2, n), the relative
+  // translation v dt and rotation dtheta of j, the rotation's bending part in the frame (bu, bv),
+  // the springs, the scales of the unit shapes to R_bar (area, centroid, second moments) and the
+  // strengths.
+  struct StepFrame {
+    Real n[3], t1[3], t2[3], vdt[3], dth[3];
+    Real bu = 0.0, bv = 0.0, kn = 0.0, ks = 0.0;
+    Real sa = 0.0, sp = 0.0, suu = 0.0, svv = 0.0, suv = 0.0;
+    Real fric = 0.0, ten = 0.0, coh = 0.0, tan_fa = 0.0;
+  };
+  // The elements' sums: the force and couple on j, the normal force, what broke, and whether any
+  // element slides, is bonded, or is closed.
+  struct ElementSums {
+    Vec3 force = Vec3::Zero(), couple = Vec3::Zero();
+    Real fn = 0.0;
+    std::uint8_t broke = 0;
+    bool sliding = false, any_bonded = false, all_open = true;
+  };
+  // Which element kernel: the AVX-512 one where the CPU has it, or the scalar one. Both give the
+  // same bits (flat_joint.cpp).
+  enum class Kernel { kBest, kScalar };
+  // Updates elements el[0 .. ne) of shapes p.lanes for one step (flat_joint.cpp).
+  static ElementSums step_elements(const StepFrame& f, const Params& p, Element* el, std::size_t ne, Kernel kernel);
+
+  static InterfaceResult evaluate(const Params& p, State& s, const InterfaceGeom& g, Kernel kernel = Kernel::kBest) {
     const Real spin_n = g.spin_n;
-    InterfaceResult res;
-    Real kn, ks;
-    springs(p, g.r_i, g.r_j, kn, ks);
+    StepFrame f;
+    springs(p, g.r_i, g.r_j, f.kn, f.ks);
     Vec3 t1, t2;
     frame(s, g.n, g.dim, t1, t2);
     if (g.dim == 3 && spin_n != 0.0) {
@@ -178,72 +224,38 @@ struct FlatJoint {
     s.t1 = t1;
     const Real R = s.rbar;
     const bool d2 = g.dim == 2;
-    const Real sa = d2 ? R : R * R;                       // area scale
-    const Real sp = R;                                    // position scale
-    const Real suu = d2 ? R * R * R : R * R * R * R;      // second-moment scales
-    const Real svv = d2 ? R : R * R * R * R;
-    const Real suv = d2 ? 0.0 : R * R * R * R;
+    f.sa = d2 ? R : R * R;                       // area scale
+    f.sp = R;                                    // position scale
+    f.suu = d2 ? R * R * R : R * R * R * R;      // second-moment scales
+    f.svv = d2 ? R : R * R * R * R;
+    f.suv = d2 ? 0.0 : R * R * R * R;
     const Vec3 dtheta = g.w_rel * g.dt;
     Real dtw;
     Vec3 dbend;
     split_rotation(dtheta, g.n, dtw, dbend);
-    const Real bu = dbend.dot(t1), bv = dbend.dot(t2);
-    Vec3 force = Vec3::Zero(), couple = Vec3::Zero();
-    bool any_bonded = false, all_open = true;
-    Real fn_total = 0.0;
-    for (std::size_t k = 0; k < s.el.size(); ++k) {
-      const ElementShape& sh = p.shape[k];
-      Element& e = s.el[k];
-      const Vec3 r = sp * (sh.u * t1 + sh.v * t2);
-      const Vec3 du = g.v_rel * g.dt + dtheta.cross(r);
-      const Real dn = du.dot(g.n);
-      const Vec3 ds = du - dn * g.n;
-      e.gap += dn;
-      const Real A = sa * sh.area;
-      const Real kuu = suu * sh.kuu, kvv = svv * sh.kvv, kuv = suv * sh.kuv;
-      rotate_into_plane(e.fs, g.n);
-      rotate_into_plane(e.m, g.n);
-      e.fs -= ks * A * ds;
-      // Moment of a linear normal-stress field over the element, for a rotation (bu, bv).
-      const Real mu_ = kvv * bu - kuv * bv, mv_ = -kuv * bu + kuu * bv;
-      e.m -= kn * (mu_ * t1 + mv_ * t2);
-      Real fn = -kn * A * e.gap;  // compression positive
-      const Real imin = 0.5 * (kuu + kvv) - std::sqrt(0.25 * (kuu - kvv) * (kuu - kvv) + kuv * kuv);
-      const Real rmax = sp * sh.rmax;
-      if (e.flags & kInterfaceBonded) {
-        const Real sigma = -fn / A + (imin > 0 ? e.m.norm() * rmax / imin : 0.0);
-        std::uint8_t broke = 0;
-        if (sigma >= s.ten) broke = kInterfaceBrokeTension;
-        else if (e.fs.norm() / A >= s.coh + (fn / A) * p.tan_fa) broke = kInterfaceBrokeShear;
-        if (broke) {
-          e.flags = static_cast<std::uint8_t>((e.flags & ~kInterfaceBonded) | broke);
-          res.broke |= broke;
-        }
-      }
-      if (!(e.flags & kInterfaceBonded)) {
-        if (e.gap >= 0.0) {
-          fn = 0.0;
-          e.fs.setZero();
-          e.m.setZero();
-        } else {
-          all_open = false;
-          if (cap_norm(e.fs, p.fric * fn)) res.sliding = true;
-          if (imin > 0) cap_norm(e.m, fn / A * imin / rmax);
-        }
-      } else {
-        any_bonded = true;
-        all_open = false;
-      }
-      const Vec3 fe = fn * g.n + e.fs;
-      force += fe;
-      couple += r.cross(fe) + e.m;
-      fn_total += fn;
+    f.bu = dbend.dot(t1);
+    f.bv = dbend.dot(t2);
+    const Vec3 vdt = g.v_rel * g.dt;
+    for (int a = 0; a < 3; ++a) {
+      f.n[a] = g.n[a];
+      f.t1[a] = t1[a];
+      f.t2[a] = t2[a];
+      f.vdt[a] = vdt[a];
+      f.dth[a] = dtheta[a];
     }
-    if (!any_bonded) s.flags &= static_cast<std::uint8_t>(~kInterfaceBonded);
-    if (!any_bonded && all_open && g.gap > 0.0) s.flags |= kInterfaceDead;
-    res.force = force;
-    res.moment = couple;
-    res.fn = fn_total;
+    f.fric = p.fric;
+    f.ten = s.ten;
+    f.coh = s.coh;
+    f.tan_fa = p.tan_fa;
+    const ElementSums sum = step_elements(f, p, s.el.data(), s.el.size(), kernel);
+    if (!sum.any_bonded) s.flags &= static_cast<std::uint8_t>(~kInterfaceBonded);
+    if (!sum.any_bonded && sum.all_open && g.gap > 0.0) s.flags |= kInterfaceDead;
+    InterfaceResult res;
+    res.force = sum.force;
+    res.moment = sum.couple;
+    res.fn = sum.fn;
+    res.broke = sum.broke;
+    res.sliding = sum.sliding;
     return res;
   }
 
