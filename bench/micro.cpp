@@ -9,6 +9,7 @@
 #include "genesis/spring_network.hpp"
 #include "physics/bond_spring.hpp"
 #include "physics/contact_linear.hpp"
+#include "physics/flat_joint.hpp"
 #include "physics/system.hpp"
 
 using namespace grainlab;
@@ -37,6 +38,45 @@ void BM_LinearContactEvaluate(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_LinearContactEvaluate);
+
+// One flat-joint interface of 2 x 4 bonded elements (the flat_joint_rock workload's), 1024 of
+// them in turn (512 KB of elements), each loaded in compression, shear, bending and twisting well
+// below its strengths. Arg: 1 the best element kernel (AVX-512 where the CPU has it), 0 the
+// scalar one.
+void BM_FlatJointEvaluate(benchmark::State& state) {
+  FlatJoint::Params p;
+  p.emod = 2e9;
+  p.krat = 2.0;
+  p.fric = 0.5;
+  p.tan_fa = 0.5;
+  FlatJoint::make_shapes(p);
+  const auto kernel = state.range(0) ? FlatJoint::Kernel::kBest : FlatJoint::Kernel::kScalar;
+  Rng rng(6);
+  constexpr std::size_t kN = 1024;
+  std::vector<FlatJoint::State> st;
+  std::vector<InterfaceGeom> g(kN);
+  for (std::size_t k = 0; k < kN; ++k) {
+    const Vec3 n = Vec3(rng.normal(), rng.normal(), rng.normal()).normalized();
+    st.push_back(FlatJoint::make_state(p, 1e-3, n, kFjBonded, 0.0, 1e12, 1e12));
+    g[k].n = n;
+    g[k].gap = -1e-7;
+    g[k].v_rel = 1e-3 * Vec3(rng.normal(), rng.normal(), rng.normal());
+    g[k].w_rel = Vec3(rng.normal(), rng.normal(), rng.normal());
+    g[k].r_i = g[k].r_j = 1e-3;
+    g[k].dt = 1e-8;
+    g[k].dim = 3;
+    g[k].spin_n = 0.5 * g[k].w_rel.dot(n);
+  }
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const std::size_t k = i & (kN - 1);
+    auto r = FlatJoint::evaluate(p, st[k], g[k], kernel);
+    benchmark::DoNotOptimize(r);
+    ++i;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_FlatJointEvaluate)->Arg(1)->Arg(0);
 
 // The spring bond of Eq. 1 as written (divisions) and as the bond kernel evaluates it.
 template <bool kFast>

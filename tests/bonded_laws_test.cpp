@@ -470,102 +470,16 @@ TEST(FlatJoint, ShearBreaksAtCohesionAndSlitInterfacesSlideAtMuFn) {
   EXPECT_NEAR(std::abs(slit.last.force.y()), 0.5 * fn, 1e-6 * fn);
 }
 
-// The flat joint as it was first written, element after element with branches (before the
-// element kernel of physics/flat_joint.cpp): the reference the kernels must equal.
-InterfaceResult reference_flat_joint(const FlatJoint::Params& p, FlatJoint::State& s, const InterfaceGeom& g) {
-  const Real spin_n = g.spin_n;
-  InterfaceResult res;
-  Real kn, ks;
-  FlatJoint::springs(p, g.r_i, g.r_j, kn, ks);
-  Vec3 t1, t2;
-  FlatJoint::frame(s, g.n, g.dim, t1, t2);
-  if (g.dim == 3 && spin_n != 0.0) {
-    const Real a = spin_n * g.dt;
-    t1 = std::cos(a) * t1 + std::sin(a) * g.n.cross(t1);
-    t2 = g.n.cross(t1);
-  }
-  s.t1 = t1;
-  const Real R = s.rbar;
-  const bool d2 = g.dim == 2;
-  const Real sa = d2 ? R : R * R;                       // area scale
-  const Real sp = R;                                    // position scale
-  const Real suu = d2 ? R * R * R : R * R * R * R;      // second-moment scales
-  const Real svv = d2 ? R : R * R * R * R;
-  const Real suv = d2 ? 0.0 : R * R * R * R;
-  const Vec3 dtheta = g.w_rel * g.dt;
-  Real dtw;
-  Vec3 dbend;
-  split_rotation(dtheta, g.n, dtw, dbend);
-  const Real bu = dbend.dot(t1), bv = dbend.dot(t2);
-  Vec3 force = Vec3::Zero(), couple = Vec3::Zero();
-  bool any_bonded = false, all_open = true;
-  Real fn_total = 0.0;
-  for (std::size_t k = 0; k < s.el.size(); ++k) {
-    const FlatJoint::ElementShape& sh = p.shape[k];
-    FlatJoint::Element& e = s.el[k];
-    const Vec3 r = sp * (sh.u * t1 + sh.v * t2);
-    const Vec3 du = g.v_rel * g.dt + dtheta.cross(r);
-    const Real dn = du.dot(g.n);
-    const Vec3 ds = du - dn * g.n;
-    e.gap += dn;
-    const Real A = sa * sh.area;
-    const Real kuu = suu * sh.kuu, kvv = svv * sh.kvv, kuv = suv * sh.kuv;
-    rotate_into_plane(e.fs, g.n);
-    rotate_into_plane(e.m, g.n);
-    e.fs -= ks * A * ds;
-    // Moment of a linear normal-stress field over the element, for a rotation (bu, bv).
-    const Real mu_ = kvv * bu - kuv * bv, mv_ = -kuv * bu + kuu * bv;
-    e.m -= kn * (mu_ * t1 + mv_ * t2);
-    Real fn = -kn * A * e.gap;  // compression positive
-    const Real imin = 0.5 * (kuu + kvv) - std::sqrt(0.25 * (kuu - kvv) * (kuu - kvv) + kuv * kuv);
-    const Real rmax = sp * sh.rmax;
-    if (e.flags & kInterfaceBonded) {
-      const Real sigma = -fn / A + (imin > 0 ? e.m.norm() * rmax / imin : 0.0);
-      std::uint8_t broke = 0;
-      if (sigma >= s.ten) broke = kInterfaceBrokeTension;
-      else if (e.fs.norm() / A >= s.coh + (fn / A) * p.tan_fa) broke = kInterfaceBrokeShear;
-      if (broke) {
-        e.flags = static_cast<std::uint8_t>((e.flags & ~kInterfaceBonded) | broke);
-        res.broke |= broke;
-      }
-    }
-    if (!(e.flags & kInterfaceBonded)) {
-      if (e.gap >= 0.0) {
-        fn = 0.0;
-        e.fs.setZero();
-        e.m.setZero();
-      } else {
-        all_open = false;
-        if (cap_norm(e.fs, p.fric * fn)) res.sliding = true;
-        if (imin > 0) cap_norm(e.m, fn / A * imin / rmax);
-      }
-    } else {
-      any_bonded = true;
-      all_open = false;
-    }
-    const Vec3 fe = fn * g.n + e.fs;
-    force += fe;
-    couple += r.cross(fe) + e.m;
-    fn_total += fn;
-  }
-  if (!any_bonded) s.flags &= static_cast<std::uint8_t>(~kInterfaceBonded);
-  if (!any_bonded && all_open && g.gap > 0.0) s.flags |= kInterfaceDead;
-  res.force = force;
-  res.moment = couple;
-  res.fn = fn_total;
-  return res;
-}
-
-// Both element kernels (AVX-512 where the CPU has it, and the scalar one) give the reference's
-// bits: forces, moments and every element's state, along random histories of many interfaces of
-// every type, in 2D and 3D, with 8 elements (one chunk), 15 (two, the second partly filled) and
-// 3, while elements break in tension and in shear, slide, open and close.
-TEST(FlatJoint, ElementKernelsEqualTheLawAsWrittenBitForBit) {
+// The AVX-512 element kernel (where the CPU has it) gives the bits of the scalar one, the law as
+// written: forces, moments and every element's state, along random histories of many interfaces
+// of every type, in 2D and 3D, with 8 elements (one chunk), 15 (two, the second partly filled), 24
+// (three) and 3, while elements break in tension and in shear, slide, open and close.
+TEST(FlatJoint, VectorElementKernelEqualsTheScalarKernelBitForBit) {
   struct Case {
     int dim, nr, nal;
   };
   int tension = 0, shear = 0, sliding = 0, dead = 0, opened = 0;
-  for (const Case c : {Case{3, 2, 4}, Case{3, 3, 5}, Case{2, 3, 3}, Case{2, 8, 3}, Case{3, 1, 3}}) {
+  for (const Case c : {Case{3, 2, 4}, Case{3, 3, 5}, Case{2, 3, 3}, Case{2, 8, 3}, Case{3, 3, 8}, Case{3, 1, 3}}) {
     const FlatJoint::Params p = fj_params(c.dim, c.nr, c.nal);
     Rng rng(1000 + 10 * c.dim + c.nr);
     for (int k = 0; k < 40; ++k) {
@@ -573,7 +487,7 @@ TEST(FlatJoint, ElementKernelsEqualTheLawAsWrittenBitForBit) {
       Vec3 n = Vec3(rng.normal(), rng.normal(), c.dim == 3 ? rng.normal() : 0.0).normalized();
       FlatJoint::State s0 = FlatJoint::make_state(p, rng.uniform(0.5e-3, 1e-3), n, type, type == kFjGapped ? rng.uniform(0, 2e-7) : 0.0,
                                                   rng.uniform(2e6, 2e7), rng.uniform(2e6, 2e7));
-      FlatJoint::State s1 = s0, s2 = s0;
+      FlatJoint::State s1 = s0;
       InterfaceGeom g;
       g.r_i = rng.uniform(0.8e-3, 1.2e-3);
       g.r_j = rng.uniform(0.8e-3, 1.2e-3);
@@ -594,25 +508,20 @@ TEST(FlatJoint, ElementKernelsEqualTheLawAsWrittenBitForBit) {
         g.w_rel = w;
         g.spin_n = c.dim == 3 ? 0.5 * w.dot(n) : 0.0;
         g.gap += v.dot(n) * g.dt;
-        const InterfaceResult r0 = reference_flat_joint(p, s0, g);
+        const InterfaceResult r0 = FlatJoint::evaluate(p, s0, g, FlatJoint::Kernel::kScalar);
         const InterfaceResult r1 = FlatJoint::evaluate(p, s1, g, FlatJoint::Kernel::kBest);
-        const InterfaceResult r2 = FlatJoint::evaluate(p, s2, g, FlatJoint::Kernel::kScalar);
-        for (const InterfaceResult* r : {&r1, &r2}) {
-          ASSERT_EQ(r->force, r0.force) << c.dim << " " << c.nr << " " << k << " " << step;
-          ASSERT_EQ(r->moment, r0.moment);
-          ASSERT_EQ(r->fn, r0.fn);
-          ASSERT_EQ(r->broke, r0.broke);
-          ASSERT_EQ(r->sliding, r0.sliding);
-        }
-        for (const FlatJoint::State* s : {&s1, &s2}) {
-          ASSERT_EQ(s->flags, s0.flags);
-          ASSERT_EQ(s->t1, s0.t1);
-          for (std::size_t e = 0; e < s0.el.size(); ++e) {
-            ASSERT_EQ(s->el[e].gap, s0.el[e].gap);
-            ASSERT_EQ(s->el[e].fs, s0.el[e].fs);
-            ASSERT_EQ(s->el[e].m, s0.el[e].m);
-            ASSERT_EQ(s->el[e].flags, s0.el[e].flags);
-          }
+        ASSERT_EQ(r1.force, r0.force) << c.dim << " " << c.nr << " " << k << " " << step;
+        ASSERT_EQ(r1.moment, r0.moment);
+        ASSERT_EQ(r1.fn, r0.fn);
+        ASSERT_EQ(r1.broke, r0.broke);
+        ASSERT_EQ(r1.sliding, r0.sliding);
+        ASSERT_EQ(s1.flags, s0.flags);
+        ASSERT_EQ(s1.t1, s0.t1);
+        for (std::size_t e = 0; e < s0.el.size(); ++e) {
+          ASSERT_EQ(s1.el[e].gap, s0.el[e].gap);
+          ASSERT_EQ(s1.el[e].fs, s0.el[e].fs);
+          ASSERT_EQ(s1.el[e].m, s0.el[e].m);
+          ASSERT_EQ(s1.el[e].flags, s0.el[e].flags);
         }
         tension += (r0.broke & kInterfaceBrokeTension) != 0;
         shear += (r0.broke & kInterfaceBrokeShear) != 0;

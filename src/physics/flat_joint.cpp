@@ -1,13 +1,13 @@
 // The flat joint's element kernel (physics/flat_joint.hpp): one interface's elements for one
 // step, kLanes at a time.
 //
-// Each chunk of up to kLanes elements is copied into lanes (structure of arrays), updated by one
-// branch-free pass in which every element's arithmetic is the law's as written in flat_joint.hpp
-// (the same operations in the same order; each condition a select), and copied back; the
-// interface's sums then take the elements in order. The pass is compiled twice, for the build's
-// instruction set and for AVX-512 (one element per lane of a 512-bit vector, chosen at run time
-// where the CPU has it). Every operation is an IEEE one, rounded alike in both (the build forms
-// no fused multiply-adds), and no lane reads another, so both give the same bits.
+// Two kernels. The scalar one is the law as written (flat_joint.hpp), element after element with
+// branches. Where the CPU has AVX-512 (chosen at run time), each chunk of up to kLanes elements
+// is transposed into lanes (one element per lane of a 512-bit vector), updated by one branch-free
+// pass whose arithmetic is the scalar kernel's (the same operations in the same order; each
+// condition a select of values already computed), and transposed back; the interface's sums
+// then take the elements in order. Every operation is an IEEE one, rounded alike in both (the
+// build forms no fused multiply-adds), and no lane reads another, so both give the same bits.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -25,6 +25,68 @@ namespace {
 
 constexpr std::size_t kLanes = FlatJoint::kLanes;
 constexpr std::size_t kFields = FlatJoint::kShapeFields;
+
+// The law as written (flat_joint.hpp), element after element, with branches: what a CPU without
+// AVX-512 runs, and what the AVX-512 kernel must equal bit for bit.
+FlatJoint::ElementSums elements_scalar(const FlatJoint::StepFrame& f, const FlatJoint::Params& p, FlatJoint::Element* el,
+                                       std::size_t ne) {
+  FlatJoint::ElementSums sum;
+  const Vec3 n(f.n[0], f.n[1], f.n[2]), t1(f.t1[0], f.t1[1], f.t1[2]), t2(f.t2[0], f.t2[1], f.t2[2]);
+  const Vec3 vdt(f.vdt[0], f.vdt[1], f.vdt[2]), dtheta(f.dth[0], f.dth[1], f.dth[2]);
+  for (std::size_t k = 0; k < ne; ++k) {
+    const FlatJoint::ElementShape& sh = p.shape[k];
+    FlatJoint::Element& e = el[k];
+    const Vec3 r = f.sp * (sh.u * t1 + sh.v * t2);
+    const Vec3 du = vdt + dtheta.cross(r);
+    const Real dn = du.dot(n);
+    const Vec3 ds = du - dn * n;
+    e.gap += dn;
+    const Real A = f.sa * sh.area;
+    const Real kuu = f.suu * sh.kuu, kvv = f.svv * sh.kvv, kuv = f.suv * sh.kuv;
+    rotate_into_plane(e.fs, n);
+    rotate_into_plane(e.m, n);
+    e.fs -= f.ks * A * ds;
+    // Moment of a linear normal-stress field over the element, for a rotation (bu, bv).
+    const Real mu_ = kvv * f.bu - kuv * f.bv, mv_ = -kuv * f.bu + kuu * f.bv;
+    e.m -= f.kn * (mu_ * t1 + mv_ * t2);
+    Real fn = -f.kn * A * e.gap;  // compression positive
+    const Real imin = 0.5 * (kuu + kvv) - std::sqrt(0.25 * (kuu - kvv) * (kuu - kvv) + kuv * kuv);
+    const Real rmax = f.sp * sh.rmax;
+    if (e.flags & kInterfaceBonded) {
+      const Real sigma = -fn / A + (imin > 0 ? e.m.norm() * rmax / imin : 0.0);
+      std::uint8_t broke = 0;
+      if (sigma >= f.ten) broke = kInterfaceBrokeTension;
+      else if (e.fs.norm() / A >= f.coh + (fn / A) * f.tan_fa) broke = kInterfaceBrokeShear;
+      if (broke) {
+        e.flags = static_cast<std::uint8_t>((e.flags & ~kInterfaceBonded) | broke);
+        sum.broke |= broke;
+      }
+    }
+    if (!(e.flags & kInterfaceBonded)) {
+      if (e.gap >= 0.0) {
+        fn = 0.0;
+        e.fs.setZero();
+        e.m.setZero();
+      } else {
+        sum.all_open = false;
+        if (cap_norm(e.fs, f.fric * fn)) sum.sliding = true;
+        if (imin > 0) cap_norm(e.m, fn / A * imin / rmax);
+      }
+    } else {
+      sum.any_bonded = true;
+      sum.all_open = false;
+    }
+    const Vec3 fe = fn * n + e.fs;
+    sum.force += fe;
+    sum.couple += r.cross(fe) + e.m;
+    sum.fn += fn;
+  }
+  return sum;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define GRAINLAB_AVX512_ELEMENTS 1
+#define GRAINLAB_AVX512 __attribute__((target("avx512f,avx512vl,avx512dq")))
 
 // One chunk's elements, by lane. In: the unit shape and the state; out: the updated state, the
 // normal force, the centroid, and per lane whether it broke (0, tension 1, shear 2), slides,
@@ -50,8 +112,8 @@ struct Lanes {
   z = old2 > 0.0 ? wz * sc : z;
 }
 
-// The law's update of every lane (flat_joint.hpp, FlatJoint's header comment), each branch a
-// select: lanes past the chunk's elements hold a harmless shape and state and are not read back.
+// elements_scalar's update of every lane, each branch a select: lanes past the chunk's elements
+// hold a unit shape and an element at rest, and are not read back.
 [[gnu::always_inline]] inline void update_lanes(const FlatJoint::StepFrame& __restrict f, Lanes& __restrict L) {
   const Real* const n = f.n;
   const Real* const t1 = f.t1;
@@ -122,68 +184,6 @@ struct Lanes {
   }
 }
 
-// The elements in chunks of kLanes, each copied into lanes, updated and copied back, the sums
-// taken element after element.
-FlatJoint::ElementSums elements_scalar(const FlatJoint::StepFrame& f, const Real* lanes, FlatJoint::Element* el,
-                                       std::size_t ne) {
-  FlatJoint::ElementSums sum;
-  const Vec3 nrm(f.n[0], f.n[1], f.n[2]);
-  Lanes L;
-  for (std::size_t c = 0; c < ne; c += kLanes) {
-    const std::size_t m = std::min(kLanes, ne - c);
-    const Real* const sh = lanes + (c / kLanes) * kFields * kLanes;
-    for (std::size_t l = 0; l < kLanes; ++l) {
-      L.u[l] = sh[l];
-      L.v[l] = sh[kLanes + l];
-      L.area[l] = sh[2 * kLanes + l];
-      L.kuu[l] = sh[3 * kLanes + l];
-      L.kvv[l] = sh[4 * kLanes + l];
-      L.kuv[l] = sh[5 * kLanes + l];
-      L.rmax[l] = sh[6 * kLanes + l];
-      if (l < m) {
-        const FlatJoint::Element& e = el[c + l];
-        L.gap[l] = e.gap;
-        L.fsx[l] = e.fs.x();
-        L.fsy[l] = e.fs.y();
-        L.fsz[l] = e.fs.z();
-        L.mx[l] = e.m.x();
-        L.my[l] = e.m.y();
-        L.mz[l] = e.m.z();
-        L.bonded[l] = (e.flags & kInterfaceBonded) ? 1.0 : 0.0;
-      } else {  // an element at rest, unbonded and open (of the unit shape of lane_shapes)
-        L.gap[l] = 1.0;
-        L.fsx[l] = L.fsy[l] = L.fsz[l] = L.mx[l] = L.my[l] = L.mz[l] = 0.0;
-        L.bonded[l] = 0.0;
-      }
-    }
-    update_lanes(f, L);
-    for (std::size_t l = 0; l < m; ++l) {
-      FlatJoint::Element& e = el[c + l];
-      e.gap = L.gap[l];
-      e.fs = Vec3(L.fsx[l], L.fsy[l], L.fsz[l]);
-      e.m = Vec3(L.mx[l], L.my[l], L.mz[l]);
-      const bool bonded = L.bonded[l] != 0.0;
-      if (L.broke[l] != 0.0) {
-        const std::uint8_t broke = L.broke[l] == 1.0 ? kInterfaceBrokeTension : kInterfaceBrokeShear;
-        e.flags = static_cast<std::uint8_t>((e.flags & ~kInterfaceBonded) | broke);
-        sum.broke |= broke;
-      }
-      sum.sliding |= L.slides[l] != 0.0;
-      sum.any_bonded |= bonded;
-      sum.all_open &= !bonded && L.closed[l] == 0.0;
-      const Vec3 r(L.rx[l], L.ry[l], L.rz[l]);
-      const Vec3 fe = L.fn[l] * nrm + e.fs;
-      sum.force += fe;
-      sum.couple += r.cross(fe) + e.m;
-      sum.fn += L.fn[l];
-    }
-  }
-  return sum;
-}
-
-#if defined(__x86_64__) && defined(__GNUC__)
-#define GRAINLAB_AVX512_ELEMENTS 1
-#define GRAINLAB_AVX512 __attribute__((target("avx512f,avx512vl,avx512dq")))
 
 // GCC 12's AVX-512 headers start masked operations from an undefined vector, which
 // -Wmaybe-uninitialized and -Wuninitialized report in every caller.
@@ -218,10 +218,28 @@ GRAINLAB_AVX512 inline void transpose8(__m512d* r) {
   r[7] = _mm512_shuffle_f64x2(u[3], u[7], 0xDD);
 }
 
-// elements_scalar with each chunk's elements and shapes read as rows and transposed into lanes
-// (and back), so that every access to the lanes is a whole vector: a vector read of lanes just
-// written one by one (or the reverse) waits for the stores to retire. The sums add each
-// element's row (force, couple, normal force) in element order, as elements_scalar does.
+// Rows r[0 .. m) to elements el[0 .. m). Written out: g++ makes a loop of these stores a memcpy
+// through the stack.
+GRAINLAB_AVX512 inline void store_rows(FlatJoint::Element* el, const __m512d* r, std::size_t m) {
+  if (m == kLanes) {
+    _mm512_storeu_pd(&el[0].gap, r[0]);
+    _mm512_storeu_pd(&el[1].gap, r[1]);
+    _mm512_storeu_pd(&el[2].gap, r[2]);
+    _mm512_storeu_pd(&el[3].gap, r[3]);
+    _mm512_storeu_pd(&el[4].gap, r[4]);
+    _mm512_storeu_pd(&el[5].gap, r[5]);
+    _mm512_storeu_pd(&el[6].gap, r[6]);
+    _mm512_storeu_pd(&el[7].gap, r[7]);
+    return;
+  }
+  for (std::size_t l = 0; l < m; ++l) _mm512_mask_storeu_pd(&el[l].gap, 0xFF, r[l]);
+}
+
+// elements_scalar in lanes: each chunk's elements read as rows and transposed into lanes (and
+// back), its shapes read by lane from Params::lanes, so that every access to the lanes is a whole
+// vector (a vector read of lanes just written one by one, or the reverse, waits for the stores
+// to retire). The sums add each element's row (force, couple, normal force) in element order, as
+// elements_scalar does.
 GRAINLAB_AVX512 FlatJoint::ElementSums elements_avx512(const FlatJoint::StepFrame& f, const Real* lanes, FlatJoint::Element* el,
                                                        std::size_t ne) {
   FlatJoint::ElementSums sum;
@@ -276,11 +294,7 @@ GRAINLAB_AVX512 FlatJoint::ElementSums elements_avx512(const FlatJoint::StepFram
     r[6] = mz;
     r[7] = _mm512_castsi512_pd(fl);
     transpose8(r);
-    if (m == kLanes) {  // a whole chunk, the common case: 8 stores (a loop to m would be a memcpy)
-      for (std::size_t l = 0; l < kLanes; ++l) _mm512_storeu_pd(&el[c + l].gap, r[l]);
-    } else {
-      for (std::size_t l = 0; l < m; ++l) _mm512_storeu_pd(&el[c + l].gap, r[l]);
-    }
+    store_rows(&el[c], r, m);
     // Each element's force fe = fn n + fs, couple r x fe + m and normal force, as rows.
     const __m512d rx = _mm512_load_pd(L.rx), ry = _mm512_load_pd(L.ry), rz = _mm512_load_pd(L.rz);
     const __m512d fex = _mm512_add_pd(_mm512_mul_pd(fn, nx), fsx);
@@ -322,22 +336,19 @@ bool cpu_has_avx512_elements() {
 
 FlatJoint::ElementSums FlatJoint::step_elements(const StepFrame& f, const Params& p, Element* el, std::size_t ne,
                                                 Kernel kernel) {
-  // p.lanes as lane_shapes makes it (a Params whose shapes were set without it gets its own).
-  const Real* lanes = p.lanes.data();
-  std::vector<Real> own;
-  if (p.lanes.size() != (ne + kLanes - 1) / kLanes * kFields * kLanes) {
+#ifdef GRAINLAB_AVX512_ELEMENTS
+  if (kernel == Kernel::kBest && cpu_has_avx512_elements()) {
+    // p.lanes as lane_shapes makes it (a Params whose shapes were set without it gets its own).
+    if (p.lanes.size() == (ne + kLanes - 1) / kLanes * kFields * kLanes) return elements_avx512(f, p.lanes.data(), el, ne);
     Params q;
     q.shape = p.shape;
     lane_shapes(q);
-    own.swap(q.lanes);
-    lanes = own.data();
+    return elements_avx512(f, q.lanes.data(), el, ne);
   }
-#ifdef GRAINLAB_AVX512_ELEMENTS
-  if (kernel == Kernel::kBest && cpu_has_avx512_elements()) return elements_avx512(f, lanes, el, ne);
 #else
   (void)kernel;
 #endif
-  return elements_scalar(f, lanes, el, ne);
+  return elements_scalar(f, p, el, ne);
 }
 
 }  // namespace grainlab
