@@ -69,10 +69,6 @@ target_include_directories(grainlab_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_B
 target_link_libraries(grainlab_lib PUBLIC Eigen3::Eigen tomlplusplus::tomlplusplus fmt::fmt
   nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX PNG::PNG)
 
-# The flat joint's element kernel is written branch-free, each condition a select of values
-# already computed: assuming no floating-point trap (grainlab enables none) lets g++ vectorise it
-# (its results do not change).
-set_source_files_properties(src/physics/flat_joint.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 file(GLOB GRAINLAB_APP_SOURCES CONFIGURE_DEPENDS src/app/*.cpp)
 add_executable(grainlab ${GRAINLAB_APP_SOURCES})
 target_link_libraries(grainlab PRIVATE grainlab_lib CLI11::CLI11)

@@ -88,103 +88,6 @@ FlatJoint::ElementSums elements_scalar(const FlatJoint::StepFrame& f, const Flat
 #define GRAINLAB_AVX512_ELEMENTS 1
 #define GRAINLAB_AVX512 __attribute__((target("avx512f,avx512vl,avx512dq")))
 
-// One chunk's elements, by lane. In: the unit shape and the state; out: the updated state, the
-// normal force, the centroid, and per lane whether it broke (0, tension 1, shear 2), slides,
-// stays bonded, and is closed.
-struct Lanes {
-  alignas(64) Real u[kLanes], v[kLanes], area[kLanes], kuu[kLanes], kvv[kLanes], kuv[kLanes], rmax[kLanes];
-  alignas(64) Real gap[kLanes], fsx[kLanes], fsy[kLanes], fsz[kLanes], mx[kLanes], my[kLanes], mz[kLanes];
-  alignas(64) Real bonded[kLanes];  // 1: bonded (in and out), 0: not
-  alignas(64) Real fn[kLanes], rx[kLanes], ry[kLanes], rz[kLanes];
-  alignas(64) Real broke[kLanes], slides[kLanes], closed[kLanes];
-};
-
-// rotate_into_plane (interface_law.hpp) of the vector (x, y, z) in a lane, without branches: it
-// is unchanged when zero; otherwise its normal part is removed and its length restored.
-[[gnu::always_inline]] inline void turn_into_plane(Real& x, Real& y, Real& z, const Real* n) {
-  const Real old2 = x * x + y * y + z * z;
-  const Real vn = x * n[0] + y * n[1] + z * n[2];
-  const Real wx = x - vn * n[0], wy = y - vn * n[1], wz = z - vn * n[2];
-  const Real now2 = wx * wx + wy * wy + wz * wz;
-  const Real sc = now2 > 0.0 ? std::sqrt(old2 / (now2 > 0.0 ? now2 : 1.0)) : 1.0;
-  x = old2 > 0.0 ? wx * sc : x;
-  y = old2 > 0.0 ? wy * sc : y;
-  z = old2 > 0.0 ? wz * sc : z;
-}
-
-// elements_scalar's update of every lane, each branch a select: lanes past the chunk's elements
-// hold a unit shape and an element at rest, and are not read back.
-[[gnu::always_inline]] inline void update_lanes(const FlatJoint::StepFrame& __restrict f, Lanes& __restrict L) {
-  const Real* const n = f.n;
-  const Real* const t1 = f.t1;
-  const Real* const t2 = f.t2;
-  for (std::size_t l = 0; l < kLanes; ++l) {
-    // Centroid and the relative displacement there: du = v dt + dtheta x r.
-    const Real rx = f.sp * (L.u[l] * t1[0] + L.v[l] * t2[0]);
-    const Real ry = f.sp * (L.u[l] * t1[1] + L.v[l] * t2[1]);
-    const Real rz = f.sp * (L.u[l] * t1[2] + L.v[l] * t2[2]);
-    const Real dux = f.vdt[0] + (f.dth[1] * rz - f.dth[2] * ry);
-    const Real duy = f.vdt[1] + (f.dth[2] * rx - f.dth[0] * rz);
-    const Real duz = f.vdt[2] + (f.dth[0] * ry - f.dth[1] * rx);
-    const Real dn = dux * n[0] + duy * n[1] + duz * n[2];
-    const Real dsx = dux - dn * n[0], dsy = duy - dn * n[1], dsz = duz - dn * n[2];
-    const Real gap = L.gap[l] + dn;
-    const Real A = f.sa * L.area[l];
-    const Real kuu = f.suu * L.kuu[l], kvv = f.svv * L.kvv[l], kuv = f.suv * L.kuv[l];
-    Real fsx = L.fsx[l], fsy = L.fsy[l], fsz = L.fsz[l];
-    Real mx = L.mx[l], my = L.my[l], mz = L.mz[l];
-    turn_into_plane(fsx, fsy, fsz, n);
-    turn_into_plane(mx, my, mz, n);
-    const Real ksa = f.ks * A;
-    fsx = fsx - ksa * dsx;
-    fsy = fsy - ksa * dsy;
-    fsz = fsz - ksa * dsz;
-    // Moment of a linear normal-stress field over the element, for a rotation (bu, bv).
-    const Real mu_ = kvv * f.bu - kuv * f.bv, mv_ = -kuv * f.bu + kuu * f.bv;
-    mx = mx - f.kn * (mu_ * t1[0] + mv_ * t2[0]);
-    my = my - f.kn * (mu_ * t1[1] + mv_ * t2[1]);
-    mz = mz - f.kn * (mu_ * t1[2] + mv_ * t2[2]);
-    const Real fn = -f.kn * A * gap;  // compression positive
-    const Real imin = 0.5 * (kuu + kvv) - std::sqrt(0.25 * (kuu - kvv) * (kuu - kvv) + kuv * kuv);
-    const Real rmax = f.sp * L.rmax[l];
-    const Real m2 = mx * mx + my * my + mz * mz;
-    const Real f2 = fsx * fsx + fsy * fsy + fsz * fsz;
-    const Real mnorm = std::sqrt(m2), fnorm = std::sqrt(f2);
-    // A bonded element breaks in tension at sigma >= sigma_c, else in shear.
-    const Real sigma = -fn / A + (imin > 0 ? mnorm * rmax / (imin > 0 ? imin : 1.0) : 0.0);
-    const bool was_bonded = L.bonded[l] != 0.0;
-    const bool tension = was_bonded & (sigma >= f.ten);
-    const bool shear = was_bonded & !tension & (fnorm / A >= f.coh + (fn / A) * f.tan_fa);
-    const bool bonded = was_bonded & !tension & !shear;
-    // An unbonded element: open, nothing; closed, Fn with the shear force capped at mu Fn and
-    // the moment at the one that keeps the element's normal stress compressive.
-    const bool closed = gap < 0.0;
-    const Real flim = f.fric * fn;
-    const bool slide = !bonded & closed & (f2 > flim * flim);
-    const Real fsc = f2 > 0.0 ? flim / (f2 > 0.0 ? fnorm : 1.0) : 0.0;
-    const Real mlim = fn / A * imin / (rmax > 0.0 ? rmax : 1.0);
-    const bool mcap = !bonded & closed & (imin > 0) & (m2 > mlim * mlim);
-    const Real msc = m2 > 0.0 ? mlim / (m2 > 0.0 ? mnorm : 1.0) : 0.0;
-    const bool keep = bonded | closed;
-    L.fn[l] = keep ? fn : 0.0;
-    L.fsx[l] = keep ? (slide ? fsx * fsc : fsx) : 0.0;
-    L.fsy[l] = keep ? (slide ? fsy * fsc : fsy) : 0.0;
-    L.fsz[l] = keep ? (slide ? fsz * fsc : fsz) : 0.0;
-    L.mx[l] = keep ? (mcap ? mx * msc : mx) : 0.0;
-    L.my[l] = keep ? (mcap ? my * msc : my) : 0.0;
-    L.mz[l] = keep ? (mcap ? mz * msc : mz) : 0.0;
-    L.gap[l] = gap;
-    L.rx[l] = rx;
-    L.ry[l] = ry;
-    L.rz[l] = rz;
-    L.bonded[l] = bonded ? 1.0 : 0.0;
-    L.broke[l] = tension ? 1.0 : shear ? 2.0 : 0.0;
-    L.slides[l] = slide ? 1.0 : 0.0;
-    L.closed[l] = closed ? 1.0 : 0.0;
-  }
-}
-
-
 // GCC 12's AVX-512 headers start masked operations from an undefined vector, which
 // -Wmaybe-uninitialized and -Wuninitialized report in every caller.
 #pragma GCC diagnostic push
@@ -235,57 +138,138 @@ GRAINLAB_AVX512 inline void store_rows(FlatJoint::Element* el, const __m512d* r,
   for (std::size_t l = 0; l < m; ++l) _mm512_mask_storeu_pd(&el[l].gap, 0xFF, r[l]);
 }
 
-// elements_scalar in lanes: each chunk's elements read as rows and transposed into lanes (and
-// back), its shapes read by lane from Params::lanes, so that every access to the lanes is a whole
-// vector (a vector read of lanes just written one by one, or the reverse, waits for the stores
-// to retire). The sums add each element's row (force, couple, normal force) in element order, as
-// elements_scalar does.
+// A vector of 8 lanes and the operations the kernel takes from it, named as in elements_scalar.
+using V = __m512d;
+using M = __mmask8;
+GRAINLAB_AVX512 inline V bc(Real x) { return _mm512_set1_pd(x); }
+GRAINLAB_AVX512 inline V add(V a, V b) { return _mm512_add_pd(a, b); }
+GRAINLAB_AVX512 inline V sub(V a, V b) { return _mm512_sub_pd(a, b); }
+GRAINLAB_AVX512 inline V mul(V a, V b) { return _mm512_mul_pd(a, b); }
+GRAINLAB_AVX512 inline V dvd(V a, V b) { return _mm512_div_pd(a, b); }
+GRAINLAB_AVX512 inline V sq3(V x, V y, V z) { return add(add(mul(x, x), mul(y, y)), mul(z, z)); }  // x x + y y + z z
+GRAINLAB_AVX512 inline V dot3(V x, V y, V z, V a, V b, V c) { return add(add(mul(x, a), mul(y, b)), mul(z, c)); }
+GRAINLAB_AVX512 inline M gt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
+GRAINLAB_AVX512 inline M ge(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GE_OQ); }
+GRAINLAB_AVX512 inline M lt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }
+GRAINLAB_AVX512 inline V pick(M c, V yes, V no) { return _mm512_mask_blend_pd(c, no, yes); }  // c ? yes : no
+
+// rotate_into_plane (interface_law.hpp) of the vectors (x, y, z) in the lanes: unchanged when
+// zero; otherwise the normal part removed and the length restored.
+GRAINLAB_AVX512 inline void turn_into_plane(V& x, V& y, V& z, V nx, V ny, V nz) {
+  const V zero = _mm512_setzero_pd(), one = bc(1.0);
+  const V old2 = sq3(x, y, z);
+  const V vn = dot3(x, y, z, nx, ny, nz);
+  const V wx = sub(x, mul(vn, nx)), wy = sub(y, mul(vn, ny)), wz = sub(z, mul(vn, nz));
+  const V now2 = sq3(wx, wy, wz);
+  const M moved = gt(now2, zero);
+  const V sc = pick(moved, _mm512_sqrt_pd(dvd(old2, pick(moved, now2, one))), one);
+  const M nonzero = gt(old2, zero);
+  x = pick(nonzero, mul(wx, sc), x);
+  y = pick(nonzero, mul(wy, sc), y);
+  z = pick(nonzero, mul(wz, sc), z);
+}
+
+// elements_scalar 8 elements at a time, one per lane: each chunk's elements read as rows and
+// transposed into lanes (and back), its shapes read by lane from Params::lanes, every branch of
+// the law a select of values already computed (so lanes compute what elements_scalar skips, with
+// divisions by 1 where it would not divide). The sums add each element's row (force, couple,
+// normal force) in element order, as elements_scalar does.
 GRAINLAB_AVX512 FlatJoint::ElementSums elements_avx512(const FlatJoint::StepFrame& f, const Real* lanes, FlatJoint::Element* el,
                                                        std::size_t ne) {
   FlatJoint::ElementSums sum;
-  Lanes L;
-  // The row of a lane past the chunk: an element at rest, unbonded and open, as in elements_scalar.
-  const __m512d rest_element = _mm512_setr_pd(1.0, 0, 0, 0, 0, 0, 0, 0);
-  const __m512d one = _mm512_set1_pd(1.0), two = _mm512_set1_pd(2.0);
+  // The row of a lane past the chunk: an element at rest, unbonded and open.
+  const V rest_element = _mm512_setr_pd(1.0, 0, 0, 0, 0, 0, 0, 0);
+  const V zero = _mm512_setzero_pd(), one = bc(1.0);
   const __m512i bonded_bit = _mm512_set1_epi64(kInterfaceBonded);
-  const __m512d nx = _mm512_set1_pd(f.n[0]), ny = _mm512_set1_pd(f.n[1]), nz = _mm512_set1_pd(f.n[2]);
-  __m512d acc = _mm512_setzero_pd();  // force, couple, normal force, 0
-  __mmask8 broke_t = 0, broke_s = 0, slides = 0, bonded_any = 0, closed_any = 0;
+  const V nx = bc(f.n[0]), ny = bc(f.n[1]), nz = bc(f.n[2]);
+  const V t1x = bc(f.t1[0]), t1y = bc(f.t1[1]), t1z = bc(f.t1[2]);
+  const V t2x = bc(f.t2[0]), t2y = bc(f.t2[1]), t2z = bc(f.t2[2]);
+  const V vdtx = bc(f.vdt[0]), vdty = bc(f.vdt[1]), vdtz = bc(f.vdt[2]);
+  const V dthx = bc(f.dth[0]), dthy = bc(f.dth[1]), dthz = bc(f.dth[2]);
+  const V bu = bc(f.bu), bv = bc(f.bv), kn = bc(f.kn), neg_kn = bc(-f.kn), ks = bc(f.ks);
+  const V sa = bc(f.sa), sp = bc(f.sp), suu = bc(f.suu), svv = bc(f.svv), suv = bc(f.suv);
+  const V fric = bc(f.fric), ten = bc(f.ten), coh = bc(f.coh), tan_fa = bc(f.tan_fa);
+  V acc = zero;  // force, couple, normal force, 0
+  M broke_t = 0, broke_s = 0, slides = 0, bonded_any = 0, closed_any = 0;
   for (std::size_t c = 0; c < ne; c += kLanes) {
     const std::size_t m = std::min(kLanes, ne - c);
-    const auto valid = static_cast<__mmask8>((1u << m) - 1u);
+    const auto valid = static_cast<M>((1u << m) - 1u);
     const Real* const sh = lanes + (c / kLanes) * kFields * kLanes;
-    Real* const dst[kFields] = {L.u, L.v, L.area, L.kuu, L.kvv, L.kuv, L.rmax};
-    for (std::size_t k = 0; k < kFields; ++k) _mm512_store_pd(dst[k], _mm512_loadu_pd(sh + k * kLanes));
-    __m512d r[8];
+    V r[8];
     for (std::size_t l = 0; l < kLanes; ++l) r[l] = l < m ? _mm512_loadu_pd(&el[c + l].gap) : rest_element;
     transpose8(r);
-    _mm512_store_pd(L.gap, r[0]);
-    _mm512_store_pd(L.fsx, r[1]);
-    _mm512_store_pd(L.fsy, r[2]);
-    _mm512_store_pd(L.fsz, r[3]);
-    _mm512_store_pd(L.mx, r[4]);
-    _mm512_store_pd(L.my, r[5]);
-    _mm512_store_pd(L.mz, r[6]);
     const __m512i flags = _mm512_castpd_si512(r[7]);  // the flags in the low byte, the padding above
-    _mm512_store_pd(L.bonded, _mm512_maskz_mov_pd(_mm512_test_epi64_mask(flags, bonded_bit), one));
-    update_lanes(f, L);
+    const M was_bonded = _mm512_test_epi64_mask(flags, bonded_bit);
+
+    // Centroid and the relative displacement there: du = v dt + dtheta x r.
+    const V u = _mm512_loadu_pd(sh), v = _mm512_loadu_pd(sh + kLanes);
+    const V rx = mul(sp, add(mul(u, t1x), mul(v, t2x)));
+    const V ry = mul(sp, add(mul(u, t1y), mul(v, t2y)));
+    const V rz = mul(sp, add(mul(u, t1z), mul(v, t2z)));
+    const V dux = add(vdtx, sub(mul(dthy, rz), mul(dthz, ry)));
+    const V duy = add(vdty, sub(mul(dthz, rx), mul(dthx, rz)));
+    const V duz = add(vdtz, sub(mul(dthx, ry), mul(dthy, rx)));
+    const V dn = dot3(dux, duy, duz, nx, ny, nz);
+    const V dsx = sub(dux, mul(dn, nx)), dsy = sub(duy, mul(dn, ny)), dsz = sub(duz, mul(dn, nz));
+    const V gap = add(r[0], dn);
+    const V A = mul(sa, _mm512_loadu_pd(sh + 2 * kLanes));
+    const V kuu = mul(suu, _mm512_loadu_pd(sh + 3 * kLanes));
+    const V kvv = mul(svv, _mm512_loadu_pd(sh + 4 * kLanes));
+    const V kuv = mul(suv, _mm512_loadu_pd(sh + 5 * kLanes));
+    V fsx = r[1], fsy = r[2], fsz = r[3], mx = r[4], my = r[5], mz = r[6];
+    turn_into_plane(fsx, fsy, fsz, nx, ny, nz);
+    turn_into_plane(mx, my, mz, nx, ny, nz);
+    const V ksa = mul(ks, A);
+    fsx = sub(fsx, mul(ksa, dsx));
+    fsy = sub(fsy, mul(ksa, dsy));
+    fsz = sub(fsz, mul(ksa, dsz));
+    // Moment of a linear normal-stress field over the element, for a rotation (bu, bv); -kuv bu
+    // + kuu bv is kuu bv - kuv bu to the bit.
+    const V mu_ = sub(mul(kvv, bu), mul(kuv, bv)), mv_ = sub(mul(kuu, bv), mul(kuv, bu));
+    mx = sub(mx, mul(kn, add(mul(mu_, t1x), mul(mv_, t2x))));
+    my = sub(my, mul(kn, add(mul(mu_, t1y), mul(mv_, t2y))));
+    mz = sub(mz, mul(kn, add(mul(mu_, t1z), mul(mv_, t2z))));
+    const V fn = mul(mul(neg_kn, A), gap);  // compression positive
+    const V dk = sub(kuu, kvv);
+    const V imin = sub(mul(bc(0.5), add(kuu, kvv)), _mm512_sqrt_pd(add(mul(mul(bc(0.25), dk), dk), mul(kuv, kuv))));
+    const V rmax = mul(sp, _mm512_loadu_pd(sh + 6 * kLanes));
+    const M has_imin = gt(imin, zero);
+    const V m2 = sq3(mx, my, mz), f2 = sq3(fsx, fsy, fsz);
+    const V mnorm = _mm512_sqrt_pd(m2), fnorm = _mm512_sqrt_pd(f2);
+    // A bonded element breaks in tension at sigma >= sigma_c, else in shear.
+    const V fn_a = dvd(fn, A);
+    const V sigma = add(dvd(sub(zero, fn), A), _mm512_maskz_mov_pd(has_imin, dvd(mul(mnorm, rmax), pick(has_imin, imin, one))));
+    const M tension = was_bonded & ge(sigma, ten);
+    const M shear = was_bonded & ~tension & ge(dvd(fnorm, A), add(coh, mul(fn_a, tan_fa)));
+    const M bonded = was_bonded & ~tension & ~shear;
+    // An unbonded element: open, nothing; closed, Fn with the shear force capped at mu Fn and
+    // the moment at the one that keeps the element's normal stress compressive.
+    const M closed = lt(gap, zero);
+    const V flim = mul(fric, fn);
+    const M slide = ~bonded & closed & gt(f2, mul(flim, flim));
+    const V fsc = _mm512_maskz_mov_pd(gt(f2, zero), dvd(flim, pick(gt(f2, zero), fnorm, one)));
+    const V mlim = dvd(mul(fn_a, imin), pick(gt(rmax, zero), rmax, one));
+    const M mcap = ~bonded & closed & has_imin & gt(m2, mul(mlim, mlim));
+    const V msc = _mm512_maskz_mov_pd(gt(m2, zero), dvd(mlim, pick(gt(m2, zero), mnorm, one)));
+    const M keep = bonded | closed;
+    const V fn_e = _mm512_maskz_mov_pd(keep, fn);
+    fsx = _mm512_maskz_mov_pd(keep, pick(slide, mul(fsx, fsc), fsx));
+    fsy = _mm512_maskz_mov_pd(keep, pick(slide, mul(fsy, fsc), fsy));
+    fsz = _mm512_maskz_mov_pd(keep, pick(slide, mul(fsz, fsc), fsz));
+    mx = _mm512_maskz_mov_pd(keep, pick(mcap, mul(mx, msc), mx));
+    my = _mm512_maskz_mov_pd(keep, pick(mcap, mul(my, msc), my));
+    mz = _mm512_maskz_mov_pd(keep, pick(mcap, mul(mz, msc), mz));
+
     // The flags of the elements that broke: bonded cleared, the mode set.
-    const __m512d mode = _mm512_load_pd(L.broke);
-    const __mmask8 t = _mm512_cmp_pd_mask(mode, one, _CMP_EQ_OQ) & valid;
-    const __mmask8 s = _mm512_cmp_pd_mask(mode, two, _CMP_EQ_OQ) & valid;
     const __m512i unbonded = _mm512_andnot_si512(bonded_bit, flags);
-    __m512i fl = _mm512_mask_or_epi64(flags, t, unbonded, _mm512_set1_epi64(kInterfaceBrokeTension));
-    fl = _mm512_mask_or_epi64(fl, s, unbonded, _mm512_set1_epi64(kInterfaceBrokeShear));
-    broke_t |= t;
-    broke_s |= s;
-    slides |= _mm512_cmp_pd_mask(_mm512_load_pd(L.slides), one, _CMP_EQ_OQ) & valid;
-    bonded_any |= _mm512_cmp_pd_mask(_mm512_load_pd(L.bonded), one, _CMP_EQ_OQ) & valid;
-    closed_any |= _mm512_cmp_pd_mask(_mm512_load_pd(L.closed), one, _CMP_EQ_OQ) & valid;
-    const __m512d fsx = _mm512_load_pd(L.fsx), fsy = _mm512_load_pd(L.fsy), fsz = _mm512_load_pd(L.fsz);
-    const __m512d mx = _mm512_load_pd(L.mx), my = _mm512_load_pd(L.my), mz = _mm512_load_pd(L.mz);
-    const __m512d fn = _mm512_load_pd(L.fn);
-    r[0] = _mm512_load_pd(L.gap);
+    __m512i fl = _mm512_mask_or_epi64(flags, tension, unbonded, _mm512_set1_epi64(kInterfaceBrokeTension));
+    fl = _mm512_mask_or_epi64(fl, shear, unbonded, _mm512_set1_epi64(kInterfaceBrokeShear));
+    broke_t |= tension & valid;
+    broke_s |= shear & valid;
+    slides |= slide & valid;
+    bonded_any |= bonded & valid;
+    closed_any |= closed & valid;
+    r[0] = gap;
     r[1] = fsx;
     r[2] = fsy;
     r[3] = fsz;
@@ -296,18 +280,15 @@ GRAINLAB_AVX512 FlatJoint::ElementSums elements_avx512(const FlatJoint::StepFram
     transpose8(r);
     store_rows(&el[c], r, m);
     // Each element's force fe = fn n + fs, couple r x fe + m and normal force, as rows.
-    const __m512d rx = _mm512_load_pd(L.rx), ry = _mm512_load_pd(L.ry), rz = _mm512_load_pd(L.rz);
-    const __m512d fex = _mm512_add_pd(_mm512_mul_pd(fn, nx), fsx);
-    const __m512d fey = _mm512_add_pd(_mm512_mul_pd(fn, ny), fsy);
-    const __m512d fez = _mm512_add_pd(_mm512_mul_pd(fn, nz), fsz);
+    const V fex = add(mul(fn_e, nx), fsx), fey = add(mul(fn_e, ny), fsy), fez = add(mul(fn_e, nz), fsz);
     r[0] = fex;
     r[1] = fey;
     r[2] = fez;
-    r[3] = _mm512_add_pd(_mm512_sub_pd(_mm512_mul_pd(ry, fez), _mm512_mul_pd(rz, fey)), mx);
-    r[4] = _mm512_add_pd(_mm512_sub_pd(_mm512_mul_pd(rz, fex), _mm512_mul_pd(rx, fez)), my);
-    r[5] = _mm512_add_pd(_mm512_sub_pd(_mm512_mul_pd(rx, fey), _mm512_mul_pd(ry, fex)), mz);
-    r[6] = fn;
-    r[7] = _mm512_setzero_pd();
+    r[3] = add(sub(mul(ry, fez), mul(rz, fey)), mx);
+    r[4] = add(sub(mul(rz, fex), mul(rx, fez)), my);
+    r[5] = add(sub(mul(rx, fey), mul(ry, fex)), mz);
+    r[6] = fn_e;
+    r[7] = zero;
     transpose8(r);
     for (std::size_t l = 0; l < kLanes; ++l) acc = _mm512_mask_add_pd(acc, l < m ? 0xFF : 0, acc, r[l]);
   }
