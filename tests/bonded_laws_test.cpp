@@ -544,6 +544,81 @@ TEST(FlatJoint, VectorElementKernelEqualsTheScalarKernelBitForBit) {
               shear, sliding, opened, dead);
 }
 
+// Interfaces stepped eight at a time, one per lane (FlatJoint::step_elements8, as the
+// interface kernel steps them), give the bits of each stepped alone by the scalar kernel: 21
+// interfaces of every type (batches of 8, 8 and 5), in 2D and 3D, each with its own random
+// motion, while elements break, slide, open and close.
+TEST(FlatJoint, InterfacesInLanesEqualEachSteppedAloneBitForBit) {
+  int broke = 0, sliding = 0;
+  for (const int dim : {3, 2}) {
+    const FlatJoint::Params p = fj_params(dim, dim == 3 ? 2 : 5, 4);
+    Rng rng(77 + dim);
+    constexpr std::size_t kN = 21;
+    std::vector<FlatJoint::State> alone, lanes;
+    std::vector<InterfaceGeom> g(kN);
+    std::vector<Vec3> n(kN), v(kN), w(kN);
+    for (std::size_t k = 0; k < kN; ++k) {
+      const auto type = static_cast<std::uint8_t>(k % 3);
+      n[k] = Vec3(rng.normal(), rng.normal(), dim == 3 ? rng.normal() : 0.0).normalized();
+      alone.push_back(FlatJoint::make_state(p, rng.uniform(0.5e-3, 1e-3), n[k], type, type == kFjGapped ? rng.uniform(0, 2e-7) : 0.0,
+                                            rng.uniform(2e6, 2e7), rng.uniform(2e6, 2e7)));
+      g[k].r_i = rng.uniform(0.8e-3, 1.2e-3);
+      g[k].r_j = rng.uniform(0.8e-3, 1.2e-3);
+      g[k].dim = dim;
+      g[k].gap = rng.uniform(-1e-7, 1e-7);
+    }
+    lanes = alone;
+    for (int step = 0; step < 200; ++step) {
+      for (std::size_t k = 0; k < kN; ++k) {
+        if (step % 25 == 0) {
+          v[k] = 0.05 * Vec3(rng.normal(), rng.normal(), dim == 3 ? rng.normal() : 0.0);
+          w[k] = 60.0 * Vec3(dim == 3 ? rng.normal() : 0.0, dim == 3 ? rng.normal() : 0.0, rng.normal());
+        }
+        g[k].dt = step == 0 ? 0.0 : 1e-6;
+        n[k] = (n[k] + 1e-3 * Vec3(dim == 3 ? rng.normal() : 0.0, dim == 3 ? rng.normal() : 0.0, rng.normal()).cross(n[k])).normalized();
+        g[k].n = n[k];
+        g[k].v_rel = v[k];
+        g[k].w_rel = w[k];
+        g[k].spin_n = dim == 3 ? 0.5 * w[k].dot(n[k]) : 0.0;
+        g[k].gap += v[k].dot(n[k]) * g[k].dt;
+      }
+      std::vector<InterfaceResult> r_alone(kN), r_lanes(kN);
+      for (std::size_t k = 0; k < kN; ++k) r_alone[k] = FlatJoint::evaluate(p, alone[k], g[k], FlatJoint::Kernel::kScalar);
+      for (std::size_t b = 0; b < kN; b += FlatJoint::kLanes) {
+        const std::size_t count = std::min(FlatJoint::kLanes, kN - b);
+        FlatJoint::StepFrame f[FlatJoint::kLanes];
+        FlatJoint::Element* el[FlatJoint::kLanes];
+        FlatJoint::ElementSums sums[FlatJoint::kLanes];
+        for (std::size_t q = 0; q < count; ++q) {
+          f[q] = FlatJoint::step_frame(p, lanes[b + q], g[b + q]);
+          el[q] = lanes[b + q].el.data();
+        }
+        FlatJoint::step_elements8(f, p, el, count, sums);
+        for (std::size_t q = 0; q < count; ++q) r_lanes[b + q] = FlatJoint::finish(lanes[b + q], sums[q], g[b + q].gap);
+      }
+      for (std::size_t k = 0; k < kN; ++k) {
+        ASSERT_EQ(r_lanes[k].force, r_alone[k].force) << dim << " " << step << " " << k;
+        ASSERT_EQ(r_lanes[k].moment, r_alone[k].moment);
+        ASSERT_EQ(r_lanes[k].fn, r_alone[k].fn);
+        ASSERT_EQ(r_lanes[k].broke, r_alone[k].broke);
+        ASSERT_EQ(r_lanes[k].sliding, r_alone[k].sliding);
+        ASSERT_EQ(lanes[k].flags, alone[k].flags);
+        ASSERT_EQ(lanes[k].t1, alone[k].t1);
+        for (std::size_t e = 0; e < alone[k].el.size(); ++e) {
+          ASSERT_EQ(lanes[k].el[e].gap, alone[k].el[e].gap);
+          ASSERT_EQ(lanes[k].el[e].fs, alone[k].el[e].fs);
+          ASSERT_EQ(lanes[k].el[e].m, alone[k].el[e].m);
+          ASSERT_EQ(lanes[k].el[e].flags, alone[k].el[e].flags);
+        }
+        broke += r_alone[k].broke != 0;
+        sliding += r_alone[k].sliding;
+      }
+    }
+  }
+  EXPECT_GT(broke, 10);
+  EXPECT_GT(sliding, 100);
+}
+
 TEST(FlatJoint, GappedInterfaceCarriesNothingUntilTheGapCloses) {
   Drive<FlatJoint> d;
   d.dim = 2;

@@ -53,10 +53,15 @@ FlatJoint::ElementSums elements_scalar(const FlatJoint::StepFrame& f, const Flat
     const Real imin = 0.5 * (kuu + kvv) - std::sqrt(0.25 * (kuu - kvv) * (kuu - kvv) + kuv * kuv);
     const Real rmax = f.sp * sh.rmax;
     if (e.flags & kInterfaceBonded) {
-      const Real sigma = -fn / A + (imin > 0 ? e.m.norm() * rmax / imin : 0.0);
+      // sigma = sn + |M| r_max / I_min >= sigma_c with the normal stress sn = -Fn / A = kn g:
+      // |M| r_max >= q I_min for q = sigma_c - sn, true for q <= 0 and compared squared
+      // otherwise; shear |Fs| / A >= c - sn tan(phi) likewise (no square root, no division).
+      const Real sn = f.kn * e.gap;
+      const Real q = f.ten - sn, qi = q * imin;
+      const Real cs = f.coh - sn * f.tan_fa, ca = cs * A;
       std::uint8_t broke = 0;
-      if (sigma >= f.ten) broke = kInterfaceBrokeTension;
-      else if (e.fs.norm() / A >= f.coh + (fn / A) * f.tan_fa) broke = kInterfaceBrokeShear;
+      if (q <= 0.0 || (imin > 0 && e.m.squaredNorm() * (rmax * rmax) >= qi * qi)) broke = kInterfaceBrokeTension;
+      else if (cs <= 0.0 || e.fs.squaredNorm() >= ca * ca) broke = kInterfaceBrokeShear;
       if (broke) {
         e.flags = static_cast<std::uint8_t>((e.flags & ~kInterfaceBonded) | broke);
         sum.broke |= broke;
@@ -151,6 +156,7 @@ GRAINLAB_AVX512 inline V dot3(V x, V y, V z, V a, V b, V c) { return add(add(mul
 GRAINLAB_AVX512 inline M gt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
 GRAINLAB_AVX512 inline M ge(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GE_OQ); }
 GRAINLAB_AVX512 inline M lt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }
+GRAINLAB_AVX512 inline M le(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LE_OQ); }
 GRAINLAB_AVX512 inline V pick(M c, V yes, V no) { return _mm512_mask_blend_pd(c, no, yes); }  // c ? yes : no
 
 // rotate_into_plane (interface_law.hpp) of the vectors (x, y, z) in the lanes: unchanged when
@@ -169,131 +175,167 @@ GRAINLAB_AVX512 inline void turn_into_plane(V& x, V& y, V& z, V nx, V ny, V nz) 
   z = pick(nonzero, mul(wz, sc), z);
 }
 
-// elements_scalar 8 elements at a time, one per lane: each chunk's elements read as rows and
-// transposed into lanes (and back), its shapes read by lane from Params::lanes, every branch of
-// the law a select of values already computed (so lanes compute what elements_scalar skips, with
-// divisions by 1 where it would not divide). The sums add each element's row (force, couple,
-// normal force) in element order, as elements_scalar does.
-GRAINLAB_AVX512 FlatJoint::ElementSums elements_avx512(const FlatJoint::StepFrame& f, const Real* lanes, FlatJoint::Element* el,
-                                                       std::size_t ne) {
-  FlatJoint::ElementSums sum;
-  // The row of a lane past the chunk: an element at rest, unbonded and open.
-  const V rest_element = _mm512_setr_pd(1.0, 0, 0, 0, 0, 0, 0, 0);
+// What the element update reads of the interfaces' frames (StepFrame), a value per lane: the
+// same in every lane (elements_avx512, one interface) or one interface's per lane
+// (step_elements8).
+struct FrameV {
+  V nx, ny, nz, t1x, t1y, t1z, t2x, t2y, t2z, vdtx, vdty, vdtz, dthx, dthy, dthz;
+  V bu, bv, kn, ks, sa, sp, suu, svv, suv, fric, ten, coh, tan_fa;
+};
+// An element's unit shape (ElementShape), a value per lane.
+struct ShapeV {
+  V u, v, area, kuu, kvv, kuv, rmax;
+};
+// What an element's update gives besides its new state: its normal force and centroid, and
+// which lanes broke in tension or shear, slide, stay bonded, and are closed.
+struct ElementV {
+  V fn, rx, ry, rz;
+  M tension, shear, slide, bonded, closed;
+};
+
+// elements_scalar's update of one element in every lane, each branch of the law a select of
+// values already computed (so a lane computes what elements_scalar skips, with divisions by 1
+// where it would not divide). r: the lanes' elements transposed (gap, fs, m, then the flags word),
+// updated in place.
+GRAINLAB_AVX512 inline ElementV update_element(const FrameV& F, const ShapeV& S, V* r) {
   const V zero = _mm512_setzero_pd(), one = bc(1.0);
   const __m512i bonded_bit = _mm512_set1_epi64(kInterfaceBonded);
-  const V nx = bc(f.n[0]), ny = bc(f.n[1]), nz = bc(f.n[2]);
-  const V t1x = bc(f.t1[0]), t1y = bc(f.t1[1]), t1z = bc(f.t1[2]);
-  const V t2x = bc(f.t2[0]), t2y = bc(f.t2[1]), t2z = bc(f.t2[2]);
-  const V vdtx = bc(f.vdt[0]), vdty = bc(f.vdt[1]), vdtz = bc(f.vdt[2]);
-  const V dthx = bc(f.dth[0]), dthy = bc(f.dth[1]), dthz = bc(f.dth[2]);
-  const V bu = bc(f.bu), bv = bc(f.bv), kn = bc(f.kn), neg_kn = bc(-f.kn), ks = bc(f.ks);
-  const V sa = bc(f.sa), sp = bc(f.sp), suu = bc(f.suu), svv = bc(f.svv), suv = bc(f.suv);
-  const V fric = bc(f.fric), ten = bc(f.ten), coh = bc(f.coh), tan_fa = bc(f.tan_fa);
-  V acc = zero;  // force, couple, normal force, 0
+  const __m512i flags = _mm512_castpd_si512(r[7]);  // the flags in the low byte, the padding above
+  const M was_bonded = _mm512_test_epi64_mask(flags, bonded_bit);
+  ElementV o;
+  // Centroid and the relative displacement there: du = v dt + dtheta x r.
+  o.rx = mul(F.sp, add(mul(S.u, F.t1x), mul(S.v, F.t2x)));
+  o.ry = mul(F.sp, add(mul(S.u, F.t1y), mul(S.v, F.t2y)));
+  o.rz = mul(F.sp, add(mul(S.u, F.t1z), mul(S.v, F.t2z)));
+  const V dux = add(F.vdtx, sub(mul(F.dthy, o.rz), mul(F.dthz, o.ry)));
+  const V duy = add(F.vdty, sub(mul(F.dthz, o.rx), mul(F.dthx, o.rz)));
+  const V duz = add(F.vdtz, sub(mul(F.dthx, o.ry), mul(F.dthy, o.rx)));
+  const V dn = dot3(dux, duy, duz, F.nx, F.ny, F.nz);
+  const V dsx = sub(dux, mul(dn, F.nx)), dsy = sub(duy, mul(dn, F.ny)), dsz = sub(duz, mul(dn, F.nz));
+  const V gap = add(r[0], dn);
+  const V A = mul(F.sa, S.area);
+  const V kuu = mul(F.suu, S.kuu), kvv = mul(F.svv, S.kvv), kuv = mul(F.suv, S.kuv);
+  V fsx = r[1], fsy = r[2], fsz = r[3], mx = r[4], my = r[5], mz = r[6];
+  turn_into_plane(fsx, fsy, fsz, F.nx, F.ny, F.nz);
+  turn_into_plane(mx, my, mz, F.nx, F.ny, F.nz);
+  const V ksa = mul(F.ks, A);
+  fsx = sub(fsx, mul(ksa, dsx));
+  fsy = sub(fsy, mul(ksa, dsy));
+  fsz = sub(fsz, mul(ksa, dsz));
+  // Moment of a linear normal-stress field over the element, for a rotation (bu, bv); -kuv bu
+  // + kuu bv is kuu bv - kuv bu to the bit.
+  const V mu_ = sub(mul(kvv, F.bu), mul(kuv, F.bv)), mv_ = sub(mul(kuu, F.bv), mul(kuv, F.bu));
+  mx = sub(mx, mul(F.kn, add(mul(mu_, F.t1x), mul(mv_, F.t2x))));
+  my = sub(my, mul(F.kn, add(mul(mu_, F.t1y), mul(mv_, F.t2y))));
+  mz = sub(mz, mul(F.kn, add(mul(mu_, F.t1z), mul(mv_, F.t2z))));
+  const V fn = mul(mul(sub(zero, F.kn), A), gap);  // compression positive
+  const V dk = sub(kuu, kvv);
+  const V imin = sub(mul(bc(0.5), add(kuu, kvv)), _mm512_sqrt_pd(add(mul(mul(bc(0.25), dk), dk), mul(kuv, kuv))));
+  const V rmax = mul(F.sp, S.rmax);
+  const M has_imin = gt(imin, zero);
+  const V m2 = sq3(mx, my, mz), f2 = sq3(fsx, fsy, fsz);
+  // A bonded element breaks in tension, else in shear, as elements_scalar tests it. Lanes of no
+  // bonded element skip the tests, lanes of no closed unbonded one the caps: their values would
+  // not be used.
+  o.tension = o.shear = 0;
+  if (was_bonded) {
+    const V sn = mul(F.kn, gap);
+    const V q = sub(F.ten, sn), qi = mul(q, imin);
+    const V cs = sub(F.coh, mul(sn, F.tan_fa)), ca = mul(cs, A);
+    o.tension = was_bonded & (le(q, zero) | (has_imin & ge(mul(m2, mul(rmax, rmax)), mul(qi, qi))));
+    o.shear = was_bonded & ~o.tension & (le(cs, zero) | ge(f2, mul(ca, ca)));
+  }
+  o.bonded = was_bonded & ~o.tension & ~o.shear;
+  // An unbonded element: open, nothing; closed, Fn with the shear force capped at mu Fn and the
+  // moment at the one that keeps the element's normal stress compressive.
+  o.closed = lt(gap, zero);
+  o.slide = 0;
+  M mcap = 0;
+  V fsc = zero, msc = zero;
+  if (~o.bonded & o.closed) {
+    const V fnorm = _mm512_sqrt_pd(f2), mnorm = _mm512_sqrt_pd(m2), fn_a = dvd(fn, A);
+    const V flim = mul(F.fric, fn);
+    o.slide = ~o.bonded & o.closed & gt(f2, mul(flim, flim));
+    fsc = _mm512_maskz_mov_pd(gt(f2, zero), dvd(flim, pick(gt(f2, zero), fnorm, one)));
+    const V mlim = dvd(mul(fn_a, imin), pick(gt(rmax, zero), rmax, one));
+    mcap = ~o.bonded & o.closed & has_imin & gt(m2, mul(mlim, mlim));
+    msc = _mm512_maskz_mov_pd(gt(m2, zero), dvd(mlim, pick(gt(m2, zero), mnorm, one)));
+  }
+  const M keep = o.bonded | o.closed;
+  o.fn = _mm512_maskz_mov_pd(keep, fn);
+  // The flags of the elements that broke: bonded cleared, the mode set.
+  const __m512i unbonded = _mm512_andnot_si512(bonded_bit, flags);
+  __m512i fl = _mm512_mask_or_epi64(flags, o.tension, unbonded, _mm512_set1_epi64(kInterfaceBrokeTension));
+  fl = _mm512_mask_or_epi64(fl, o.shear, unbonded, _mm512_set1_epi64(kInterfaceBrokeShear));
+  r[0] = gap;
+  r[1] = _mm512_maskz_mov_pd(keep, pick(o.slide, mul(fsx, fsc), fsx));
+  r[2] = _mm512_maskz_mov_pd(keep, pick(o.slide, mul(fsy, fsc), fsy));
+  r[3] = _mm512_maskz_mov_pd(keep, pick(o.slide, mul(fsz, fsc), fsz));
+  r[4] = _mm512_maskz_mov_pd(keep, pick(mcap, mul(mx, msc), mx));
+  r[5] = _mm512_maskz_mov_pd(keep, pick(mcap, mul(my, msc), my));
+  r[6] = _mm512_maskz_mov_pd(keep, pick(mcap, mul(mz, msc), mz));
+  r[7] = _mm512_castsi512_pd(fl);
+  return o;
+}
+
+// An element's force fe = fn n + fs and couple r x fe + m in the lanes, from its updated state r
+// (update_element) and e: x, y, z of each in out[0 .. 6), then the normal force.
+GRAINLAB_AVX512 inline void element_sums(const FrameV& F, const V* r, const ElementV& e, V* out) {
+  const V fex = add(mul(e.fn, F.nx), r[1]), fey = add(mul(e.fn, F.ny), r[2]), fez = add(mul(e.fn, F.nz), r[3]);
+  out[0] = fex;
+  out[1] = fey;
+  out[2] = fez;
+  out[3] = add(sub(mul(e.ry, fez), mul(e.rz, fey)), r[4]);
+  out[4] = add(sub(mul(e.rz, fex), mul(e.rx, fez)), r[5]);
+  out[5] = add(sub(mul(e.rx, fey), mul(e.ry, fex)), r[6]);
+  out[6] = e.fn;
+}
+
+// The row of a lane past the chunk or batch: an element at rest, unbonded and open.
+GRAINLAB_AVX512 inline V rest_element() { return _mm512_setr_pd(1.0, 0, 0, 0, 0, 0, 0, 0); }
+
+// elements_scalar 8 elements at a time, one per lane: each chunk's elements read as rows and
+// transposed into lanes (and back), its shapes read by lane from Params::lanes. The sums add each
+// element's row (force, couple, normal force) in element order, as elements_scalar does.
+GRAINLAB_AVX512 FlatJoint::ElementSums elements_avx512(const FlatJoint::StepFrame& f, const Real* lanes, FlatJoint::Element* el,
+                                                       std::size_t ne) {
+  const FrameV F{bc(f.n[0]),   bc(f.n[1]),   bc(f.n[2]),   bc(f.t1[0]),  bc(f.t1[1]),  bc(f.t1[2]),  bc(f.t2[0]),
+                 bc(f.t2[1]),  bc(f.t2[2]),  bc(f.vdt[0]), bc(f.vdt[1]), bc(f.vdt[2]), bc(f.dth[0]), bc(f.dth[1]),
+                 bc(f.dth[2]), bc(f.bu),     bc(f.bv),     bc(f.kn),     bc(f.ks),     bc(f.sa),     bc(f.sp),
+                 bc(f.suu),    bc(f.svv),    bc(f.suv),    bc(f.fric),   bc(f.ten),    bc(f.coh),    bc(f.tan_fa)};
+  V acc = _mm512_setzero_pd();  // force, couple, normal force, 0
   M broke_t = 0, broke_s = 0, slides = 0, bonded_any = 0, closed_any = 0;
   for (std::size_t c = 0; c < ne; c += kLanes) {
     const std::size_t m = std::min(kLanes, ne - c);
     const auto valid = static_cast<M>((1u << m) - 1u);
     const Real* const sh = lanes + (c / kLanes) * kFields * kLanes;
+    const ShapeV S{_mm512_loadu_pd(sh),
+                   _mm512_loadu_pd(sh + kLanes),
+                   _mm512_loadu_pd(sh + 2 * kLanes),
+                   _mm512_loadu_pd(sh + 3 * kLanes),
+                   _mm512_loadu_pd(sh + 4 * kLanes),
+                   _mm512_loadu_pd(sh + 5 * kLanes),
+                   _mm512_loadu_pd(sh + 6 * kLanes)};
     V r[8];
-    for (std::size_t l = 0; l < kLanes; ++l) r[l] = l < m ? _mm512_loadu_pd(&el[c + l].gap) : rest_element;
+    for (std::size_t l = 0; l < kLanes; ++l) r[l] = l < m ? _mm512_loadu_pd(&el[c + l].gap) : rest_element();
     transpose8(r);
-    const __m512i flags = _mm512_castpd_si512(r[7]);  // the flags in the low byte, the padding above
-    const M was_bonded = _mm512_test_epi64_mask(flags, bonded_bit);
-
-    // Centroid and the relative displacement there: du = v dt + dtheta x r.
-    const V u = _mm512_loadu_pd(sh), v = _mm512_loadu_pd(sh + kLanes);
-    const V rx = mul(sp, add(mul(u, t1x), mul(v, t2x)));
-    const V ry = mul(sp, add(mul(u, t1y), mul(v, t2y)));
-    const V rz = mul(sp, add(mul(u, t1z), mul(v, t2z)));
-    const V dux = add(vdtx, sub(mul(dthy, rz), mul(dthz, ry)));
-    const V duy = add(vdty, sub(mul(dthz, rx), mul(dthx, rz)));
-    const V duz = add(vdtz, sub(mul(dthx, ry), mul(dthy, rx)));
-    const V dn = dot3(dux, duy, duz, nx, ny, nz);
-    const V dsx = sub(dux, mul(dn, nx)), dsy = sub(duy, mul(dn, ny)), dsz = sub(duz, mul(dn, nz));
-    const V gap = add(r[0], dn);
-    const V A = mul(sa, _mm512_loadu_pd(sh + 2 * kLanes));
-    const V kuu = mul(suu, _mm512_loadu_pd(sh + 3 * kLanes));
-    const V kvv = mul(svv, _mm512_loadu_pd(sh + 4 * kLanes));
-    const V kuv = mul(suv, _mm512_loadu_pd(sh + 5 * kLanes));
-    V fsx = r[1], fsy = r[2], fsz = r[3], mx = r[4], my = r[5], mz = r[6];
-    turn_into_plane(fsx, fsy, fsz, nx, ny, nz);
-    turn_into_plane(mx, my, mz, nx, ny, nz);
-    const V ksa = mul(ks, A);
-    fsx = sub(fsx, mul(ksa, dsx));
-    fsy = sub(fsy, mul(ksa, dsy));
-    fsz = sub(fsz, mul(ksa, dsz));
-    // Moment of a linear normal-stress field over the element, for a rotation (bu, bv); -kuv bu
-    // + kuu bv is kuu bv - kuv bu to the bit.
-    const V mu_ = sub(mul(kvv, bu), mul(kuv, bv)), mv_ = sub(mul(kuu, bv), mul(kuv, bu));
-    mx = sub(mx, mul(kn, add(mul(mu_, t1x), mul(mv_, t2x))));
-    my = sub(my, mul(kn, add(mul(mu_, t1y), mul(mv_, t2y))));
-    mz = sub(mz, mul(kn, add(mul(mu_, t1z), mul(mv_, t2z))));
-    const V fn = mul(mul(neg_kn, A), gap);  // compression positive
-    const V dk = sub(kuu, kvv);
-    const V imin = sub(mul(bc(0.5), add(kuu, kvv)), _mm512_sqrt_pd(add(mul(mul(bc(0.25), dk), dk), mul(kuv, kuv))));
-    const V rmax = mul(sp, _mm512_loadu_pd(sh + 6 * kLanes));
-    const M has_imin = gt(imin, zero);
-    const V m2 = sq3(mx, my, mz), f2 = sq3(fsx, fsy, fsz);
-    const V mnorm = _mm512_sqrt_pd(m2), fnorm = _mm512_sqrt_pd(f2);
-    // A bonded element breaks in tension at sigma >= sigma_c, else in shear.
-    const V fn_a = dvd(fn, A);
-    const V sigma = add(dvd(sub(zero, fn), A), _mm512_maskz_mov_pd(has_imin, dvd(mul(mnorm, rmax), pick(has_imin, imin, one))));
-    const M tension = was_bonded & ge(sigma, ten);
-    const M shear = was_bonded & ~tension & ge(dvd(fnorm, A), add(coh, mul(fn_a, tan_fa)));
-    const M bonded = was_bonded & ~tension & ~shear;
-    // An unbonded element: open, nothing; closed, Fn with the shear force capped at mu Fn and
-    // the moment at the one that keeps the element's normal stress compressive.
-    const M closed = lt(gap, zero);
-    const V flim = mul(fric, fn);
-    const M slide = ~bonded & closed & gt(f2, mul(flim, flim));
-    const V fsc = _mm512_maskz_mov_pd(gt(f2, zero), dvd(flim, pick(gt(f2, zero), fnorm, one)));
-    const V mlim = dvd(mul(fn_a, imin), pick(gt(rmax, zero), rmax, one));
-    const M mcap = ~bonded & closed & has_imin & gt(m2, mul(mlim, mlim));
-    const V msc = _mm512_maskz_mov_pd(gt(m2, zero), dvd(mlim, pick(gt(m2, zero), mnorm, one)));
-    const M keep = bonded | closed;
-    const V fn_e = _mm512_maskz_mov_pd(keep, fn);
-    fsx = _mm512_maskz_mov_pd(keep, pick(slide, mul(fsx, fsc), fsx));
-    fsy = _mm512_maskz_mov_pd(keep, pick(slide, mul(fsy, fsc), fsy));
-    fsz = _mm512_maskz_mov_pd(keep, pick(slide, mul(fsz, fsc), fsz));
-    mx = _mm512_maskz_mov_pd(keep, pick(mcap, mul(mx, msc), mx));
-    my = _mm512_maskz_mov_pd(keep, pick(mcap, mul(my, msc), my));
-    mz = _mm512_maskz_mov_pd(keep, pick(mcap, mul(mz, msc), mz));
-
-    // The flags of the elements that broke: bonded cleared, the mode set.
-    const __m512i unbonded = _mm512_andnot_si512(bonded_bit, flags);
-    __m512i fl = _mm512_mask_or_epi64(flags, tension, unbonded, _mm512_set1_epi64(kInterfaceBrokeTension));
-    fl = _mm512_mask_or_epi64(fl, shear, unbonded, _mm512_set1_epi64(kInterfaceBrokeShear));
-    broke_t |= tension & valid;
-    broke_s |= shear & valid;
-    slides |= slide & valid;
-    bonded_any |= bonded & valid;
-    closed_any |= closed & valid;
-    r[0] = gap;
-    r[1] = fsx;
-    r[2] = fsy;
-    r[3] = fsz;
-    r[4] = mx;
-    r[5] = my;
-    r[6] = mz;
-    r[7] = _mm512_castsi512_pd(fl);
+    const ElementV e = update_element(F, S, r);
+    broke_t |= e.tension & valid;
+    broke_s |= e.shear & valid;
+    slides |= e.slide & valid;
+    bonded_any |= e.bonded & valid;
+    closed_any |= e.closed & valid;
+    V rows[8];
+    element_sums(F, r, e, rows);
+    rows[7] = _mm512_setzero_pd();
     transpose8(r);
     store_rows(&el[c], r, m);
-    // Each element's force fe = fn n + fs, couple r x fe + m and normal force, as rows.
-    const V fex = add(mul(fn_e, nx), fsx), fey = add(mul(fn_e, ny), fsy), fez = add(mul(fn_e, nz), fsz);
-    r[0] = fex;
-    r[1] = fey;
-    r[2] = fez;
-    r[3] = add(sub(mul(ry, fez), mul(rz, fey)), mx);
-    r[4] = add(sub(mul(rz, fex), mul(rx, fez)), my);
-    r[5] = add(sub(mul(rx, fey), mul(ry, fex)), mz);
-    r[6] = fn_e;
-    r[7] = zero;
-    transpose8(r);
-    for (std::size_t l = 0; l < kLanes; ++l) acc = _mm512_mask_add_pd(acc, l < m ? 0xFF : 0, acc, r[l]);
+    transpose8(rows);
+    for (std::size_t l = 0; l < kLanes; ++l) acc = _mm512_mask_add_pd(acc, l < m ? 0xFF : 0, acc, rows[l]);
   }
   alignas(64) Real a[8];
   _mm512_store_pd(a, acc);
+  FlatJoint::ElementSums sum;
   sum.force = Vec3(a[0], a[1], a[2]);
   sum.couple = Vec3(a[3], a[4], a[5]);
   sum.fn = a[6];
@@ -302,6 +344,65 @@ GRAINLAB_AVX512 FlatJoint::ElementSums elements_avx512(const FlatJoint::StepFram
   sum.any_bonded = bonded_any != 0;
   sum.all_open = (bonded_any | closed_any) == 0;
   return sum;
+}
+
+// Interfaces f[0 .. count) in lanes, their elements in element order (each element of every
+// lane in one vector), each lane's sums kept in its lane.
+GRAINLAB_AVX512 void elements8_avx512(const FlatJoint::StepFrame* f, const FlatJoint::Params& p, FlatJoint::Element* const* el,
+                                      std::size_t count, FlatJoint::ElementSums* out) {
+  static_assert(sizeof(FlatJoint::StepFrame) == 28 * sizeof(Real), "step_elements8 reads a frame as 28 doubles");
+  // The frames as rows of 28 doubles, transposed in four groups of 8 fields; a lane past count
+  // repeats frame 0 (its elements are at rest and not stored).
+  V fr[32];
+  for (int g = 0; g < 4; ++g) {
+    V rows[8];
+    for (std::size_t l = 0; l < kLanes; ++l) {
+      const Real* const base = reinterpret_cast<const Real*>(&f[l < count ? l : 0]) + 8 * g;
+      rows[l] = g < 3 ? _mm512_loadu_pd(base) : _mm512_maskz_loadu_pd(0x0F, base);
+    }
+    transpose8(rows);
+    for (int k = 0; k < 8; ++k) fr[8 * g + k] = rows[k];
+  }
+  const FrameV F{fr[0],  fr[1],  fr[2],  fr[3],  fr[4],  fr[5],  fr[6],  fr[7],  fr[8],  fr[9],
+                 fr[10], fr[11], fr[12], fr[13], fr[14], fr[15], fr[16], fr[17], fr[18], fr[19],
+                 fr[20], fr[21], fr[22], fr[23], fr[24], fr[25], fr[26], fr[27]};
+  V acc[7];
+  for (V& a : acc) a = _mm512_setzero_pd();
+  M broke_t = 0, broke_s = 0, slides = 0, bonded_any = 0, closed_any = 0;
+  const std::size_t ne = p.shape.size();
+  for (std::size_t k = 0; k < ne; ++k) {
+    const FlatJoint::ElementShape& sh = p.shape[k];
+    const ShapeV S{bc(sh.u), bc(sh.v), bc(sh.area), bc(sh.kuu), bc(sh.kvv), bc(sh.kuv), bc(sh.rmax)};
+    V r[8];
+    for (std::size_t l = 0; l < kLanes; ++l) r[l] = l < count ? _mm512_loadu_pd(&el[l][k].gap) : rest_element();
+    transpose8(r);
+    const ElementV e = update_element(F, S, r);
+    broke_t |= e.tension;
+    broke_s |= e.shear;
+    slides |= e.slide;
+    bonded_any |= e.bonded;
+    closed_any |= e.closed;
+    V sums[7];
+    element_sums(F, r, e, sums);
+    for (int q = 0; q < 7; ++q) acc[q] = add(acc[q], sums[q]);
+    transpose8(r);
+    for (std::size_t l = 0; l < count; ++l) _mm512_storeu_pd(&el[l][k].gap, r[l]);
+  }
+  V rows[8] = {acc[0], acc[1], acc[2], acc[3], acc[4], acc[5], acc[6], _mm512_setzero_pd()};
+  transpose8(rows);
+  for (std::size_t l = 0; l < count; ++l) {
+    alignas(64) Real a[8];
+    _mm512_store_pd(a, rows[l]);
+    FlatJoint::ElementSums& sum = out[l];
+    sum.force = Vec3(a[0], a[1], a[2]);
+    sum.couple = Vec3(a[3], a[4], a[5]);
+    sum.fn = a[6];
+    const M bit = static_cast<M>(1u << l);
+    sum.broke = static_cast<std::uint8_t>((broke_t & bit ? kInterfaceBrokeTension : 0) | (broke_s & bit ? kInterfaceBrokeShear : 0));
+    sum.sliding = (slides & bit) != 0;
+    sum.any_bonded = (bonded_any & bit) != 0;
+    sum.all_open = ((bonded_any | closed_any) & bit) == 0;
+  }
 }
 
 #pragma GCC diagnostic pop
@@ -330,6 +431,24 @@ FlatJoint::ElementSums FlatJoint::step_elements(const StepFrame& f, const Params
   (void)kernel;
 #endif
   return elements_scalar(f, p, el, ne);
+}
+
+bool FlatJoint::batches() {
+#ifdef GRAINLAB_AVX512_ELEMENTS
+  return cpu_has_avx512_elements();
+#else
+  return false;
+#endif
+}
+
+void FlatJoint::step_elements8(const StepFrame* f, const Params& p, Element* const* el, std::size_t count, ElementSums* out) {
+#ifdef GRAINLAB_AVX512_ELEMENTS
+  if (cpu_has_avx512_elements()) {
+    elements8_avx512(f, p, el, count, out);
+    return;
+  }
+#endif
+  for (std::size_t q = 0; q < count; ++q) out[q] = elements_scalar(f[q], p, el[q], p.shape.size());
 }
 
 }  // namespace grainlab

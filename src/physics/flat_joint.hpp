@@ -173,6 +173,20 @@ struct FlatJoint {
     return {kn * b.area, ks * b.area, kn * b.inertia + ks * b.polar};
   }
 
+  // cos a and sin a. The frame turns by a = spin dt in a step, a few 1e-9 rad in a quasi-static
+  // test: below 1e-3 the series to a^4 and a^5 (truncated at a^6 / 720 < 1.4e-21) is as exact as
+  // the library's functions and a tenth of their cost; above, those.
+  static void small_sincos(Real a, Real& c, Real& s) {
+    if (std::abs(a) < 1e-3) {
+      const Real a2 = a * a;
+      c = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0));
+      s = a * (1.0 - a2 * ((1.0 / 6.0) - a2 * (1.0 / 120.0)));
+      return;
+    }
+    c = std::cos(a);
+    s = std::sin(a);
+  }
+
   // In-plane frame (t1, t2, n) of the interface.
   static void frame(const State& s, const Vec3& n, int dim, Vec3& t1, Vec3& t2) {
     if (dim == 2) {
@@ -190,6 +204,7 @@ struct FlatJoint {
   // translation v dt and rotation dtheta of j, the rotation's bending part in the frame (bu, bv),
   // the springs, the scales of the unit shapes to R_bar (area, centroid, second moments) and the
   // strengths.
+  // 28 doubles in this order (step_elements8 reads 8 frames as rows of 8 doubles).
   struct StepFrame {
     Real n[3], t1[3], t2[3], vdt[3], dth[3];
     Real bu = 0.0, bv = 0.0, kn = 0.0, ks = 0.0;
@@ -210,7 +225,15 @@ struct FlatJoint {
   // Updates elements el[0 .. ne) of shapes p.lanes for one step (flat_joint.cpp).
   static ElementSums step_elements(const StepFrame& f, const Params& p, Element* el, std::size_t ne, Kernel kernel);
 
-  static InterfaceResult evaluate(const Params& p, State& s, const InterfaceGeom& g, Kernel kernel = Kernel::kBest) {
+  // Eight interfaces at once, one per lane (AVX-512; only where batches() says so): the
+  // elements of interface q are el[q], its frame f[q], its sums out[q], for q < count <= kLanes.
+  // The same bits as step_elements of each (flat_joint.cpp).
+  static bool batches();
+  static void step_elements8(const StepFrame* f, const Params& p, Element* const* el, std::size_t count, ElementSums* out);
+
+  // The step's set-up of an interface: its frame turned with the pair's spin (s.t1), and what the
+  // element kernel reads.
+  static StepFrame step_frame(const Params& p, State& s, const InterfaceGeom& g) {
     const Real spin_n = g.spin_n;
     StepFrame f;
     springs(p, g.r_i, g.r_j, f.kn, f.ks);
@@ -218,7 +241,9 @@ struct FlatJoint {
     frame(s, g.n, g.dim, t1, t2);
     if (g.dim == 3 && spin_n != 0.0) {
       const Real a = spin_n * g.dt;
-      t1 = std::cos(a) * t1 + std::sin(a) * g.n.cross(t1);
+      Real c, sn;
+      small_sincos(a, c, sn);
+      t1 = c * t1 + sn * g.n.cross(t1);
       t2 = g.n.cross(t1);
     }
     s.t1 = t1;
@@ -247,9 +272,13 @@ struct FlatJoint {
     f.ten = s.ten;
     f.coh = s.coh;
     f.tan_fa = p.tan_fa;
-    const ElementSums sum = step_elements(f, p, s.el.data(), s.el.size(), kernel);
+    return f;
+  }
+
+  // The interface's flags and result from its elements' sums; gap is the surface gap g_s.
+  static InterfaceResult finish(State& s, const ElementSums& sum, Real gap) {
     if (!sum.any_bonded) s.flags &= static_cast<std::uint8_t>(~kInterfaceBonded);
-    if (!sum.any_bonded && sum.all_open && g.gap > 0.0) s.flags |= kInterfaceDead;
+    if (!sum.any_bonded && sum.all_open && gap > 0.0) s.flags |= kInterfaceDead;
     InterfaceResult res;
     res.force = sum.force;
     res.moment = sum.couple;
@@ -257,6 +286,11 @@ struct FlatJoint {
     res.broke = sum.broke;
     res.sliding = sum.sliding;
     return res;
+  }
+
+  static InterfaceResult evaluate(const Params& p, State& s, const InterfaceGeom& g, Kernel kernel = Kernel::kBest) {
+    const StepFrame f = step_frame(p, s, g);
+    return finish(s, step_elements(f, p, s.el.data(), s.el.size(), kernel), g.gap);
   }
 
   static Real energy(const Params& p, const State& s, Real r_i, Real r_j, Real, int dim) {

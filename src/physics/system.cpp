@@ -505,40 +505,91 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
   const std::size_t vblock0 = blocks_of(particles.size(), kPairBlock) + bond_virial_blocks();
   const std::size_t blocks = blocks_of(ne, kBondBlock);
   interface_events_in_block_.assign(blocks, 0);
+  // An interface's geometry at this step (and the branch vectors from the grains' centres to the
+  // contact point, and the centre-to-centre vector), and what its result writes.
+  struct Place {
+    Vec3 ai, aj, dvec;
+  };
+  auto geometry = [&](std::size_t k, InterfaceGeom& g, Place& c) {
+    const std::uint32_t i = L.i[k], j = L.j[k];
+    c.dvec = X[j] + shifts[L.image[k]] - X[i];
+    const Real dist = c.dvec.norm();
+    g.n = dist > 0 ? Vec3(c.dvec / dist) : Vec3::UnitX();
+    g.gap = dist - R[i] - R[j];
+    g.r_i = R[i];
+    g.r_j = R[j];
+    g.dt = dt_inc;
+    g.dim = d;
+    c.ai = (R[i] + 0.5 * g.gap) * g.n;   // centre of i -> contact point
+    c.aj = -(R[j] + 0.5 * g.gap) * g.n;  // centre of j -> contact point
+    g.v_rel = V[j] - V[i];
+    g.w_rel = Vec3::Zero();
+    if (rot) {
+      g.v_rel += W[j].cross(c.aj) - W[i].cross(c.ai);
+      g.w_rel = W[j] - W[i];
+      g.spin_n = 0.5 * (W[i] + W[j]).dot(g.n);
+    }
+  };
+  auto record = [&](std::size_t k, const InterfaceResult& res, const Place& c, VirialSum& virial, std::uint32_t& events) {
+    if (res.broke || (set.state[k].flags & kInterfaceDead)) ++events;
+    set.f[k] = -res.force;
+    set.ti[k] = c.ai.cross(-res.force) - res.moment;
+    set.tj[k] = c.aj.cross(res.force) + res.moment;
+    set.fn[k] = res.fn;
+    if (vir) virial.add(c.dvec, weigh ? virial_share(FX[L.i[k]], FX[L.j[k]]) * res.force : res.force);
+  };
+  // Flat joints go eight at a time through the element kernel, one per lane, where the CPU has
+  // AVX-512: the same bits as one at a time (FlatJoint::step_elements8), recorded in entry order.
+  bool lanes = false;
+  if constexpr (std::is_same_v<Law, FlatJoint>) lanes = FlatJoint::batches();
 #pragma omp parallel for schedule(static) if (ne >= kParallelMin)
   for (std::size_t blk = 0; blk < blocks; ++blk) {
     VirialSum virial;
     std::uint32_t events = 0;
     const std::size_t end = std::min(ne, (blk + 1) * kBondBlock);
+    if constexpr (std::is_same_v<Law, FlatJoint>) {
+      if (lanes) {
+        constexpr std::size_t kL = FlatJoint::kLanes;
+        std::size_t idx[kL];
+        Place place[kL];
+        Real gap[kL];
+        FlatJoint::StepFrame frame[kL];
+        FlatJoint::Element* el[kL];
+        FlatJoint::ElementSums sums[kL];
+        std::size_t count = 0;
+        auto flush = [&] {
+          FlatJoint::step_elements8(frame, set.params, el, count, sums);
+          for (std::size_t q = 0; q < count; ++q)
+            record(idx[q], FlatJoint::finish(set.state[idx[q]], sums[q], gap[q]), place[q], virial, events);
+          count = 0;
+        };
+        for (std::size_t k = blk * kBondBlock; k < end; ++k) {
+          auto& s = set.state[k];
+          if (s.flags & kInterfaceDead) continue;
+          InterfaceGeom g;
+          geometry(k, g, place[count]);
+          idx[count] = k;
+          gap[count] = g.gap;
+          frame[count] = FlatJoint::step_frame(set.params, s, g);
+          el[count] = s.el.data();
+          // The kernel reads element e of every lane together, from eight allocations, which the
+          // hardware prefetcher cannot follow: the elements are fetched as they join the batch.
+          for (std::size_t e = 0; e < s.el.size(); ++e) __builtin_prefetch(&s.el[e], 1);
+          if (++count == kL) flush();
+        }
+        if (count) flush();
+        interface_events_in_block_[blk] = events;
+        if (vir) virial_blocks_[vblock0 + blk] = virial.matrix();
+        continue;
+      }
+    }
     for (std::size_t k = blk * kBondBlock; k < end; ++k) {
       auto& s = set.state[k];
       if (s.flags & kInterfaceDead) continue;
-      const std::uint32_t i = L.i[k], j = L.j[k];
-      const Vec3 dvec = X[j] + shifts[L.image[k]] - X[i];
-      const Real dist = dvec.norm();
       InterfaceGeom g;
-      g.n = dist > 0 ? Vec3(dvec / dist) : Vec3::UnitX();
-      g.gap = dist - R[i] - R[j];
-      g.r_i = R[i];
-      g.r_j = R[j];
-      g.dt = dt_inc;
-      g.dim = d;
-      const Vec3 ai = (R[i] + 0.5 * g.gap) * g.n;   // centre of i -> contact point
-      const Vec3 aj = -(R[j] + 0.5 * g.gap) * g.n;  // centre of j -> contact point
-      g.v_rel = V[j] - V[i];
-      g.w_rel = Vec3::Zero();
-      if (rot) {
-        g.v_rel += W[j].cross(aj) - W[i].cross(ai);
-        g.w_rel = W[j] - W[i];
-        g.spin_n = 0.5 * (W[i] + W[j]).dot(g.n);
-      }
-      const InterfaceResult res = Law::evaluate(set.params, s, g);
-      if (res.broke || (s.flags & kInterfaceDead)) ++events;
-      set.f[k] = -res.force;
-      set.ti[k] = ai.cross(-res.force) - res.moment;
-      set.tj[k] = aj.cross(res.force) + res.moment;
-      set.fn[k] = res.fn;
-      if (vir) virial.add(dvec, weigh ? virial_share(FX[i], FX[j]) * res.force : res.force);
+      Place c;
+      geometry(k, g, c);
+      record(k, Law::evaluate(set.params, s, g), c, virial, events);
     }
     interface_events_in_block_[blk] = events;
     if (vir) virial_blocks_[vblock0 + blk] = virial.matrix();
