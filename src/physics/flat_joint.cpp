@@ -1,13 +1,14 @@
-// The flat joint's element kernel (physics/flat_joint.hpp): one interface's elements for one
-// step, kLanes at a time.
+// The flat joint's element kernels (physics/flat_joint.hpp): the elements of an interface, or of
+// eight, for one step.
 //
-// Two kernels. The scalar one is the law as written (flat_joint.hpp), element after element with
-// branches. Where the CPU has AVX-512 (chosen at run time), each chunk of up to kLanes elements
-// is transposed into lanes (one element per lane of a 512-bit vector), updated by one branch-free
-// pass whose arithmetic is the scalar kernel's (the same operations in the same order; each
-// condition a select of values already computed), and transposed back; the interface's sums
-// then take the elements in order. Every operation is an IEEE one, rounded alike in both (the
-// build forms no fused multiply-adds), and no lane reads another, so both give the same bits.
+// The scalar kernel is the law as written, element after element with branches. Where the CPU
+// has AVX-512 (chosen at run time), the elements go in the lanes of 512-bit vectors, each branch
+// of the law a select of values already computed: step_elements puts the elements of one
+// interface in the lanes (kLanes at a time), step_elements8 puts one interface in each lane and
+// takes their elements in turn. Elements are read as rows of 8 doubles and transposed into lanes
+// and back. Both do the scalar kernel's operations in the same order and sum each interface's
+// elements in element order; every operation is an IEEE one, rounded alike (the build forms no
+// fused multiply-adds), and no lane reads another, so all give the same bits.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>

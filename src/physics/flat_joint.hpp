@@ -23,6 +23,7 @@
 // The interface's force on j is the sum of the element forces, its couple the sum of
 // r_e x F_e + M_e. The interface is removed once no element is bonded and every element is open
 // and the grains' surfaces are apart (g_s > 0): a later contact is a linear one (lnm_*).
+// The element update is in flat_joint.cpp: a scalar kernel, and an AVX-512 one that gives its bits.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -222,7 +223,7 @@ struct FlatJoint {
   // Which element kernel: the AVX-512 one where the CPU has it, or the scalar one. Both give the
   // same bits (flat_joint.cpp).
   enum class Kernel { kBest, kScalar };
-  // Updates elements el[0 .. ne) of shapes p.lanes for one step (flat_joint.cpp).
+  // Updates elements el[0 .. ne) (of p's shapes) for one step (flat_joint.cpp).
   static ElementSums step_elements(const StepFrame& f, const Params& p, Element* el, std::size_t ne, Kernel kernel);
 
   // Eight interfaces at once, one per lane (AVX-512; only where batches() says so): the

@@ -505,12 +505,12 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
   const std::size_t vblock0 = blocks_of(particles.size(), kPairBlock) + bond_virial_blocks();
   const std::size_t blocks = blocks_of(ne, kBondBlock);
   interface_events_in_block_.assign(blocks, 0);
-  // An interface's geometry at this step (and the branch vectors from the grains' centres to the
-  // contact point, and the centre-to-centre vector), and what its result writes.
+  // geometry() fills the law's view of interface k at this step and its Place (the vectors from
+  // the grains' centres to the contact point and between the centres); record() writes its result.
   struct Place {
     Vec3 ai, aj, dvec;
   };
-  auto geometry = [&](std::size_t k, InterfaceGeom& g, Place& c) {
+  auto geometry = [&](std::size_t k, InterfaceGeom& g, Place& c) __attribute__((always_inline)) {
     const std::uint32_t i = L.i[k], j = L.j[k];
     c.dvec = X[j] + shifts[L.image[k]] - X[i];
     const Real dist = c.dvec.norm();
@@ -530,7 +530,8 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
       g.spin_n = 0.5 * (W[i] + W[j]).dot(g.n);
     }
   };
-  auto record = [&](std::size_t k, const InterfaceResult& res, const Place& c, VirialSum& virial, std::uint32_t& events) {
+  auto record = [&](std::size_t k, const InterfaceResult& res, const Place& c, VirialSum& virial, std::uint32_t& events)
+                    __attribute__((always_inline)) {
     if (res.broke || (set.state[k].flags & kInterfaceDead)) ++events;
     set.f[k] = -res.force;
     set.ti[k] = c.ai.cross(-res.force) - res.moment;
@@ -540,15 +541,15 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
   };
   // Flat joints go eight at a time through the element kernel, one per lane, where the CPU has
   // AVX-512: the same bits as one at a time (FlatJoint::step_elements8), recorded in entry order.
-  bool lanes = false;
-  if constexpr (std::is_same_v<Law, FlatJoint>) lanes = FlatJoint::batches();
+  bool in_lanes = false;
+  if constexpr (std::is_same_v<Law, FlatJoint>) in_lanes = FlatJoint::batches();
 #pragma omp parallel for schedule(static) if (ne >= kParallelMin)
   for (std::size_t blk = 0; blk < blocks; ++blk) {
     VirialSum virial;
     std::uint32_t events = 0;
     const std::size_t end = std::min(ne, (blk + 1) * kBondBlock);
     if constexpr (std::is_same_v<Law, FlatJoint>) {
-      if (lanes) {
+      if (in_lanes) {
         constexpr std::size_t kL = FlatJoint::kLanes;
         std::size_t idx[kL];
         Place place[kL];
