@@ -65,7 +65,7 @@ FlatJoint::ElementSums elements_scalar(const FlatJoint::StepFrame& f, const Flat
       else if (cs <= 0.0 || e.fs.squaredNorm() >= ca * ca) broke = kInterfaceBrokeShear;
       if (broke) {
         e.flags = static_cast<std::uint8_t>((e.flags & ~kInterfaceBonded) | broke);
-        sum.broke |= broke;
+        sum.res.broke |= broke;
       }
     }
     if (!(e.flags & kInterfaceBonded)) {
@@ -75,7 +75,7 @@ FlatJoint::ElementSums elements_scalar(const FlatJoint::StepFrame& f, const Flat
         e.m.setZero();
       } else {
         sum.all_open = false;
-        if (cap_norm(e.fs, f.fric * fn)) sum.sliding = true;
+        if (cap_norm(e.fs, f.fric * fn)) sum.res.sliding = true;
         if (imin > 0) cap_norm(e.m, fn / A * imin / rmax);
       }
     } else {
@@ -83,9 +83,9 @@ FlatJoint::ElementSums elements_scalar(const FlatJoint::StepFrame& f, const Flat
       sum.all_open = false;
     }
     const Vec3 fe = fn * n + e.fs;
-    sum.force += fe;
-    sum.couple += r.cross(fe) + e.m;
-    sum.fn += fn;
+    sum.res.force += fe;
+    sum.res.moment += r.cross(fe) + e.m;
+    sum.res.fn += fn;
   }
   return sum;
 }
@@ -337,11 +337,11 @@ GRAINLAB_AVX512 FlatJoint::ElementSums elements_avx512(const FlatJoint::StepFram
   alignas(64) Real a[8];
   _mm512_store_pd(a, acc);
   FlatJoint::ElementSums sum;
-  sum.force = Vec3(a[0], a[1], a[2]);
-  sum.couple = Vec3(a[3], a[4], a[5]);
-  sum.fn = a[6];
-  sum.broke = static_cast<std::uint8_t>((broke_t ? kInterfaceBrokeTension : 0) | (broke_s ? kInterfaceBrokeShear : 0));
-  sum.sliding = slides != 0;
+  sum.res.force = Vec3(a[0], a[1], a[2]);
+  sum.res.moment = Vec3(a[3], a[4], a[5]);
+  sum.res.fn = a[6];
+  sum.res.broke = static_cast<std::uint8_t>((broke_t ? kInterfaceBrokeTension : 0) | (broke_s ? kInterfaceBrokeShear : 0));
+  sum.res.sliding = slides != 0;
   sum.any_bonded = bonded_any != 0;
   sum.all_open = (bonded_any | closed_any) == 0;
   return sum;
@@ -395,12 +395,12 @@ GRAINLAB_AVX512 void elements8_avx512(const FlatJoint::StepFrame* f, const FlatJ
     alignas(64) Real a[8];
     _mm512_store_pd(a, rows[l]);
     FlatJoint::ElementSums& sum = out[l];
-    sum.force = Vec3(a[0], a[1], a[2]);
-    sum.couple = Vec3(a[3], a[4], a[5]);
-    sum.fn = a[6];
+    sum.res.force = Vec3(a[0], a[1], a[2]);
+    sum.res.moment = Vec3(a[3], a[4], a[5]);
+    sum.res.fn = a[6];
     const M bit = static_cast<M>(1u << l);
-    sum.broke = static_cast<std::uint8_t>((broke_t & bit ? kInterfaceBrokeTension : 0) | (broke_s & bit ? kInterfaceBrokeShear : 0));
-    sum.sliding = (slides & bit) != 0;
+    sum.res.broke = static_cast<std::uint8_t>((broke_t & bit ? kInterfaceBrokeTension : 0) | (broke_s & bit ? kInterfaceBrokeShear : 0));
+    sum.res.sliding = (slides & bit) != 0;
     sum.any_bonded = (bonded_any & bit) != 0;
     sum.all_open = ((bonded_any | closed_any) & bit) == 0;
   }

@@ -212,13 +212,11 @@ struct FlatJoint {
     Real sa = 0.0, sp = 0.0, suu = 0.0, svv = 0.0, suv = 0.0;
     Real fric = 0.0, ten = 0.0, coh = 0.0, tan_fa = 0.0;
   };
-  // The elements' sums: the force and couple on j, the normal force, what broke, and whether any
-  // element slides, is bonded, or is closed.
+  // The elements' sums: the interface's result (the force and couple on j, the normal force,
+  // what broke, whether an element slides), and whether any element is bonded and all are open.
   struct ElementSums {
-    Vec3 force = Vec3::Zero(), couple = Vec3::Zero();
-    Real fn = 0.0;
-    std::uint8_t broke = 0;
-    bool sliding = false, any_bonded = false, all_open = true;
+    InterfaceResult res;
+    bool any_bonded = false, all_open = true;
   };
   // Which element kernel: the AVX-512 one where the CPU has it, or the scalar one. Both give the
   // same bits (flat_joint.cpp).
@@ -280,13 +278,7 @@ struct FlatJoint {
   static InterfaceResult finish(State& s, const ElementSums& sum, Real gap) {
     if (!sum.any_bonded) s.flags &= static_cast<std::uint8_t>(~kInterfaceBonded);
     if (!sum.any_bonded && sum.all_open && gap > 0.0) s.flags |= kInterfaceDead;
-    InterfaceResult res;
-    res.force = sum.force;
-    res.moment = sum.couple;
-    res.fn = sum.fn;
-    res.broke = sum.broke;
-    res.sliding = sum.sliding;
-    return res;
+    return sum.res;
   }
 
   static InterfaceResult evaluate(const Params& p, State& s, const InterfaceGeom& g, Kernel kernel = Kernel::kBest) {
