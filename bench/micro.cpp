@@ -41,9 +41,9 @@ BENCHMARK(BM_LinearContactEvaluate);
 
 // One flat-joint interface of 2 x 4 bonded elements (the flat_joint_rock workload's), 1024 of
 // them in turn (512 KB of elements), each loaded in compression, shear, bending and twisting well
-// below its strengths. Arg: 2 eight interfaces at a time in lanes (step_elements8, the interface
-// kernel's path where the CPU has AVX-512; items are interfaces), 1 one at a time with the best
-// element kernel (AVX-512 where the CPU has it), 0 one at a time with the scalar one.
+// below its strengths. Arg: 1 eight interfaces at a time in lanes (step_elements8, the interface
+// kernel's path where the CPU has AVX-512; items are interfaces), 0 one at a time (the scalar
+// kernel).
 void BM_FlatJointEvaluate(benchmark::State& state) {
   FlatJoint::Params p;
   p.emod = 2e9;
@@ -51,7 +51,6 @@ void BM_FlatJointEvaluate(benchmark::State& state) {
   p.fric = 0.5;
   p.tan_fa = 0.5;
   FlatJoint::make_shapes(p);
-  const auto kernel = state.range(0) ? FlatJoint::Kernel::kBest : FlatJoint::Kernel::kScalar;
   Rng rng(6);
   constexpr std::size_t kN = 1024;
   std::vector<FlatJoint::State> st;
@@ -69,7 +68,7 @@ void BM_FlatJointEvaluate(benchmark::State& state) {
     g[k].spin_n = 0.5 * g[k].w_rel.dot(n);
   }
   std::size_t i = 0;
-  if (state.range(0) == 2) {  // eight interfaces at a time, one per lane, as the interface kernel steps them
+  if (state.range(0) == 1) {  // eight interfaces at a time, one per lane, as the interface kernel steps them
     constexpr std::size_t kL = FlatJoint::kLanes;
     for (auto _ : state) {
       const std::size_t k0 = (i * kL) & (kN - 1);
@@ -92,13 +91,13 @@ void BM_FlatJointEvaluate(benchmark::State& state) {
   }
   for (auto _ : state) {
     const std::size_t k = i & (kN - 1);
-    auto r = FlatJoint::evaluate(p, st[k], g[k], kernel);
+    auto r = FlatJoint::evaluate(p, st[k], g[k]);
     benchmark::DoNotOptimize(r);
     ++i;
   }
   state.SetItemsProcessed(state.iterations());
 }
-BENCHMARK(BM_FlatJointEvaluate)->Arg(2)->Arg(1)->Arg(0);
+BENCHMARK(BM_FlatJointEvaluate)->Arg(1)->Arg(0);
 
 // The spring bond of Eq. 1 as written (divisions) and as the bond kernel evaluates it.
 template <bool kFast>

@@ -470,10 +470,10 @@ TEST(FlatJoint, ShearBreaksAtCohesionAndSlitInterfacesSlideAtMuFn) {
   EXPECT_NEAR(std::abs(slit.last.force.y()), 0.5 * fn, 1e-6 * fn);
 }
 
-// The AVX-512 element kernel (where the CPU has it) gives the bits of the scalar one, the law as
-// written: forces, moments and every element's state, along random histories of many interfaces
-// of every type, in 2D and 3D, with 8 elements (one chunk), 15 (two, the second partly filled), 24
-// (three) and 3, while elements break in tension and in shear, slide, open and close.
+// The AVX-512 element kernel (where the CPU has it), an interface alone in a batch, gives the
+// bits of the scalar one, the law as written: forces, moments and every element's state, along
+// random histories of many interfaces of every type, in 2D and 3D, with 3, 8, 15 and 24
+// elements, while elements break in tension and in shear, slide, open and close.
 TEST(FlatJoint, VectorElementKernelEqualsTheScalarKernelBitForBit) {
   struct Case {
     int dim, nr, nal;
@@ -508,8 +508,13 @@ TEST(FlatJoint, VectorElementKernelEqualsTheScalarKernelBitForBit) {
         g.w_rel = w;
         g.spin_n = c.dim == 3 ? 0.5 * w.dot(n) : 0.0;
         g.gap += v.dot(n) * g.dt;
-        const InterfaceResult r0 = FlatJoint::evaluate(p, s0, g, FlatJoint::Kernel::kScalar);
-        const InterfaceResult r1 = FlatJoint::evaluate(p, s1, g, FlatJoint::Kernel::kBest);
+        const InterfaceResult r0 = FlatJoint::evaluate(p, s0, g);
+        // The same interface alone in a batch (one lane of eight).
+        const FlatJoint::StepFrame f = FlatJoint::step_frame(p, s1, g);
+        FlatJoint::Element* el = s1.el.data();
+        FlatJoint::ElementSums sum;
+        FlatJoint::step_elements8(&f, p, &el, 1, &sum);
+        const InterfaceResult r1 = FlatJoint::finish(s1, sum, g.gap);
         ASSERT_EQ(r1.force, r0.force) << c.dim << " " << c.nr << " " << k << " " << step;
         ASSERT_EQ(r1.moment, r0.moment);
         ASSERT_EQ(r1.fn, r0.fn);
@@ -583,7 +588,7 @@ TEST(FlatJoint, InterfacesInLanesEqualEachSteppedAloneBitForBit) {
         g[k].gap += v[k].dot(n[k]) * g[k].dt;
       }
       std::vector<InterfaceResult> r_alone(kN), r_lanes(kN);
-      for (std::size_t k = 0; k < kN; ++k) r_alone[k] = FlatJoint::evaluate(p, alone[k], g[k], FlatJoint::Kernel::kScalar);
+      for (std::size_t k = 0; k < kN; ++k) r_alone[k] = FlatJoint::evaluate(p, alone[k], g[k]);
       for (std::size_t b = 0; b < kN; b += FlatJoint::kLanes) {
         const std::size_t count = std::min(FlatJoint::kLanes, kN - b);
         FlatJoint::StepFrame f[FlatJoint::kLanes];

@@ -1,18 +1,16 @@
-// The flat joint's element kernels (physics/flat_joint.hpp): the elements of an interface, or of
-// eight, for one step.
+// The flat joint's element kernels (physics/flat_joint.hpp): the elements of up to eight
+// interfaces for one step.
 //
 // The scalar kernel is the law as written, element after element with branches. Where the CPU
-// has AVX-512 (chosen at run time), the elements go in the lanes of 512-bit vectors, each branch
-// of the law a select of values already computed: step_elements puts the elements of one
-// interface in the lanes (kLanes at a time), step_elements8 puts one interface in each lane and
-// takes their elements in turn. Elements are read as rows of 8 doubles and transposed into lanes
-// and back. Both do the scalar kernel's operations in the same order and sum each interface's
-// elements in element order; every operation is an IEEE one, rounded alike (the build forms no
-// fused multiply-adds), and no lane reads another, so all give the same bits.
+// has AVX-512 (chosen at run time), step_elements8 puts one interface in each lane of 512-bit
+// vectors and takes their elements in turn, each branch of the law a select of values already
+// computed; elements are read as rows of 8 doubles and transposed into lanes and back. It does
+// the scalar kernel's operations in the same order and sums each interface's elements in element
+// order; every operation is an IEEE one, rounded alike (the build forms no fused multiply-adds),
+// and no lane reads another, so an interface gets the scalar kernel's bits whatever its batch.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
-#include <vector>
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
@@ -25,7 +23,6 @@ namespace grainlab {
 namespace {
 
 constexpr std::size_t kLanes = FlatJoint::kLanes;
-constexpr std::size_t kFields = FlatJoint::kShapeFields;
 
 // The law as written (flat_joint.hpp), element after element, with branches: what a CPU without
 // AVX-512 runs, and what the AVX-512 kernel must equal bit for bit.
@@ -125,23 +122,6 @@ GRAINLAB_AVX512 inline void transpose8(__m512d* r) {
   r[5] = _mm512_shuffle_f64x2(u[2], u[6], 0xDD);
   r[3] = _mm512_shuffle_f64x2(u[3], u[7], 0x88);
   r[7] = _mm512_shuffle_f64x2(u[3], u[7], 0xDD);
-}
-
-// Rows r[0 .. m) to elements el[0 .. m). Written out: g++ makes a loop of these stores a memcpy
-// through the stack.
-GRAINLAB_AVX512 inline void store_rows(FlatJoint::Element* el, const __m512d* r, std::size_t m) {
-  if (m == kLanes) {
-    _mm512_storeu_pd(&el[0].gap, r[0]);
-    _mm512_storeu_pd(&el[1].gap, r[1]);
-    _mm512_storeu_pd(&el[2].gap, r[2]);
-    _mm512_storeu_pd(&el[3].gap, r[3]);
-    _mm512_storeu_pd(&el[4].gap, r[4]);
-    _mm512_storeu_pd(&el[5].gap, r[5]);
-    _mm512_storeu_pd(&el[6].gap, r[6]);
-    _mm512_storeu_pd(&el[7].gap, r[7]);
-    return;
-  }
-  for (std::size_t l = 0; l < m; ++l) _mm512_mask_storeu_pd(&el[l].gap, 0xFF, r[l]);
 }
 
 // A vector of 8 lanes and the operations the kernel takes from it, named as in elements_scalar.
@@ -292,65 +272,13 @@ GRAINLAB_AVX512 inline void element_sums(const FrameV& F, const V* r, const Elem
   out[6] = e.fn;
 }
 
-// The row of a lane past the chunk or batch: an element at rest, unbonded and open.
+// The row of a lane past the batch: an element at rest, unbonded and open.
 GRAINLAB_AVX512 inline V rest_element() { return _mm512_setr_pd(1.0, 0, 0, 0, 0, 0, 0, 0); }
-
-// elements_scalar 8 elements at a time, one per lane: each chunk's elements read as rows and
-// transposed into lanes (and back), its shapes read by lane from Params::lanes. The sums add each
-// element's row (force, couple, normal force) in element order, as elements_scalar does.
-GRAINLAB_AVX512 FlatJoint::ElementSums elements_avx512(const FlatJoint::StepFrame& f, const Real* lanes, FlatJoint::Element* el,
-                                                       std::size_t ne) {
-  const FrameV F{bc(f.n[0]),   bc(f.n[1]),   bc(f.n[2]),   bc(f.t1[0]),  bc(f.t1[1]),  bc(f.t1[2]),  bc(f.t2[0]),
-                 bc(f.t2[1]),  bc(f.t2[2]),  bc(f.vdt[0]), bc(f.vdt[1]), bc(f.vdt[2]), bc(f.dth[0]), bc(f.dth[1]),
-                 bc(f.dth[2]), bc(f.bu),     bc(f.bv),     bc(f.kn),     bc(f.ks),     bc(f.sa),     bc(f.sp),
-                 bc(f.suu),    bc(f.svv),    bc(f.suv),    bc(f.fric),   bc(f.ten),    bc(f.coh),    bc(f.tan_fa)};
-  V acc = _mm512_setzero_pd();  // force, couple, normal force, 0
-  M broke_t = 0, broke_s = 0, slides = 0, bonded_any = 0, closed_any = 0;
-  for (std::size_t c = 0; c < ne; c += kLanes) {
-    const std::size_t m = std::min(kLanes, ne - c);
-    const auto valid = static_cast<M>((1u << m) - 1u);
-    const Real* const sh = lanes + (c / kLanes) * kFields * kLanes;
-    const ShapeV S{_mm512_loadu_pd(sh),
-                   _mm512_loadu_pd(sh + kLanes),
-                   _mm512_loadu_pd(sh + 2 * kLanes),
-                   _mm512_loadu_pd(sh + 3 * kLanes),
-                   _mm512_loadu_pd(sh + 4 * kLanes),
-                   _mm512_loadu_pd(sh + 5 * kLanes),
-                   _mm512_loadu_pd(sh + 6 * kLanes)};
-    V r[8];
-    for (std::size_t l = 0; l < kLanes; ++l) r[l] = l < m ? _mm512_loadu_pd(&el[c + l].gap) : rest_element();
-    transpose8(r);
-    const ElementV e = update_element(F, S, r);
-    broke_t |= e.tension & valid;
-    broke_s |= e.shear & valid;
-    slides |= e.slide & valid;
-    bonded_any |= e.bonded & valid;
-    closed_any |= e.closed & valid;
-    V rows[8];
-    element_sums(F, r, e, rows);
-    rows[7] = _mm512_setzero_pd();
-    transpose8(r);
-    store_rows(&el[c], r, m);
-    transpose8(rows);
-    for (std::size_t l = 0; l < kLanes; ++l) acc = _mm512_mask_add_pd(acc, l < m ? 0xFF : 0, acc, rows[l]);
-  }
-  alignas(64) Real a[8];
-  _mm512_store_pd(a, acc);
-  FlatJoint::ElementSums sum;
-  sum.res.force = Vec3(a[0], a[1], a[2]);
-  sum.res.moment = Vec3(a[3], a[4], a[5]);
-  sum.res.fn = a[6];
-  sum.res.broke = static_cast<std::uint8_t>((broke_t ? kInterfaceBrokeTension : 0) | (broke_s ? kInterfaceBrokeShear : 0));
-  sum.res.sliding = slides != 0;
-  sum.any_bonded = bonded_any != 0;
-  sum.all_open = (bonded_any | closed_any) == 0;
-  return sum;
-}
 
 // Interfaces f[0 .. count) in lanes, their elements in element order (each element of every
 // lane in one vector), each lane's sums kept in its lane.
 GRAINLAB_AVX512 void elements8_avx512(const FlatJoint::StepFrame* f, const FlatJoint::Params& p, FlatJoint::Element* const* el,
-                                      std::size_t count, FlatJoint::ElementSums* out) {
+                                      std::size_t ne, std::size_t count, FlatJoint::ElementSums* out) {
   static_assert(sizeof(FlatJoint::StepFrame) == 28 * sizeof(Real), "step_elements8 reads a frame as 28 doubles");
   // The frames as rows of 28 doubles, transposed in four groups of 8 fields; a lane past count
   // repeats frame 0 (its elements are at rest and not stored).
@@ -370,7 +298,6 @@ GRAINLAB_AVX512 void elements8_avx512(const FlatJoint::StepFrame* f, const FlatJ
   V acc[7];
   for (V& a : acc) a = _mm512_setzero_pd();
   M broke_t = 0, broke_s = 0, slides = 0, bonded_any = 0, closed_any = 0;
-  const std::size_t ne = p.shape.size();
   for (std::size_t k = 0; k < ne; ++k) {
     const FlatJoint::ElementShape& sh = p.shape[k];
     const ShapeV S{bc(sh.u), bc(sh.v), bc(sh.area), bc(sh.kuu), bc(sh.kvv), bc(sh.kuv), bc(sh.rmax)};
@@ -417,20 +344,7 @@ bool cpu_has_avx512_elements() {
 
 }  // namespace
 
-FlatJoint::ElementSums FlatJoint::step_elements(const StepFrame& f, const Params& p, Element* el, std::size_t ne,
-                                                Kernel kernel) {
-#ifdef GRAINLAB_AVX512_ELEMENTS
-  if (kernel == Kernel::kBest && cpu_has_avx512_elements()) {
-    // p.lanes as lane_shapes makes it (a Params whose shapes were set without it gets its own).
-    if (p.lanes.size() == (ne + kLanes - 1) / kLanes * kFields * kLanes) return elements_avx512(f, p.lanes.data(), el, ne);
-    Params q;
-    q.shape = p.shape;
-    lane_shapes(q);
-    return elements_avx512(f, q.lanes.data(), el, ne);
-  }
-#else
-  (void)kernel;
-#endif
+FlatJoint::ElementSums FlatJoint::step_elements(const StepFrame& f, const Params& p, Element* el, std::size_t ne) {
   return elements_scalar(f, p, el, ne);
 }
 
@@ -445,7 +359,7 @@ bool FlatJoint::batches() {
 void FlatJoint::step_elements8(const StepFrame* f, const Params& p, Element* const* el, std::size_t count, ElementSums* out) {
 #ifdef GRAINLAB_AVX512_ELEMENTS
   if (cpu_has_avx512_elements()) {
-    elements8_avx512(f, p, el, count, out);
+    elements8_avx512(f, p, el, p.shape.size(), count, out);
     return;
   }
 #endif

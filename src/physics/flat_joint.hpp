@@ -56,13 +56,8 @@ struct FlatJoint {
     int nal = 4;        // N_alpha, fjm_Nal (3D)
     int dim = 3;
     std::vector<ElementShape> shape;  // for R_bar = 1 (set by make_shapes)
-    // The shapes by lane, as the element kernel reads them (lane_shapes): per chunk of kLanes
-    // elements, u, v, area, kuu, kvv, kuv and rmax of each, kLanes values each. Derived from
-    // shape, not stored in checkpoints.
-    std::vector<Real> lanes;
   };
-  static constexpr std::size_t kLanes = 8;     // elements per chunk of the element kernel
-  static constexpr std::size_t kShapeFields = 7;
+  static constexpr std::size_t kLanes = 8;  // interfaces per batch of the AVX-512 element kernel
 
   struct Element {
     Real gap = 0.0;              // g_e (m)
@@ -96,7 +91,6 @@ struct FlatJoint {
         e.rmax = 0.5 * L;
         p.shape.push_back(e);
       }
-      lane_shapes(p);
       return;
     }
     const Real da = 2.0 * kPi / p.nal;
@@ -124,22 +118,6 @@ struct FlatJoint {
             e.rmax = std::max(e.rmax, std::hypot(rr * std::cos(tt) - e.u, rr * std::sin(tt) - e.v));
         p.shape.push_back(e);
       }
-    }
-    lane_shapes(p);
-  }
-
-  // Fills p.lanes from p.shape. A lane past the last element holds a unit element (area, second
-  // moments and rmax 1), so that the kernel divides by 1 there.
-  static void lane_shapes(Params& p) {
-    const std::size_t ne = p.shape.size(), chunks = (ne + kLanes - 1) / kLanes;
-    p.lanes.assign(chunks * kShapeFields * kLanes, 0.0);
-    for (std::size_t k = 0; k < chunks * kLanes; ++k) {
-      ElementShape e;
-      e.area = e.kuu = e.kvv = e.rmax = 1.0;
-      if (k < ne) e = p.shape[k];
-      Real* const c = &p.lanes[(k / kLanes) * kShapeFields * kLanes + k % kLanes];
-      const Real fields[kShapeFields] = {e.u, e.v, e.area, e.kuu, e.kvv, e.kuv, e.rmax};
-      for (std::size_t f = 0; f < kShapeFields; ++f) c[f * kLanes] = fields[f];
     }
   }
 
@@ -218,11 +196,9 @@ struct FlatJoint {
     InterfaceResult res;
     bool any_bonded = false, all_open = true;
   };
-  // Which element kernel: the AVX-512 one where the CPU has it, or the scalar one. Both give the
-  // same bits (flat_joint.cpp).
-  enum class Kernel { kBest, kScalar };
-  // Updates elements el[0 .. ne) (of p's shapes) for one step (flat_joint.cpp).
-  static ElementSums step_elements(const StepFrame& f, const Params& p, Element* el, std::size_t ne, Kernel kernel);
+  // Updates elements el[0 .. ne) (of p's shapes) for one step: the scalar kernel, the law as
+  // written (flat_joint.cpp).
+  static ElementSums step_elements(const StepFrame& f, const Params& p, Element* el, std::size_t ne);
 
   // Eight interfaces at once, one per lane (AVX-512; only where batches() says so): the
   // elements of interface q are el[q], its frame f[q], its sums out[q], for q < count <= kLanes.
@@ -281,9 +257,11 @@ struct FlatJoint {
     return sum.res;
   }
 
-  static InterfaceResult evaluate(const Params& p, State& s, const InterfaceGeom& g, Kernel kernel = Kernel::kBest) {
+  // One interface alone (the interface kernel steps them in batches, step_elements8, where the
+  // CPU has AVX-512: the same bits).
+  static InterfaceResult evaluate(const Params& p, State& s, const InterfaceGeom& g) {
     const StepFrame f = step_frame(p, s, g);
-    return finish(s, step_elements(f, p, s.el.data(), s.el.size(), kernel), g.gap);
+    return finish(s, step_elements(f, p, s.el.data(), s.el.size()), g.gap);
   }
 
   static Real energy(const Params& p, const State& s, Real r_i, Real r_j, Real, int dim) {

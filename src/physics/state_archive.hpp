@@ -61,7 +61,6 @@ void archive(Ar& ar, ParamTable<P>& t) {
 template <class Ar>
 void archive(Ar& ar, FlatJoint::Params& p) {
   ar(p.emod, p.krat, p.fric, p.tan_fa, p.nr, p.nal, p.dim, p.shape);
-  if constexpr (Ar::kLoading) FlatJoint::lane_shapes(p);
 }
 
 template <class Ar>
