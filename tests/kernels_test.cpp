@@ -6,12 +6,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <tuple>
 #include <vector>
+
+#include <fmt/format.h>
 
 #include "core/rng.hpp"
 #include "genesis/spring_network.hpp"
 #include "physics/bond_spring.hpp"
+#include "physics/linear_pairs.hpp"
 #include "physics/pair_spring.hpp"
 #include "physics/system.hpp"
 
@@ -378,5 +382,99 @@ TEST(Kernels, VectorBondKernelEqualsTheScalarKernelBitForBit) {
       for (std::size_t q = 0; q < a.bonds.size(); ++q) yielded += (a.bonds.flags[q] & kBondPlastic) ? 1 : 0;
       EXPECT_GT(yielded, 1000u);
     }
+  }
+}
+
+namespace {
+
+// Two floating-point arrays are the same bit for bit (a -0.0 where +0.0 was counts as a change).
+template <class T>
+bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+}
+
+// A dense periodic packing of spheres (3D) or disks (2D) of 10^3 or 30^2 lattice sites, radii
+// 0.45-0.6 d, moving and spinning at random, linear contacts with friction 0.3 (and dashpots),
+// compressed at 20/s: contacts that close, slide and open every step.
+System random_granular(int dim, bool dashpots, std::uint64_t seed) {
+  System s;
+  s.dim = dim;
+  s.box.dim = dim;
+  const int side = dim == 3 ? 10 : 30;
+  const double d = 1e-3, h = 0.99 * d;
+  s.box.lo = Vec3::Zero();
+  s.box.hi = dim == 3 ? Vec3::Constant(side * h) : Vec3(side * h, side * h, 1.0);
+  s.box.periodic = {true, true, dim == 3};
+  Rng rng(seed);
+  Gid id = 0;
+  for (int k = 0; k < (dim == 3 ? side : 1); ++k)
+    for (int j = 0; j < side; ++j)
+      for (int i = 0; i < side; ++i) {
+        Vec3 x = (Vec3(i, j, dim == 3 ? k : 0) + Vec3(0.5, 0.5, dim == 3 ? 0.5 : 0.0)) * h;
+        for (int a = 0; a < dim; ++a) x[a] += rng.uniform(-0.1, 0.1) * h;
+        const std::size_t p = s.particles.add(id++, x, d * rng.uniform(0.45, 0.6), 2650.0, dim);
+        for (int a = 0; a < dim; ++a) s.particles.v[p][a] = rng.uniform(-0.05, 0.05);
+        s.particles.w[p] = dim == 3 ? Vec3(rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-50, 50))
+                                    : Vec3(0, 0, rng.uniform(-50, 50));
+      }
+  s.set_linear({1e8, 1.5, 0.3, dashpots ? 0.2 : 0.0, dashpots ? 0.3 : 0.0});
+  s.neighbor.skin = 0.1 * d;
+  s.track_stress = true;
+  s.box.strain_rate = dim == 3 ? Vec3::Constant(-20.0) : Vec3(-20.0, -20.0, 0.0);
+  s.build_neighbors();
+  s.integration.dt = 0.2 * s.critical_time_step();
+  return s;
+}
+
+}  // namespace
+
+TEST(Kernels, VectorPairKernelEqualsTheScalarKernelBitForBit) {
+  // The linear law 8 pairs at a time (linear_pairs.cpp) against the scalar loop of
+  // System::pair_kernel, over 60 steps: every particle's state, every pair's history, force,
+  // moments, normal force and state, and the virial.
+  if (!linear_pairs_vector()) GTEST_SKIP() << "this CPU has no AVX-512: only the scalar kernel runs";
+  for (const int variant : {0, 1, 2, 3}) {
+    const int dim = variant == 3 ? 2 : 3;
+    const bool dashpots = variant >= 1, ghosts = variant == 2;
+    SCOPED_TRACE(fmt::format("dim {}, dashpots {}, ghosts {}", dim, dashpots, ghosts));
+    System a = random_granular(dim, dashpots, 17 + variant);
+    if (ghosts)  // a decomposed part: pairs with a ghost count by share in the virial
+      for (std::size_t i = 0; i < a.particles.size(); i += 5) a.particles.fix[i] |= kGhostParticle;
+    System b = a;
+    b.vector_pairs = false;
+    a.start();
+    b.start();
+    std::size_t sliding = 0, opened = 0, closed = 0;
+    std::vector<std::uint8_t> before = a.pair_state().active;
+    for (int k = 0; k < 60; ++k) {
+      a.advance();
+      b.advance();
+      const auto& pa = a.pair_state();
+      const auto& pb = b.pair_state();
+      ASSERT_TRUE(same_bits(a.particles.x, b.particles.x)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.v, b.particles.v)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.w, b.particles.w)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.f, b.particles.f)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.t, b.particles.t)) << "step " << k;
+      ASSERT_TRUE(same_bits(pa.history, pb.history)) << "step " << k;
+      ASSERT_TRUE(same_bits(pa.f, pb.f)) << "step " << k;
+      ASSERT_TRUE(same_bits(pa.ti, pb.ti)) << "step " << k;
+      ASSERT_TRUE(same_bits(pa.tj, pb.tj)) << "step " << k;
+      ASSERT_TRUE(same_bits(pa.fn, pb.fn)) << "step " << k;
+      ASSERT_EQ(pa.active, pb.active) << "step " << k;
+      const Mat3 va = a.virial(), vb = b.virial();
+      ASSERT_EQ(std::memcmp(va.data(), vb.data(), sizeof(Mat3)), 0) << "step " << k;
+      if (pa.active.size() == before.size())
+        for (std::size_t p = 0; p < pa.active.size(); ++p) {
+          opened += before[p] != 0 && pa.active[p] == 0;
+          closed += before[p] == 0 && pa.active[p] != 0;
+        }
+      for (const std::uint8_t s : pa.active) sliding += s == 2;
+      before = pa.active;
+    }
+    // The histories took every branch: sliding, contacts opening (state cleared) and closing.
+    EXPECT_GT(sliding, 1000u);
+    EXPECT_GT(opened, 50u);
+    EXPECT_GT(closed, 50u);
   }
 }

@@ -175,6 +175,7 @@ System particle_workload(const BenchOptions& opt, long& steps, const std::string
   }
   if (steps <= 0) steps = 1000;
   sys.vector_bonds = !opt.scalar_bonds;
+  sys.vector_pairs = !opt.scalar_pairs;
   return sys;
 }
 

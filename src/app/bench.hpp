@@ -16,6 +16,7 @@ struct BenchOptions {
   std::array<int, 3> replicate{1, 1, 1};  // spring_network: copies of the specimen along x, y, z
   std::string checkpoint;  // write a checkpoint of the final state here and time it (docs/checkpoints.md)
   bool scalar_bonds = false;  // step spring bonds by the scalar kernel even where the CPU has AVX-512
+  bool scalar_pairs = false;  // the same for the linear contacts
 };
 
 // Runs a named benchmark workload and prints its set-up and, last, the line

@@ -90,6 +90,8 @@ int main(int argc, char** argv) {
   bench->add_option("--checkpoint", bopt.checkpoint, "Write a checkpoint of the final state to this file and time it");
   bench->add_flag("--scalar-bonds", bopt.scalar_bonds,
                   "Step spring bonds by the scalar kernel even where the CPU has AVX-512 (the same results)");
+  bench->add_flag("--scalar-pairs", bopt.scalar_pairs,
+                  "Step linear contacts by the scalar kernel even where the CPU has AVX-512 (the same results)");
 
   auto* analyze = app.add_subcommand("analyze", "Analyse a saved state");
   analyze->require_subcommand(1);

@@ -16,6 +16,7 @@
 #include <immintrin.h>
 #endif
 
+#include "core/cpu.hpp"
 #include "physics/flat_joint.hpp"
 
 namespace grainlab {
@@ -335,11 +336,6 @@ GRAINLAB_AVX512 void elements8_avx512(const FlatJoint::StepFrame* f, const FlatJ
 
 #pragma GCC diagnostic pop
 
-bool cpu_has_avx512_elements() {
-  static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
-                          __builtin_cpu_supports("avx512dq");
-  return has;
-}
 #endif
 
 }  // namespace
@@ -350,7 +346,7 @@ FlatJoint::ElementSums FlatJoint::step_elements(const StepFrame& f, const Params
 
 bool FlatJoint::batches() {
 #ifdef GRAINLAB_AVX512_ELEMENTS
-  return cpu_has_avx512_elements();
+  return cpu_has_avx512();
 #else
   return false;
 #endif
@@ -358,7 +354,7 @@ bool FlatJoint::batches() {
 
 void FlatJoint::step_elements8(const StepFrame* f, const Params& p, Element* const* el, std::size_t count, ElementSums* out) {
 #ifdef GRAINLAB_AVX512_ELEMENTS
-  if (cpu_has_avx512_elements()) {
+  if (cpu_has_avx512()) {
     elements8_avx512(f, p, el, p.shape.size(), count, out);
     return;
   }

@@ -10,8 +10,12 @@
 #include <immintrin.h>
 #endif
 
+#include "core/avx512.hpp"
+#include "core/cpu.hpp"
 #include "core/error.hpp"
 #include "core/parallel.hpp"
+#include "physics/linear_pairs.hpp"
+#include "physics/virial_sum.hpp"
 
 namespace grainlab {
 
@@ -35,52 +39,6 @@ constexpr std::size_t kPairBlock = 256;   // particles per block of the pair ker
 constexpr std::size_t kBondParticleBlock = 1024;
 constexpr std::size_t kBondBlock = 1024;  // interfaces per block of the interface kernel
 inline std::size_t blocks_of(std::size_t n, std::size_t block) { return (n + block - 1) / block; }
-
-// The share of an interaction's virial that a decomposed part counts: half for each end it owns
-// (a ghost is owned by another part, which counts the other half).
-inline Real virial_share(std::uint8_t fix_i, std::uint8_t fix_j) {
-  return 0.5 * (((fix_i & kGhostParticle) ? 0 : 1) + ((fix_j & kGhostParticle) ? 0 : 1));
-}
-
-// A block's virial sum r (x) f in nine scalars, which the compiler keeps in registers (a local
-// Eigen Mat3 is summed through memory: a store-to-load chain per term).
-struct VirialSum {
-  Real xx = 0, xy = 0, xz = 0, yx = 0, yy = 0, yz = 0, zx = 0, zy = 0, zz = 0;
-  void add(const Vec3& r, const Vec3& f) {
-    xx += r.x() * f.x();
-    xy += r.x() * f.y();
-    xz += r.x() * f.z();
-    yx += r.y() * f.x();
-    yy += r.y() * f.y();
-    yz += r.y() * f.z();
-    zx += r.z() * f.x();
-    zy += r.z() * f.y();
-    zz += r.z() * f.z();
-  }
-  Mat3 matrix() const {
-    Mat3 m;
-    m << xx, xy, xz, yx, yy, yz, zx, zy, zz;
-    return m;
-  }
-};
-
-// The same for central forces (f parallel to r), whose virial is symmetric: six sums.
-struct CentralVirialSum {
-  Real xx = 0, yy = 0, zz = 0, xy = 0, xz = 0, yz = 0;
-  void add(const Vec3& r, const Vec3& f) {
-    xx += r.x() * f.x();
-    yy += r.y() * f.y();
-    zz += r.z() * f.z();
-    xy += r.x() * f.y();
-    xz += r.x() * f.z();
-    yz += r.y() * f.z();
-  }
-  Mat3 matrix() const {
-    Mat3 m;
-    m << xx, xy, xz, xy, yy, yz, xz, yz, zz;
-    return m;
-  }
-};
 
 }  // namespace
 
@@ -725,10 +683,30 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
   if constexpr (std::is_same_v<Law, LinearContact>)
     for (const auto& prm : table.table) uses_mass |= prm.dn > 0.0 || prm.ds > 0.0;
   const std::size_t blocks = blocks_of(n, kPairBlock);
+  // The linear law with one parameter set goes 8 pairs at a time where the CPU has AVX-512 (the
+  // loop's results bit for bit: linear_pairs.hpp).
+  bool lanes = false;
+  LinearPairArgs la{};
+  if constexpr (std::is_same_v<Law, LinearContact>) {
+    lanes = vector_pairs && linear_pairs_vector() && !table.table.empty() &&
+            std::all_of(table.table.begin(), table.table.end(), [&](const LinearContact::Params& q) {
+              const auto& q0 = table.table.front();
+              return q.emod == q0.emod && q.krat == q0.krat && q.fric == q0.fric && q.dn == q0.dn && q.ds == q0.ds;
+            });
+    if (lanes)
+      la = {X.data(), V.data(), rot ? W.data() : nullptr, R.data(), IM.data(), FX.data(), list_.start.data(),
+            list_.j.data(), list_.image.data(), shifts, st.history.data(), st.f.data(), st.ti.data(), st.tj.data(),
+            st.fn.data(), st.active.data(), table.table.front(), dt_inc, d, vir, weigh, uses_mass};
+  }
 #pragma omp parallel for schedule(dynamic, 1) if (n >= kParallelMin)
   for (std::size_t b = 0; b < blocks; ++b) {
     VirialSum virial;
     const std::size_t end = std::min(n, (b + 1) * kPairBlock);
+    if (lanes) {
+      linear_pairs_avx512(la, b * kPairBlock, end, virial);
+      if (vir) virial_blocks_[b] = virial.matrix();
+      continue;
+    }
     for (std::size_t i = b * kPairBlock; i < end; ++i) {
       for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
         const std::uint32_t j = list_.j[p];
@@ -934,27 +912,6 @@ __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq"))) inline double lane
   return _mm_cvtsd_f64(_mm_add_sd(w, _mm_unpackhi_pd(w, w)));
 }
 
-// x, y and z of the 8 Vec3 base[jj[k]] in lanes k: a 3-double load each, then a transpose. Six
-// gathers (microcoded) were 17% slower for the whole step with the network in L2.
-__attribute__((target("avx512f,avx512vl,avx512bw,avx512dq"))) inline void load_lanes(const double* base, const std::uint32_t* jj,
-                                                                              __m512d& ox, __m512d& oy, __m512d& oz) {
-  __m512d z[4];
-  for (int k = 0; k < 4; ++k) {
-    const __m256d lo = _mm256_maskz_loadu_pd(7, base + 3 * static_cast<std::size_t>(jj[k]));
-    const __m256d hi = _mm256_maskz_loadu_pd(7, base + 3 * static_cast<std::size_t>(jj[k + 4]));
-    z[k] = _mm512_insertf64x4(_mm512_castpd256_pd512(lo), hi, 1);  // x_k y_k z_k 0 x_k+4 y_k+4 z_k+4 0
-  }
-  const __m512d t0 = _mm512_unpacklo_pd(z[0], z[1]);  // x0 x1 z0 z1 x4 x5 z4 z5
-  const __m512d t1 = _mm512_unpackhi_pd(z[0], z[1]);  // y0 y1 0 0 y4 y5 0 0
-  const __m512d t2 = _mm512_unpacklo_pd(z[2], z[3]);  // x2 x3 z2 z3 x6 x7 z6 z7
-  const __m512d t3 = _mm512_unpackhi_pd(z[2], z[3]);
-  const __m512i first_pairs = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
-  const __m512i second_pairs = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
-  ox = _mm512_permutex2var_pd(t0, first_pairs, t2);
-  oy = _mm512_permutex2var_pd(t1, first_pairs, t3);
-  oz = _mm512_permutex2var_pd(t0, second_pairs, t2);
-}
-
 template <bool kVir, bool kWeigh, bool kReq>
 __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq")))
 std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::size_t end, std::uint32_t slot,
@@ -1023,8 +980,8 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
       alignas(32) std::uint32_t jj[8];
       _mm256_store_si256(reinterpret_cast<__m256i*>(jj), j);
       __m512d xjx, xjy, xjz, vjx, vjy, vjz;
-      load_lanes(xs, jj, xjx, xjy, xjz);
-      load_lanes(vs, jj, vjx, vjy, vjz);
+      avx512::load_lanes(xs, jj, xjx, xjy, xjz);
+      avx512::load_lanes(vs, jj, vjx, vjy, vjz);
       const __m512d dx = _mm512_sub_pd(_mm512_add_pd(xjx, shx), xix);
       const __m512d dy = _mm512_sub_pd(_mm512_add_pd(xjy, shy), xiy);
       const __m512d dz = _mm512_sub_pd(_mm512_add_pd(xjz, shz), xiz);
@@ -1153,11 +1110,6 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
 
 #pragma GCC diagnostic pop
 
-bool cpu_has_avx512_bonds() {
-  static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
-                          __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq");
-  return has;
-}
 #endif
 
 using BondBlockFn = std::uint32_t (*)(const BondBlockArgs&, std::size_t, std::size_t, std::uint32_t,
@@ -1198,7 +1150,7 @@ void System::bond_kernel() {
                       : has_ghosts_ ? bond_block_for<true, true>(with_req)  // bonds to ghosts count by share
                                     : bond_block_for<true, false>(with_req);
 #ifdef GRAINLAB_AVX512_BONDS
-  if (vector_bonds && cpu_has_avx512_bonds())
+  if (vector_bonds && cpu_has_avx512())
     block = !track_stress ? (with_req ? &bond_block_avx512<false, false, true> : &bond_block_avx512<false, false, false>)
             : has_ghosts_ ? (with_req ? &bond_block_avx512<true, true, true> : &bond_block_avx512<true, true, false>)
                           : (with_req ? &bond_block_avx512<true, false, true> : &bond_block_avx512<true, false, false>);

@@ -158,6 +158,8 @@ class System {
   // Evaluate elastic spring bonds 8 at a time where the CPU has AVX-512 (the same operations in
   // the same order as one at a time: identical results; false forces the scalar kernel).
   bool vector_bonds = true;
+  // The same for the linear contact law, 8 pairs at a time (linear_pairs.hpp).
+  bool vector_pairs = true;
   PressureControl pressure_control;
   IntegrationSettings integration;
   NeighborSettings neighbor;
