@@ -29,6 +29,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/small_angle.hpp"
 #include "physics/interface_law.hpp"
 
 namespace grainlab {
@@ -152,20 +153,6 @@ struct FlatJoint {
     return {kn * b.area, ks * b.area, kn * b.inertia + ks * b.polar};
   }
 
-  // cos a and sin a. The frame turns by a = spin dt in a step, a few 1e-9 rad in a quasi-static
-  // test: below 1e-3 the series to a^4 and a^5 (truncated at a^6 / 720 < 1.4e-21) is as exact as
-  // the library's functions and cheaper (BM_FlatJointEvaluate 7-9% faster); above, those.
-  static void small_sincos(Real a, Real& c, Real& s) {
-    if (std::abs(a) < 1e-3) {
-      const Real a2 = a * a;
-      c = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0));
-      s = a * (1.0 - a2 * ((1.0 / 6.0) - a2 * (1.0 / 120.0)));
-      return;
-    }
-    c = std::cos(a);
-    s = std::sin(a);
-  }
-
   // In-plane frame (t1, t2, n) of the interface.
   static void frame(const State& s, const Vec3& n, int dim, Vec3& t1, Vec3& t2) {
     if (dim == 2) {
@@ -217,7 +204,7 @@ struct FlatJoint {
     if (g.dim == 3 && spin_n != 0.0) {
       const Real a = spin_n * g.dt;
       Real c, sn;
-      small_sincos(a, c, sn);
+      small_sincos(a, c, sn);  // the frame turns by a = spin dt, a few 1e-9 rad a step
       t1 = c * t1 + sn * g.n.cross(t1);
       t2 = g.n.cross(t1);
     }

@@ -14,6 +14,7 @@
 #include "core/cpu.hpp"
 #include "core/error.hpp"
 #include "core/parallel.hpp"
+#include "core/small_angle.hpp"
 #include "physics/linear_pairs.hpp"
 #include "physics/virial_sum.hpp"
 
@@ -1396,31 +1397,36 @@ void System::half_kick() {
 void System::drift() {
   const std::size_t n = particles.size();
   const Real dt = integration.dt;
+  const Real dt2 = dt * dt;
   const bool rot = rotation && particles.rotational;
+  const Vec3* const V = particles.v.data();
+  const Vec3* const W = rot ? particles.w.data() : nullptr;
+  const Vec3* const XB = x_build_.data();
+  const Real* const R = particles.radius.data();
+  Vec3* const X = particles.x.data();
+  Quat* const Q = rot ? particles.q.data() : nullptr;
   Real disp2 = max_disp2_;
-  Real move = 0.0;  // largest |v| dt / r of this step
-  int bad = 0;
-#pragma omp parallel for schedule(static) reduction(max : disp2, move) reduction(| : bad) if (n >= kParallelMin)
+  int bad = 0;   // a position or velocity is not finite
+  int fast = 0;  // a particle moved more than half its radius: |v| dt > r / 2
+#pragma omp parallel for schedule(static) reduction(max : disp2) reduction(| : bad, fast) if (n >= kParallelMin)
   for (std::size_t i = 0; i < n; ++i) {
-    const Vec3& vi = particles.v[i];
-    particles.x[i] += dt * vi;
-    Real wn = 0.0;
+    const Vec3 vi = V[i];
+    X[i] += dt * vi;
+    Real w2 = 0.0;
     if (rot) {
-      const Vec3& wi = particles.w[i];
-      wn = wi.norm();
-      if (wn > 0.0) {
-        const Quat dq(Eigen::AngleAxis<Real>(wn * dt, wi / wn));
-        particles.q[i] = (dq * particles.q[i]).normalized();
-      }
+      w2 = W[i].squaredNorm();
+      if (w2 > 0.0) Q[i] = turned(Q[i], W[i], w2, dt);
     }
-    const Real d2 = (particles.x[i] - x_build_[i]).squaredNorm();
-    const Real mv = vi.norm() * dt / particles.radius[i];
-    if (!std::isfinite(d2) || !std::isfinite(mv) || !std::isfinite(wn)) bad = 1;
+    const Real d2 = (X[i] - XB[i]).squaredNorm();
+    const Real mv2 = vi.squaredNorm() * dt2;
+    if (!std::isfinite(d2) || !std::isfinite(mv2) || !std::isfinite(w2)) bad = 1;
+    fast |= mv2 > 0.25 * R[i] * R[i];
     disp2 = std::max(disp2, d2);
-    move = std::max(move, mv);
   }
   max_disp2_ = disp2;
-  if (bad || move > 0.5) {
+  if (bad || fast) {
+    Real move = 0.0;  // largest |v| dt / r of this step
+    for (std::size_t i = 0; i < n; ++i) move = std::max(move, V[i].norm() * dt / R[i]);
     throw RunError(fmt::format(
         "step {}: the run went unstable ({}); the time step {:.4g} s is probably too large for the "
         "contact stiffness (lower integration.safety or integration.dt, or the moduli), or the particles "
