@@ -159,13 +159,17 @@ void BM_NeighborBuild(benchmark::State& state) {
 }
 BENCHMARK(BM_NeighborBuild)->Arg(20)->Arg(46)->Unit(benchmark::kMillisecond);
 
+// A step of the granular_linear packing of side^3 particles (8000: in cache; 97 336). Second
+// argument: 1 the linear contacts 8 pairs at a time where the CPU has AVX-512, 0 the scalar loop
+// (the same results).
 void BM_Step(benchmark::State& state) {
   System s = packing(static_cast<int>(state.range(0)));
+  s.vector_pairs = state.range(1) != 0;
   s.start();
   for (auto _ : state) s.advance();
   state.SetItemsProcessed(state.iterations() * s.particles.size());  // particle-steps
 }
-BENCHMARK(BM_Step)->Arg(20)->Arg(46)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Step)->Args({20, 1})->Args({20, 0})->Args({46, 1})->Args({46, 0})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
