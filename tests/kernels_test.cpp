@@ -442,6 +442,8 @@ TEST(Kernels, VectorPairKernelEqualsTheScalarKernelBitForBit) {
       for (std::size_t i = 0; i < a.particles.size(); i += 5) a.particles.fix[i] |= kGhostParticle;
     System b = a;
     b.vector_pairs = false;
+    ASSERT_TRUE(a.pairs_in_lanes());
+    ASSERT_FALSE(b.pairs_in_lanes());
     a.start();
     b.start();
     std::size_t sliding = 0, opened = 0, closed = 0;
@@ -477,4 +479,11 @@ TEST(Kernels, VectorPairKernelEqualsTheScalarKernelBitForBit) {
     EXPECT_GT(opened, 50u);
     EXPECT_GT(closed, 50u);
   }
+  // Type pairs of different materials take the scalar loop; several copies of one set, the lanes.
+  System c = random_granular(3, false, 1);
+  auto& law = std::get<PairInteraction<LinearContact>>(c.pair_model);
+  law.params = ParamTable<LinearContact::Params>(2, LinearContact::Params{1e8, 1.5, 0.3, 0.0, 0.0});
+  EXPECT_TRUE(c.pairs_in_lanes());
+  law.params.set(0, 1, LinearContact::Params{1e8, 1.5, 0.5, 0.0, 0.0});
+  EXPECT_FALSE(c.pairs_in_lanes());
 }

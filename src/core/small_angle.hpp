@@ -7,15 +7,19 @@
 
 namespace grainlab {
 
-// cos a and sin a. Below 1e-3 rad the series to a^4 and a^5 (truncated at a^6 / 720 < 1.4e-21,
-// far below the rounding of 1) is as exact as the library's functions and several times cheaper
-// (BM_FlatJointEvaluate 7-9% faster; the library's sincos was 5-10% of a granular step); above,
-// those.
+// cos a and sin a / a from a^2, for |a| < 1e-3: the series to a^4 (truncated at a^6 / 720 <
+// 1.4e-21, far below the rounding of 1), as exact as the library's functions and several times
+// cheaper.
+inline Real cos_small(Real a2) { return 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0)); }
+inline Real sinc_small(Real a2) { return 1.0 - a2 * ((1.0 / 6.0) - a2 * (1.0 / 120.0)); }
+
+// cos a and sin a: the series below 1e-3 rad (BM_FlatJointEvaluate 7-9% faster than the library's
+// functions), those above.
 inline void small_sincos(Real a, Real& c, Real& s) {
   if (std::abs(a) < 1e-3) {
     const Real a2 = a * a;
-    c = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0));
-    s = a * (1.0 - a2 * ((1.0 / 6.0) - a2 * (1.0 / 120.0)));
+    c = cos_small(a2);
+    s = a * sinc_small(a2);
     return;
   }
   c = std::cos(a);
@@ -32,8 +36,8 @@ inline Quat turned(const Quat& q, const Vec3& w, Real w2, Real dt) {
   const Real h2 = 0.25 * (dt * dt) * w2;
   Real c, k;
   if (h2 < 1e-6) {
-    c = 1.0 - h2 * (0.5 - h2 * (1.0 / 24.0));
-    k = (0.5 * dt) * (1.0 - h2 * ((1.0 / 6.0) - h2 * (1.0 / 120.0)));
+    c = cos_small(h2);
+    k = (0.5 * dt) * sinc_small(h2);
   } else {
     const Real wn = std::sqrt(w2), h = 0.5 * wn * dt;
     c = std::cos(h);

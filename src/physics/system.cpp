@@ -662,6 +662,16 @@ bool System::needs_rebuild() const {
   return false;
 }
 
+bool System::pairs_in_lanes() const {
+  const auto* pi = std::get_if<PairInteraction<LinearContact>>(&pair_model);
+  if (!pi || !vector_pairs || !linear_pairs_vector() || pi->params.table.empty()) return false;
+  const auto& t = pi->params.table;
+  const LinearContact::Params& q0 = t.front();
+  return std::all_of(t.begin(), t.end(), [&](const LinearContact::Params& q) {
+    return q.emod == q0.emod && q.krat == q0.krat && q.fric == q0.fric && q.dn == q0.dn && q.ds == q0.ds;
+  });
+}
+
 template <class Law>
 void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
   const std::size_t n = particles.size();
@@ -689,11 +699,7 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
   bool lanes = false;
   LinearPairArgs la{};
   if constexpr (std::is_same_v<Law, LinearContact>) {
-    lanes = vector_pairs && linear_pairs_vector() && !table.table.empty() &&
-            std::all_of(table.table.begin(), table.table.end(), [&](const LinearContact::Params& q) {
-              const auto& q0 = table.table.front();
-              return q.emod == q0.emod && q.krat == q0.krat && q.fric == q0.fric && q.dn == q0.dn && q.ds == q0.ds;
-            });
+    lanes = pairs_in_lanes();
     if (lanes)
       la = {X.data(), V.data(), rot ? W.data() : nullptr, R.data(), IM.data(), FX.data(), list_.start.data(),
             list_.j.data(), list_.image.data(), shifts, st.history.data(), st.f.data(), st.ti.data(), st.tj.data(),
