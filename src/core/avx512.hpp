@@ -20,6 +20,19 @@
 
 namespace grainlab::avx512 {
 
+// Lane-wise arithmetic, each one IEEE operation (the build forms no fused multiply-adds), so a
+// kernel written with them rounds as the scalar expression it spells out.
+GRAINLAB_AVX512_TARGET inline __m512d bc(double x) { return _mm512_set1_pd(x); }
+GRAINLAB_AVX512_TARGET inline __m512d add(__m512d a, __m512d b) { return _mm512_add_pd(a, b); }
+GRAINLAB_AVX512_TARGET inline __m512d sub(__m512d a, __m512d b) { return _mm512_sub_pd(a, b); }
+GRAINLAB_AVX512_TARGET inline __m512d mul(__m512d a, __m512d b) { return _mm512_mul_pd(a, b); }
+GRAINLAB_AVX512_TARGET inline __m512d dvd(__m512d a, __m512d b) { return _mm512_div_pd(a, b); }
+// (x a + y b) + z c, Eigen's order for the dot product of two Vec3.
+GRAINLAB_AVX512_TARGET inline __m512d dot3(__m512d x, __m512d y, __m512d z, __m512d a, __m512d b, __m512d c) {
+  return add(add(mul(x, a), mul(y, b)), mul(z, c));
+}
+GRAINLAB_AVX512_TARGET inline __m512d sq3(__m512d x, __m512d y, __m512d z) { return dot3(x, y, z, x, y, z); }
+
 // x, y and z of the 8 Vec3 base[jj[k]] in lanes k: a 3-double load each, then a transpose. Six
 // gathers (microcoded) were 17% slower for the whole step with the network in L2.
 GRAINLAB_AVX512_TARGET inline void load_lanes(const double* base, const std::uint32_t* jj, __m512d& ox, __m512d& oy,

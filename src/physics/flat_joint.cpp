@@ -16,6 +16,7 @@
 #include <immintrin.h>
 #endif
 
+#include "core/avx512.hpp"
 #include "core/cpu.hpp"
 #include "physics/flat_joint.hpp"
 
@@ -90,7 +91,7 @@ FlatJoint::ElementSums elements_scalar(const FlatJoint::StepFrame& f, const Flat
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #define GRAINLAB_AVX512_ELEMENTS 1
-#define GRAINLAB_AVX512 __attribute__((target("avx512f,avx512vl,avx512dq")))
+#define GRAINLAB_AVX512 GRAINLAB_AVX512_TARGET
 
 // GCC 12's AVX-512 headers start masked operations from an undefined vector, which
 // -Wmaybe-uninitialized and -Wuninitialized report in every caller.
@@ -128,13 +129,13 @@ GRAINLAB_AVX512 inline void transpose8(__m512d* r) {
 // A vector of 8 lanes and the operations the kernel takes from it, named as in elements_scalar.
 using V = __m512d;
 using M = __mmask8;
-GRAINLAB_AVX512 inline V bc(Real x) { return _mm512_set1_pd(x); }
-GRAINLAB_AVX512 inline V add(V a, V b) { return _mm512_add_pd(a, b); }
-GRAINLAB_AVX512 inline V sub(V a, V b) { return _mm512_sub_pd(a, b); }
-GRAINLAB_AVX512 inline V mul(V a, V b) { return _mm512_mul_pd(a, b); }
-GRAINLAB_AVX512 inline V dvd(V a, V b) { return _mm512_div_pd(a, b); }
-GRAINLAB_AVX512 inline V sq3(V x, V y, V z) { return add(add(mul(x, x), mul(y, y)), mul(z, z)); }  // x x + y y + z z
-GRAINLAB_AVX512 inline V dot3(V x, V y, V z, V a, V b, V c) { return add(add(mul(x, a), mul(y, b)), mul(z, c)); }
+using avx512::add;
+using avx512::bc;
+using avx512::dot3;
+using avx512::dvd;
+using avx512::mul;
+using avx512::sq3;
+using avx512::sub;
 GRAINLAB_AVX512 inline M gt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
 GRAINLAB_AVX512 inline M ge(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GE_OQ); }
 GRAINLAB_AVX512 inline M lt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }

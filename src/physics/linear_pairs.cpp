@@ -17,16 +17,15 @@ namespace {
 
 using V = __m512d;
 
-GRAINLAB_AVX512_TARGET inline V bc(Real x) { return _mm512_set1_pd(x); }
-GRAINLAB_AVX512_TARGET inline V add(V a, V b) { return _mm512_add_pd(a, b); }
-GRAINLAB_AVX512_TARGET inline V sub(V a, V b) { return _mm512_sub_pd(a, b); }
-GRAINLAB_AVX512_TARGET inline V mul(V a, V b) { return _mm512_mul_pd(a, b); }
+using avx512::add;
+using avx512::bc;
+using avx512::dot3;
+using avx512::dvd;
+using avx512::mul;
+using avx512::sq3;
+using avx512::sub;
 GRAINLAB_AVX512_TARGET inline V neg(V a) {
   return _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(a), _mm512_set1_epi64(INT64_MIN)));
-}
-// (a.x b.x + a.y b.y) + a.z b.z, Eigen's order for a Vec3.
-GRAINLAB_AVX512_TARGET inline V dot(V ax, V ay, V az, V bx, V by, V bz) {
-  return add(add(mul(ax, bx), mul(ay, by)), mul(az, bz));
 }
 // a x b.
 GRAINLAB_AVX512_TARGET inline void cross(V ax, V ay, V az, V bx, V by, V bz, V& cx, V& cy, V& cz) {
@@ -61,7 +60,7 @@ GRAINLAB_AVX512_TARGET void batch(const LinearPairArgs& a, std::uint32_t p0, uns
   const __m256i vjj = _mm256_load_si256(reinterpret_cast<const __m256i*>(jj));
   const V ri = _mm512_i32gather_pd(vii, a.radius, 8), rj = _mm512_i32gather_pd(vjj, a.radius, 8);
   const V reach = add(ri, rj);
-  const V dist2 = dot(dx, dy, dz, dx, dy, dz);
+  const V dist2 = sq3(dx, dy, dz);
   // In contact unless dist2 >= reach^2 (so a NaN distance is taken as a contact, as in the loop).
   const __mmask8 touch = _mm512_mask_cmp_pd_mask(live, dist2, mul(reach, reach), _CMP_NGE_UQ);
   const __m128i act = _mm_maskz_loadu_epi8(live, a.active + p0);
@@ -118,20 +117,20 @@ GRAINLAB_AVX512_TARGET void batch(const LinearPairArgs& a, std::uint32_t p0, uns
   const V rmin = _mm512_mask_blend_pd(static_cast<__mmask8>(wall | _mm512_cmp_pd_mask(rj, ri, _CMP_NLT_UQ)), rj, ri);
   const V area = a.dim == 3 ? mul(mul(bc(kPi), rmin), rmin) : mul(bc(2.0), rmin);
   const V length = _mm512_mask_blend_pd(wall, reach, ri);
-  const V kn = _mm512_div_pd(mul(area, bc(prm.emod)), length);
-  const V ks = prm.krat > 0 ? _mm512_div_pd(kn, bc(prm.krat)) : zero;
+  const V kn = dvd(mul(area, bc(prm.emod)), length);
+  const V ks = prm.krat > 0 ? dvd(kn, bc(prm.krat)) : zero;
 
   // LinearContact::evaluate.
-  const V vn = dot(vx, vy, vz, nx, ny, nz);
+  const V vn = dot3(vx, vy, vz, nx, ny, nz);
   const V vsx = sub(vx, mul(vn, nx)), vsy = sub(vy, mul(vn, ny)), vsz = sub(vz, mul(vn, nz));
   V fsx, fsy, fsz;
   avx512::load_rows3(hist, touch, fsx, fsy, fsz);
-  const V old2 = dot(fsx, fsy, fsz, fsx, fsy, fsz);
+  const V old2 = sq3(fsx, fsy, fsz);
   const __mmask8 held = _mm512_cmp_pd_mask(old2, zero, _CMP_GT_OQ);
   if (held) {  // rotated into the current contact plane, its magnitude kept
-    const V d = dot(fsx, fsy, fsz, nx, ny, nz);
+    const V d = dot3(fsx, fsy, fsz, nx, ny, nz);
     const V px = sub(fsx, mul(d, nx)), py = sub(fsy, mul(d, ny)), pz = sub(fsz, mul(d, nz));
-    const V now2 = dot(px, py, pz, px, py, pz);
+    const V now2 = sq3(px, py, pz);
     const __mmask8 rescale = _mm512_mask_cmp_pd_mask(held, now2, zero, _CMP_GT_OQ);
     const V s = _mm512_sqrt_pd(_mm512_mask_div_pd(one, rescale, old2, now2));
     fsx = _mm512_mask_mov_pd(fsx, held, _mm512_mask_mul_pd(px, rescale, px, s));
@@ -144,7 +143,7 @@ GRAINLAB_AVX512_TARGET void batch(const LinearPairArgs& a, std::uint32_t p0, uns
   fsz = sub(fsz, mul(ksdt, vsz));
   const V fn = mul(kn, overlap);
   const V limit = mul(bc(prm.fric), fn);
-  const V fs2 = dot(fsx, fsy, fsz, fsx, fsy, fsz);
+  const V fs2 = sq3(fsx, fsy, fsz);
   const __mmask8 slide = _mm512_mask_cmp_pd_mask(touch, fs2, mul(limit, limit), _CMP_GT_OQ);
   if (slide) {  // Coulomb: |Fs| = mu Fn
     const __mmask8 nonzero = _mm512_mask_cmp_pd_mask(slide, fs2, zero, _CMP_GT_OQ);
