@@ -939,8 +939,14 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
   const double* const pr = reinterpret_cast<const double*>(a.prm);
   static_assert(sizeof(Vec3) == 3 * sizeof(double) && sizeof(SpringBond::Params) == 4 * sizeof(double));
   std::uint32_t broke = 0;
-  Vec3 acc[kBondParticleBlock];
+  // The block's accumulators, then one spare for each lane with nothing to add (its own, so that
+  // spare adds form no chain from lane to lane).
+  Vec3 acc[kBondParticleBlock + kLanes];
   for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
+  for (unsigned k = 0; k < kLanes; ++k) acc[kBondParticleBlock + k].setZero();
+  alignas(64) double spare_slot[kLanes][4];  // where a lane that writes no slot writes
+  const __m256i spare = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(kBondParticleBlock)),
+                                         _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
   alignas(64) double ox[8], oy[8], oz[8];
   const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0), half = _mm512_set1_pd(0.5);
   const __m512d pd_limit = _mm512_set1_pd(1.0 + a.eps_pd);
@@ -1061,41 +1067,35 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
         wxz = _mm512_mask_add_pd(wxz, ok, wxz, _mm512_mul_pd(dx, wz));
         wyz = _mm512_mask_add_pd(wyz, ok, wyz, _mm512_mul_pd(dy, wz));
       }
-      // Partners in the block, in bond order (two bonds of a group may share j, through images).
-      const unsigned to_acc = pair & ins;
-      if (to_acc) {
-        _mm512_store_pd(ox, fx);
-        _mm512_store_pd(oy, fy);
-        _mm512_store_pd(oz, fz);
-        for (unsigned mm = to_acc; mm; mm &= mm - 1) {
-          const unsigned k = static_cast<unsigned>(__builtin_ctz(mm));
-          Vec3& t = acc[bj[b0 + k] - begin];
-          t.x() += ox[k];
-          t.y() += oy[k];
-          t.z() += oz[k];
-        }
+      // Every lane's force goes somewhere, without a branch: a partner in the block adds it to its
+      // accumulator, in bond order (two bonds of a group may share j, through images); a partner in
+      // another block writes it to the bond's slot, the slots taken in bond order (a bond that
+      // broke, now or before, writes zero, as its slot was cleared when it broke); every other lane
+      // adds it to a spare accumulator of its own. The number of each kind varies from group to
+      // group, and a loop or branch on it was mispredicted at most groups.
+      const __mmask8 to_acc = pair & ins;
+      const __mmask8 out = m & ~ins;
+      _mm512_store_pd(ox, fx);
+      _mm512_store_pd(oy, fy);
+      _mm512_store_pd(oz, fz);
+      alignas(32) std::uint32_t dst[8];
+      _mm256_store_si256(reinterpret_cast<__m256i*>(dst),
+                         _mm256_mask_sub_epi32(spare, to_acc, j, first));
+      double* t = fcs + 3 * static_cast<std::size_t>(slot);
+#pragma GCC unroll 8
+      for (unsigned k = 0; k < 8; ++k) {
+        Vec3& s_acc = acc[dst[k]];
+        s_acc.x() += ox[k];
+        s_acc.y() += oy[k];
+        s_acc.z() += oz[k];
+        const bool to_slot = (out >> k) & 1u;
+        double* const u = to_slot ? t : spare_slot[k];
+        u[0] = ox[k];
+        u[1] = oy[k];
+        u[2] = oz[k];
+        t += to_slot ? 3 : 0;
       }
-      // Partners in other blocks: each bond its slot, the next ones in bond order (a bond that
-      // broke now clears its slot).
-      const unsigned out = m & ~ins;
-      if (out) {
-        const unsigned write = out & live;
-        if (!to_acc && write) {
-          _mm512_store_pd(ox, fx);
-          _mm512_store_pd(oy, fy);
-          _mm512_store_pd(oz, fz);
-        }
-        for (unsigned mm = out; mm; mm &= mm - 1) {
-          const unsigned k = static_cast<unsigned>(__builtin_ctz(mm));
-          if ((write >> k) & 1u) {
-            double* const t = fcs + 3 * static_cast<std::size_t>(slot);
-            t[0] = ox[k];
-            t[1] = oy[k];
-            t[2] = oz[k];
-          }
-          ++slot;
-        }
-      }
+      slot += static_cast<std::uint32_t>(__builtin_popcount(out));
       broke += static_cast<std::uint32_t>(__builtin_popcount(brk));
     }
     Vec3& fi = acc[i - begin];
