@@ -956,8 +956,8 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
   const __m256i first = _mm256_set1_epi32(static_cast<int>(begin));
   const __m256i span = _mm256_set1_epi32(static_cast<int>(end - begin));
   __m512d wxx = zero, wyy = zero, wzz = zero, wxy = zero, wxz = zero, wyz = zero;  // the virial's lanes
+  const std::uint32_t last_bond = own[end] > own[begin] ? own[end] - 1 : own[begin];  // read only if the block has bonds
   for (std::size_t i = begin; i < end; ++i) {
-    prefetch_partners(a, i, end);
     const Vec3 xi = X[i], vi = V[i];
     const __m512d xix = _mm512_set1_pd(xi.x()), xiy = _mm512_set1_pd(xi.y()), xiz = _mm512_set1_pd(xi.z());
     const __m512d vix = _mm512_set1_pd(vi.x()), viy = _mm512_set1_pd(vi.y()), viz = _mm512_set1_pd(vi.z());
@@ -966,6 +966,14 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
     for (std::uint32_t b0 = own[i]; b0 < own[i + 1]; b0 += 8) {
       const unsigned cnt = std::min<std::uint32_t>(8, own[i + 1] - b0);
       const __mmask8 m = static_cast<__mmask8>((1u << cnt) - 1u);
+      // The partners of the bonds 64 ahead (about 8 particles), prefetched: a fixed count, as a
+      // loop over a later particle's bonds was mispredicted.
+#pragma GCC unroll 8
+      for (unsigned k = 0; k < 8; ++k) {
+        const std::uint32_t jb = bj[std::min(b0 + 64 + k, last_bond)];
+        __builtin_prefetch(xs + 3 * static_cast<std::size_t>(jb));
+        __builtin_prefetch(vs + 3 * static_cast<std::size_t>(jb));
+      }
       const __m256i j = _mm256_maskz_loadu_epi32(m, bj + b0);
       const __m256i fl = _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(m, flags + b0));
       const __mmask8 live = _mm256_mask_testn_epi32_mask(m, fl, broken_bit);  // its slot was cleared when it broke
