@@ -852,8 +852,10 @@ std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t 
       if (flags[b] & kBondBroken) continue;  // its slot was cleared when it broke
       const Vec3 dvec = X[j] + shifts[img[b]] - xi;
       const Real r2 = dvec.squaredNorm();
+      // 1 / r as r / r^2: the square root and the division both start from r^2, so neither
+      // waits for the other (within 1.5 ulp of 1 / r).
       const Real r = std::sqrt(r2);
-      const Real inv_r = 1.0 / r;
+      const Real inv_r = r * (1.0 / r2);
       const Vec3 rhat = dvec * inv_r;
       const Real vn = rhat.dot(V[j] - vi);
       SpringBond::State st{r0[b], kReq ? req[b] : r0[b], flags[b]};
@@ -1010,7 +1012,7 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
       const __m512d dz = _mm512_sub_pd(_mm512_add_pd(xjz, shz), xiz);
       const __m512d r2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
       const __m512d r = _mm512_sqrt_pd(r2);
-      const __m512d inv_r = _mm512_div_pd(one, r);
+      const __m512d inv_r = _mm512_mul_pd(r, _mm512_div_pd(one, r2));  // as bond_block's
       const __m512d rx = _mm512_mul_pd(dx, inv_r), ry = _mm512_mul_pd(dy, inv_r), rz = _mm512_mul_pd(dz, inv_r);
       const __m512d dvx = _mm512_sub_pd(vjx, vix), dvy = _mm512_sub_pd(vjy, viy), dvz = _mm512_sub_pd(vjz, viz);
       const __m512d vn = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(rx, dvx), _mm512_mul_pd(ry, dvy)), _mm512_mul_pd(rz, dvz));
