@@ -946,7 +946,6 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
   Vec3 acc[kBondParticleBlock + kLanes];
   for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
   for (unsigned k = 0; k < kLanes; ++k) acc[kBondParticleBlock + k].setZero();
-  alignas(64) double spare_slot[kLanes][4];  // where a lane that writes no slot writes
   const __m256i spare = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(kBondParticleBlock)),
                                          _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
   alignas(64) double ox[8], oy[8], oz[8];
@@ -1079,12 +1078,14 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
         wxz = _mm512_mask_add_pd(wxz, ok, wxz, _mm512_mul_pd(dx, wz));
         wyz = _mm512_mask_add_pd(wyz, ok, wyz, _mm512_mul_pd(dy, wz));
       }
-      // Every lane's force goes somewhere, without a branch: a partner in the block adds it to its
-      // accumulator, in bond order (two bonds of a group may share j, through images); a partner in
-      // another block writes it to the bond's slot, the slots taken in bond order (a bond that
-      // broke, now or before, writes zero, as its slot was cleared when it broke); every other lane
-      // adds it to a spare accumulator of its own. The number of each kind varies from group to
-      // group, and a loop or branch on it was mispredicted at most groups.
+      // Every lane's force goes somewhere: a partner in the block adds it to its accumulator, in
+      // bond order (two bonds of a group may share j, through images), and every other lane adds it
+      // to a spare accumulator of its own (so that spares form no chain), all 8 without a branch:
+      // loops over the bits of the masks, whose counts vary from group to group, were mispredicted
+      // at most groups. A partner in another block writes it to the bond's slot, the slots taken in
+      // bond order (a bond that broke, now or before, writes zero, as its slot was cleared when it
+      // broke); that test per lane is mostly false (most groups have no such partner), and masked
+      // stores in its place measured the same.
       const __mmask8 to_acc = pair & ins;
       const __mmask8 out = m & ~ins;
       _mm512_store_pd(ox, fx);
@@ -1100,12 +1101,12 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
         s_acc.x() += ox[k];
         s_acc.y() += oy[k];
         s_acc.z() += oz[k];
-        const bool to_slot = (out >> k) & 1u;
-        double* const u = to_slot ? t : spare_slot[k];
-        u[0] = ox[k];
-        u[1] = oy[k];
-        u[2] = oz[k];
-        t += to_slot ? 3 : 0;
+        if ((out >> k) & 1u) {
+          t[0] = ox[k];
+          t[1] = oy[k];
+          t[2] = oz[k];
+          t += 3;
+        }
       }
       slot += static_cast<std::uint32_t>(__builtin_popcount(out));
       broke += static_cast<std::uint32_t>(__builtin_popcount(brk));
