@@ -975,8 +975,8 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
         __builtin_prefetch(xs + 3 * static_cast<std::size_t>(jb));
         __builtin_prefetch(vs + 3 * static_cast<std::size_t>(jb));
       }
-      __builtin_prefetch(r0 + b0 + 64);
-      __builtin_prefetch(bj + b0 + 128);
+      __builtin_prefetch(r0 + std::min(b0 + 64, last_bond));
+      __builtin_prefetch(bj + std::min(b0 + 128, last_bond));
       const __m256i j = _mm256_maskz_loadu_epi32(m, bj + b0);
       const __m256i fl = _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(m, flags + b0));
       const __mmask8 live = _mm256_mask_testn_epi32_mask(m, fl, broken_bit);  // its slot was cleared when it broke
