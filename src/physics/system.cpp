@@ -800,15 +800,23 @@ struct BondBlockArgs {
 constexpr unsigned kLanes = 8;
 inline Real lane_tree(const Real* v) { return ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7])); }
 
-// How far ahead (in particles) a block prefetches its partners' positions and velocities: their
-// order is spatial but not sequential, and a miss found only at its load stalls the bond.
-constexpr std::size_t kPrefetchAhead = 4;
-inline void prefetch_partners(const BondBlockArgs& a, std::size_t i, std::size_t end) {
-  if (i + kPrefetchAhead >= end) return;
-  for (std::uint32_t b = a.own[i + kPrefetchAhead]; b < a.own[i + kPrefetchAhead + 1]; ++b) {
-    __builtin_prefetch(&a.x[a.j[b]]);
-    __builtin_prefetch(&a.v[a.j[b]]);
-  }
+// How far ahead (in bonds) a block prefetches: the partners' positions and velocities, whose
+// order is spatial but not sequential (a miss found only at its load stalls the bond), and r_0 and
+// the partner indices, five sequential streams among others. A fixed count per bond: a loop over
+// a later particle's bonds ended at a point the branch predictor cannot know. last_bond is the
+// block's last bond (read only if the block has bonds).
+constexpr std::uint32_t kPrefetchBonds = 64;
+inline void prefetch_bond_ahead(const BondBlockArgs& a, std::uint32_t b, std::uint32_t last_bond) {
+  const std::uint32_t jb = a.j[std::min(b + kPrefetchBonds, last_bond)];
+  __builtin_prefetch(&a.x[jb]);
+  __builtin_prefetch(&a.v[jb]);
+}
+inline void prefetch_streams_ahead(const BondBlockArgs& a, std::uint32_t b, std::uint32_t last_bond) {
+  __builtin_prefetch(a.r0 + std::min(b + kPrefetchBonds, last_bond));
+  __builtin_prefetch(a.j + std::min(b + 2 * kPrefetchBonds, last_bond));
+}
+inline std::uint32_t last_bond_of(const std::uint32_t* own, std::size_t begin, std::size_t end) {
+  return own[end] > own[begin] ? own[end] - 1 : own[begin];
 }
 
 // One block [begin, end) of particles, whose first bond between blocks has slot `slot`. kVir:
@@ -840,12 +848,14 @@ std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t 
   Vec3 acc[kBondParticleBlock];
   for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
   alignas(64) Real vir[6][kLanes] = {};  // xx, yy, zz, xy, xz, yz
+  const std::uint32_t last_bond = last_bond_of(own, begin, end);
   for (std::size_t i = begin; i < end; ++i) {
-    prefetch_partners(a, i, end);
     const Vec3 xi = X[i], vi = V[i];
     alignas(64) Real fo[3][kLanes] = {};  // the owner's sum of its bonds' fj
     for (std::uint32_t b = own[i]; b < own[i + 1]; ++b) {
       const unsigned k = (b - own[i]) % kLanes;
+      prefetch_bond_ahead(a, b, last_bond);
+      if (k == 0) prefetch_streams_ahead(a, b, last_bond);
       const std::uint32_t j = bj[b];
       const bool inside = j - begin < end - begin;  // unsigned: j in [begin, end)
       Vec3* fj_out = inside ? &acc[j - begin] : &fc[slot++];
@@ -957,7 +967,7 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
   const __m256i first = _mm256_set1_epi32(static_cast<int>(begin));
   const __m256i span = _mm256_set1_epi32(static_cast<int>(end - begin));
   __m512d wxx = zero, wyy = zero, wzz = zero, wxy = zero, wxz = zero, wyz = zero;  // the virial's lanes
-  const std::uint32_t last_bond = own[end] > own[begin] ? own[end] - 1 : own[begin];  // read only if the block has bonds
+  const std::uint32_t last_bond = last_bond_of(own, begin, end);
   for (std::size_t i = begin; i < end; ++i) {
     const Vec3 xi = X[i], vi = V[i];
     const __m512d xix = _mm512_set1_pd(xi.x()), xiy = _mm512_set1_pd(xi.y()), xiz = _mm512_set1_pd(xi.z());
@@ -967,16 +977,9 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
     for (std::uint32_t b0 = own[i]; b0 < own[i + 1]; b0 += 8) {
       const unsigned cnt = std::min<std::uint32_t>(8, own[i + 1] - b0);
       const __mmask8 m = static_cast<__mmask8>((1u << cnt) - 1u);
-      // The partners of the bonds 64 ahead (about 8 particles), prefetched: a fixed count, where a
-      // loop over a later particle's bonds ended at a point the branch predictor cannot know.
 #pragma GCC unroll 8
-      for (unsigned k = 0; k < 8; ++k) {
-        const std::uint32_t jb = bj[std::min(b0 + 64 + k, last_bond)];
-        __builtin_prefetch(xs + 3 * static_cast<std::size_t>(jb));
-        __builtin_prefetch(vs + 3 * static_cast<std::size_t>(jb));
-      }
-      __builtin_prefetch(r0 + std::min(b0 + 64, last_bond));
-      __builtin_prefetch(bj + std::min(b0 + 128, last_bond));
+      for (unsigned k = 0; k < 8; ++k) prefetch_bond_ahead(a, b0 + k, last_bond);
+      prefetch_streams_ahead(a, b0, last_bond);
       const __m256i j = _mm256_maskz_loadu_epi32(m, bj + b0);
       const __m256i fl = _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(m, flags + b0));
       const __mmask8 live = _mm256_mask_testn_epi32_mask(m, fl, broken_bit);  // its slot was cleared when it broke
