@@ -802,9 +802,9 @@ inline Real lane_tree(const Real* v) { return ((v[0] + v[4]) + (v[2] + v[6])) + 
 
 // How far ahead (in bonds) a block prefetches: the partners' positions and velocities, whose
 // order is spatial but not sequential (a miss found only at its load stalls the bond), and r_0 and
-// the partner indices, five sequential streams among others. A fixed count per bond: a loop over
-// a later particle's bonds ended at a point the branch predictor cannot know. last_bond is the
-// block's last bond (read only if the block has bonds).
+// the partner indices, two of the five bond arrays the kernel reads in sequence. A fixed count per
+// bond: a loop over a later particle's bonds ended at a point the branch predictor cannot know.
+// last_bond is the block's last bond (read only if the block has bonds).
 constexpr std::uint32_t kPrefetchBonds = 64;
 inline void prefetch_bond_ahead(const BondBlockArgs& a, std::uint32_t b, std::uint32_t last_bond) {
   const std::uint32_t jb = a.j[std::min(b + kPrefetchBonds, last_bond)];
