@@ -195,17 +195,26 @@ inline Real largest_difference(const System& a, const System& b) {
   return dx;
 }
 
-// Whether two systems hold the same bonds in the same order (ends by gid, class and state, bit
-// for bit); and two stores of a decomposition's broken bonds (ends by gid).
+// Whether two systems hold the same bonds in the same order (ends by gid, the end that evaluates
+// each, class and state, bit for bit); and two stores of a decomposition's broken bonds (ends by
+// gid).
 inline bool same_bonds(const System& a, const System& b) {
   if (a.bonds.size() != b.bonds.size()) return false;
   for (std::size_t k = 0; k < a.bonds.size(); ++k) {
     const SpringBond::State sa = a.bonds.state(k), sb = b.bonds.state(k);
-    if (a.bond_gi(k) != b.bond_gi(k) || a.bond_gj(k) != b.bond_gj(k) || a.bonds.cls[k] != b.bonds.cls[k] || sa.r0 != sb.r0 ||
+    if (a.bond_gi(k) != b.bond_gi(k) || a.bond_gj(k) != b.bond_gj(k) ||
+        a.particles.gid[a.bonds.i[k]] != b.particles.gid[b.bonds.i[k]] || a.bonds.cls[k] != b.bonds.cls[k] || sa.r0 != sb.r0 ||
         sa.req != sb.req || sa.flags != sb.flags)
       return false;
   }
   return true;
+}
+// Each bond of s (by its ends' gids, the lower first, and r_0) mapped to the gid of the end that
+// evaluates it.
+inline std::map<std::tuple<Gid, Gid, Real>, Gid> evaluating_ends(const System& s) {
+  std::map<std::tuple<Gid, Gid, Real>, Gid> m;
+  for (std::size_t k = 0; k < s.bonds.size(); ++k) m[{s.bond_gi(k), s.bond_gj(k), s.bonds.r0[k]}] = s.particles.gid[s.bonds.i[k]];
+  return m;
 }
 inline bool same_bonds_aside(const BondStore& a, const BondStore& b) {
   if (a.size() != b.size()) return false;

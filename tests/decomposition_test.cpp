@@ -40,6 +40,7 @@ TEST(Decomposition, PartsStepLikeTheWholeSystemWithTheSameBreaksEachRecordedOnce
     const System g = d.gather();
     ASSERT_EQ(g.particles.size(), whole.particles.size()) << parts;
     ASSERT_EQ(g.bonds.size(), whole.bonds.size()) << parts;  // every bond kept, once
+    EXPECT_EQ(evaluating_ends(g), evaluating_ends(whole)) << parts << " parts: a bond is evaluated by another end";
     const Real dx = largest_difference(g, whole);
     if (parts == 1) {
       EXPECT_EQ(dx, 0.0);

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <tuple>
 #include <vector>
 
@@ -200,12 +201,13 @@ TEST(Kernels, BondsStaySortedByOwnerAndBreakEventsFollowARe_sort) {
   for (int k = 0; k < 2000 && s.breaks().empty(); ++k) s.advance();
   ASSERT_FALSE(s.breaks().empty());
   // Displace everything so that the Morton order changes, then rebuild (re-sorting). Every bond
-  // keeps its two particles (by global id, the lower first) and its state.
+  // keeps its two particles (by global id, the lower first), the end that evaluates it, and its
+  // state.
   auto bonds_by_gid = [&] {
-    std::vector<std::tuple<Gid, Gid, Real, std::uint8_t>> v;
+    std::vector<std::tuple<Gid, Gid, Gid, Real, std::uint8_t>> v;
     for (std::size_t b = 0; b < s.bonds.size(); ++b) {
       EXPECT_LT(s.bond_gi(b), s.bond_gj(b));
-      v.emplace_back(s.bond_gi(b), s.bond_gj(b), s.bonds.r0[b], s.bonds.flags[b] & kBondBroken);
+      v.emplace_back(s.bond_gi(b), s.bond_gj(b), s.particles.gid[s.bonds.i[b]], s.bonds.r0[b], s.bonds.flags[b] & kBondBroken);
     }
     std::sort(v.begin(), v.end());
     return v;
@@ -229,6 +231,86 @@ TEST(Kernels, BondsStaySortedByOwnerAndBreakEventsFollowARe_sort) {
       ASSERT_LT(s.bonds.j[b - 1], s.bonds.j[b]);
     }
   }
+}
+
+namespace {
+// The bonds of s by their ends' global ids (lower first) with r_0, each mapped to the global id of
+// the end that evaluates it.
+std::map<std::tuple<Gid, Gid, Real>, Gid> evaluating_ends(const BondStore& bonds, const std::vector<Gid>& gid) {
+  std::map<std::tuple<Gid, Gid, Real>, Gid> m;
+  for (std::size_t b = 0; b < bonds.size(); ++b) {
+    const Gid a = gid[bonds.i[b]], c = gid[bonds.j[b]];
+    EXPECT_TRUE(m.emplace(std::tuple(std::min(a, c), std::max(a, c), bonds.r0[b]), a).second) << "two bonds alike";
+  }
+  return m;
+}
+}  // namespace
+
+TEST(Kernels, EachBondIsEvaluatedByAnEndOfAtMostEightBondsWhereTheNetworkAllows) {
+  // The genesis chose the end that evaluates each bond (balance_bond_ends): the bond kernel takes a
+  // particle's bonds 8 at a time, and a network of 15 bonds a particle evaluated from the end of
+  // the lower gid runs 1.4 groups of 8 a particle (41% of the particles evaluate more than 8), for
+  // 1.0 once balanced (none evaluates more than 8).
+  const System s = bulk_network(3000, 7);
+  const std::vector<Gid>& gid = s.particles.gid;
+  const std::size_t n = gid.size();
+  const BondBalance got = bond_balance(s.bonds, gid);
+  BondStore lower = s.bonds;  // the same bonds, each evaluated by its end of the lower gid
+  for (std::size_t b = 0; b < lower.size(); ++b)
+    if (gid[lower.i[b]] > gid[lower.j[b]]) lower.reverse(b);
+  const BondBalance before = bond_balance(lower, gid);
+  std::printf("bonds per particle %.2f; groups of 8 a particle: %.3f from the lower gid, %.3f balanced; "
+              "%zu and %zu of %zu particles evaluate more than 8; %zu bonds reversed\n",
+              2.0 * s.bonds.size() / n, before.groups_per_particle(), got.groups_per_particle(), before.over, got.over, n,
+              got.reversed);
+  EXPECT_EQ(before.reversed, 0u);
+  EXPECT_GT(before.groups_per_particle(), 1.3);
+  EXPECT_LT(got.groups_per_particle(), 1.01);
+  EXPECT_EQ(got.over, 0u);
+  EXPECT_GT(got.reversed, s.bonds.size() / 10);
+  // The same bonds (ends, r_0), only some evaluated from the other end.
+  EXPECT_EQ(evaluating_ends(s.bonds, gid).size(), s.bonds.size());
+  auto keys = [&](const BondStore& B) {
+    std::vector<std::tuple<Gid, Gid, Real>> k;
+    for (const auto& [key, end] : evaluating_ends(B, gid)) k.push_back(key);
+    return k;
+  };
+  EXPECT_EQ(keys(s.bonds), keys(lower));
+  // No bond's i end evaluates more than 8 while its other end evaluates fewer.
+  std::vector<std::uint32_t> own(n, 0);
+  for (std::size_t b = 0; b < s.bonds.size(); ++b) ++own[s.bonds.i[b]];
+  std::size_t movable = 0;
+  for (std::size_t b = 0; b < s.bonds.size(); ++b) movable += own[s.bonds.i[b]] > kBondLanes && own[s.bonds.j[b]] < kBondLanes;
+  EXPECT_EQ(movable, 0u);
+  // Balancing again changes nothing, and balancing from the lower-gid ends gives the same ends.
+  BondStore again = s.bonds;
+  balance_bond_ends(again, gid);
+  EXPECT_EQ(again.i, s.bonds.i);
+  EXPECT_EQ(again.j, s.bonds.j);
+  balance_bond_ends(lower, gid);
+  EXPECT_EQ(evaluating_ends(lower, gid), evaluating_ends(s.bonds, gid));
+}
+
+TEST(Kernels, TheEndThatEvaluatesEachBondDependsOnTheNetworkNotOnTheLocalOrder) {
+  // The same network with its particles and its bonds stored in reverse order (and every bond's
+  // ends swapped) is balanced to the same evaluating ends, by global id.
+  const System s = bulk_network(2000, 9);
+  const std::size_t n = s.particles.size(), nb = s.bonds.size();
+  std::vector<Gid> gid(n);
+  std::vector<std::uint32_t> new_index(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    new_index[k] = static_cast<std::uint32_t>(n - 1 - k);
+    gid[n - 1 - k] = s.particles.gid[k];
+  }
+  BondStore other = s.bonds;
+  other.renumber(new_index);
+  std::vector<std::uint32_t> order(nb);
+  for (std::size_t b = 0; b < nb; ++b) order[b] = static_cast<std::uint32_t>(nb - 1 - b);
+  other.permute(order);
+  for (std::size_t b = 0; b < nb; ++b) other.reverse(b);
+  ASSERT_NE(evaluating_ends(other, gid), evaluating_ends(s.bonds, s.particles.gid));
+  balance_bond_ends(other, gid);
+  EXPECT_EQ(evaluating_ends(other, gid), evaluating_ends(s.bonds, s.particles.gid));
 }
 
 TEST(Kernels, BondedPairsStayOutOfTheListAndABreakHandsItsPairBackAtOnce) {

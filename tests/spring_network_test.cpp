@@ -9,6 +9,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <tuple>
 
 #include "analysis/cracks.hpp"
 #include "analysis/invariants.hpp"
@@ -319,6 +321,8 @@ TEST(LammpsData, RoundTripPreservesIdsPositionsBondsAndBox) {
   for (std::size_t k = 0; k < a.bonds.size(); ++k) {
     EXPECT_EQ(a.bond_gi(k), b.bond_gi(k));
     EXPECT_EQ(a.bond_gj(k), b.bond_gj(k));
+    // The file's bonds are balanced as the genesis balanced its own: the same evaluating ends.
+    EXPECT_EQ(a.particles.gid[a.bonds.i[k]], b.particles.gid[b.bonds.i[k]]);
     EXPECT_EQ(a.bonds.cls[k], b.bonds.cls[k]);
     EXPECT_DOUBLE_EQ(a.bonds.r0[k], b.bonds.r0[k]);
   }
@@ -450,6 +454,60 @@ dt = 0.05
   }
   EXPECT_EQ(sig[0], sig[1]);
   omp_set_num_threads(omp_get_num_procs());
+}
+
+// Which end evaluates a bond is the engine's choice (balance_bond_ends), not the model's: a
+// network stepped with the ends its genesis chose and with every bond evaluated from its end of
+// the lower gid moves alike to round-off, with the same breaks at the same steps.
+TEST(SpringNetwork, WhichEndEvaluatesEachBondChangesTheRunOnlyAtRoundOff) {
+  const Scenario sc = parse_scenario(R"(
+[scenario]
+units = "reduced"
+seed = 4
+[spring_network]
+particles = 2000
+grains = 4
+material = "elastic_plastic_weak"
+[integration]
+dt = 0.05
+)",
+                                     "ends.toml");
+  System a = prepare_spring_network(sc, nullptr).system;
+  a.box.strain_rate = Vec3(0.0, 0.0, 2e-3);
+  System b = a;
+  for (std::size_t k = 0; k < b.bonds.size(); ++k)
+    if (b.particles.gid[b.bonds.i[k]] > b.particles.gid[b.bonds.j[k]]) b.bonds.reverse(k);
+  ASSERT_GT(bond_balance(a.bonds, a.particles.gid).reversed, a.bonds.size() / 10);
+  ASSERT_EQ(bond_balance(b.bonds, b.particles.gid).reversed, 0u);
+  for (System* s : {&a, &b}) {
+    s->build_neighbors();  // b's bonds re-sorted by their new i ends (a's as they were)
+    s->start();
+  }
+  using Breaks = std::vector<std::tuple<std::int64_t, Gid, Gid>>;
+  Breaks ba, bb;
+  for (int k = 0; k < 1500; ++k) {
+    for (System* s : {&a, &b}) {
+      s->advance();
+      for (const BreakEvent& e : s->breaks()) (s == &a ? ba : bb).emplace_back(e.step, s->bond_gi(e.bond), s->bond_gj(e.bond));
+      s->clear_breaks();
+    }
+  }
+  std::sort(ba.begin(), ba.end());
+  std::sort(bb.begin(), bb.end());
+  EXPECT_GT(ba.size(), 20u);
+  EXPECT_EQ(ba, bb);
+  std::map<Gid, Vec3> xb;
+  for (std::size_t k = 0; k < b.particles.size(); ++k) xb[b.particles.gid[k]] = b.particles.x[k];
+  const Vec3 L = a.box.length();
+  Real dx = 0.0;
+  for (std::size_t k = 0; k < a.particles.size(); ++k) {
+    Vec3 e = a.particles.x[k] - xb.at(a.particles.gid[k]);
+    for (int c = 0; c < 3; ++c) e[c] -= L[c] * std::round(e[c] / L[c]);
+    dx = std::max(dx, e.norm());
+  }
+  std::printf("%zu breaks; largest position difference %.3g (box %.3g)\n", ba.size(), dx, L.x());
+  EXPECT_LT(dx, 1e-9 * L.x());
+  EXPECT_GT(dx, 0.0);  // the sums differ in order: this is not the same run twice
 }
 
 TEST(Invariants, YieldAndPeakDetection) {

@@ -75,6 +75,9 @@ System spring_network(long n, const std::string& data_file, const std::string& w
   if (data_file.empty())
     fmt::print("genesis: packing {} FIRE iterations (max overlap {:.3g} d), {:.2f} bonds per particle, {:.2f} s\n",
                info.packing.iterations, info.packing.max_overlap, info.bonds_per_particle, seconds(t0, Clock::now()));
+  fmt::print("bonds: {:.3f} groups of {} a particle for the bond kernel, {} particles evaluate more than {}, "
+             "{} bonds evaluated by the end of the higher gid\n",
+             info.bond_ends.groups_per_particle(), kBondLanes, info.bond_ends.over, kBondLanes, info.bond_ends.reversed);
   System sys = std::move(p.system);
   if (!write_data.empty()) write_lammps_data(write_data, to_lammps_data(sys, "grainlab bench spring_network"));
   sys.box.strain_rate = triaxial_rates("TXC", 1e-4);

@@ -153,6 +153,8 @@ System make_spring_network(const SpringNetworkSpec& spec, Rng& rng, SpringNetwor
     replicate_network(sys, spec.replicate);
     info.box_length = sys.box.length().x();
   }
+  // Each bond evaluated by an end that evaluates at most kBondLanes, where the network allows.
+  info.bond_ends = balance_bond_ends(sys.bonds, sys.particles.gid);
 
   // What was made.
   info.particles = sys.particles.size();

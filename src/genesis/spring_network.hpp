@@ -58,6 +58,7 @@ struct SpringNetworkInfo {
   std::vector<Vec3> grain_centres; // (d)
   Packing packing;                 // the particle packing (iterations, overlaps, pressure)
   Packing grain_packing;
+  BondBalance bond_ends;           // which end evaluates each bond (balance_bond_ends)
 };
 
 // Builds the system (point particles, SpringPair law over types {binder, grain}, bonds with their

@@ -217,7 +217,8 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
     });
     const BondStore& B = sys.bonds;
     for (std::size_t b = 0; b < B.size(); ++b) {
-      const Vec3 xi = P.x[B.i[b]], xj = P.x[B.j[b]] + sys.bond_shift(b);
+      const System::BondEnds e = sys.bond_ends(b);
+      const Vec3 xi = P.x[e.lo], xj = P.x[e.hi] + e.shift;
       put3(xyz, xi);
       put3(xyz, xj);
       const auto fl = B.flags[b];
@@ -328,8 +329,9 @@ std::vector<std::string> write_snapshot(const System& sys, const std::string& fo
     std::size_t k = 0;
     for (std::size_t b = 0; b < sys.bonds.size(); ++b) {
       if (!sys.bonds.broken(b)) continue;
-      const Vec3 xi = P.x[sys.bonds.i[b]];
-      put3(xyz, xi + 0.5 * (P.x[sys.bonds.j[b]] + sys.bond_shift(b) - xi));
+      const System::BondEnds e = sys.bond_ends(b);
+      const Vec3 xi = P.x[e.lo];
+      put3(xyz, xi + 0.5 * (P.x[e.hi] + e.shift - xi));
       cls.push_back(sys.bonds.cls[b]);
       crack.push_back(crack_label && k < crack_label->size() ? (*crack_label)[k] : -1);
       gi.push_back(sys.bond_gi(b));

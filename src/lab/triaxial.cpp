@@ -108,7 +108,8 @@ std::vector<Vec3> break_points(const System& s, const Vec3& L0) {
   std::vector<Vec3> pts;
   for (std::size_t b = 0; b < s.bonds.size(); ++b) {
     if (!s.bonds.broken(b)) continue;
-    pts.push_back(undeformed_midpoint(s.particles.x0[s.bonds.i[b]], s.particles.x0[s.bonds.j[b]], L0));
+    const System::BondEnds e = s.bond_ends(b);
+    pts.push_back(undeformed_midpoint(s.particles.x0[e.lo], s.particles.x0[e.hi], L0));
   }
   return pts;
 }
@@ -152,8 +153,9 @@ struct BreakRow {
 
 BreakRow break_row(const System& s, const BreakEvent& ev, const Vec3& L_genesis, Real shear_strain) {
   const std::size_t b = ev.bond;
-  const Vec3 xi = s.particles.x[s.bonds.i[b]];
-  Vec3 xm = xi + 0.5 * (s.particles.x[s.bonds.j[b]] + s.bond_shift(b) - xi);
+  const System::BondEnds e = s.bond_ends(b);
+  const Vec3 xi = s.particles.x[e.lo];
+  Vec3 xm = xi + 0.5 * (s.particles.x[e.hi] + e.shift - xi);
   // Into the box on its periodic axes: a particle is wrapped only at a neighbour build, and a
   // decomposed run's parts build at every distribution too, so the same midpoint may lie one
   // period apart in the two runs until it is wrapped.
@@ -163,7 +165,7 @@ BreakRow break_row(const System& s, const BreakEvent& ev, const Vec3& L_genesis,
       xm[a] -= L[a] * std::floor((xm[a] - s.box.lo[a]) / L[a]);
       if (xm[a] >= s.box.hi[a]) xm[a] = s.box.lo[a];  // round-off at the upper edge
     }
-  const Vec3 x0 = undeformed_midpoint(s.particles.x0[s.bonds.i[b]], s.particles.x0[s.bonds.j[b]], L_genesis);
+  const Vec3 x0 = undeformed_midpoint(s.particles.x0[e.lo], s.particles.x0[e.hi], L_genesis);
   return {ev.step, s.bond_gi(b), s.bond_gj(b),
           fmt::format("{},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{:.8g},{},tensile,{:.8g},{:.8g}\n", ev.step, ev.time, xm.x(),
                       xm.y(), xm.z(), x0.x(), x0.y(), x0.z(), bond_class_name(s.bonds.cls[b]), s.bonds.r0[b],
@@ -221,12 +223,14 @@ class NetworkStepper : public Stepper {
     for (std::size_t b = 0; b < p.bonds.size(); ++b)
       if (p.bonds.broken(b) && dec_->records(b)) {
         keys.insert(keys.end(), {static_cast<std::int64_t>(p.bond_gi(b)), static_cast<std::int64_t>(p.bond_gj(b))});
-        pts.push_back(undeformed_midpoint(p.particles.x0[p.bonds.i[b]], p.particles.x0[p.bonds.j[b]], L0));
+        const System::BondEnds e = p.bond_ends(b);
+        pts.push_back(undeformed_midpoint(p.particles.x0[e.lo], p.particles.x0[e.hi], L0));
       }
     if (const Decomposition* planner = dec_->planner()) {
       const BondStore& aside = planner->broken_aside();
       for (std::size_t b = 0; b < aside.size(); ++b) {
-        keys.insert(keys.end(), {static_cast<std::int64_t>(aside.i[b]), static_cast<std::int64_t>(aside.j[b])});
+        keys.insert(keys.end(), {static_cast<std::int64_t>(std::min(aside.i[b], aside.j[b])),
+                                 static_cast<std::int64_t>(std::max(aside.i[b], aside.j[b]))});
         const auto& [a, c] = planner->broken_aside_x0()[b];
         pts.push_back(undeformed_midpoint(a, c, L0));
       }

@@ -1,9 +1,12 @@
 #pragma once
 // Bond store of the spring-network model: the bonds' ends (model/links.hpp) plus each bond's
 // class and state. Broken bonds stay in the store (flagged) so that analyses can count and place
-// them. The ends are local indices into a system's particles, the lower global id first; a
-// bond's global ids are its ends' (System::bond_gi, bond_gj). A store of no system (the broken bonds a
-// decomposition keeps aside) holds global ids as its ends.
+// them. The ends are local indices into a system's particles. Unlike the other links, a bond's i
+// end is not always the end of the lower global id: it is the end that evaluates the bond (the
+// bond kernel takes each particle's bonds as i end in groups of kBondLanes), chosen when the
+// network is made (balance_bond_ends) and kept by every copy, decomposition and checkpoint. A
+// bond's global ids, lower first, are System::bond_gi and bond_gj. A store of no system (the
+// broken bonds a decomposition keeps aside) holds global ids as its ends.
 //
 // The state is held as three arrays rather than an array of SpringBond::State: r_0, the flags,
 // and r_eq only while some bond class is plastic (eps_p < eps_max). An elastic bond's r_eq is its
@@ -21,6 +24,9 @@ namespace grainlab {
 // Bond classes of the composite model (seed 001, section 2.2): binder-binder, binder-grain,
 // grain-grain (same grain).
 enum BondClass : std::uint8_t { kBB = 0, kBG = 1, kGG = 2 };
+
+// The bond kernel's lanes: it evaluates a particle's bonds this many at a time.
+constexpr unsigned kBondLanes = 8;
 inline const char* bond_class_name(std::uint8_t c) { return c == kBB ? "BB" : c == kBG ? "BG" : c == kGG ? "GG" : "?"; }
 
 struct BondStore : LinkEnds {
@@ -31,6 +37,12 @@ struct BondStore : LinkEnds {
 
   // Appends a bond between a and b (global ids, which order its ends; local indices ia, ib).
   void add(Gid a, Gid b, std::uint32_t ia, std::uint32_t ib, std::uint8_t c, Real r0);
+  // Appends a bond whose i end is ia, whatever the ends' global ids (a copy of a bond keeps the
+  // end that evaluates it).
+  void add_oriented(std::uint32_t ia, std::uint32_t ib, std::uint8_t c, Real r0);
+  // Bond b evaluated from its other end: the ends swap and the image turns to its opposite. A
+  // built system's bond index (System::sort_bonds) holds until its next neighbour build.
+  void reverse(std::size_t b);
   std::size_t intact() const;
   bool broken(std::size_t b) const { return flags[b] & kBondBroken; }
   Real req_of(std::size_t b) const { return req.empty() ? r0[b] : req[b]; }
@@ -45,5 +57,27 @@ struct BondStore : LinkEnds {
   // Releases the spare capacity of every array (a store grown bond by bond holds up to twice).
   void shrink_to_fit();
 };
+
+// How evenly the particles share the evaluation of their bonds.
+struct BondBalance {
+  std::size_t particles = 0;      // particles of the store's system
+  std::size_t over = 0;           // particles that evaluate more than kBondLanes bonds
+  std::size_t groups = 0;         // groups of kBondLanes the bond kernel runs: the sum of ceil(owned / kBondLanes)
+  std::size_t reversed = 0;       // bonds whose i end is the higher global id
+  Real groups_per_particle() const { return particles ? static_cast<Real>(groups) / particles : 0.0; }
+};
+BondBalance bond_balance(const BondStore& bonds, const std::vector<Gid>& gid);
+
+// Chooses the end that evaluates each bond so that as few particles as possible evaluate more than
+// kBondLanes, and the bond kernel fills its groups of kBondLanes lanes. Every bond starts at its
+// end of the lower global id. Then each particle that evaluates more than kBondLanes, in global
+// id order, hands bonds on until it evaluates kBondLanes or no particle with room can be reached:
+// along the shortest chain p-q-r-...-z of bonds, each evaluated by its first particle, to a z that
+// evaluates fewer than kBondLanes, every bond of the chain reversed (p evaluates one fewer, z one
+// more, those between as many as before). The result is a function of the network (the ends'
+// global ids, bonds between the same two particles in store order), whatever the particles' local
+// order. gid: the global id of each local index. A built system re-sorts its bonds by their new i
+// ends at its next neighbour build, so call it before the first (or rebuild after).
+BondBalance balance_bond_ends(BondStore& bonds, const std::vector<Gid>& gid);
 
 }  // namespace grainlab

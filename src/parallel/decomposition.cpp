@@ -20,9 +20,10 @@ void copy_particle(const ParticleStore& from, std::size_t k, ParticleStore& to) 
   to.append_from(from, k);
 }
 
-// Appends bond b of `from` (its state), whose ends have global ids gi < gj, with ends ia, ib.
-void copy_bond(const BondStore& from, std::size_t b, Gid gi, Gid gj, std::uint32_t ia, std::uint32_t ib, BondStore& to) {
-  to.add(gi, gj, ia, ib, from.cls[b], from.r0[b]);
+// Appends bond b of `from` (its state) with ends ia, ib: ia the new index of its i end, the end
+// that evaluates it, and ib of its j end.
+void copy_bond(const BondStore& from, std::size_t b, std::uint32_t ia, std::uint32_t ib, BondStore& to) {
+  to.add_oriented(ia, ib, from.cls[b], from.r0[b]);
   to.set_state(to.size() - 1, from.state(b));
 }
 
@@ -258,7 +259,7 @@ void Decomposition::replan(const System& shape, const std::vector<Gid>& gid, con
 void Decomposition::put_aside(const BondStore& broken, const std::vector<std::pair<Vec3, Vec3>>& broken_x0, const InterfaceModel& dead) {
   BondStore bonds;
   for (const BondStore* from : std::initializer_list<const BondStore*>{&broken, &broken_})
-    for (std::size_t b = 0; b < from->size(); ++b) copy_bond(*from, b, from->i[b], from->j[b], from->i[b], from->j[b], bonds);
+    for (std::size_t b = 0; b < from->size(); ++b) copy_bond(*from, b, from->i[b], from->j[b], bonds);
   broken_ = std::move(bonds);
   broken_x0_.insert(broken_x0_.begin(), broken_x0.begin(), broken_x0.end());
   InterfaceModel all = empty_like(dead_);
@@ -295,9 +296,9 @@ void Decomposition::distribute(const System& whole, bool build_parts) {
   broken_x0_.clear();
   for (std::size_t b = 0; b < whole.bonds.size(); ++b)
     if (whole.bonds.broken(b)) {
-      const Gid gi = whole.bond_gi(b), gj = whole.bond_gj(b);
-      copy_bond(whole.bonds, b, gi, gj, gi, gj, broken_);
-      broken_x0_.emplace_back(P.x0[whole.bonds.i[b]], P.x0[whole.bonds.j[b]]);
+      copy_bond(whole.bonds, b, P.gid[whole.bonds.i[b]], P.gid[whole.bonds.j[b]], broken_);
+      const System::BondEnds e = whole.bond_ends(b);
+      broken_x0_.emplace_back(P.x0[e.lo], P.x0[e.hi]);
     }
   dead_ = empty_like(whole.interfaces);
   visit_interfaces(dead_, [&](auto& dst) {
@@ -340,7 +341,7 @@ void Decomposition::distribute(const System& whole, bool build_parts) {
       if (owner_[P.gid[i]] != r && owner_[P.gid[j]] != r) continue;
       if (local[i] == 0xffffffffu || local[j] == 0xffffffffu)
         throw RunError(fmt::format("decomposition: bond {}-{} reaches beyond the halo {:.4g}", P.gid[i], P.gid[j], halo_));
-      copy_bond(whole.bonds, b, P.gid[i], P.gid[j], local[i], local[j], s.bonds);
+      copy_bond(whole.bonds, b, local[i], local[j], s.bonds);
     }
     // Live interfaces the same way as intact bonds.
     visit_interfaces(s.interfaces, [&](auto& dst) {
@@ -481,13 +482,13 @@ System Decomposition::gather(bool steppable) const {
   for (std::size_t r = 0; r < parts_.size(); ++r) {
     const System& s = parts_[r].sys;
     for (std::size_t b = 0; b < s.bonds.size(); ++b) {
-      const Gid gi = s.bond_gi(b), gj = s.bond_gj(b);
-      if (owner_[gi] == static_cast<int>(r)) copy_bond(s.bonds, b, gi, gj, index[gi], index[gj], w.bonds);
+      const Gid gi = s.bond_gi(b);  // from the owner of its lower-id end, its i end kept
+      if (owner_[gi] == static_cast<int>(r))
+        copy_bond(s.bonds, b, index[s.particles.gid[s.bonds.i[b]]], index[s.particles.gid[s.bonds.j[b]]], w.bonds);
     }
   }
   for (std::size_t b = 0; b < broken_.size(); ++b) {
-    const Gid gi = broken_.i[b], gj = broken_.j[b];
-    copy_bond(broken_, b, gi, gj, index[gi], index[gj], w.bonds);
+    copy_bond(broken_, b, index[broken_.i[b]], index[broken_.j[b]], w.bonds);
   }
   // Each live interface from the owner of its lower-id end, then the dead ones.
   visit_interfaces(w.interfaces, [&](auto& dst) {

@@ -224,8 +224,8 @@ class Decomposition {
   void put_aside(const BondStore& broken, const std::vector<std::pair<Vec3, Vec3>>& broken_x0, const InterfaceModel& dead);
   Cut cut() const;
   // The bonds broken before the last distribution, which no part holds (their ends i, j are
-  // global ids, as they belong to no system), and the initial positions (ParticleStore::x0) of
-  // their two ends.
+  // global ids, as they belong to no system, i the end that evaluated it), and the initial
+  // positions (ParticleStore::x0) of their two ends, the lower gid's first.
   const BondStore& broken_aside() const { return broken_; }
   const std::vector<std::pair<Vec3, Vec3>>& broken_aside_x0() const { return broken_x0_; }
 

@@ -198,7 +198,7 @@ void RankDecomposition::advance() {
   const std::vector<std::uint32_t>& idx = sys_.index_of_gid();  // renumbered by a build
   last_breaks_.clear();
   for (const BreakEvent& e : sys_.breaks()) {
-    if (sys_.particles.fix[sys_.bonds.i[e.bond]] & kGhostParticle) continue;
+    if (!sys_.records(sys_.bonds.i[e.bond], sys_.bonds.j[e.bond])) continue;  // the lower-id end's owner's
     if (log_breaks_) breaks_.emplace_back(e.step, sys_.bond_gi(e.bond), sys_.bond_gj(e.bond));
     last_breaks_.push_back(e);
   }
@@ -258,7 +258,8 @@ void RankDecomposition::redistribute() {
 
 namespace {
 
-// A bond as it moves between ranks: its ends by gid, its class and state.
+// A bond as it moves between ranks: its ends by gid (gi the i end's, the end that evaluates it),
+// its class and state.
 struct BondRecord {
   Gid gi = 0, gj = 0;
   Real r0 = 0, req = 0;
@@ -268,8 +269,8 @@ struct BondRecord {
 
 BondRecord bond_record(const System& s, std::size_t b) {
   BondRecord r;
-  r.gi = s.bond_gi(b);
-  r.gj = s.bond_gj(b);
+  r.gi = s.particles.gid[s.bonds.i[b]];
+  r.gj = s.particles.gid[s.bonds.j[b]];
   r.r0 = s.bonds.r0[b];
   r.req = s.bonds.req_of(b);
   r.cls = s.bonds.cls[b];
@@ -277,9 +278,10 @@ BondRecord bond_record(const System& s, std::size_t b) {
   return r;
 }
 
-// Appends a bond record to `to` with local ends ia, ib (as Decomposition copies a bond).
+// Appends a bond record to `to` with local ends ia (of gi), ib (of gj), as Decomposition copies
+// a bond: its i end kept.
 void add_bond(const BondRecord& r, std::uint32_t ia, std::uint32_t ib, BondStore& to) {
-  to.add(r.gi, r.gj, ia, ib, r.cls, r.r0);
+  to.add_oriented(ia, ib, r.cls, r.r0);
   to.set_state(to.size() - 1, {r.r0, r.req, r.flags});
 }
 
@@ -413,14 +415,15 @@ void RankDecomposition::migrate() {
       if (!sys_.damping_moment().empty()) p.t_damp.push_back(sys_.damping_moment()[k]);
     }
   }
-  // Each bond by the rank of its lower-id end (i): to its ends' owners next, or aside.
+  // Each bond by the rank of its lower-id end: to its ends' owners next, or aside.
   for (std::size_t b = 0; b < sys_.bonds.size(); ++b) {
     const std::uint32_t i = sys_.bonds.i[b], j = sys_.bonds.j[b];
-    if (ghost(i)) continue;
+    if (ghost(P.gid[i] < P.gid[j] ? i : j)) continue;
     const BondRecord rec = bond_record(sys_, b);
     if (sys_.bonds.broken(b)) {
       out[0].broken.push_back(rec);
-      out[0].broken_x0.emplace_back(P.x0[i], P.x0[j]);
+      const System::BondEnds e = sys_.bond_ends(b);
+      out[0].broken_x0.emplace_back(P.x0[e.lo], P.x0[e.hi]);
       continue;
     }
     out[static_cast<std::size_t>(owner[i])].bonds.push_back(rec);

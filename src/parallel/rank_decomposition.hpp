@@ -92,7 +92,7 @@ class RankDecomposition {
   // distribution); null on the other ranks.
   const Decomposition* planner() const { return planner_.get(); }
   // Whether this rank records bond b of part(): its lower-id end is its own.
-  bool records(std::size_t b) const { return !(sys_.particles.fix[sys_.bonds.i[b]] & kGhostParticle); }
+  bool records(std::size_t b) const { return sys_.records(sys_.bonds.i[b], sys_.bonds.j[b]); }
 
   // Collective: the whole system as the owners hold it (Decomposition::gather), with the whole
   // virial of the last force evaluation, on rank 0; an empty system elsewhere.

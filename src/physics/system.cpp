@@ -797,7 +797,7 @@ struct BondBlockArgs {
 // k: of the owner's sum over its groups, and of the block's virial over all its particles. Each
 // sum of lanes is then taken in one fixed tree (lane_tree). The vector kernel holds one lane per
 // vector element, so both kernels add the same numbers in the same order.
-constexpr unsigned kLanes = 8;
+constexpr unsigned kLanes = kBondLanes;
 inline Real lane_tree(const Real* v) { return ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7])); }
 
 // How far ahead (in bonds) a block prefetches: the partners' positions and velocities, whose

@@ -323,9 +323,20 @@ class System {
   // Image shift of pair p's partner, and of bond b's j end, for the current box.
   Vec3 pair_shift(std::size_t p) const;
   Vec3 bond_shift(std::size_t b) const;
-  // Global ids of bond b's ends, the lower first.
-  Gid bond_gi(std::size_t b) const { return particles.gid[bonds.i[b]]; }
-  Gid bond_gj(std::size_t b) const { return particles.gid[bonds.j[b]]; }
+  // Global ids of bond b's ends, the lower first (its i end, which evaluates it, may be either).
+  Gid bond_gi(std::size_t b) const { return std::min(particles.gid[bonds.i[b]], particles.gid[bonds.j[b]]); }
+  Gid bond_gj(std::size_t b) const { return std::max(particles.gid[bonds.i[b]], particles.gid[bonds.j[b]]); }
+  // Bond b's ends as the outputs name them, the end of the lower gid first, and the image shift of
+  // the second relative to the first: the same geometry whichever end evaluates the bond.
+  struct BondEnds {
+    std::uint32_t lo, hi;
+    Vec3 shift;
+  };
+  BondEnds bond_ends(std::size_t b) const {
+    const std::uint32_t i = bonds.i[b], j = bonds.j[b];
+    const Vec3 s = bond_shift(b);
+    return particles.gid[i] <= particles.gid[j] ? BondEnds{i, j, s} : BondEnds{j, i, Vec3(-s)};
+  }
   // Force of bond b along i -> j (positive repulsive, drag included) at the current positions
   // and velocities; 0 for a broken bond.
   Real bond_force(std::size_t b) const;

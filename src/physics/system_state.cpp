@@ -70,8 +70,7 @@ void System::archive_fields(Ar& ar) {
              bonds.cls.size() == bonds.size(),
          "bond arrays of different lengths");
     for (std::size_t b = 0; b < bonds.size(); ++b)
-      need(bonds.i[b] < n && bonds.j[b] < n && particles.gid[bonds.i[b]] < particles.gid[bonds.j[b]],
-           "a bond naming a particle that does not exist, or its ends out of global-id order");
+      need(bonds.i[b] < n && bonds.j[b] < n, "a bond naming a particle that does not exist");
     for (std::uint32_t j : list_.j) need(j < n, "a pair naming a particle that does not exist");
     need(bond_own_start_.empty() || (bond_own_start_.size() == n + 1 && bond_own_start_.back() == bonds.size()),
          "a bond index of another size");
