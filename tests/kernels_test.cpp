@@ -350,6 +350,71 @@ TEST(Kernels, BondedPairsStayOutOfTheListAndABreakHandsItsPairBackAtOnce) {
   EXPECT_NEAR(s.particles.f[0].x(), -res.force.x(), 1e-14);
 }
 
+TEST(Kernels, TheBondKernelsBiggestBlocksGiveTheDirectSumAndTheScalarKernelsBits) {
+  // The bond kernel's blocks grow with the system, to 8192 particles from 16 x 8192 particles on:
+  // a 2200-particle network replicated 4 x 4 x 4 (140 800 particles, 18 blocks, bonds balanced
+  // again after the copy). At the start every force is a bond force (a bulk network holds no
+  // unbonded pair in reach), equal to a direct sum over the bonds; then, stretched 60% along x,
+  // the vector and scalar kernels step alike bit for bit while bonds break, and the net force stays
+  // zero.
+  System a = bulk_network(2200, 4);
+  replicate_network(a, {4, 4, 4});
+  balance_bond_ends(a.bonds, a.particles.gid);
+  ASSERT_GE(a.particles.size(), 16u * 8192u);
+  a.integration.dt = 0.02;
+  a.track_stress = true;
+  a.build_neighbors();
+  a.start();
+  {
+    const std::size_t n = a.particles.size();
+    const Vec3 L = a.box.length();
+    std::vector<Vec3> f(n, Vec3::Zero());
+    for (std::size_t b = 0; b < a.bonds.size(); ++b) {
+      const std::uint32_t i = a.bonds.i[b], j = a.bonds.j[b];
+      Vec3 d = a.particles.x[j] - a.particles.x[i];
+      for (int c = 0; c < 3; ++c) d[c] -= L[c] * std::round(d[c] / L[c]);
+      const double r = d.norm();
+      SpringBond::State st = a.bonds.state(b);
+      const double fs = SpringBond::evaluate(a.bond_params.at(a.bonds.cls[b], a.bonds.cls[b]), st, r,
+                                             (d / r).dot(a.particles.v[j] - a.particles.v[i]), a.plastic_stretch);
+      f[j] += fs * d / r;
+      f[i] -= fs * d / r;
+    }
+    double scale = 0;
+    for (const Vec3& v : f) scale = std::max(scale, v.norm());
+    for (std::size_t i = 0; i < n; ++i)
+      for (int c = 0; c < 3; ++c) ASSERT_NEAR(a.particles.f[i][c], f[i][c], 1e-12 * std::max(1.0, scale)) << "particle " << i;
+  }
+  const Vec3 c = a.box.center();
+  const Vec3 g(1.6, 1.0, 1.0);
+  a.box.lo = c + (a.box.lo - c).cwiseProduct(g);
+  a.box.hi = c + (a.box.hi - c).cwiseProduct(g);
+  for (auto& x : a.particles.x) x = c + (x - c).cwiseProduct(g);
+  System b = a;
+  b.vector_bonds = false;
+  for (System* s : {&a, &b}) s->build_neighbors();
+  std::size_t broke = 0;
+  for (int k = 0; k < 4; ++k) {
+    a.advance();
+    b.advance();
+    ASSERT_EQ(a.breaks().size(), b.breaks().size()) << "step " << k;
+    broke += a.breaks().size();
+    a.clear_breaks();
+    b.clear_breaks();
+    ASSERT_EQ(a.particles.f, b.particles.f) << "step " << k;
+    ASSERT_EQ(a.bonds.flags, b.bonds.flags) << "step " << k;
+    ASSERT_EQ(a.virial(), b.virial()) << "step " << k;
+    Vec3 net = Vec3::Zero();
+    double scale = 0.0;
+    for (const Vec3& fi : a.particles.f) {
+      net += fi;
+      scale = std::max(scale, fi.norm());
+    }
+    ASSERT_LT(net.norm(), 1e-11 * a.particles.size() * scale) << "step " << k;
+  }
+  EXPECT_GT(broke, 1000u);
+}
+
 TEST(Kernels, ForcesStayBalancedWhileBondsWithinAndBetweenKernelBlocksBreak) {
   // A network of 2200 particles (three blocks of the bond kernel) stretched 60% along x at once:
   // bonds break within blocks and between them for several steps. Every bond's two forces are

@@ -36,8 +36,16 @@ inline Real sign(Real v) { return (v > 0) - (v < 0); }
 // and the block sums are added in order, so the stress is the same for any number of threads.
 constexpr std::size_t kPairBlock = 256;   // particles per block of the pair kernel
 // Particles per block of the bond kernel: a bond whose ends are in one block adds its force to
-// both ends there; only the bonds between blocks keep their force for the gather.
-constexpr std::size_t kBondParticleBlock = 1024;
+// both ends there; only the bonds between blocks keep their force for the gather. A bigger block
+// keeps more of its bonds inside (its accumulators, 24 B a particle, still fit in L2), so the
+// block grows with the system: 1024 particles, doubled up to 8192 while there are at least 16
+// blocks. A function of the particle count alone, the same for any thread count.
+constexpr std::size_t kBondBlockMin = 1024, kBondBlockMax = 8192;
+inline std::size_t bond_particle_block(std::size_t n) {
+  std::size_t block = kBondBlockMin;
+  while (block < kBondBlockMax && 2 * block * 16 <= n) block *= 2;
+  return block;
+}
 constexpr std::size_t kBondBlock = 1024;  // interfaces per block of the interface kernel
 inline std::size_t blocks_of(std::size_t n, std::size_t block) { return (n + block - 1) / block; }
 
@@ -396,12 +404,13 @@ void System::sort_bonds() {
   bond_own_start_.assign(n + 1, 0);
   for (std::size_t b = 0; b < nb; ++b) ++bond_own_start_[bonds.i[b] + 1];
   for (std::size_t k = 0; k < n; ++k) bond_own_start_[k + 1] += bond_own_start_[k];
-  const std::size_t blocks = blocks_of(n, kBondParticleBlock);
+  const std::size_t block = bond_particle_block(n);
+  const std::size_t blocks = blocks_of(n, block);
   cross_start_.assign(blocks + 1, 0);
   cross_rstart_.assign(n + 1, 0);
   for (std::size_t b = 0; b < nb; ++b) {
-    if (bonds.i[b] / kBondParticleBlock == bonds.j[b] / kBondParticleBlock) continue;
-    ++cross_start_[bonds.i[b] / kBondParticleBlock + 1];
+    if (bonds.i[b] / block == bonds.j[b] / block) continue;
+    ++cross_start_[bonds.i[b] / block + 1];
     ++cross_rstart_[bonds.j[b] + 1];
   }
   for (std::size_t k = 0; k < blocks; ++k) cross_start_[k + 1] += cross_start_[k];
@@ -414,10 +423,18 @@ void System::sort_bonds() {
   std::vector<std::uint32_t> fill(cross_rstart_.begin(), cross_rstart_.end() - 1);
   std::uint32_t slot = 0;
   for (std::size_t b = 0; b < nb; ++b)
-    if (bonds.i[b] / kBondParticleBlock != bonds.j[b] / kBondParticleBlock) cross_rslot_[fill[bonds.j[b]]++] = slot++;
+    if (bonds.i[b] / block != bonds.j[b] / block) cross_rslot_[fill[bonds.j[b]]++] = slot++;
 }
 
-std::size_t System::bond_virial_blocks() const { return bonds.size() ? blocks_of(particles.size(), kBondParticleBlock) : 0; }
+std::size_t System::bond_virial_blocks() const {
+  return bonds.size() ? blocks_of(particles.size(), bond_particle_block(particles.size())) : 0;
+}
+
+bool System::bond_index_fits() const {
+  const std::size_t n = particles.size();
+  return bond_own_start_.empty() ||
+         (bond_own_start_.size() == n + 1 && cross_start_.size() == blocks_of(n, bond_particle_block(n)) + 1);
+}
 
 // A link's periodic image is the nearest one (links are much shorter than half the box).
 void System::link_images(LinkEnds& links) {
@@ -845,7 +862,7 @@ std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t 
   const SpringBond::Params* const prm = a.prm;
   const Real eps_pd = a.eps_pd;
   std::uint32_t broke = 0;
-  Vec3 acc[kBondParticleBlock];
+  Vec3 acc[kBondBlockMax];
   for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
   alignas(64) Real vir[6][kLanes] = {};  // xx, yy, zz, xy, xz, yz
   const std::uint32_t last_bond = last_bond_of(own, begin, end);
@@ -953,10 +970,10 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
   std::uint32_t broke = 0;
   // The block's accumulators, then one spare for each lane with nothing to add (its own, so that
   // spare adds form no chain from lane to lane).
-  Vec3 acc[kBondParticleBlock + kLanes];
+  Vec3 acc[kBondBlockMax + kLanes];
   for (std::size_t k = 0; k < end - begin; ++k) acc[k].setZero();
-  for (unsigned k = 0; k < kLanes; ++k) acc[kBondParticleBlock + k].setZero();
-  const __m256i spare = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(kBondParticleBlock)),
+  for (unsigned k = 0; k < kLanes; ++k) acc[kBondBlockMax + k].setZero();
+  const __m256i spare = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(kBondBlockMax)),
                                          _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
   alignas(64) double ox[8], oy[8], oz[8];
   const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0), half = _mm512_set1_pd(0.5);
@@ -1150,7 +1167,8 @@ void System::bond_kernel() {
   const std::size_t n = particles.size();
   Vec3 shifts[27];
   image_shifts(box, shifts);
-  const std::size_t pblocks = blocks_of(n, kBondParticleBlock);
+  const std::size_t pblock = bond_particle_block(n);
+  const std::size_t pblocks = blocks_of(n, pblock);
   bond_breaks_in_block_.assign(pblocks, 0);
   // The parameters of each class (the table's diagonal), looked up once.
   SpringBond::Params prm[256];
@@ -1185,7 +1203,7 @@ void System::bond_kernel() {
 #pragma omp parallel for schedule(static) if (bonds.size() >= kParallelMin)
   for (std::size_t blk = 0; blk < pblocks; ++blk) {
     CentralVirialSum virial;  // bonds are central
-    const std::size_t begin = blk * kBondParticleBlock, end = std::min(n, begin + kBondParticleBlock);
+    const std::size_t begin = blk * pblock, end = std::min(n, begin + pblock);
     bond_breaks_in_block_[blk] = block(args, begin, end, cstart[blk], virial);
     if (vir) virial_blocks_[vblock0 + blk] = virial.matrix();
   }
@@ -1193,8 +1211,8 @@ void System::bond_kernel() {
   // Report new breaks in bond order, and let the pair law act across them from the next step.
   for (std::size_t blk = 0; blk < pblocks; ++blk) {
     if (!bond_breaks_in_block_[blk]) continue;
-    const std::size_t end = std::min(n, (blk + 1) * kBondParticleBlock);
-    for (std::size_t b = own[blk * kBondParticleBlock]; b < own[end]; ++b) {
+    const std::size_t end = std::min(n, (blk + 1) * pblock);
+    for (std::size_t b = own[blk * pblock]; b < own[end]; ++b) {
       std::uint8_t& fl = bonds.flags[b];
       if ((fl & kBondBroken) && !(fl & kBondRecorded)) {
         fl |= kBondRecorded;

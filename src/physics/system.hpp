@@ -362,6 +362,9 @@ class System {
   void release_pairs();
   void sort_bonds();
   std::size_t bond_virial_blocks() const;
+  // Whether the bond index (own ranges, the slots between kernel blocks) is absent or laid out for
+  // this particle count's kernel blocks (a checkpoint of a build with other blocks is not).
+  bool bond_index_fits() const;
   void wall_kernel(Real dt_increment);
   void gather();
   void half_kick();

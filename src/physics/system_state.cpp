@@ -80,6 +80,15 @@ void System::archive_fields(Ar& ar) {
     for (std::uint32_t k : cross_start_) need(k <= cross_f_.size(), "a slot that does not exist");
     for (const BreakEvent& e : breaks_) need(e.bond < bonds.size(), "a break of a bond that does not exist");
     has_ghosts_ = std::any_of(particles.fix.begin(), particles.fix.end(), [](std::uint8_t f) { return (f & kGhostParticle) != 0; });
+    // An index laid out for other kernel blocks is made again at the next force evaluation (the
+    // slots hold only the last evaluation's forces, which it writes again).
+    if (!bond_index_fits()) {
+      bond_own_start_.clear();
+      cross_start_.clear();
+      cross_rstart_.clear();
+      cross_rslot_.clear();
+      cross_f_.clear();
+    }
   }
 }
 
