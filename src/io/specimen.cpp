@@ -85,7 +85,6 @@ json state_json(const FlatJoint::State& s) {
   for (const auto& e : s.el) a.push_back(e.flags);
   return a;
 }
-std::size_t state_size(const FlatJoint::State& s) { return 9 + 8 * s.el.size(); }
 void state_from(const json& a, FlatJoint::State& s) {
   s.rbar = a[0];
   s.t1 = Vec3(a[1], a[2], a[3]);
