@@ -291,6 +291,48 @@ TEST(Kernels, EachBondIsEvaluatedByAnEndOfAtMostEightBondsWhereTheNetworkAllows)
   EXPECT_EQ(evaluating_ends(lower, gid), evaluating_ends(s.bonds, gid));
 }
 
+TEST(Kernels, ADenserNetworkIsBalancedToWholeGroupsAndASearchWithoutRoomEndsAtOnce) {
+  // Bonds within 2.2 d: 54 a particle, 27 evaluated each on average, so the default cap is 4
+  // groups of 8 and no particle stays over it. Forced to a cap of 8 the same network has room for
+  // 8 of every 27 bonds: most searches find none, each marks what it reached and later searches
+  // skip it, so the balance ends within the test's second; no bond is left whose i end is over the
+  // cap and whose other end is under it. Neither runs more groups than the lower-gid ends.
+  SpringNetworkSpec spec;
+  spec.particles = 1500;
+  spec.bond_cutoff = 2.2;
+  Rng rng(21);
+  SpringNetworkInfo info;
+  const System s = make_spring_network(spec, rng, info);
+  const std::vector<Gid>& gid = s.particles.gid;
+  const std::size_t n = gid.size(), nb = s.bonds.size();
+  BondStore lower = s.bonds;
+  for (std::size_t b = 0; b < nb; ++b)
+    if (gid[lower.i[b]] > gid[lower.j[b]]) lower.reverse(b);
+  const BondBalance before = bond_balance(lower, gid);
+  for (const std::uint32_t cap : {0u, 8u}) {
+    SCOPED_TRACE(cap);
+    BondStore B = lower;
+    const BondBalance got = balance_bond_ends(B, gid, cap);
+    const std::uint32_t c = cap ? cap : 32u;
+    std::vector<std::uint32_t> own(n, 0);
+    for (std::size_t b = 0; b < nb; ++b) ++own[B.i[b]];
+    std::size_t over = 0, movable = 0;
+    for (std::uint32_t k : own) over += k > c;
+    for (std::size_t b = 0; b < nb; ++b) movable += own[B.i[b]] > c && own[B.j[b]] < c;
+    std::printf("%.1f bonds a particle, cap %u: groups of 8 a particle %.3f from the lower gid, %.3f balanced; "
+                "%zu of %zu particles over the cap\n",
+                2.0 * nb / n, c, before.groups_per_particle(), got.groups_per_particle(), over, n);
+    EXPECT_LE(got.groups, before.groups);
+    if (got.reversed > 0) EXPECT_EQ(movable, 0u);  // not kept at the lower-gid ends
+    if (cap == 0) {
+      EXPECT_EQ(over, 0u);
+      EXPECT_LT(got.groups, before.groups);
+    } else {
+      EXPECT_GT(over, n / 2);
+    }
+  }
+}
+
 TEST(Kernels, TheEndThatEvaluatesEachBondDependsOnTheNetworkNotOnTheLocalOrder) {
   // The same network with its particles and its bonds stored in reverse order (and every bond's
   // ends swapped) is balanced to the same evaluating ends, by global id.

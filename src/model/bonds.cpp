@@ -90,10 +90,18 @@ BondBalance bond_balance(const BondStore& bonds, const std::vector<Gid>& gid) {
   return out;
 }
 
-BondBalance balance_bond_ends(BondStore& bonds, const std::vector<Gid>& gid) {
-  const std::size_t nb = bonds.size(), n = gid.size();
-  for (std::size_t b = 0; b < nb; ++b)
+namespace {
+// Every bond evaluated by its end of the lower global id.
+void lower_ends(BondStore& bonds, const std::vector<Gid>& gid) {
+  for (std::size_t b = 0; b < bonds.size(); ++b)
     if (gid[bonds.i[b]] > gid[bonds.j[b]]) bonds.reverse(b);
+}
+}  // namespace
+
+BondBalance balance_bond_ends(BondStore& bonds, const std::vector<Gid>& gid, std::uint32_t cap) {
+  const std::size_t nb = bonds.size(), n = gid.size();
+  lower_ends(bonds, gid);
+  const std::size_t groups_before = bond_balance(bonds, gid).groups;
   // Each particle's bonds (compressed rows, both ends) in order of their ends' gids, then of
   // their index; the bonds each evaluates.
   std::vector<std::uint32_t> start(n + 1, 0), inc(2 * nb), own(n, 0);
@@ -115,18 +123,26 @@ BondBalance balance_bond_ends(BondStore& bonds, const std::vector<Gid>& gid) {
     return ai != ci ? ai < ci : aj != cj ? aj < cj : a < c;
   };
   for (std::size_t k = 0; k < n; ++k) std::sort(inc.begin() + start[k], inc.begin() + start[k + 1], by_ends);
-  // Particles in gid order; each over kBondLanes hands bonds on along the shortest chain of bonds
-  // evaluated by their first particle (p evaluates p-q, q evaluates q-r, ...) to one that
-  // evaluates fewer than kBondLanes: every bond of the chain reversed, p evaluates one fewer, the
-  // chain's end one more, the particles between as many as before. Breadth first, so the chain
-  // found is the same for any local order.
+  if (cap == 0) {  // whole groups of kBondLanes, as few as the mean allows
+    const std::size_t groups = n ? std::max<std::size_t>(1, (nb + n * kBondLanes - 1) / (n * kBondLanes)) : 1;
+    cap = static_cast<std::uint32_t>(groups * kBondLanes);
+  }
+  // Particles in gid order; each over the cap hands bonds on along the shortest chain of bonds
+  // evaluated by their first particle (p evaluates p-q, q evaluates q-r, ...) to one under it:
+  // every bond of the chain reversed, p evaluates one fewer, the chain's end one more, the
+  // particles between as many as before. Breadth first, so the chain found is the same for any
+  // local order. A search that finds no room marks every particle it reached: nothing reachable
+  // from them has room, and no later chain changes that (a chain never passes through them, as its
+  // end would then be reachable from them), so later searches skip them: the searches that find
+  // no room visit each particle once in all, even where no particle has room.
   std::vector<std::uint32_t> by_gid(n), via(n), queue;
   std::vector<std::uint32_t> seen(n, 0);
+  std::vector<std::uint8_t> no_room(n, 0);
   std::uint32_t search = 0;
   for (std::size_t k = 0; k < n; ++k) by_gid[k] = static_cast<std::uint32_t>(k);
   std::sort(by_gid.begin(), by_gid.end(), [&](std::uint32_t a, std::uint32_t c) { return gid[a] < gid[c]; });
   for (std::uint32_t p : by_gid) {
-    while (own[p] > kBondLanes) {
+    while (own[p] > cap && !no_room[p]) {
       ++search;
       queue.assign(1, p);
       seen[p] = search;
@@ -135,17 +151,20 @@ BondBalance balance_bond_ends(BondStore& bonds, const std::vector<Gid>& gid) {
         const std::uint32_t x = queue[h];
         for (std::uint32_t e = start[x]; e < start[x + 1]; ++e) {
           const std::uint32_t b = inc[e], y = bonds.j[b];
-          if (bonds.i[b] != x || seen[y] == search) continue;
+          if (bonds.i[b] != x || seen[y] == search || no_room[y]) continue;
           seen[y] = search;
           via[y] = b;
-          if (own[y] < kBondLanes) {
+          if (own[y] < cap) {
             end = y;
             break;
           }
           queue.push_back(y);
         }
       }
-      if (end == p) break;  // no particle with room is reachable
+      if (end == p) {  // no particle with room is reachable
+        for (std::uint32_t x : queue) no_room[x] = 1;
+        break;
+      }
       ++own[end];
       --own[p];
       for (std::uint32_t y = end; y != p;) {
@@ -156,7 +175,12 @@ BondBalance balance_bond_ends(BondStore& bonds, const std::vector<Gid>& gid) {
       }
     }
   }
-  return bond_balance(bonds, gid);
+  BondBalance out = bond_balance(bonds, gid);
+  if (out.groups > groups_before) {  // a dense network's chains can fill particles that had no group
+    lower_ends(bonds, gid);
+    out = bond_balance(bonds, gid);
+  }
+  return out;
 }
 
 }  // namespace grainlab

@@ -69,15 +69,20 @@ struct BondBalance {
 BondBalance bond_balance(const BondStore& bonds, const std::vector<Gid>& gid);
 
 // Chooses the end that evaluates each bond so that as few particles as possible evaluate more than
-// kBondLanes, and the bond kernel fills its groups of kBondLanes lanes. Every bond starts at its
-// end of the lower global id. Then each particle that evaluates more than kBondLanes, in global
-// id order, hands bonds on until it evaluates kBondLanes or no particle with room can be reached:
-// along the shortest chain p-q-r-...-z of bonds, each evaluated by its first particle, to a z that
-// evaluates fewer than kBondLanes, every bond of the chain reversed (p evaluates one fewer, z one
-// more, those between as many as before). The result is a function of the network (the ends'
+// a cap of whole groups of kBondLanes (by default kBondLanes ceil(mean / kBondLanes), the mean being
+// the bonds per particle over 2: 8 for a network of up to 16 bonds a particle, the seed's has 15),
+// and the bond kernel fills its groups of lanes. Every bond starts at its end of the lower global id. Then each
+// particle over the cap, in global id order, hands bonds on until it is at the cap or no particle
+// with room can be reached: along the shortest chain p-q-r-...-z of bonds, each evaluated by its
+// first particle, to a z under the cap, every bond of the chain reversed (p evaluates one fewer,
+// z one more, those between as many as before). The result is a function of the network (the ends'
 // global ids, bonds between the same two particles in store order), whatever the particles' local
-// order. gid: the global id of each local index. A built system re-sorts its bonds by their new i
+// order. A search that finds no room marks what it reached, which later searches skip, so the
+// searches that find none visit each particle once in all, even where no particle has room. Where the result would
+// run more groups than the lower-gid ends (possible in a network denser than 16 bonds a particle,
+// as a chain may give a particle its first bond), the lower-gid ends are kept. gid: the global id
+// of each local index; cap: 0 for the default. A built system re-sorts its bonds by their new i
 // ends at its next neighbour build, so call it before the first (or rebuild after).
-BondBalance balance_bond_ends(BondStore& bonds, const std::vector<Gid>& gid);
+BondBalance balance_bond_ends(BondStore& bonds, const std::vector<Gid>& gid, std::uint32_t cap = 0);
 
 }  // namespace grainlab

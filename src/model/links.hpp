@@ -3,8 +3,9 @@
 // rock interfaces): structure of arrays, one entry per link.
 //
 // LinkEnds holds what a link's evaluation reads: its two ends by local index, the end of the
-// lower global id first, and its periodic image. The spring-network bonds (BondStore) hold no
-// more: a bond's global ids are its ends' (System::bond_gi, bond_gj), and the system renumbers the ends
+// lower global id first (a spring bond's i end is instead the end that evaluates it, bonds.hpp),
+// and its periodic image. The spring-network bonds (BondStore) hold no more: a bond's global ids
+// are its ends' (System::bond_gi, bond_gj, the lower first), and the system renumbers the ends
 // whenever it re-sorts its particles. LinkTopology (the rock interfaces) adds the global ids and a
 // per-particle incidence.
 #include <cstdint>
@@ -15,7 +16,7 @@
 namespace grainlab {
 
 struct LinkEnds {
-  std::vector<std::uint32_t> i, j;  // local indices; i is the end of the lower global id
+  std::vector<std::uint32_t> i, j;  // local indices; i is the end of the lower global id (bonds: see bonds.hpp)
   std::vector<std::uint8_t> image;  // periodic image of j relative to i (pack_image), set at list builds
 
   std::size_t size() const { return i.size(); }
