@@ -1,6 +1,7 @@
 #pragma once
 // The decomposed runs the decomposition tests share (tests/decomposition_test.cpp in one
-// process, tests/mpi/decomposition_mpi_test.cpp over MPI ranks): a 2000-particle
+// process, tests/mpi/decomposition_mpi_test.cpp over MPI ranks; tests/spring_network_test.cpp
+// steps the network too): a 2000-particle
 // elastic-plastic spring network, loaded so that bonds yield and break within 1500 steps; and a
 // walled specimen of 1725 bonded, rotating, frictional spheres under unconfined compression.
 #include <algorithm>
@@ -24,7 +25,8 @@ enum class Loading {
   PressureControlled  // triaxial compression (TXC) at 2e-3 at a mean pressure held by Eq. 4-5
 };
 
-inline System network(Loading loading) {
+// started, or not (so that a test may change it first).
+inline System network(Loading loading, bool started = true) {
   const Scenario sc = parse_scenario(R"(
 [scenario]
 units = "reduced"
@@ -44,7 +46,7 @@ dt = 0.05
     s.box.strain_rate = triaxial_rates("TXC", 2e-3);
     s.pressure_control = {true, -2e-3, 0.05};
   }
-  s.start();
+  if (started) s.start();
   return s;
 }
 

@@ -41,6 +41,26 @@ System bulk_network(std::size_t particles, std::uint64_t seed) {
   return make_spring_network(spec, rng, info);
 }
 
+// System s stretched by g about its box's centre, box and positions.
+void stretch(System& s, const Vec3& g) {
+  const Vec3 c = s.box.center();
+  s.box.lo = c + (s.box.lo - c).cwiseProduct(g);
+  s.box.hi = c + (s.box.hi - c).cwiseProduct(g);
+  for (auto& x : s.particles.x) x = c + (x - c).cwiseProduct(g);
+}
+
+// The net force on s's particles over N times the largest: round-off where every interaction's
+// two forces are opposite.
+double net_force_share(const System& s) {
+  Vec3 net = Vec3::Zero();
+  double scale = 0.0;
+  for (const Vec3& fi : s.particles.f) {
+    net += fi;
+    scale = std::max(scale, fi.norm());
+  }
+  return net.norm() / (s.particles.size() * scale);
+}
+
 // Two point particles 0 and 1 on the x axis, r0 apart in a periodic 6^3 box, bonded (class BB,
 // law p) with r_0 = r0, pulled apart at a fixed velocity of 1e-3 each (dt = 0.05), no pair
 // dashpot; started.
@@ -427,11 +447,7 @@ TEST(Kernels, TheBondKernelsBiggestBlocksGiveTheDirectSumAndTheScalarKernelsBits
     for (std::size_t i = 0; i < n; ++i)
       for (int c = 0; c < 3; ++c) ASSERT_NEAR(a.particles.f[i][c], f[i][c], 1e-12 * std::max(1.0, scale)) << "particle " << i;
   }
-  const Vec3 c = a.box.center();
-  const Vec3 g(1.6, 1.0, 1.0);
-  a.box.lo = c + (a.box.lo - c).cwiseProduct(g);
-  a.box.hi = c + (a.box.hi - c).cwiseProduct(g);
-  for (auto& x : a.particles.x) x = c + (x - c).cwiseProduct(g);
+  stretch(a, Vec3(1.6, 1.0, 1.0));
   System b = a;
   b.vector_bonds = false;
   for (System* s : {&a, &b}) s->build_neighbors();
@@ -446,13 +462,7 @@ TEST(Kernels, TheBondKernelsBiggestBlocksGiveTheDirectSumAndTheScalarKernelsBits
     ASSERT_EQ(a.particles.f, b.particles.f) << "step " << k;
     ASSERT_EQ(a.bonds.flags, b.bonds.flags) << "step " << k;
     ASSERT_EQ(a.virial(), b.virial()) << "step " << k;
-    Vec3 net = Vec3::Zero();
-    double scale = 0.0;
-    for (const Vec3& fi : a.particles.f) {
-      net += fi;
-      scale = std::max(scale, fi.norm());
-    }
-    ASSERT_LT(net.norm(), 1e-11 * a.particles.size() * scale) << "step " << k;
+    ASSERT_LT(net_force_share(a), 1e-11) << "step " << k;
   }
   EXPECT_GT(broke, 1000u);
 }
@@ -464,11 +474,7 @@ TEST(Kernels, ForcesStayBalancedWhileBondsWithinAndBetweenKernelBlocksBreak) {
   // periodic network stays zero to round-off, and the kinetic energy stays finite.
   System s = bulk_network(2200, 4);
   s.integration.dt = 0.02;
-  const Vec3 c = s.box.center();
-  const Vec3 f(1.6, 1.0, 1.0);
-  s.box.lo = c + (s.box.lo - c).cwiseProduct(f);
-  s.box.hi = c + (s.box.hi - c).cwiseProduct(f);
-  for (auto& x : s.particles.x) x = c + (x - c).cwiseProduct(f);
+  stretch(s, Vec3(1.6, 1.0, 1.0));
   s.build_neighbors();
   s.start();
   std::size_t broke = 0;
@@ -476,13 +482,7 @@ TEST(Kernels, ForcesStayBalancedWhileBondsWithinAndBetweenKernelBlocksBreak) {
     s.advance();
     broke += s.breaks().size();
     s.clear_breaks();
-    Vec3 net = Vec3::Zero();
-    double scale = 0.0;
-    for (const Vec3& fi : s.particles.f) {
-      net += fi;
-      scale = std::max(scale, fi.norm());
-    }
-    ASSERT_LT(net.norm(), 1e-11 * s.particles.size() * scale) << "step " << k;
+    ASSERT_LT(net_force_share(s), 1e-11) << "step " << k;
   }
   EXPECT_GT(broke, 200u);
   EXPECT_GT(s.pair_list().pairs(), 0u);  // the broken bonds' pairs joined the list
@@ -535,11 +535,7 @@ TEST(Kernels, VectorBondKernelEqualsTheScalarKernelBitForBit) {
       for (std::size_t i = 0; i < a.particles.size(); i += 7) a.particles.fix[i] |= kGhostParticle;
     a.integration.dt = 0.02;
     a.track_stress = true;
-    const Vec3 c = a.box.center();
-    const Vec3 g(1.5, 1.0, 0.9);
-    a.box.lo = c + (a.box.lo - c).cwiseProduct(g);
-    a.box.hi = c + (a.box.hi - c).cwiseProduct(g);
-    for (auto& x : a.particles.x) x = c + (x - c).cwiseProduct(g);
+    stretch(a, Vec3(1.5, 1.0, 0.9));
     Rng rng(11);
     for (auto& v : a.particles.v) v = Vec3(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1));
     System b = a;

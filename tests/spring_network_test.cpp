@@ -20,6 +20,7 @@
 #include "io/scenario.hpp"
 #include "lab/runner.hpp"
 #include "lab/triaxial.hpp"
+#include "decomposition_cases.hpp"
 #include "physics/bond_spring.hpp"
 
 #include <fmt/format.h>
@@ -460,20 +461,7 @@ dt = 0.05
 // network stepped with the ends its genesis chose and with every bond evaluated from its end of
 // the lower gid moves alike to round-off, with the same breaks at the same steps.
 TEST(SpringNetwork, WhichEndEvaluatesEachBondChangesTheRunOnlyAtRoundOff) {
-  const Scenario sc = parse_scenario(R"(
-[scenario]
-units = "reduced"
-seed = 4
-[spring_network]
-particles = 2000
-grains = 4
-material = "elastic_plastic_weak"
-[integration]
-dt = 0.05
-)",
-                                     "ends.toml");
-  System a = prepare_spring_network(sc, nullptr).system;
-  a.box.strain_rate = Vec3(0.0, 0.0, 2e-3);
+  System a = grainlab::testing::network(grainlab::testing::Loading::Extension, false);  // 2000 particles, bonds yield and break
   System b = a;
   for (std::size_t k = 0; k < b.bonds.size(); ++k)
     if (b.particles.gid[b.bonds.i[k]] > b.particles.gid[b.bonds.j[k]]) b.bonds.reverse(k);
@@ -483,30 +471,12 @@ dt = 0.05
     s->build_neighbors();  // b's bonds re-sorted by their new i ends (a's as they were)
     s->start();
   }
-  using Breaks = std::vector<std::tuple<std::int64_t, Gid, Gid>>;
-  Breaks ba, bb;
-  for (int k = 0; k < 1500; ++k) {
-    for (System* s : {&a, &b}) {
-      s->advance();
-      for (const BreakEvent& e : s->breaks()) (s == &a ? ba : bb).emplace_back(e.step, s->bond_gi(e.bond), s->bond_gj(e.bond));
-      s->clear_breaks();
-    }
-  }
-  std::sort(ba.begin(), ba.end());
-  std::sort(bb.begin(), bb.end());
+  const grainlab::testing::Breaks ba = grainlab::testing::run_whole(a, 1500), bb = grainlab::testing::run_whole(b, 1500);
   EXPECT_GT(ba.size(), 20u);
   EXPECT_EQ(ba, bb);
-  std::map<Gid, Vec3> xb;
-  for (std::size_t k = 0; k < b.particles.size(); ++k) xb[b.particles.gid[k]] = b.particles.x[k];
-  const Vec3 L = a.box.length();
-  Real dx = 0.0;
-  for (std::size_t k = 0; k < a.particles.size(); ++k) {
-    Vec3 e = a.particles.x[k] - xb.at(a.particles.gid[k]);
-    for (int c = 0; c < 3; ++c) e[c] -= L[c] * std::round(e[c] / L[c]);
-    dx = std::max(dx, e.norm());
-  }
-  std::printf("%zu breaks; largest position difference %.3g (box %.3g)\n", ba.size(), dx, L.x());
-  EXPECT_LT(dx, 1e-9 * L.x());
+  const Real dx = grainlab::testing::largest_difference(a, b), L = a.box.length().x();
+  std::printf("%zu breaks; largest position difference %.3g (box %.3g)\n", ba.size(), dx, L);
+  EXPECT_LT(dx, 1e-9 * L);
   EXPECT_GT(dx, 0.0);  // the sums differ in order: this is not the same run twice
 }
 
