@@ -61,6 +61,17 @@ double net_force_share(const System& s) {
   return net.norm() / (s.particles.size() * scale);
 }
 
+// Steps a and b once each, which must break as many bonds; returns a's breaks of the step.
+std::size_t advance_both(System& a, System& b) {
+  a.advance();
+  b.advance();
+  EXPECT_EQ(a.breaks().size(), b.breaks().size());
+  const std::size_t broke = a.breaks().size();
+  a.clear_breaks();
+  b.clear_breaks();
+  return broke;
+}
+
 // Two point particles 0 and 1 on the x axis, r0 apart in a periodic 6^3 box, bonded (class BB,
 // law p) with r_0 = r0, pulled apart at a fixed velocity of 1e-3 each (dt = 0.05), no pair
 // dashpot; started.
@@ -453,12 +464,7 @@ TEST(Kernels, TheBondKernelsBiggestBlocksGiveTheDirectSumAndTheScalarKernelsBits
   for (System* s : {&a, &b}) s->build_neighbors();
   std::size_t broke = 0;
   for (int k = 0; k < 4; ++k) {
-    a.advance();
-    b.advance();
-    ASSERT_EQ(a.breaks().size(), b.breaks().size()) << "step " << k;
-    broke += a.breaks().size();
-    a.clear_breaks();
-    b.clear_breaks();
+    broke += advance_both(a, b);
     ASSERT_EQ(a.particles.f, b.particles.f) << "step " << k;
     ASSERT_EQ(a.bonds.flags, b.bonds.flags) << "step " << k;
     ASSERT_EQ(a.virial(), b.virial()) << "step " << k;
@@ -546,12 +552,7 @@ TEST(Kernels, VectorBondKernelEqualsTheScalarKernelBitForBit) {
     }
     std::size_t broke = 0;
     for (int k = 0; k < 30; ++k) {
-      a.advance();
-      b.advance();
-      ASSERT_EQ(a.breaks().size(), b.breaks().size()) << "step " << k;
-      broke += a.breaks().size();
-      a.clear_breaks();
-      b.clear_breaks();
+      broke += advance_both(a, b);
       for (std::size_t i = 0; i < a.particles.size(); ++i) {
         ASSERT_EQ(a.particles.f[i], b.particles.f[i]) << "particle " << i << ", step " << k;
         ASSERT_EQ(a.particles.x[i], b.particles.x[i]) << "particle " << i << ", step " << k;
