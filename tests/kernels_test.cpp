@@ -354,7 +354,9 @@ TEST(Kernels, ADenserNetworkIsBalancedToWholeGroupsAndASearchWithoutRoomEndsAtOn
                 "%zu of %zu particles over the cap\n",
                 2.0 * nb / n, c, before.groups_per_particle(), got.groups_per_particle(), over, n);
     EXPECT_LE(got.groups, before.groups);
-    if (got.reversed > 0) EXPECT_EQ(movable, 0u);  // not kept at the lower-gid ends
+    if (got.reversed > 0) {  // not kept at the lower-gid ends
+      EXPECT_EQ(movable, 0u);
+    }
     if (cap == 0) {
       EXPECT_EQ(over, 0u);
       EXPECT_LT(got.groups, before.groups);
