@@ -287,8 +287,7 @@ TEST(Kernels, EachBondIsEvaluatedByAnEndOfAtMostEightBondsWhereTheNetworkAllows)
   const std::size_t n = gid.size();
   const BondBalance got = bond_balance(s.bonds, gid);
   BondStore lower = s.bonds;  // the same bonds, each evaluated by its end of the lower gid
-  for (std::size_t b = 0; b < lower.size(); ++b)
-    if (gid[lower.i[b]] > gid[lower.j[b]]) lower.reverse(b);
+  lower_gid_ends(lower, gid);
   const BondBalance before = bond_balance(lower, gid);
   std::printf("bonds per particle %.2f; groups of 8 a particle: %.3f from the lower gid, %.3f balanced; "
               "%zu and %zu of %zu particles evaluate more than 8; %zu bonds reversed\n",
@@ -337,8 +336,7 @@ TEST(Kernels, ADenserNetworkIsBalancedToWholeGroupsAndASearchWithoutRoomEndsAtOn
   const std::vector<Gid>& gid = s.particles.gid;
   const std::size_t n = gid.size(), nb = s.bonds.size();
   BondStore lower = s.bonds;
-  for (std::size_t b = 0; b < nb; ++b)
-    if (gid[lower.i[b]] > gid[lower.j[b]]) lower.reverse(b);
+  lower_gid_ends(lower, gid);
   const BondBalance before = bond_balance(lower, gid);
   for (const std::uint32_t cap : {0u, 8u}) {
     SCOPED_TRACE(cap);
@@ -436,6 +434,7 @@ TEST(Kernels, TheBondKernelsBiggestBlocksGiveTheDirectSumAndTheScalarKernelsBits
   replicate_network(a, {4, 4, 4});
   balance_bond_ends(a.bonds, a.particles.gid);
   ASSERT_GE(a.particles.size(), 16u * 8192u);
+  ASSERT_EQ(a.bond_virial_blocks(), (a.particles.size() + 8191) / 8192);  // blocks of 8192
   a.integration.dt = 0.02;
   a.track_stress = true;
   a.build_neighbors();
@@ -481,6 +480,7 @@ TEST(Kernels, ForcesStayBalancedWhileBondsWithinAndBetweenKernelBlocksBreak) {
   // opposite wherever they are summed (block accumulator or slot), so the net force on the
   // periodic network stays zero to round-off, and the kinetic energy stays finite.
   System s = bulk_network(2200, 4);
+  ASSERT_EQ(s.bond_virial_blocks(), 3u);  // of 1024 particles
   s.integration.dt = 0.02;
   stretch(s, Vec3(1.6, 1.0, 1.0));
   s.build_neighbors();

@@ -463,8 +463,7 @@ dt = 0.05
 TEST(SpringNetwork, WhichEndEvaluatesEachBondChangesTheRunOnlyAtRoundOff) {
   System a = grainlab::testing::network(grainlab::testing::Loading::Extension, false);  // 2000 particles, bonds yield and break
   System b = a;
-  for (std::size_t k = 0; k < b.bonds.size(); ++k)
-    if (b.particles.gid[b.bonds.i[k]] > b.particles.gid[b.bonds.j[k]]) b.bonds.reverse(k);
+  lower_gid_ends(b.bonds, b.particles.gid);
   ASSERT_GT(bond_balance(a.bonds, a.particles.gid).reversed, a.bonds.size() / 10);
   ASSERT_EQ(bond_balance(b.bonds, b.particles.gid).reversed, 0u);
   for (System* s : {&a, &b}) {

@@ -90,17 +90,14 @@ BondBalance bond_balance(const BondStore& bonds, const std::vector<Gid>& gid) {
   return out;
 }
 
-namespace {
-// Every bond evaluated by its end of the lower global id.
-void lower_ends(BondStore& bonds, const std::vector<Gid>& gid) {
+void lower_gid_ends(BondStore& bonds, const std::vector<Gid>& gid) {
   for (std::size_t b = 0; b < bonds.size(); ++b)
     if (gid[bonds.i[b]] > gid[bonds.j[b]]) bonds.reverse(b);
 }
-}  // namespace
 
 BondBalance balance_bond_ends(BondStore& bonds, const std::vector<Gid>& gid, std::uint32_t cap) {
   const std::size_t nb = bonds.size(), n = gid.size();
-  lower_ends(bonds, gid);
+  lower_gid_ends(bonds, gid);
   const std::size_t groups_before = bond_balance(bonds, gid).groups;
   // Each particle's bonds (compressed rows, both ends) in order of their ends' gids, then of
   // their index; the bonds each evaluates.
@@ -177,7 +174,7 @@ BondBalance balance_bond_ends(BondStore& bonds, const std::vector<Gid>& gid, std
   }
   BondBalance out = bond_balance(bonds, gid);
   if (out.groups > groups_before) {  // a dense network's chains can fill particles that had no group
-    lower_ends(bonds, gid);
+    lower_gid_ends(bonds, gid);
     out = bond_balance(bonds, gid);
   }
   return out;

@@ -67,6 +67,8 @@ struct BondBalance {
   Real groups_per_particle() const { return particles ? static_cast<Real>(groups) / particles : 0.0; }
 };
 BondBalance bond_balance(const BondStore& bonds, const std::vector<Gid>& gid);
+// Every bond evaluated by its end of the lower global id (gid: the global id of each local index).
+void lower_gid_ends(BondStore& bonds, const std::vector<Gid>& gid);
 
 // Chooses the end that evaluates each bond so that as few particles as possible evaluate more than
 // a cap of whole groups of kBondLanes (by default kBondLanes ceil(mean / kBondLanes), the mean being

@@ -337,6 +337,9 @@ class System {
     const Vec3 s = bond_shift(b);
     return particles.gid[i] <= particles.gid[j] ? BondEnds{i, j, s} : BondEnds{j, i, Vec3(-s)};
   }
+  // Blocks of the bond kernel (0 without bonds): their size is a function of the particle count,
+  // 1024 particles doubled up to 8192 while there are at least 16 blocks.
+  std::size_t bond_virial_blocks() const;
   // Force of bond b along i -> j (positive repulsive, drag included) at the current positions
   // and velocities; 0 for a broken bond.
   Real bond_force(std::size_t b) const;
@@ -361,7 +364,6 @@ class System {
   PairExclusions linked_pairs() const;
   void release_pairs();
   void sort_bonds();
-  std::size_t bond_virial_blocks() const;
   // Whether the bond index (own ranges, the slots between kernel blocks) is absent or laid out for
   // this particle count's kernel blocks (a checkpoint of a build with other blocks is not).
   bool bond_index_fits() const;
