@@ -54,6 +54,17 @@ GRAINLAB_AVX512_TARGET inline void load_lanes(const double* base, const std::uin
   oz = _mm512_permutex2var_pd(t0, second_pairs, t2);
 }
 
+// The 8 doubles base[idx[k]] in lanes k, by scalar loads. A gather is microcoded on some CPUs, and
+// its index vector, loaded from the 8 indices just stored one by one, waits until those stores
+// leave the store buffer (no store forwarding into a wider load): 15% of the linear-contact step.
+GRAINLAB_AVX512_TARGET inline __m512d load_scalars(const double* base, const std::uint32_t* idx) {
+  __m128d q[4];
+  for (int k = 0; k < 4; ++k) q[k] = _mm_loadh_pd(_mm_load_sd(base + idx[2 * k]), base + idx[2 * k + 1]);
+  const __m256d lo = _mm256_insertf128_pd(_mm256_castpd128_pd256(q[0]), q[1], 1);
+  const __m256d hi = _mm256_insertf128_pd(_mm256_castpd128_pd256(q[2]), q[3], 1);
+  return _mm512_insertf64x4(_mm512_castpd256_pd512(lo), hi, 1);
+}
+
 // The masks of 24 doubles (8 consecutive Vec3) for a mask of 8 lanes: lane k's bits at 3k .. 3k + 2.
 constexpr std::array<std::uint32_t, 256> make_rows3_masks() {
   std::array<std::uint32_t, 256> m{};

@@ -40,12 +40,20 @@ GRAINLAB_AVX512_TARGET void batch(const LinearPairArgs& a, std::uint32_t p0, uns
                                   VirialSum& virial) {
   using avx512::load_lanes;
   const __mmask8 live = static_cast<__mmask8>((1u << cnt) - 1);
-  alignas(32) std::uint32_t ii[8], jj[8], im[8];
-  for (unsigned k = 0; k < 8; ++k) {  // idle lanes repeat lane 0
-    const unsigned q = k < cnt ? k : 0;
-    ii[k] = ii_in[q];
-    jj[k] = a.j[p0 + q];
-    im[k] = a.image[p0 + q];
+  // The lanes' indices, read one by one (load_scalars): a full batch reads its i ends and
+  // partners where they are; a last, partial one pads them, idle lanes repeating lane 0.
+  std::uint32_t pad_i[8], pad_j[8], im[8];
+  const std::uint32_t* ii = ii_in;
+  const std::uint32_t* jj = a.j + p0;
+  for (unsigned k = 0; k < 8; ++k) im[k] = a.image[p0 + (k < cnt ? k : 0)];
+  if (cnt < 8) {
+    for (unsigned k = 0; k < 8; ++k) {
+      const unsigned q = k < cnt ? k : 0;
+      pad_i[k] = ii_in[q];
+      pad_j[k] = a.j[p0 + q];
+    }
+    ii = pad_i;
+    jj = pad_j;
   }
   const V zero = _mm512_setzero_pd(), one = bc(1.0), half = bc(0.5);
   const LinearContact::Params& prm = a.prm;
@@ -56,9 +64,7 @@ GRAINLAB_AVX512_TARGET void batch(const LinearPairArgs& a, std::uint32_t p0, uns
   load_lanes(a.x[0].data(), jj, xjx, xjy, xjz);
   load_lanes(a.shifts[0].data(), im, sx, sy, sz);
   const V dx = sub(add(xjx, sx), xix), dy = sub(add(xjy, sy), xiy), dz = sub(add(xjz, sz), xiz);
-  const __m256i vii = _mm256_load_si256(reinterpret_cast<const __m256i*>(ii));
-  const __m256i vjj = _mm256_load_si256(reinterpret_cast<const __m256i*>(jj));
-  const V ri = _mm512_i32gather_pd(vii, a.radius, 8), rj = _mm512_i32gather_pd(vjj, a.radius, 8);
+  const V ri = avx512::load_scalars(a.radius, ii), rj = avx512::load_scalars(a.radius, jj);
   const V reach = add(ri, rj);
   const V dist2 = sq3(dx, dy, dz);
   // In contact unless dist2 >= reach^2 (so a NaN distance is taken as a contact, as in the loop).
@@ -108,7 +114,7 @@ GRAINLAB_AVX512_TARGET void batch(const LinearPairArgs& a, std::uint32_t p0, uns
   }
   V mc = zero;
   if (a.uses_mass) {
-    const V im_sum = add(_mm512_i32gather_pd(vii, a.inv_mass, 8), _mm512_i32gather_pd(vjj, a.inv_mass, 8));
+    const V im_sum = add(avx512::load_scalars(a.inv_mass, ii), avx512::load_scalars(a.inv_mass, jj));
     mc = _mm512_maskz_div_pd(_mm512_cmp_pd_mask(im_sum, zero, _CMP_GT_OQ), one, im_sum);
   }
 
@@ -222,6 +228,18 @@ void linear_pairs_avx512(const LinearPairArgs& a, std::size_t begin, std::size_t
           __builtin_prefetch(&a.x[a.j[q]]);
           __builtin_prefetch(&a.v[a.j[q]]);
           if (a.w) __builtin_prefetch(&a.w[a.j[q]]);
+        }
+        // The history (read) and results (written) of the batch 4 on, 3 lines each: with the
+        // partners' loads they are 8 streams of the pair list, which the hardware's prefetch
+        // alone left missing (granular_linear at 10^5: +17%; 2 and 8 batches on the same).
+        constexpr std::uint32_t kAhead = 32;
+        if (p0 + kAhead + 8 <= pend) {
+          for (unsigned l = 0; l < 3; ++l) {
+            __builtin_prefetch(reinterpret_cast<const char*>(&a.history[p0 + kAhead]) + 64 * l);
+            __builtin_prefetch(reinterpret_cast<const char*>(&a.f[p0 + kAhead]) + 64 * l, 1);
+            __builtin_prefetch(reinterpret_cast<const char*>(&a.ti[p0 + kAhead]) + 64 * l, 1);
+            __builtin_prefetch(reinterpret_cast<const char*>(&a.tj[p0 + kAhead]) + 64 * l, 1);
+          }
         }
         batch(a, p0, 8, ii, virial);
         n = 0;
