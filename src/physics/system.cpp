@@ -32,6 +32,50 @@ inline LinearContact::Params wall_params(const WallMaterial& m) { return {m.emod
 
 inline Real sign(Real v) { return (v > 0) - (v < 0); }
 
+// The local damping of one force evaluation (PFC: F_d = -alpha |F| sign(v) per degree of freedom,
+// with the velocities of the half step) and the half kick v <- v + dt/2 (F + F_d)/m,
+// w <- w + dt/2 (M + M_d)/I, for one particle. One definition for every pass that applies them,
+// alone or fused into the gather or the drift, so that each path gives the same bits.
+}  // namespace
+
+struct System::KickPass {
+  Real h = 0.0;             // dt / 2
+  Real alpha = 0.0;         // damping() computes F_d only where alpha > 0
+  bool damp = false;        // kick() adds F_d (and M_d) from fd (td)
+  bool spin = false;        // the spins are kicked (rotation with rotational particles)
+  bool damp_spin = false;   // damping moments are held (rotational particles)
+  const std::uint8_t* fix = nullptr;
+  const Real* inv_mass = nullptr;
+  const Real* inv_inertia = nullptr;
+  Vec3* v = nullptr;
+  Vec3* w = nullptr;
+  Vec3* fd = nullptr;
+  Vec3* td = nullptr;
+
+  // F_d and M_d of particle i from its force f and moment t (t unused without damp_spin).
+  void damping(std::size_t i, const Vec3& f, const Vec3& t) const {
+    for (int a = 0; a < 3; ++a) {
+      fd[i][a] = -alpha * std::abs(f[a]) * sign(v[i][a]);
+      if (damp_spin) td[i][a] = -alpha * std::abs(t[a]) * sign(w[i][a]);
+    }
+  }
+  // The half kick of particle i with force f and moment t (t unused without spin).
+  void kick(std::size_t i, Vec3 f, Vec3 t) const {
+    const std::uint8_t fx = fix[i];
+    if (damp) f += fd[i];
+    const Vec3 dv = (h * inv_mass[i]) * f;
+    if (!(fx & kFixVelocityX)) v[i].x() += dv.x();
+    if (!(fx & kFixVelocityY)) v[i].y() += dv.y();
+    if (!(fx & kFixVelocityZ)) v[i].z() += dv.z();
+    if (spin && !(fx & kFixSpin)) {
+      if (damp) t += td[i];
+      w[i] += (h * inv_inertia[i]) * t;
+    }
+  }
+};
+
+namespace {
+
 // Work blocks of a fixed size (independent of the thread count): each block sums its own virial,
 // and the block sums are added in order, so the stress is the same for any number of threads.
 constexpr std::size_t kPairBlock = 256;   // particles per block of the pair kernel
@@ -1271,7 +1315,7 @@ void System::wall_kernel(Real dt_inc) {
   }
 }
 
-void System::gather() {
+void System::gather(const KickPass* kick) {
   const std::size_t n = particles.size();
   const bool rot = particles.rotational;
   const Vec3 g = integration.gravity;
@@ -1306,6 +1350,13 @@ void System::gather() {
             fi += pf[p];
             if constexpr (Law::kMoments) ti += pti[p];
           }
+          {  // the reverse pairs of the particle 16 on: their order is spatial, not sequential (+6%)
+            const std::uint32_t k0 = rstart[std::min<std::size_t>(i + 16, n)], k1 = rstart[std::min<std::size_t>(i + 17, n)];
+            for (std::uint32_t k = k0; k < k1; ++k) {
+              __builtin_prefetch(&pf[rpair[k]]);
+              if constexpr (Law::kMoments) __builtin_prefetch(&ptj[rpair[k]]);
+            }
+          }
           for (std::uint32_t k = rstart[i]; k < rstart[i + 1]; ++k) {
             const std::uint32_t p = rpair[k];
             fi -= pf[p];
@@ -1317,6 +1368,10 @@ void System::gather() {
           }
           F[i] = fi;
           if (rot) T[i] = ti;
+          if (kick) {  // nothing adds to this particle's force after here (compute_forces)
+            if (kick->alpha > 0.0) kick->damping(i, fi, ti);
+            kick->kick(i, fi, ti);
+          }
         }
       },
       pair_model);
@@ -1365,15 +1420,15 @@ void System::gather() {
   }
 }
 
-void System::compute_forces(Real dt_inc) {
+void System::compute_forces(Real dt_inc, bool kick) {
+  const std::size_t n = particles.size();
   if (track_stress)
-    virial_blocks_.assign(blocks_of(particles.size(), kPairBlock) + bond_virial_blocks() +
-                              blocks_of(interface_count(), kBondBlock),
+    virial_blocks_.assign(blocks_of(n, kPairBlock) + bond_virial_blocks() + blocks_of(interface_count(), kBondBlock),
                           Mat3::Zero());
   dt_increment_ = dt_inc;
   std::visit([&](auto& pi) { pair_kernel(pi, dt_inc); }, pair_model);
   if (bonds.size()) {
-    if (bond_own_start_.size() != particles.size() + 1 || bond_own_start_.back() != bonds.size()) {
+    if (bond_own_start_.size() != n + 1 || bond_own_start_.back() != bonds.size()) {
       link_images(bonds);  // bonds added since the last neighbour build
       sort_bonds();
     }
@@ -1383,59 +1438,63 @@ void System::compute_forces(Real dt_inc) {
     interface_kernel(set);
   });
   wall_kernel(dt_inc);
-  gather();
+
+  // Local damping (PFC): F_d = -alpha |F| sign(v), per degree of freedom. Its arrays are held
+  // only while it acts; the half kicks add them when they are there.
+  const Real alpha = integration.local_damping;
+  const bool rot = particles.rotational;
+  if (alpha > 0.0) {
+    f_damp_.resize(n);
+    t_damp_.resize(rot ? n : 0);
+  } else if (!f_damp_.empty()) {
+    std::vector<Vec3>().swap(f_damp_);
+    std::vector<Vec3>().swap(t_damp_);
+  }
+  KickPass kp = kick_pass();
+  kp.alpha = alpha;
+  // The damping and the second half kick need each particle's whole force. Where the pair and
+  // bond gather is its last part (no interfaces, no walls), they are done in that pass, while
+  // the particle's force is still in registers; else in a pass of their own after the gather.
+  bool later = !walls.empty();
+  visit_interfaces(interfaces, [&](const auto& set) { later |= set.links.pstart.size() == n + 1; });
+  const bool fused = kick && !later;
+  gather(fused ? &kp : nullptr);
+  if (!fused && (kick || alpha > 0.0)) {
+    const Vec3* const F = particles.f.data();
+    const Vec3* const T = rot ? particles.t.data() : nullptr;
+#pragma omp parallel for schedule(static) if (n >= kParallelMin)
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3 ti = rot ? T[i] : Vec3::Zero();
+      if (alpha > 0.0) kp.damping(i, F[i], ti);
+      if (kick) kp.kick(i, F[i], ti);
+    }
+  }
   if (track_stress) {
     virial_.setZero();
     for (const Mat3& m : virial_blocks_) virial_ += m;
   }
   if (!released_.empty()) release_pairs();
-
-  // Local damping (PFC): F_d = -alpha |F| sign(v), per degree of freedom. Its arrays are held
-  // only while it acts; the half kick adds them when they are there.
-  const Real alpha = integration.local_damping;
-  const std::size_t n = particles.size();
-  const bool rot = particles.rotational;
-  if (alpha > 0.0) {
-    f_damp_.resize(n);
-    t_damp_.resize(rot ? n : 0);
-    const auto& V = particles.v;
-    const auto& W = particles.w;
-#pragma omp parallel for schedule(static) if (n >= kParallelMin)
-    for (std::size_t i = 0; i < n; ++i) {
-      for (int a = 0; a < 3; ++a) {
-        f_damp_[i][a] = -alpha * std::abs(particles.f[i][a]) * sign(V[i][a]);
-        if (rot) t_damp_[i][a] = -alpha * std::abs(particles.t[i][a]) * sign(W[i][a]);
-      }
-    }
-  } else if (!f_damp_.empty()) {
-    std::vector<Vec3>().swap(f_damp_);
-    std::vector<Vec3>().swap(t_damp_);
-  }
 }
 
-void System::half_kick() {
-  const std::size_t n = particles.size();
-  const Real h = 0.5 * integration.dt;
-  const bool damp = f_damp_.size() == n;  // the damping of the last force evaluation
-  const bool rot = rotation && particles.rotational;
-#pragma omp parallel for schedule(static) if (n >= kParallelMin)
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::uint8_t fx = particles.fix[i];
-    Vec3 f = particles.f[i];
-    if (damp) f += f_damp_[i];
-    const Vec3 dv = (h * particles.inv_mass[i]) * f;
-    if (!(fx & kFixVelocityX)) particles.v[i].x() += dv.x();
-    if (!(fx & kFixVelocityY)) particles.v[i].y() += dv.y();
-    if (!(fx & kFixVelocityZ)) particles.v[i].z() += dv.z();
-    if (rot && !(fx & kFixSpin)) {
-      Vec3 t = particles.t[i];
-      if (damp) t += t_damp_[i];
-      particles.w[i] += (h * particles.inv_inertia[i]) * t;
-    }
-  }
+System::KickPass System::kick_pass() {
+  ParticleStore& P = particles;
+  KickPass kp;
+  kp.h = 0.5 * integration.dt;
+  kp.damp = f_damp_.size() == P.size();  // the damping of the last force evaluation
+  kp.spin = rotation && P.rotational;
+  kp.damp_spin = P.rotational;
+  kp.fix = P.fix.data();
+  kp.inv_mass = P.inv_mass.data();
+  kp.inv_inertia = P.inv_inertia.data();
+  kp.v = P.v.data();
+  kp.w = P.rotational ? P.w.data() : nullptr;
+  kp.fd = f_damp_.data();
+  kp.td = t_damp_.data();
+  return kp;
 }
 
-void System::drift() {
+// The first half kick (the forces and damping of the last evaluation) and the drift, in one pass.
+void System::kick_drift() {
   const std::size_t n = particles.size();
   const Real dt = integration.dt;
   const Real dt2 = dt * dt;
@@ -1446,11 +1505,15 @@ void System::drift() {
   const Real* const R = particles.radius.data();
   Vec3* const X = particles.x.data();
   Quat* const Q = rot ? particles.q.data() : nullptr;
+  const KickPass kp = kick_pass();
+  const Vec3* const F = particles.f.data();
+  const Vec3* const T = kp.spin ? particles.t.data() : nullptr;
   Real disp2 = max_disp2_;
   int bad = 0;   // a position or velocity is not finite
   int fast = 0;  // a particle moved more than half its radius: |v| dt > r / 2
 #pragma omp parallel for schedule(static) reduction(max : disp2) reduction(| : bad, fast) if (n >= kParallelMin)
   for (std::size_t i = 0; i < n; ++i) {
+    kp.kick(i, F[i], T ? T[i] : Vec3::Zero());
     const Vec3 vi = V[i];
     X[i] += dt * vi;
     Real w2 = 0.0;
@@ -1514,7 +1577,7 @@ void System::start() {
   particles.set_rotational(rotation);
   if (pressure_control.enabled) track_stress = true;
   if (builds_ == 0) rebuild();
-  compute_forces(0.0);
+  compute_forces(0.0, false);
   breaks_.clear();
   interface_breaks_.clear();
   started_ = true;
@@ -1532,8 +1595,7 @@ void System::advance_begin() {
 
 void System::advance_drift() {
   if (!started_) start();
-  half_kick();
-  drift();
+  kick_drift();
   ++step;
   time += integration.dt;
 }
@@ -1545,8 +1607,7 @@ void System::advance_box(Real control_pressure) {
 
 void System::advance_end(bool rebuild_now) {
   if (rebuild_now) rebuild();
-  compute_forces(integration.dt);
-  half_kick();
+  compute_forces(integration.dt, true);
 }
 
 Real System::critical_time_step() const {

@@ -9,6 +9,9 @@
 //   5. forces         pair law, bonds, walls (velocities of the half step, which is exactly the
 //                     relative displacement of the step divided by dt), gravity; local damping
 //   6. half kick      with the new forces; v is then synchronous with x again.
+// Steps 1 and 2 are one pass over the particles (kick_drift), and so are the gather of step 5,
+// its damping and step 6 where nothing else adds to a particle's force after the pair and bond
+// gather (no interfaces, no walls); the operations and their order are those of separate passes.
 //
 // The pair law is chosen once per scenario (a std::variant visited once per step, never per pair).
 // Every loop either writes only its own element or reduces in a fixed order, so any number of
@@ -353,7 +356,9 @@ class System {
   void rebuild();
   template <class Law>
   void rebuild_with(PairInteraction<Law>& pi);
-  void compute_forces(Real dt_increment);
+  struct KickPass;
+  // The forces of the current state; with `kick`, also the step's second half kick.
+  void compute_forces(Real dt_increment, bool kick);
   template <class Law>
   void pair_kernel(PairInteraction<Law>& pi, Real dt_increment);
   void bond_kernel();
@@ -368,9 +373,10 @@ class System {
   // this particle count's kernel blocks (a checkpoint of a build with other blocks is not).
   bool bond_index_fits() const;
   void wall_kernel(Real dt_increment);
-  void gather();
-  void half_kick();
-  void drift();
+  // Sums each particle's force and moment; with `kick`, damps and kicks it (compute_forces).
+  void gather(const KickPass* kick);
+  KickPass kick_pass();
+  void kick_drift();
   void deform_box(Real control_pressure);
   void check_escape() const;
   // Every recorded break marks its bond or element; a bond broken twice (its broken state lost
