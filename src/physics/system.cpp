@@ -559,6 +559,15 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
     set.fn[k] = res.fn;
     if (vir) virial.add(c.dvec, weigh ? virial_share(FX[L.i[k]], FX[L.j[k]]) * res.force : res.force);
   };
+  // The partner of the interface 16 on: its order is spatial, not sequential (flat_joint_rock
+  // at 97 336, 1 thread: +2.5%).
+  auto ahead = [&](std::size_t k) __attribute__((always_inline)) {
+    if (k + 16 >= ne) return;
+    const std::uint32_t j = L.j[k + 16];
+    __builtin_prefetch(&X[j]);
+    __builtin_prefetch(&V[j]);
+    if (rot) __builtin_prefetch(&W[j]);
+  };
   // Flat joints go eight at a time through the element kernel, one per lane, where the CPU has
   // AVX-512: the same bits as one at a time (FlatJoint::step_elements8), recorded in entry order.
   bool in_lanes = false;
@@ -585,6 +594,7 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
           count = 0;
         };
         for (std::size_t k = blk * kBondBlock; k < end; ++k) {
+          ahead(k);
           auto& s = set.state[k];
           if (s.flags & kInterfaceDead) continue;
           InterfaceGeom g;
@@ -605,6 +615,7 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
       }
     }
     for (std::size_t k = blk * kBondBlock; k < end; ++k) {
+      ahead(k);
       auto& s = set.state[k];
       if (s.flags & kInterfaceDead) continue;
       InterfaceGeom g;
