@@ -53,23 +53,38 @@ struct System::KickPass {
   Vec3* td = nullptr;
 
   // F_d and M_d of particle i from its force f and moment t (t unused without damp_spin).
+  // Each stored whole, since kick() reads it back at once (see kick()).
   void damping(std::size_t i, const Vec3& f, const Vec3& t) const {
-    for (int a = 0; a < 3; ++a) {
-      fd[i][a] = -alpha * std::abs(f[a]) * sign(v[i][a]);
-      if (damp_spin) td[i][a] = -alpha * std::abs(t[a]) * sign(w[i][a]);
+    const Vec3 vi = v[i];
+    fd[i] = Vec3(-alpha * std::abs(f[0]) * sign(vi[0]), -alpha * std::abs(f[1]) * sign(vi[1]),
+                 -alpha * std::abs(f[2]) * sign(vi[2]));
+    if (damp_spin) {
+      const Vec3 wi = w[i];
+      td[i] = Vec3(-alpha * std::abs(t[0]) * sign(wi[0]), -alpha * std::abs(t[1]) * sign(wi[1]),
+                   -alpha * std::abs(t[2]) * sign(wi[2]));
     }
   }
-  // The half kick of particle i with force f and moment t (t unused without spin).
-  void kick(std::size_t i, Vec3 f, Vec3 t) const {
+  // The half kick of particle i with force f and moment t (t unused without spin); vi and wi
+  // receive its new velocity and spin (wi only with spin). The new values are kept in registers
+  // and stored whole: a pass that reads them back after stores by component would wait for
+  // those stores to retire (a wider load cannot take them from the store buffer).
+  void kick(std::size_t i, Vec3 f, Vec3 t, Vec3& vi, Vec3& wi) const {
     const std::uint8_t fx = fix[i];
     if (damp) f += fd[i];
     const Vec3 dv = (h * inv_mass[i]) * f;
-    if (!(fx & kFixVelocityX)) v[i].x() += dv.x();
-    if (!(fx & kFixVelocityY)) v[i].y() += dv.y();
-    if (!(fx & kFixVelocityZ)) v[i].z() += dv.z();
-    if (spin && !(fx & kFixSpin)) {
-      if (damp) t += td[i];
-      w[i] += (h * inv_inertia[i]) * t;
+    Real vx = v[i].x(), vy = v[i].y(), vz = v[i].z();  // scalars: a Vec3 changed by component goes through the stack
+    if (!(fx & kFixVelocityX)) vx += dv.x();
+    if (!(fx & kFixVelocityY)) vy += dv.y();
+    if (!(fx & kFixVelocityZ)) vz += dv.z();
+    vi = Vec3(vx, vy, vz);
+    v[i] = vi;
+    if (spin) {
+      wi = w[i];
+      if (!(fx & kFixSpin)) {
+        if (damp) t += td[i];
+        wi += (h * inv_inertia[i]) * t;
+        w[i] = wi;
+      }
     }
   }
 };
@@ -1328,6 +1343,11 @@ void System::wall_kernel(Real dt_inc) {
 
 void System::gather(const KickPass* kick) {
   const std::size_t n = particles.size();
+  // A copy of its own, whose fields stay in registers: the stores to v may alias anything the
+  // loop reaches through a pointer.
+  KickPass kick_copy;
+  if (kick) kick_copy = *kick;
+  const KickPass* const kp = kick ? &kick_copy : nullptr;
   const bool rot = particles.rotational;
   const Vec3 g = integration.gravity;
   const bool has_bonds = bonds.size() > 0;
@@ -1379,9 +1399,10 @@ void System::gather(const KickPass* kick) {
           }
           F[i] = fi;
           if (rot) T[i] = ti;
-          if (kick) {  // nothing adds to this particle's force after here (compute_forces)
-            if (kick->alpha > 0.0) kick->damping(i, fi, ti);
-            kick->kick(i, fi, ti);
+          if (kp) {  // nothing adds to this particle's force after here (compute_forces)
+            if (kp->alpha > 0.0) kp->damping(i, fi, ti);
+            Vec3 vi, wi;
+            kp->kick(i, fi, ti, vi, wi);
           }
         }
       },
@@ -1477,7 +1498,8 @@ void System::compute_forces(Real dt_inc, bool kick) {
     for (std::size_t i = 0; i < n; ++i) {
       const Vec3 ti = rot ? T[i] : Vec3::Zero();
       if (alpha > 0.0) kp.damping(i, F[i], ti);
-      if (kick) kp.kick(i, F[i], ti);
+      Vec3 vi, wi;
+      if (kick) kp.kick(i, F[i], ti, vi, wi);
     }
   }
   if (track_stress) {
@@ -1511,7 +1533,6 @@ void System::kick_drift() {
   const Real dt2 = dt * dt;
   const bool rot = rotation && particles.rotational;
   const Vec3* const V = particles.v.data();
-  const Vec3* const W = rot ? particles.w.data() : nullptr;
   const Vec3* const XB = x_build_.data();
   const Real* const R = particles.radius.data();
   Vec3* const X = particles.x.data();
@@ -1524,13 +1545,13 @@ void System::kick_drift() {
   int fast = 0;  // a particle moved more than half its radius: |v| dt > r / 2
 #pragma omp parallel for schedule(static) reduction(max : disp2) reduction(| : bad, fast) if (n >= kParallelMin)
   for (std::size_t i = 0; i < n; ++i) {
-    kp.kick(i, F[i], T ? T[i] : Vec3::Zero());
-    const Vec3 vi = V[i];
+    Vec3 vi, wi;
+    kp.kick(i, F[i], T ? T[i] : Vec3::Zero(), vi, wi);
     X[i] += dt * vi;
     Real w2 = 0.0;
     if (rot) {
-      w2 = W[i].squaredNorm();
-      if (w2 > 0.0) Q[i] = turned(Q[i], W[i], w2, dt);
+      w2 = wi.squaredNorm();
+      if (w2 > 0.0) Q[i] = turned(Q[i], wi, w2, dt);
     }
     const Real d2 = (X[i] - XB[i]).squaredNorm();
     const Real mv2 = vi.squaredNorm() * dt2;
