@@ -32,12 +32,12 @@ inline LinearContact::Params wall_params(const WallMaterial& m) { return {m.emod
 
 inline Real sign(Real v) { return (v > 0) - (v < 0); }
 
+}  // namespace
+
 // The local damping of one force evaluation (PFC: F_d = -alpha |F| sign(v) per degree of freedom,
 // with the velocities of the half step) and the half kick v <- v + dt/2 (F + F_d)/m,
 // w <- w + dt/2 (M + M_d)/I, for one particle. One definition for every pass that applies them,
 // alone or fused into the gather or the drift, so that each path gives the same bits.
-}  // namespace
-
 struct System::KickPass {
   Real h = 0.0;             // dt / 2
   Real alpha = 0.0;         // damping() computes F_d only where alpha > 0
