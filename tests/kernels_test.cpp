@@ -16,6 +16,7 @@
 #include "core/rng.hpp"
 #include "genesis/spring_network.hpp"
 #include "physics/bond_spring.hpp"
+#include "physics/kick_drift.hpp"
 #include "physics/linear_pairs.hpp"
 #include "physics/pair_spring.hpp"
 #include "physics/system.hpp"
@@ -615,6 +616,53 @@ System random_granular(int dim, bool dashpots, std::uint64_t seed) {
 }
 
 }  // namespace
+
+TEST(Kernels, VectorKickAndDriftEqualTheScalarPassBitForBit) {
+  // The first half kick and the drift 8 particles at a time (kick_drift.cpp) against the scalar
+  // pass, over 80 steps: positions, velocities, spins and orientations bit for bit. With local
+  // damping, components and spins held fixed, a few spins large enough that the turn leaves the
+  // series (h^2 >= 1e-6) and orientations off unit length, which take the scalar turn; in 3D and
+  // 2D (900 particles: 4 past the last group) and for point particles.
+  if (!kick_drift_vector()) GTEST_SKIP() << "this CPU has no AVX-512: only the scalar pass runs";
+  for (const int variant : {0, 1, 2}) {
+    const int dim = variant == 1 ? 2 : 3;
+    const bool points = variant == 2;
+    SCOPED_TRACE(fmt::format("dim {}, point particles {}", dim, points));
+    System a = random_granular(dim, true, 41 + variant);
+    a.integration.local_damping = 0.3;
+    if (points) a.rotation = false;
+    std::size_t big = 0;
+    for (std::size_t i = 0; i < a.particles.size(); ++i) {
+      if (i % 7 == 0) a.particles.fix[i] |= kFixVelocityY;
+      if (i % 11 == 0) a.particles.fix[i] |= kFixSpin;
+      if (i % 13 == 0) a.particles.fix[i] |= kFixVelocityX | kFixVelocityZ;
+      if (i % 17 == 3) {  // h = |w| dt / 2 of about 2e-3: the library's sine and cosine
+        a.particles.w[i] = Vec3(0.0, 0.0, 4e-3 / a.integration.dt);
+        ++big;
+      }
+      if (i % 19 == 5) a.particles.q[i].coeffs() *= 1.01;  // renormalised by division
+    }
+    System b = a;
+    b.vector_kicks = false;
+    a.start();
+    b.start();
+    for (int k = 0; k < 80; ++k) {
+      a.advance();
+      b.advance();
+      ASSERT_TRUE(same_bits(a.particles.x, b.particles.x)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.v, b.particles.v)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.w, b.particles.w)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.q, b.particles.q)) << "step " << k;
+    }
+    // The state moved: the kicks and turns were not empty.
+    EXPECT_GT(big, 10u);
+    if (!points) {
+      double turn = 0.0;
+      for (const Quat& q : a.particles.q) turn = std::max(turn, 1.0 - std::abs(q.w()));
+      EXPECT_GT(turn, 1e-4);
+    }
+  }
+}
 
 TEST(Kernels, VectorPairKernelEqualsTheScalarKernelBitForBit) {
   // The linear law 8 pairs at a time (linear_pairs.cpp) against the scalar loop of

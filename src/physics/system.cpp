@@ -15,6 +15,7 @@
 #include "core/error.hpp"
 #include "core/parallel.hpp"
 #include "core/small_angle.hpp"
+#include "physics/kick_drift.hpp"
 #include "physics/linear_pairs.hpp"
 #include "physics/virial_sum.hpp"
 
@@ -1543,9 +1544,40 @@ void System::kick_drift() {
   Real disp2 = max_disp2_;
   int bad = 0;   // a position or velocity is not finite
   int fast = 0;  // a particle moved more than half its radius: |v| dt > r / 2
+  // Groups of 8 particles in AVX-512 lanes where the CPU has it (the same bits: kick_drift.hpp),
+  // the rest one by one.
+  const std::size_t groups = vector_kicks && kick_drift_vector() ? n / 8 : 0;
+  if (groups) {
+    KickDriftArgs ka;
+    ka.h = kp.h;
+    ka.dt = dt;
+    ka.damp = kp.damp;
+    ka.spin = rot;
+    ka.fix = particles.fix.data();
+    ka.inv_mass = particles.inv_mass.data();
+    ka.inv_inertia = rot ? particles.inv_inertia.data() : nullptr;
+    ka.radius = R;
+    ka.f = F;
+    ka.t = T;
+    ka.fd = kp.fd;
+    ka.td = kp.td;
+    ka.x_build = XB;
+    ka.v = particles.v.data();
+    ka.w = rot ? particles.w.data() : nullptr;
+    ka.x = X;
+    ka.q = Q;
 #pragma omp parallel for schedule(static) reduction(max : disp2) reduction(| : bad, fast) if (n >= kParallelMin)
-  for (std::size_t i = 0; i < n; ++i) {
-    Vec3 vi, wi;
+    for (std::size_t g = 0; g < groups; ++g) {
+      DriftChecks c;
+      kick_drift8(ka, 8 * g, c);
+      disp2 = std::max(disp2, c.disp2);
+      bad |= c.bad;
+      fast |= c.fast;
+    }
+  }
+#pragma omp parallel for schedule(static) reduction(max : disp2) reduction(| : bad, fast) if (n >= kParallelMin)
+  for (std::size_t i = 8 * groups; i < n; ++i) {
+    Vec3 vi, wi = Vec3::Zero();  // wi is set only with spin
     kp.kick(i, F[i], T ? T[i] : Vec3::Zero(), vi, wi);
     X[i] += dt * vi;
     Real w2 = 0.0;

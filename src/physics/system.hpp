@@ -163,6 +163,8 @@ class System {
   bool vector_bonds = true;
   // The same for the linear contact law, 8 pairs at a time (linear_pairs.hpp).
   bool vector_pairs = true;
+  // The same for the first half kick and the drift, 8 particles at a time (kick_drift.hpp).
+  bool vector_kicks = true;
   // Whether the pair kernel takes the linear law 8 pairs at a time: the law is linear with one
   // parameter set for every type pair, vector_pairs is on, and the CPU has AVX-512.
   bool pairs_in_lanes() const;
