@@ -63,20 +63,24 @@ GRAINLAB_AVX512_TARGET inline __mmask8 lacking(__m512i fix, unsigned bit) {
   return static_cast<__mmask8>(~_mm512_test_epi64_mask(fix, _mm512_set1_epi64(bit)));
 }
 
+// f[i0 .. i0 + 7] (+ d[i0 .. i0 + 7] where d is given) in lanes: KickPass::kick's F + F_d.
+GRAINLAB_AVX512_TARGET inline void load_with_damping(const Vec3* f, const Vec3* d, std::size_t i0, V& x, V& y, V& z) {
+  load_rows3(f[i0].data(), 0xFF, x, y, z);
+  if (!d) return;
+  V dx, dy, dz;
+  load_rows3(d[i0].data(), 0xFF, dx, dy, dz);
+  x = add(x, dx);
+  y = add(y, dy);
+  z = add(z, dz);
+}
+
 GRAINLAB_AVX512_TARGET void group(const KickDriftArgs& a, std::size_t i0, DriftChecks& c) {
   const V zero = _mm512_setzero_pd(), one = bc(1.0);
   const __m512i fix = _mm512_cvtepu8_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(a.fix + i0)));
 
   // KickPass::kick: v + (h / m) (F + F_d) in the free components.
   V fx, fy, fz, vx, vy, vz;
-  load_rows3(a.f[i0].data(), 0xFF, fx, fy, fz);
-  if (a.damp) {
-    V dx, dy, dz;
-    load_rows3(a.fd[i0].data(), 0xFF, dx, dy, dz);
-    fx = add(fx, dx);
-    fy = add(fy, dy);
-    fz = add(fz, dz);
-  }
+  load_with_damping(a.f, a.damp ? a.fd : nullptr, i0, fx, fy, fz);
   const V hm = mul(bc(a.h), _mm512_loadu_pd(a.inv_mass + i0));
   load_rows3(a.v[i0].data(), 0xFF, vx, vy, vz);
   vx = _mm512_mask_add_pd(vx, lacking(fix, kFixVelocityX), vx, mul(hm, fx));
@@ -86,14 +90,7 @@ GRAINLAB_AVX512_TARGET void group(const KickDriftArgs& a, std::size_t i0, DriftC
   V wx = zero, wy = zero, wz = zero;
   if (a.spin) {
     V tx, ty, tz;
-    load_rows3(a.t[i0].data(), 0xFF, tx, ty, tz);
-    if (a.damp) {
-      V dx, dy, dz;
-      load_rows3(a.td[i0].data(), 0xFF, dx, dy, dz);
-      tx = add(tx, dx);
-      ty = add(ty, dy);
-      tz = add(tz, dz);
-    }
+    load_with_damping(a.t, a.damp ? a.td : nullptr, i0, tx, ty, tz);
     const V hi = mul(bc(a.h), _mm512_loadu_pd(a.inv_inertia + i0));
     const __mmask8 turning = lacking(fix, kFixSpin);
     load_rows3(a.w[i0].data(), 0xFF, wx, wy, wz);
