@@ -76,7 +76,7 @@ void BM_FlatJointEvaluate(benchmark::State& state) {
       FlatJoint::Element* el[kL];
       FlatJoint::ElementSums sums[kL];
       for (std::size_t q = 0; q < kL; ++q) {
-        f[q] = FlatJoint::step_frame(p, st[k0 + q], g[k0 + q]);
+        FlatJoint::step_frame(p, st[k0 + q], g[k0 + q], f[q]);
         el[q] = st[k0 + q].el.data();
       }
       FlatJoint::step_elements8(f, p, el, kL, sums);

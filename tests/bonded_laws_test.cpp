@@ -474,6 +474,50 @@ TEST(FlatJoint, ShearBreaksAtCohesionAndSlitInterfacesSlideAtMuFn) {
 // bits of the scalar one, the law as written: forces, moments and every element's state, along
 // random histories of many interfaces of every type, in 2D and 3D, with 3, 8, 15 and 24
 // elements, while elements break in tension and in shear, slide, open and close.
+TEST(FlatJoint, ShearForceTurnsWithThePairUnderARigidRotation) {
+  // A bonded 3D interface sheared along y, then carried round as a rigid body: its elements hold
+  // their shear forces in the interface's frame, so the interface's force turns with the pair.
+  // Twist: both grains spin together about n at w, the frame turns by w dt a step (mean spin about
+  // n), and nothing deforms: the force must be the first one turned by w t about n, to round-off.
+  // Tilt: the pair turns about z, so n turns in the x-y plane: the force follows, to the first
+  // order in the step's turn that the frame's projection onto the new plane keeps.
+  const FlatJoint::Params p = fj_params(3, 2, 4);
+  FlatJoint::State s = FlatJoint::make_state(p, 1e-3, Vec3::UnitX(), kFjBonded, 0.0, 1e12, 1e12);
+  InterfaceGeom g;
+  g.n = Vec3::UnitX();
+  g.gap = 0.0;
+  g.r_i = g.r_j = 1e-3;
+  g.dim = 3;
+  g.dt = 1e-6;
+  g.w_rel = Vec3::Zero();
+  g.v_rel = Vec3(0, 1e-3, 0);
+  InterfaceResult r;
+  for (int k = 0; k < 10; ++k) r = FlatJoint::evaluate(p, s, g);
+  const Vec3 f0 = r.force;
+  ASSERT_GT(std::abs(f0.y()), 0.0);
+  EXPECT_NEAR(f0.x(), 0.0, 1e-12 * f0.norm());
+  g.v_rel = Vec3::Zero();
+  const Real w = 2e3;  // rad/s: 2e-3 rad a step, past the series (the library's sine and cosine)
+  FlatJoint::State twisted = s;
+  g.spin_n = w;
+  for (int k = 0; k < 500; ++k) r = FlatJoint::evaluate(p, twisted, g);
+  const Real phi = 500 * w * g.dt;
+  const Vec3 turned = Eigen::AngleAxisd(phi, Vec3::UnitX()) * f0;
+  EXPECT_NEAR((r.force - turned).norm(), 0.0, 1e-12 * f0.norm()) << r.force.transpose() << " | " << turned.transpose();
+  EXPECT_NEAR(r.moment.norm(), 0.0, 1e-12 * f0.norm() * 1e-3);
+  // Tilt: n turns about z by 1e-4 rad a step, 1000 steps.
+  g.spin_n = 0.0;
+  FlatJoint::State tilted = s;
+  const Real step = 1e-4;
+  for (int k = 1; k <= 1000; ++k) {
+    g.n = Vec3(std::cos(k * step), std::sin(k * step), 0.0);
+    r = FlatJoint::evaluate(p, tilted, g);
+  }
+  const Vec3 tilted_f0 = Eigen::AngleAxisd(1000 * step, Vec3::UnitZ()) * f0;
+  EXPECT_NEAR((r.force - tilted_f0).norm(), 0.0, 1e-3 * f0.norm());
+  EXPECT_NEAR(r.force.norm(), f0.norm(), 1e-9 * f0.norm());
+}
+
 TEST(FlatJoint, VectorElementKernelEqualsTheScalarKernelBitForBit) {
   struct Case {
     int dim, nr, nal;
@@ -510,7 +554,8 @@ TEST(FlatJoint, VectorElementKernelEqualsTheScalarKernelBitForBit) {
         g.gap += v.dot(n) * g.dt;
         const InterfaceResult r0 = FlatJoint::evaluate(p, s0, g);
         // The same interface alone in a batch (one lane of eight).
-        const FlatJoint::StepFrame f = FlatJoint::step_frame(p, s1, g);
+        FlatJoint::StepFrame f;
+        FlatJoint::step_frame(p, s1, g, f);
         FlatJoint::Element* el = s1.el.data();
         FlatJoint::ElementSums sum;
         FlatJoint::step_elements8(&f, p, &el, 1, &sum);
@@ -595,7 +640,7 @@ TEST(FlatJoint, InterfacesInLanesEqualEachSteppedAloneBitForBit) {
         FlatJoint::Element* el[FlatJoint::kLanes];
         FlatJoint::ElementSums sums[FlatJoint::kLanes];
         for (std::size_t q = 0; q < count; ++q) {
-          f[q] = FlatJoint::step_frame(p, lanes[b + q], g[b + q]);
+          FlatJoint::step_frame(p, lanes[b + q], g[b + q], f[q]);
           el[q] = lanes[b + q].el.data();
         }
         FlatJoint::step_elements8(f, p, el, count, sums);

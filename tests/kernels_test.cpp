@@ -14,8 +14,10 @@
 #include <fmt/format.h>
 
 #include "core/rng.hpp"
+#include "genesis/material.hpp"
 #include "genesis/spring_network.hpp"
 #include "physics/bond_spring.hpp"
+#include "physics/flat_joint.hpp"
 #include "physics/kick_drift.hpp"
 #include "physics/linear_pairs.hpp"
 #include "physics/pair_spring.hpp"
@@ -661,6 +663,86 @@ TEST(Kernels, VectorKickAndDriftEqualTheScalarPassBitForBit) {
       for (const Quat& q : a.particles.q) turn = std::max(turn, 1.0 - std::abs(q.w()));
       EXPECT_GT(turn, 1e-4);
     }
+  }
+}
+
+TEST(Kernels, FlatJointsInLanesEqualEachInterfaceStepAloneBitForBit) {
+  // The flat joints' whole step 8 interfaces at a time (FlatJoint::step_lanes: geometry, frame,
+  // elements, record) against each interface's geometry and frame alone (interface_lanes off),
+  // over 150 steps of the periodic 3D and 2D packings above with weak flat joints (bonded, gapped
+  // and slit), moving and spinning at random: some grains spin fast enough that their frames
+  // turn by more than 1e-3 rad a step (those interfaces are left to the scalar code). Every
+  // grain's state, force and moment, every interface's frame, elements and results, and the
+  // virial, bit for bit.
+  if (!FlatJoint::batches()) GTEST_SKIP() << "this CPU has no AVX-512: only the scalar kernel runs";
+  for (const int dim : {3, 2}) {
+    SCOPED_TRACE(fmt::format("dim {}", dim));
+    System a = random_granular(dim, false, 77 + dim);
+    MaterialSpec m;
+    m.type = MaterialType::FlatJointed;
+    m.fj_B = 0.7;
+    m.fj_G = 0.15;
+    m.fj_gap = {2e-7, 1e-7};
+    m.fj_ten = {2e6, 1e6};
+    m.fj_coh = {4e6, 1e6};
+    m.fj_fa = 20.0;
+    m.fj_rmul_code = 1;
+    m.linear = {1e8, 1.5, 0.5};
+    m.igap = 0.05e-3;
+    ASSERT_GT(install_interfaces(a, m, 5), 100u);
+    a.integration.dt = 0.2 * a.critical_time_step();
+    std::size_t fast = 0;
+    for (std::size_t i = 0; i < a.particles.size(); i += 23) {  // |w| dt of about 4e-3
+      a.particles.w[i] = Vec3(0.0, 0.0, 4e-3 / a.integration.dt);
+      ++fast;
+    }
+    System b = a;
+    b.interface_lanes = false;
+    a.start();
+    b.start();
+    const auto& sa = std::get<InterfaceSet<FlatJoint>>(a.interfaces);
+    const auto& sb = std::get<InterfaceSet<FlatJoint>>(b.interfaces);
+    for (int k = 0; k < 150; ++k) {
+      a.advance();
+      b.advance();
+      ASSERT_TRUE(same_bits(a.particles.x, b.particles.x)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.v, b.particles.v)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.w, b.particles.w)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.f, b.particles.f)) << "step " << k;
+      ASSERT_TRUE(same_bits(a.particles.t, b.particles.t)) << "step " << k;
+      ASSERT_TRUE(same_bits(sa.f, sb.f)) << "step " << k;
+      ASSERT_TRUE(same_bits(sa.ti, sb.ti)) << "step " << k;
+      ASSERT_TRUE(same_bits(sa.tj, sb.tj)) << "step " << k;
+      ASSERT_TRUE(same_bits(sa.fn, sb.fn)) << "step " << k;
+      ASSERT_EQ(sa.size(), sb.size());
+      for (std::size_t q = 0; q < sa.size(); ++q) {
+        ASSERT_EQ(sa.state[q].flags, sb.state[q].flags) << "step " << k << " interface " << q;
+        ASSERT_TRUE(same_bits(std::vector<Vec3>{sa.state[q].t1}, std::vector<Vec3>{sb.state[q].t1})) << "step " << k;
+        ASSERT_EQ(sa.state[q].el.size(), sb.state[q].el.size());
+        for (std::size_t e = 0; e < sa.state[q].el.size(); ++e) {  // field by field: not the padding
+          const FlatJoint::Element &ea = sa.state[q].el[e], &eb = sb.state[q].el[e];
+          ASSERT_TRUE(same_bits(std::vector<Real>{ea.gap, ea.fs[0], ea.fs[1], ea.m[0], ea.m[1]},
+                                std::vector<Real>{eb.gap, eb.fs[0], eb.fs[1], eb.m[0], eb.m[1]}))
+              << "step " << k << " interface " << q << " element " << e;
+          ASSERT_EQ(ea.flags, eb.flags);
+        }
+      }
+      const Mat3 va = a.stress(), vb = b.stress();
+      ASSERT_EQ(std::memcmp(va.data(), vb.data(), sizeof(Mat3)), 0) << "step " << k;
+    }
+    // The joints worked: elements broke, and some interfaces slide or opened.
+    std::size_t broken = 0, open = 0, bonded = 0;
+    for (const auto& st : sa.state)
+      for (const auto& e : st.el) {
+        broken += (e.flags & (kInterfaceBrokeTension | kInterfaceBrokeShear)) != 0;
+        open += !(e.flags & kInterfaceBonded) && e.gap >= 0.0;
+        bonded += (e.flags & kInterfaceBonded) != 0;
+      }
+    EXPECT_GT(broken, 20u);
+    EXPECT_GT(open, 20u);
+    EXPECT_GT(bonded, 20u);
+    EXPECT_GT(fast, 10u);
+    std::printf("dim %d: %zu interfaces, %zu elements bonded, %zu broken, %zu open\n", dim, sa.size(), bonded, broken, open);
   }
 }
 

@@ -162,6 +162,50 @@ TEST(Specimen, FlatJointElementsRoundTrip) {
   std::filesystem::remove(path);
 }
 
+TEST(Specimen, Version1FlatJointElementsAreReadIntoTheirFrames) {
+  // A version-1 file held each element's shear force and moment as global vectors; the reader
+  // takes them along the frame (t1, t2) of the interface's normal at the file's positions. The
+  // version-1 file is made from the specimen by writing each element's vectors in global axes.
+  System s = shaken_bonded_lattice(10005, MaterialType::FlatJointed);
+  for (int k = 0; k < 200; ++k) s.advance();
+  nlohmann::json j = specimen_json(s, {});
+  const auto& set = std::get<InterfaceSet<FlatJoint>>(s.interfaces);
+  const Vec3 L = s.box.length();
+  Real fmax = 0.0;
+  for (std::size_t k = 0; k < set.size(); ++k) {
+    const FlatJoint::State& st = set.state[k];
+    Vec3 d = s.particles.x[set.links.j[k]] - s.particles.x[set.links.i[k]];
+    for (int a = 0; a < 3; ++a) d[a] -= L[a] * std::round(d[a] / L[a]);
+    Vec3 t1, t2;
+    FlatJoint::frame(st, d.normalized(), 3, t1, t2);
+    nlohmann::json a = nlohmann::json::array({st.rbar, st.t1.x(), st.t1.y(), st.t1.z(), st.ten, st.coh, st.type, st.flags, st.el.size()});
+    for (const auto& e : st.el) {
+      const Vec3 fs = e.fs[0] * t1 + e.fs[1] * t2, m = e.m[0] * t1 + e.m[1] * t2;
+      for (double v : {e.gap, fs.x(), fs.y(), fs.z(), m.x(), m.y(), m.z()}) a.push_back(v);
+      fmax = std::max(fmax, e.fs.norm());
+    }
+    for (const auto& e : st.el) a.push_back(e.flags);
+    j["interfaces"]["state"][k] = a;
+  }
+  j["version"] = 1;
+  ASSERT_GT(fmax, 0.0);
+  System r = specimen_from_json(j, "version-1 specimen");
+  const auto& b = std::get<InterfaceSet<FlatJoint>>(r.interfaces);
+  ASSERT_EQ(b.size(), set.size());
+  Real worst = 0.0;
+  for (std::size_t k = 0; k < set.size(); ++k)
+    for (std::size_t e = 0; e < set.state[k].el.size(); ++e) {
+      const auto &x = set.state[k].el[e], &y = b.state[k].el[e];
+      ASSERT_EQ(x.gap, y.gap);
+      ASSERT_EQ(x.flags, y.flags);
+      worst = std::max({worst, (x.fs - y.fs).norm(), (x.m - y.m).norm() / 1e-3});
+    }
+  EXPECT_LT(worst, 1e-12 * fmax);
+  // A version this grainlab does not read is refused.
+  j["version"] = 3;
+  EXPECT_THROW(specimen_from_json(j, "version-3 specimen"), InputError);
+}
+
 TEST(Specimen, LinearContactHistoryRoundTripsSoForcesAreTheSame) {
   System s = dense_cubic_packing(7, 1e-3, 10004);
   Rng rng(3);

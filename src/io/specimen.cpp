@@ -2,8 +2,10 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <fstream>
 #include <sstream>
+#include <unordered_map>
 
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
@@ -77,15 +79,19 @@ json state_json(const SoftBond::State& s) {
   return json::array({s.fn, s.fs.x(), s.fs.y(), s.fs.z(), s.mt, s.mb.x(), s.mb.y(), s.mb.z(), s.kappa, s.gr, s.ten,
                       s.coh, s.flags});
 }
-// Flat joint: 9 interface numbers, then 7 per element.
+// Flat joint: 9 interface numbers, then 5 per element (the gap, then the shear force and the
+// bending moment along the frame's t1 and t2), then the elements' flags.
+constexpr std::size_t kFlatJointElementNumbers = 5;
 json state_json(const FlatJoint::State& s) {
   json a = json::array({s.rbar, s.t1.x(), s.t1.y(), s.t1.z(), s.ten, s.coh, s.type, s.flags, s.el.size()});
   for (const auto& e : s.el)
-    for (double v : {e.gap, e.fs.x(), e.fs.y(), e.fs.z(), e.m.x(), e.m.y(), e.m.z()}) a.push_back(v);
+    for (double v : {e.gap, e.fs[0], e.fs[1], e.m[0], e.m[1]}) a.push_back(v);
   for (const auto& e : s.el) a.push_back(e.flags);
   return a;
 }
-void state_from(const json& a, FlatJoint::State& s) {
+// A version-1 file held each element's shear force and moment as global vectors (7 numbers an
+// element); they are taken along the frame (t1, t2) of the interface's normal n.
+void state_from(const json& a, FlatJoint::State& s, int version, const Vec3& n, int dim) {
   s.rbar = a[0];
   s.t1 = Vec3(a[1], a[2], a[3]);
   s.ten = a[4];
@@ -93,13 +99,22 @@ void state_from(const json& a, FlatJoint::State& s) {
   s.type = a[6];
   s.flags = a[7];
   const std::size_t ne = a[8];
+  const std::size_t per = version == 1 ? 7 : kFlatJointElementNumbers;
+  Vec3 t1 = Vec3::Zero(), t2 = Vec3::Zero();
+  if (version == 1) FlatJoint::frame(s, n, dim, t1, t2);
   s.el.assign(ne, FlatJoint::Element{});
   for (std::size_t k = 0; k < ne; ++k) {
-    const std::size_t o = 9 + 7 * k;
+    const std::size_t o = 9 + per * k;
     s.el[k].gap = a[o];
-    s.el[k].fs = Vec3(a[o + 1], a[o + 2], a[o + 3]);
-    s.el[k].m = Vec3(a[o + 4], a[o + 5], a[o + 6]);
-    s.el[k].flags = a[9 + 7 * ne + k];
+    if (version == 1) {
+      const Vec3 fs(a[o + 1], a[o + 2], a[o + 3]), m(a[o + 4], a[o + 5], a[o + 6]);
+      s.el[k].fs = FlatJoint::Vec2(fs.dot(t1), fs.dot(t2));
+      s.el[k].m = FlatJoint::Vec2(m.dot(t1), m.dot(t2));
+    } else {
+      s.el[k].fs = FlatJoint::Vec2(a[o + 1], a[o + 2]);
+      s.el[k].m = FlatJoint::Vec2(a[o + 3], a[o + 4]);
+    }
+    s.el[k].flags = a[9 + per * ne + k];
   }
 }
 std::size_t state_size(const ContactBond::State&) { return 7; }
@@ -145,20 +160,38 @@ const char* wall_type_name(WallType t) {
   return "?";
 }
 
+// The unit normal from grain a to grain b (by gid) at their positions, the nearest periodic image.
+Vec3 normal_between(const System& sys, const std::unordered_map<Gid, std::size_t>& index, Gid a, Gid b) {
+  const auto ia = index.find(a), ib = index.find(b);
+  if (ia == index.end() || ib == index.end()) throw std::runtime_error(fmt::format("an interface names a missing particle {} or {}", a, b));
+  Vec3 d = sys.particles.x[ib->second] - sys.particles.x[ia->second];
+  const Vec3 L = sys.box.length();
+  for (int k = 0; k < sys.dim; ++k)
+    if (sys.box.periodic[k]) d[k] -= L[k] * std::round(d[k] / L[k]);
+  const Real l = d.norm();
+  return l > 0 ? Vec3(d / l) : Vec3::UnitX();
+}
+
 template <class Law>
-void read_interfaces(System& sys, const json& j) {
+void read_interfaces(System& sys, const json& j, int version) {
   InterfaceSet<Law> set;
   params_from(j.at("params"), set.params);
   const auto& gi = j.at("gi");
   const auto& gj = j.at("gj");
   const auto& st = j.at("state");
   if (gi.size() != gj.size() || gi.size() != st.size()) throw std::runtime_error("interface arrays differ in length");
+  std::unordered_map<Gid, std::size_t> index;
+  if constexpr (std::is_same_v<Law, FlatJoint>)
+    if (version == 1)
+      for (std::size_t i = 0; i < sys.particles.size(); ++i) index.emplace(sys.particles.gid[i], i);
   for (std::size_t k = 0; k < gi.size(); ++k) {
     typename Law::State s;
     if constexpr (std::is_same_v<Law, FlatJoint>) {
-      if (st[k].size() < 9 || st[k].size() != 9 + 8 * st[k][8].get<std::size_t>())
+      const std::size_t per = version == 1 ? 8 : kFlatJointElementNumbers + 1;
+      if (st[k].size() < 9 || st[k].size() != 9 + per * st[k][8].get<std::size_t>())
         throw std::runtime_error(fmt::format("interface {} has a state of the wrong size", k));
-      state_from(st[k], s);
+      const Vec3 n = version == 1 ? normal_between(sys, index, gi[k], gj[k]) : Vec3::UnitX();
+      state_from(st[k], s, version, n, sys.dim);
       if (s.el.size() != FlatJoint::elements(set.params))
         throw std::runtime_error(fmt::format("interface {} has {} elements; the law has {}", k, s.el.size(), FlatJoint::elements(set.params)));
     } else {
@@ -250,8 +283,9 @@ System specimen_from_json(const json& j, const std::string& name) {
   auto bad = [&](const std::string& msg) { return InputError(Diagnostic{name, 0, 0, "", "", msg}); };
   if (!j.is_object() || j.value("format", "") != kSpecimenFormat)
     throw bad(fmt::format("not a grainlab specimen file (its \"format\" is not \"{}\")", kSpecimenFormat));
-  if (j.value("version", 0) != kSpecimenVersion)
-    throw bad(fmt::format("specimen file version {} is not supported; this grainlab reads version {}", j.value("version", 0),
+  const int version = j.value("version", 0);
+  if (version != 1 && version != kSpecimenVersion)
+    throw bad(fmt::format("specimen file version {} is not supported; this grainlab reads versions 1 and {}", version,
                           kSpecimenVersion));
   try {
     System sys;
@@ -318,10 +352,10 @@ System specimen_from_json(const json& j, const std::string& name) {
     }
     if (j.contains("interfaces")) {
       const std::string law = j["interfaces"].at("law");
-      if (law == ContactBond::kName) read_interfaces<ContactBond>(sys, j["interfaces"]);
-      else if (law == ParallelBond::kName) read_interfaces<ParallelBond>(sys, j["interfaces"]);
-      else if (law == SoftBond::kName) read_interfaces<SoftBond>(sys, j["interfaces"]);
-      else if (law == FlatJoint::kName) read_interfaces<FlatJoint>(sys, j["interfaces"]);
+      if (law == ContactBond::kName) read_interfaces<ContactBond>(sys, j["interfaces"], version);
+      else if (law == ParallelBond::kName) read_interfaces<ParallelBond>(sys, j["interfaces"], version);
+      else if (law == SoftBond::kName) read_interfaces<SoftBond>(sys, j["interfaces"], version);
+      else if (law == FlatJoint::kName) read_interfaces<FlatJoint>(sys, j["interfaces"], version);
       else throw bad(fmt::format("unknown interface law \"{}\"", law));
     }
     return sys;

@@ -12,7 +12,7 @@
 namespace grainlab {
 
 inline constexpr const char* kSpecimenFormat = "grainlab-specimen";
-inline constexpr int kSpecimenVersion = 1;
+inline constexpr int kSpecimenVersion = 2;  // 2: flat-joint elements' shear force and moment along the frame (t1, t2)
 
 nlohmann::json specimen_json(const System& sys, const nlohmann::json& meta);
 void write_specimen(const std::string& path, const System& sys, const nlohmann::json& meta);

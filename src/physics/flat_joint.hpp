@@ -13,6 +13,10 @@
 //   normal force   Fn_e  = -kn A_e g_e                 (compression positive; bonded: any sign)
 //   shear force    Fs_e -= ks A_e (du_e)_s
 //   moment         M_e  -= kn K_e dtheta_b             (the element's own bending, in-plane)
+// Fs_e and M_e are held in the interface's frame (t1, t2), which turns with the pair: the frame's
+// t1 follows the normal into the new plane and the pair's mean spin about it, so the elements'
+// forces turn with the pair (objective under any rigid rotation), and an element is updated in
+// the frame's coordinates, with no turn of its own.
 // Unbonded elements carry no tension: open (g_e >= 0) they carry nothing; closed they carry
 // Fn_e = kn A_e (-g_e), slide at |Fs_e| <= mu Fn_e, and their moment is capped so that the
 // normal stress stays compressive across the element (|M_e| r_max / I_min <= Fn_e / A_e).
@@ -46,6 +50,7 @@ struct FlatJoint {
     Real area = 0.0;                // A_e
     Real kuu = 0.0, kvv = 0.0, kuv = 0.0;  // integral of (u - u_c)^2, (v - v_c)^2, (u - u_c)(v - v_c) dA
     Real rmax = 0.0;                // farthest point from the centroid
+    Real imin = 0.0;                // I_min, the smaller principal value of (kuu, kvv, kuv)
   };
 
   struct Params {
@@ -60,10 +65,12 @@ struct FlatJoint {
   };
   static constexpr std::size_t kLanes = 8;  // interfaces per batch of the AVX-512 element kernel
 
+  // An in-plane vector by its components along the frame's t1 and t2.
+  using Vec2 = Eigen::Matrix<Real, 2, 1, Eigen::DontAlign>;
   struct Element {
     Real gap = 0.0;              // g_e (m)
-    Vec3 fs = Vec3::Zero();      // shear force on j (N)
-    Vec3 m = Vec3::Zero();       // own bending moment on j (N m)
+    Vec2 fs = Vec2::Zero();      // shear force on j along (t1, t2) (N)
+    Vec2 m = Vec2::Zero();       // own bending moment on j along (t1, t2) (N m)
     std::uint8_t flags = 0;      // kInterfaceBonded, kInterfaceBrokeTension/Shear, kInterfaceBreakRecorded
   };
 
@@ -90,6 +97,7 @@ struct FlatJoint {
         e.kuu = L * L * L / 12.0;
         e.kvv = L / 12.0;  // across the unit thickness
         e.rmax = 0.5 * L;
+        e.imin = std::min(e.kuu, e.kvv);  // of the unit segment: the kernels take min(kuu, kvv) at R_bar
         p.shape.push_back(e);
       }
       return;
@@ -117,6 +125,7 @@ struct FlatJoint {
         for (Real rr : {r1, r2})
           for (Real tt : {t0, t1, 0.5 * (t0 + t1)})
             e.rmax = std::max(e.rmax, std::hypot(rr * std::cos(tt) - e.u, rr * std::sin(tt) - e.v));
+        e.imin = 0.5 * (e.kuu + e.kvv) - std::sqrt(0.25 * (e.kuu - e.kvv) * (e.kuu - e.kvv) + e.kuv * e.kuv);
         p.shape.push_back(e);
       }
     }
@@ -167,13 +176,13 @@ struct FlatJoint {
   }
 
   // What the element kernel reads of one interface's step: the frame (t1, t2, n), the relative
-  // translation v dt and rotation dtheta of j, the rotation's bending part in the frame (bu, bv),
-  // the springs, the scales of the unit shapes to R_bar (area, centroid, second moments) and the
-  // strengths.
-  // 28 doubles in this order (step_elements8 reads 8 frames as rows of 8 doubles).
+  // translation v dt and rotation dtheta of j (global axes: the kernels take their components in
+  // the frame), the springs, the scales of the unit shapes to R_bar (area, centroid, second
+  // moments) and the strengths.
+  // 26 doubles in this order (step_elements8 reads 8 frames as rows of 8 doubles).
   struct StepFrame {
     Real n[3], t1[3], t2[3], vdt[3], dth[3];
-    Real bu = 0.0, bv = 0.0, kn = 0.0, ks = 0.0;
+    Real kn = 0.0, ks = 0.0;
     Real sa = 0.0, sp = 0.0, suu = 0.0, svv = 0.0, suv = 0.0;
     Real fric = 0.0, ten = 0.0, coh = 0.0, tan_fa = 0.0;
   };
@@ -193,11 +202,39 @@ struct FlatJoint {
   static bool batches();
   static void step_elements8(const StepFrame* f, const Params& p, Element* const* el, std::size_t count, ElementSums* out);
 
+  // What step_lanes reads of the grains: positions, velocities, spins (null without rotation) and
+  // radii by local index, the 27 periodic image shifts by image code, the step's dt, dimension.
+  struct Grains {
+    const Real* x = nullptr;
+    const Real* v = nullptr;
+    const Real* w = nullptr;
+    const Real* r = nullptr;
+    const Real* shifts = nullptr;
+    Real dt = 0.0;
+    int dim = 3;
+  };
+  // One interface's step as the interface kernel records it: the force on i (f), the moments on
+  // i and j about their centres (ti, tj), the normal force, the surface gap g_s, the vector from
+  // the centre of i to that of j, and the elements' sums (for finish()).
+  struct LaneResult {
+    Vec3 f, ti, tj, dvec;
+    Real fn = 0.0, gap = 0.0;
+    ElementSums sums;
+  };
+  // Eight interfaces' whole step in lanes (AVX-512; only where batches() says so): lane q is the
+  // interface of state s[q] between the particles of local index i[q] and j[q] (image shift
+  // img[q]), for q < count. Each lane does the interface kernel's geometry, step_frame and the
+  // elements with the same operations in the same order, so it gets their bits. Returns the
+  // lanes taken (bit q); a lane left out (its centres coincide, its frame must be made anew, or it
+  // turns by 1e-3 rad or more in the step: the library's sine and cosine) is left untouched, and
+  // the caller steps it alone.
+  static unsigned step_lanes(const Params& p, const Grains& g, const std::uint32_t* i, const std::uint32_t* j,
+                             const std::uint32_t* img, State* const* s, std::size_t count, LaneResult* out);
+
   // The step's set-up of an interface: its frame turned with the pair's spin (s.t1), and what the
-  // element kernel reads.
-  static StepFrame step_frame(const Params& p, State& s, const InterfaceGeom& g) {
+  // element kernel reads, into f (written in place: the interface kernel's batch holds it).
+  static void step_frame(const Params& p, State& s, const InterfaceGeom& g, StepFrame& f) {
     const Real spin_n = g.spin_n;
-    StepFrame f;
     springs(p, g.r_i, g.r_j, f.kn, f.ks);
     Vec3 t1, t2;
     frame(s, g.n, g.dim, t1, t2);
@@ -217,11 +254,6 @@ struct FlatJoint {
     f.svv = d2 ? R : R * R * R * R;
     f.suv = d2 ? 0.0 : R * R * R * R;
     const Vec3 dtheta = g.w_rel * g.dt;
-    Real dtw;
-    Vec3 dbend;
-    split_rotation(dtheta, g.n, dtw, dbend);
-    f.bu = dbend.dot(t1);
-    f.bv = dbend.dot(t2);
     const Vec3 vdt = g.v_rel * g.dt;
     for (int a = 0; a < 3; ++a) {
       f.n[a] = g.n[a];
@@ -234,7 +266,6 @@ struct FlatJoint {
     f.ten = s.ten;
     f.coh = s.coh;
     f.tan_fa = p.tan_fa;
-    return f;
   }
 
   // The interface's flags and result from its elements' sums; gap is the surface gap g_s.
@@ -247,7 +278,8 @@ struct FlatJoint {
   // One interface alone (the interface kernel steps them in batches, step_elements8, where the
   // CPU has AVX-512: the same bits).
   static InterfaceResult evaluate(const Params& p, State& s, const InterfaceGeom& g) {
-    const StepFrame f = step_frame(p, s, g);
+    StepFrame f;
+    step_frame(p, s, g, f);
     return finish(s, step_elements(f, p, s.el.data(), s.el.size()), g.gap);
   }
 
@@ -260,7 +292,7 @@ struct FlatJoint {
       const Element& e = s.el[k];
       const Real A = (dim == 2 ? R : R * R) * p.shape[k].area;
       if ((e.flags & kInterfaceBonded) || e.gap < 0) e_sum += 0.5 * kn * A * e.gap * e.gap;
-      if (ks > 0) e_sum += 0.5 * e.fs.squaredNorm() / (ks * A);
+      if (ks > 0) e_sum += 0.5 * e.fs.squaredNorm() / (ks * A);  // |Fs_e| is the same in any frame
     }
     return e_sum;
   }

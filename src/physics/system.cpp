@@ -582,12 +582,19 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
     const std::uint32_t j = L.j[k + 16];
     __builtin_prefetch(&X[j]);
     __builtin_prefetch(&V[j]);
+    __builtin_prefetch(&R[j]);
     if (rot) __builtin_prefetch(&W[j]);
   };
   // Flat joints go eight at a time through the element kernel, one per lane, where the CPU has
   // AVX-512: the same bits as one at a time (FlatJoint::step_elements8), recorded in entry order.
   bool in_lanes = false;
-  if constexpr (std::is_same_v<Law, FlatJoint>) in_lanes = FlatJoint::batches();
+  bool whole = false;  // the geometry and frames in lanes too
+  FlatJoint::Grains grains;
+  if constexpr (std::is_same_v<Law, FlatJoint>) {
+    in_lanes = FlatJoint::batches();
+    whole = in_lanes && interface_lanes;
+    grains = {X.data()->data(), V.data()->data(), rot ? W.data()->data() : nullptr, R.data(), shifts[0].data(), dt_inc, d};
+  }
 #pragma omp parallel for schedule(static) if (ne >= kParallelMin)
   for (std::size_t blk = 0; blk < blocks; ++blk) {
     VirialSum virial;
@@ -596,14 +603,52 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
     if constexpr (std::is_same_v<Law, FlatJoint>) {
       if (in_lanes) {
         constexpr std::size_t kL = FlatJoint::kLanes;
+        constexpr std::size_t kElementsAhead = 16;
         std::size_t idx[kL];
         Place place[kL];
         Real gap[kL];
         FlatJoint::StepFrame frame[kL];
         FlatJoint::Element* el[kL];
         FlatJoint::ElementSums sums[kL];
+        std::uint32_t li[kL], lj[kL], limg[kL];
+        FlatJoint::State* ls[kL];
+        FlatJoint::LaneResult lres[kL];
         std::size_t count = 0;
+        // The whole step in lanes (FlatJoint::step_lanes), an interface it leaves out alone; or,
+        // without interface_lanes, each interface's geometry and frame alone and the elements in
+        // lanes.
         auto flush = [&] {
+          if (whole) {
+            for (std::size_t q = count; q < kL; ++q) {
+              li[q] = li[0];
+              lj[q] = lj[0];
+              limg[q] = limg[0];
+              ls[q] = ls[0];
+            }
+            const unsigned taken = FlatJoint::step_lanes(set.params, grains, li, lj, limg, ls, count, lres);
+            for (std::size_t q = 0; q < count; ++q) {
+              const std::size_t k = idx[q];
+              if ((taken >> q) & 1) {
+                const FlatJoint::LaneResult& r = lres[q];
+                if (FlatJoint::finish(set.state[k], r.sums, r.gap).broke || (set.state[k].flags & kInterfaceDead)) ++events;
+                set.f[k] = r.f;
+                set.ti[k] = r.ti;
+                set.tj[k] = r.tj;
+                set.fn[k] = r.fn;
+                if (vir) {
+                  const Vec3 force = -r.f;  // on j, as record() adds it
+                  virial.add(r.dvec, weigh ? Vec3(virial_share(FX[L.i[k]], FX[L.j[k]]) * force) : force);
+                }
+              } else {
+                InterfaceGeom g;
+                Place c;
+                geometry(k, g, c);
+                record(k, Law::evaluate(set.params, set.state[k], g), c, virial, events);
+              }
+            }
+            count = 0;
+            return;
+          }
           FlatJoint::step_elements8(frame, set.params, el, count, sums);
           for (std::size_t q = 0; q < count; ++q)
             record(idx[q], FlatJoint::finish(set.state[idx[q]], sums[q], gap[q]), place[q], virial, events);
@@ -613,15 +658,29 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
           ahead(k);
           auto& s = set.state[k];
           if (s.flags & kInterfaceDead) continue;
-          InterfaceGeom g;
-          geometry(k, g, place[count]);
           idx[count] = k;
-          gap[count] = g.gap;
-          frame[count] = FlatJoint::step_frame(set.params, s, g);
-          el[count] = s.el.data();
+          if (whole) {
+            li[count] = L.i[k];
+            lj[count] = L.j[k];
+            limg[count] = L.image[k];
+            ls[count] = &s;
+          } else {
+            InterfaceGeom g;
+            geometry(k, g, place[count]);
+            gap[count] = g.gap;
+            FlatJoint::step_frame(set.params, s, g, frame[count]);
+            el[count] = s.el.data();
+          }
           // The kernel reads element e of every lane together, from eight allocations, which the
-          // hardware prefetcher cannot follow: the elements are fetched as they join the batch.
-          for (std::size_t e = 0; e < s.el.size(); ++e) __builtin_prefetch(&s.el[e], 1);
+          // hardware prefetcher cannot follow: the elements are fetched kElementsAhead interfaces
+          // before they join a batch.
+          if (k + kElementsAhead < ne) {
+            const auto& ahead_el = set.state[k + kElementsAhead].el;
+            const char* const e0 = reinterpret_cast<const char*>(ahead_el.data());
+            const std::size_t bytes = ahead_el.size() * sizeof(FlatJoint::Element);
+            for (std::size_t b = 0; b < bytes; b += 64) __builtin_prefetch(e0 + b, 1);
+            if (bytes) __builtin_prefetch(e0 + bytes - 1, 1);
+          }
           if (++count == kL) flush();
         }
         if (count) flush();

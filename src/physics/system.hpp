@@ -165,6 +165,10 @@ class System {
   bool vector_pairs = true;
   // The same for the first half kick and the drift, 8 particles at a time (kick_drift.hpp).
   bool vector_kicks = true;
+  // The same for the flat joints' geometry and frames, 8 interfaces at a time with their elements
+  // (FlatJoint::step_lanes; false: each interface's geometry and frame alone, its elements still
+  // 8 interfaces at a time).
+  bool interface_lanes = true;
   // Whether the pair kernel takes the linear law 8 pairs at a time: the law is linear with one
   // parameter set for every type pair, vector_pairs is on, and the CPU has AVX-512.
   bool pairs_in_lanes() const;
