@@ -2065,6 +2065,8 @@ std::size_t System::memory_bytes() const {
        bytes_of(bonds.flags);
   visit_interfaces(interfaces, [&](const auto& set) {
     b += bytes_of(set.links) + bytes_of(set.state) + bytes_of(set.f) + bytes_of(set.ti) + bytes_of(set.tj) + bytes_of(set.fn);
+    if constexpr (std::is_same_v<std::decay_t<decltype(set)>, InterfaceSet<FlatJoint>>)
+      for (const FlatJoint::State& st : set.state) b += bytes_of(st.el);  // each interface's own array of elements
   });
   std::visit(
       [&](const auto& pi) {
