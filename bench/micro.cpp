@@ -41,9 +41,10 @@ BENCHMARK(BM_LinearContactEvaluate);
 
 // One flat-joint interface of 2 x 4 bonded elements (the flat_joint_rock workload's), 1024 of
 // them in turn (512 KB of elements), each loaded in compression, shear, bending and twisting well
-// below its strengths. Arg: 1 eight interfaces at a time in lanes (step_elements8, the interface
-// kernel's path where the CPU has AVX-512; items are interfaces), 0 one at a time (the scalar
-// kernel).
+// below its strengths. Arg: 2 the whole step eight interfaces at a time in lanes (step_lanes:
+// geometry, frame, elements and the forces on both grains, the interface kernel's path where the
+// CPU has AVX-512; items are interfaces), 1 each interface's frame alone and the elements eight
+// at a time (step_elements8), 0 one at a time (the scalar kernel).
 void BM_FlatJointEvaluate(benchmark::State& state) {
   FlatJoint::Params p;
   p.emod = 2e9;
@@ -68,6 +69,47 @@ void BM_FlatJointEvaluate(benchmark::State& state) {
     g[k].spin_n = 0.5 * g[k].w_rel.dot(n);
   }
   std::size_t i = 0;
+  if (state.range(0) == 2) {  // the grains of interface k: 2k and 2k + 1, touching along its normal
+    if (!FlatJoint::batches()) {
+      state.SkipWithError("this CPU has no AVX-512");
+      return;
+    }
+    std::vector<Vec3> x(2 * kN), v(2 * kN), w(2 * kN);
+    std::vector<Real> r(2 * kN, 1e-3);
+    Vec3 shifts[27];
+    for (Vec3& sh : shifts) sh.setZero();
+    for (std::size_t k = 0; k < kN; ++k) {
+      x[2 * k] = Vec3::Zero();
+      x[2 * k + 1] = (2e-3 + g[k].gap) * g[k].n;
+      v[2 * k] = Vec3::Zero();
+      v[2 * k + 1] = g[k].v_rel;
+      w[2 * k] = Vec3::Zero();
+      w[2 * k + 1] = g[k].w_rel;
+    }
+    const FlatJoint::Grains grains{x[0].data(), v[0].data(), w[0].data(), r.data(), shifts[0].data(), 1e-8, 3};
+    constexpr std::size_t kL = FlatJoint::kLanes;
+    for (auto _ : state) {
+      const std::size_t k0 = (i * kL) & (kN - 1);
+      std::uint32_t li[kL], lj[kL], img[kL];
+      FlatJoint::State* ls[kL];
+      FlatJoint::LaneResult out[kL];
+      for (std::size_t q = 0; q < kL; ++q) {
+        li[q] = static_cast<std::uint32_t>(2 * (k0 + q));
+        lj[q] = li[q] + 1;
+        img[q] = 0;
+        ls[q] = &st[k0 + q];
+      }
+      const unsigned taken = FlatJoint::step_lanes(p, grains, li, lj, img, ls, kL, out);
+      for (std::size_t q = 0; q < kL; ++q) {
+        auto res = FlatJoint::finish(st[k0 + q], out[q].sums, out[q].gap);
+        benchmark::DoNotOptimize(res);
+      }
+      benchmark::DoNotOptimize(taken);
+      ++i;
+    }
+    state.SetItemsProcessed(state.iterations() * kL);
+    return;
+  }
   if (state.range(0) == 1) {  // eight interfaces at a time, one per lane, as the interface kernel steps them
     constexpr std::size_t kL = FlatJoint::kLanes;
     for (auto _ : state) {
@@ -97,7 +139,7 @@ void BM_FlatJointEvaluate(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations());
 }
-BENCHMARK(BM_FlatJointEvaluate)->Arg(1)->Arg(0);
+BENCHMARK(BM_FlatJointEvaluate)->Arg(2)->Arg(1)->Arg(0);
 
 // The spring bond of Eq. 1 as written (divisions) and as the bond kernel evaluates it.
 template <bool kFast>

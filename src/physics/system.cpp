@@ -593,7 +593,8 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
   if constexpr (std::is_same_v<Law, FlatJoint>) {
     in_lanes = FlatJoint::batches();
     whole = in_lanes && interface_lanes;
-    grains = {X.data()->data(), V.data()->data(), rot ? W.data()->data() : nullptr, R.data(), shifts[0].data(), dt_inc, d};
+    grains = {reinterpret_cast<const Real*>(X.data()), reinterpret_cast<const Real*>(V.data()),
+              rot ? reinterpret_cast<const Real*>(W.data()) : nullptr, R.data(), shifts[0].data(), dt_inc, d};
   }
 #pragma omp parallel for schedule(static) if (ne >= kParallelMin)
   for (std::size_t blk = 0; blk < blocks; ++blk) {
