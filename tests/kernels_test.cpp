@@ -584,6 +584,18 @@ bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
   return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 
+// The particles' positions, velocities, spins, forces and moments of a and b are the same bit for
+// bit; otherwise names the first array that differs.
+::testing::AssertionResult same_particle_state(const System& a, const System& b) {
+  const ParticleStore &p = a.particles, &q = b.particles;
+  if (!same_bits(p.x, q.x)) return ::testing::AssertionFailure() << "positions differ";
+  if (!same_bits(p.v, q.v)) return ::testing::AssertionFailure() << "velocities differ";
+  if (!same_bits(p.w, q.w)) return ::testing::AssertionFailure() << "spins differ";
+  if (!same_bits(p.f, q.f)) return ::testing::AssertionFailure() << "forces differ";
+  if (!same_bits(p.t, q.t)) return ::testing::AssertionFailure() << "moments differ";
+  return ::testing::AssertionSuccess();
+}
+
 // A dense periodic packing of spheres (3D) or disks (2D) of 10^3 or 30^2 lattice sites, radii
 // 0.45-0.6 d, moving and spinning at random, linear contacts with friction 0.3 (and dashpots),
 // compressed at 20/s: contacts that close, slide and open every step.
@@ -705,11 +717,7 @@ TEST(Kernels, FlatJointsInLanesEqualEachInterfaceStepAloneBitForBit) {
     for (int k = 0; k < 150; ++k) {
       a.advance();
       b.advance();
-      ASSERT_TRUE(same_bits(a.particles.x, b.particles.x)) << "step " << k;
-      ASSERT_TRUE(same_bits(a.particles.v, b.particles.v)) << "step " << k;
-      ASSERT_TRUE(same_bits(a.particles.w, b.particles.w)) << "step " << k;
-      ASSERT_TRUE(same_bits(a.particles.f, b.particles.f)) << "step " << k;
-      ASSERT_TRUE(same_bits(a.particles.t, b.particles.t)) << "step " << k;
+      ASSERT_TRUE(same_particle_state(a, b)) << "step " << k;
       ASSERT_TRUE(same_bits(sa.f, sb.f)) << "step " << k;
       ASSERT_TRUE(same_bits(sa.ti, sb.ti)) << "step " << k;
       ASSERT_TRUE(same_bits(sa.tj, sb.tj)) << "step " << k;
@@ -771,11 +779,7 @@ TEST(Kernels, VectorPairKernelEqualsTheScalarKernelBitForBit) {
       b.advance();
       const auto& pa = a.pair_state();
       const auto& pb = b.pair_state();
-      ASSERT_TRUE(same_bits(a.particles.x, b.particles.x)) << "step " << k;
-      ASSERT_TRUE(same_bits(a.particles.v, b.particles.v)) << "step " << k;
-      ASSERT_TRUE(same_bits(a.particles.w, b.particles.w)) << "step " << k;
-      ASSERT_TRUE(same_bits(a.particles.f, b.particles.f)) << "step " << k;
-      ASSERT_TRUE(same_bits(a.particles.t, b.particles.t)) << "step " << k;
+      ASSERT_TRUE(same_particle_state(a, b)) << "step " << k;
       ASSERT_TRUE(same_bits(pa.history, pb.history)) << "step " << k;
       ASSERT_TRUE(same_bits(pa.f, pb.f)) << "step " << k;
       ASSERT_TRUE(same_bits(pa.ti, pb.ti)) << "step " << k;

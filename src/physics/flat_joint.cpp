@@ -1,13 +1,15 @@
 // The flat joint's element kernels (physics/flat_joint.hpp): the elements of up to eight
-// interfaces for one step.
+// interfaces for one step, in the frame of each interface.
 //
 // The scalar kernel is the law as written, element after element with branches. Where the CPU
 // has AVX-512 (chosen at run time), step_elements8 puts one interface in each lane of 512-bit
 // vectors and takes their elements in turn, each branch of the law a select of values already
-// computed; elements are read as rows of 8 doubles and transposed into lanes and back. It does
-// the scalar kernel's operations in the same order and sums each interface's elements in element
-// order; every operation is an IEEE one, rounded alike (the build forms no fused multiply-adds),
-// and no lane reads another, so an interface gets the scalar kernel's bits whatever its batch.
+// computed; elements are read as rows of 6 doubles and transposed into lanes and back.
+// step_lanes does the same after the interface kernel's geometry and step_frame in the lanes,
+// and forms the forces and moments on both grains there too. Both do the scalar code's
+// operations in the same order and sum each interface's elements in element order; every
+// operation is an IEEE one, rounded alike (the build forms no fused multiply-adds), and no lane
+// reads another, so an interface gets the scalar code's bits whatever its batch.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>

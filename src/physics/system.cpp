@@ -585,8 +585,10 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
     __builtin_prefetch(&R[j]);
     if (rot) __builtin_prefetch(&W[j]);
   };
-  // Flat joints go eight at a time through the element kernel, one per lane, where the CPU has
-  // AVX-512: the same bits as one at a time (FlatJoint::step_elements8), recorded in entry order.
+  // Flat joints go eight at a time, one per lane, where the CPU has AVX-512: their whole step
+  // (FlatJoint::step_lanes), or with interface_lanes off each one's geometry and frame alone and
+  // the elements in lanes (FlatJoint::step_elements8); the same bits as one at a time, recorded in
+  // entry order.
   bool in_lanes = false;
   bool whole = false;  // the geometry and frames in lanes too
   FlatJoint::Grains grains;
