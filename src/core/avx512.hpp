@@ -32,6 +32,17 @@ GRAINLAB_AVX512_TARGET inline __m512d dot3(__m512d x, __m512d y, __m512d z, __m5
   return add(add(mul(x, a), mul(y, b)), mul(z, c));
 }
 GRAINLAB_AVX512_TARGET inline __m512d sq3(__m512d x, __m512d y, __m512d z) { return dot3(x, y, z, x, y, z); }
+// -a, the sign bit flipped (as the scalar unary minus; 0 - a differs at a = +0).
+GRAINLAB_AVX512_TARGET inline __m512d neg(__m512d a) {
+  return _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(a), _mm512_set1_epi64(INT64_MIN)));
+}
+// a x b in lanes, as Eigen's cross product of two Vec3.
+GRAINLAB_AVX512_TARGET inline void cross(__m512d ax, __m512d ay, __m512d az, __m512d bx, __m512d by, __m512d bz, __m512d& cx,
+                                         __m512d& cy, __m512d& cz) {
+  cx = sub(mul(ay, bz), mul(az, by));
+  cy = sub(mul(az, bx), mul(ax, bz));
+  cz = sub(mul(ax, by), mul(ay, bx));
+}
 
 // x, y and z of the 8 Vec3 base[jj[k]] in lanes k: a 3-double load each, then a transpose. Six
 // gathers (microcoded) were 17% slower for the whole step with the network in L2.
@@ -57,12 +68,17 @@ GRAINLAB_AVX512_TARGET inline void load_lanes(const double* base, const std::uin
 // The 8 doubles base[idx[k]] in lanes k, by scalar loads. A gather is microcoded on some CPUs, and
 // its index vector, loaded from the 8 indices just stored one by one, waits until those stores
 // leave the store buffer (no store forwarding into a wider load): 15% of the linear-contact step.
-GRAINLAB_AVX512_TARGET inline __m512d load_scalars(const double* base, const std::uint32_t* idx) {
+// The 8 doubles *at(k) in lanes k, by scalar loads (at: lane -> const double*).
+template <class At>
+GRAINLAB_AVX512_TARGET inline __m512d load_each(At at) {
   __m128d q[4];
-  for (int k = 0; k < 4; ++k) q[k] = _mm_loadh_pd(_mm_load_sd(base + idx[2 * k]), base + idx[2 * k + 1]);
+  for (int k = 0; k < 4; ++k) q[k] = _mm_loadh_pd(_mm_load_sd(at(2 * k)), at(2 * k + 1));
   const __m256d lo = _mm256_insertf128_pd(_mm256_castpd128_pd256(q[0]), q[1], 1);
   const __m256d hi = _mm256_insertf128_pd(_mm256_castpd128_pd256(q[2]), q[3], 1);
   return _mm512_insertf64x4(_mm512_castpd256_pd512(lo), hi, 1);
+}
+GRAINLAB_AVX512_TARGET inline __m512d load_scalars(const double* base, const std::uint32_t* idx) {
+  return load_each([&](int k) { return base + idx[k]; });
 }
 
 // The masks of 24 doubles (8 consecutive Vec3) for a mask of 8 lanes: lane k's bits at 3k .. 3k + 2.

@@ -164,6 +164,9 @@ using avx512::dot3;
 using avx512::dvd;
 using avx512::mul;
 using avx512::sub;
+using avx512::cross;
+using avx512::load_each;
+using avx512::neg;
 GRAINLAB_AVX512 inline M gt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
 GRAINLAB_AVX512 inline M ge(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GE_OQ); }
 GRAINLAB_AVX512 inline M lt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }
@@ -370,24 +373,6 @@ GRAINLAB_AVX512 void elements8_avx512(const FlatJoint::StepFrame* f, const FlatJ
   }
 }
 
-// The 8 doubles *at(l) in lanes l, by scalar loads.
-template <class At>
-GRAINLAB_AVX512 inline V lanes_of(At at) {
-  __m128d q[4];
-  for (int k = 0; k < 4; ++k) q[k] = _mm_loadh_pd(_mm_load_sd(at(2 * k)), at(2 * k + 1));
-  const __m256d lo = _mm256_insertf128_pd(_mm256_castpd128_pd256(q[0]), q[1], 1);
-  const __m256d hi = _mm256_insertf128_pd(_mm256_castpd128_pd256(q[2]), q[3], 1);
-  return _mm512_insertf64x4(_mm512_castpd256_pd512(lo), hi, 1);
-}
-
-// a x b in lanes, as Eigen's cross product of two Vec3.
-GRAINLAB_AVX512 inline void cross(V ax, V ay, V az, V bx, V by, V bz, V& cx, V& cy, V& cz) {
-  cx = sub(mul(ay, bz), mul(az, by));
-  cy = sub(mul(az, bx), mul(ax, bz));
-  cz = sub(mul(ax, by), mul(ay, bx));
-}
-GRAINLAB_AVX512 inline V neg(V a) { return _mm512_xor_pd(a, bc(-0.0)); }
-
 // The whole step of interfaces s[0 .. count) in lanes: System::interface_kernel's geometry,
 // FlatJoint::step_frame, the elements and the kernel's record, each as the scalar code does it.
 GRAINLAB_AVX512 unsigned lanes_avx512(const FlatJoint::Params& p, const FlatJoint::Grains& g, const std::uint32_t* ii,
@@ -434,7 +419,7 @@ GRAINLAB_AVX512 unsigned lanes_avx512(const FlatJoint::Params& p, const FlatJoin
   const V kn = dvd(bc(p.emod), add(ri, rj));
   const V ks = p.krat > 0 ? dvd(kn, bc(p.krat)) : zero;
   AxesV X{nx, ny, nz, zero, zero, zero, zero, zero, bc(1.0)};
-  const V R = lanes_of([&](int l) { return &st[l]->rbar; });
+  const V R = load_each([&](int l) { return &st[l]->rbar; });
   V sa, suu, svv, suv;
   if (g.dim == 2) {
     X.t1x = neg(ny);
@@ -444,9 +429,9 @@ GRAINLAB_AVX512 unsigned lanes_avx512(const FlatJoint::Params& p, const FlatJoin
     svv = R;
     suv = zero;
   } else {
-    const V sx = lanes_of([&](int l) { return st[l]->t1.data(); });
-    const V sy = lanes_of([&](int l) { return st[l]->t1.data() + 1; });
-    const V sz = lanes_of([&](int l) { return st[l]->t1.data() + 2; });
+    const V sx = load_each([&](int l) { return st[l]->t1.data(); });
+    const V sy = load_each([&](int l) { return st[l]->t1.data() + 1; });
+    const V sz = load_each([&](int l) { return st[l]->t1.data() + 2; });
     const V d = dot3(sx, sy, sz, nx, ny, nz);
     V tx = sub(sx, mul(d, nx)), ty = sub(sy, mul(d, ny)), tz = sub(sz, mul(d, nz));
     const V l = _mm512_sqrt_pd(avx512::sq3(tx, ty, tz));
@@ -478,8 +463,8 @@ GRAINLAB_AVX512 unsigned lanes_avx512(const FlatJoint::Params& p, const FlatJoin
     suu = svv = suv = mul(mul(mul(R, R), R), R);
   }
   const V dt = bc(g.dt);
-  const V rest[11] = {kn, ks, sa, R, suu, svv, suv, bc(p.fric), lanes_of([&](int l) { return &st[l]->ten; }),
-                      lanes_of([&](int l) { return &st[l]->coh; }), bc(p.tan_fa)};
+  const V rest[11] = {kn, ks, sa, R, suu, svv, suv, bc(p.fric), load_each([&](int l) { return &st[l]->ten; }),
+                      load_each([&](int l) { return &st[l]->coh; }), bc(p.tan_fa)};
   const FrameV F = local_frame(X, mul(vx, dt), mul(vy, dt), mul(vz, dt), mul(wx, dt), mul(wy, dt), mul(wz, dt), rest);
   FlatJoint::Element* el[kLanes];
   for (std::size_t l = 0; l < kLanes; ++l) el[l] = st[l]->el.data();

@@ -24,15 +24,8 @@ using avx512::dvd;
 using avx512::mul;
 using avx512::sq3;
 using avx512::sub;
-GRAINLAB_AVX512_TARGET inline V neg(V a) {
-  return _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(a), _mm512_set1_epi64(INT64_MIN)));
-}
-// a x b.
-GRAINLAB_AVX512_TARGET inline void cross(V ax, V ay, V az, V bx, V by, V bz, V& cx, V& cy, V& cz) {
-  cx = sub(mul(ay, bz), mul(az, by));
-  cy = sub(mul(az, bx), mul(ax, bz));
-  cz = sub(mul(ax, by), mul(ay, bx));
-}
+using avx512::neg;
+using avx512::cross;
 
 // The 8 pairs p0 .. p0 + cnt - 1 (cnt <= 8), whose i ends are ii_in[0 .. cnt - 1]. Lines refer to
 // System::pair_kernel's scalar loop and LinearContact::evaluate.
