@@ -13,10 +13,15 @@
 #define GRAINLAB_AVX512_TARGET __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq")))
 
 // GCC 12's AVX-512 headers start masked operations from an undefined vector, which
-// -Wmaybe-uninitialized and -Wuninitialized report in every caller.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+// -Wmaybe-uninitialized and -Wuninitialized report in every caller: code with intrinsics goes
+// between these two.
+#define GRAINLAB_AVX512_WARNINGS_OFF                                 \
+  _Pragma("GCC diagnostic push")                                     \
+  _Pragma("GCC diagnostic ignored \"-Wmaybe-uninitialized\"")       \
+  _Pragma("GCC diagnostic ignored \"-Wuninitialized\"")
+#define GRAINLAB_AVX512_WARNINGS_ON _Pragma("GCC diagnostic pop")
+
+GRAINLAB_AVX512_WARNINGS_OFF
 
 namespace grainlab::avx512 {
 
@@ -122,5 +127,5 @@ GRAINLAB_AVX512_TARGET inline void store_rows3(double* p, __mmask8 mask, __m512d
 
 }  // namespace grainlab::avx512
 
-#pragma GCC diagnostic pop
+GRAINLAB_AVX512_WARNINGS_ON
 #endif

@@ -123,16 +123,11 @@ FlatJoint::ElementSums elements_scalar(const FlatJoint::StepFrame& f, const Flat
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #define GRAINLAB_AVX512_ELEMENTS 1
-#define GRAINLAB_AVX512 GRAINLAB_AVX512_TARGET
 
-// GCC 12's AVX-512 headers start masked operations from an undefined vector, which
-// -Wmaybe-uninitialized and -Wuninitialized report in every caller.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+GRAINLAB_AVX512_WARNINGS_OFF
 
 // Rows r[0..7] of 8 doubles into columns, in place (its own inverse).
-GRAINLAB_AVX512 inline void transpose8(__m512d* r) {
+GRAINLAB_AVX512_TARGET inline void transpose8(__m512d* r) {
   __m512d t[8], u[8];
   for (int k = 0; k < 4; ++k) {
     t[2 * k] = _mm512_unpacklo_pd(r[2 * k], r[2 * k + 1]);
@@ -167,11 +162,11 @@ using avx512::sub;
 using avx512::cross;
 using avx512::load_each;
 using avx512::neg;
-GRAINLAB_AVX512 inline M gt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
-GRAINLAB_AVX512 inline M ge(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GE_OQ); }
-GRAINLAB_AVX512 inline M lt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }
-GRAINLAB_AVX512 inline M le(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LE_OQ); }
-GRAINLAB_AVX512 inline V pick(M c, V yes, V no) { return _mm512_mask_blend_pd(c, no, yes); }  // c ? yes : no
+GRAINLAB_AVX512_TARGET inline M gt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
+GRAINLAB_AVX512_TARGET inline M ge(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GE_OQ); }
+GRAINLAB_AVX512_TARGET inline M lt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }
+GRAINLAB_AVX512_TARGET inline M le(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LE_OQ); }
+GRAINLAB_AVX512_TARGET inline V pick(M c, V yes, V no) { return _mm512_mask_blend_pd(c, no, yes); }  // c ? yes : no
 
 // What the element update reads of the interfaces' frames, a value per lane: the step's relative
 // translation (lv) and rotation (lw) along t1, t2, n, the springs, scales and strengths.
@@ -194,7 +189,7 @@ struct ElementV {
 // values already computed (so a lane computes what elements_scalar skips, with divisions by 1
 // where it would not divide). r: the lanes' elements transposed (gap, fs along t1 and t2, m along
 // t1 and t2, then the flags word), updated in place.
-GRAINLAB_AVX512 inline ElementV update_element(const FrameV& F, const ShapeV& S, bool d3, V* r) {
+GRAINLAB_AVX512_TARGET inline ElementV update_element(const FrameV& F, const ShapeV& S, bool d3, V* r) {
   const V zero = _mm512_setzero_pd(), one = bc(1.0);
   const __m512i bonded_bit = _mm512_set1_epi64(kInterfaceBonded);
   const __m512i flags = _mm512_castpd_si512(r[5]);  // the flags in the low byte, the padding above
@@ -260,10 +255,10 @@ GRAINLAB_AVX512 inline ElementV update_element(const FrameV& F, const ShapeV& S,
 }
 
 // Component x of a t1 + b t2 + c n, for (ex, ey, ez) the x components of t1, t2, n.
-GRAINLAB_AVX512 inline V global(V a, V b, V c, V ex, V ey, V ez) { return add(add(mul(ex, a), mul(ey, b)), mul(ez, c)); }
+GRAINLAB_AVX512_TARGET inline V global(V a, V b, V c, V ex, V ey, V ez) { return add(add(mul(ex, a), mul(ey, b)), mul(ez, c)); }
 
 // The row of a lane past the batch: an element at rest, unbonded and open.
-GRAINLAB_AVX512 inline V rest_element() { return _mm512_setr_pd(1.0, 0, 0, 0, 0, 0, 0, 0); }
+GRAINLAB_AVX512_TARGET inline V rest_element() { return _mm512_setr_pd(1.0, 0, 0, 0, 0, 0, 0, 0); }
 
 // The 6 doubles of an element (gap, fs, m, the flags word).
 constexpr __mmask8 kElementRow = 0x3F;
@@ -283,7 +278,7 @@ struct SumsV {
 // The elements of the lanes' interfaces in element order (each element of every lane in one
 // vector), each lane's sums kept in its lane. Lanes in `live` read and write their elements
 // el[l]; the others hold an element at rest.
-GRAINLAB_AVX512 inline SumsV element_loop(const FrameV& F, const AxesV& X, const FlatJoint::Params& p,
+GRAINLAB_AVX512_TARGET inline SumsV element_loop(const FrameV& F, const AxesV& X, const FlatJoint::Params& p,
                                           FlatJoint::Element* const* el, M live) {
   const bool d3 = p.dim == 3;
   V fu = _mm512_setzero_pd(), fv = fu, fnn = fu, mu = fu, mv = fu, mn = fu;
@@ -325,7 +320,7 @@ GRAINLAB_AVX512 inline SumsV element_loop(const FrameV& F, const AxesV& X, const
 
 // The step's relative translation and rotation along the frame, as elements_scalar takes them,
 // with the lanes' springs, scales and strengths.
-GRAINLAB_AVX512 inline FrameV local_frame(const AxesV& X, V vx, V vy, V vz, V wx, V wy, V wz, const V* rest) {
+GRAINLAB_AVX512_TARGET inline FrameV local_frame(const AxesV& X, V vx, V vy, V vz, V wx, V wy, V wz, const V* rest) {
   return FrameV{dot3(vx, vy, vz, X.t1x, X.t1y, X.t1z), dot3(vx, vy, vz, X.t2x, X.t2y, X.t2z), dot3(vx, vy, vz, X.nx, X.ny, X.nz),
                 dot3(wx, wy, wz, X.t1x, X.t1y, X.t1z), dot3(wx, wy, wz, X.t2x, X.t2y, X.t2z), dot3(wx, wy, wz, X.nx, X.ny, X.nz),
                 rest[0], rest[1], rest[2], rest[3], rest[4], rest[5], rest[6], rest[7], rest[8], rest[9], rest[10]};
@@ -341,7 +336,7 @@ inline void lane_flags(const SumsV& s, std::size_t l, FlatJoint::ElementSums& su
 }
 
 // Interfaces f[0 .. count) in lanes, from their frames.
-GRAINLAB_AVX512 void elements8_avx512(const FlatJoint::StepFrame* f, const FlatJoint::Params& p, FlatJoint::Element* const* el,
+GRAINLAB_AVX512_TARGET void elements8_avx512(const FlatJoint::StepFrame* f, const FlatJoint::Params& p, FlatJoint::Element* const* el,
                                       std::size_t count, FlatJoint::ElementSums* out) {
   static_assert(sizeof(FlatJoint::StepFrame) == 26 * sizeof(Real), "step_elements8 reads a frame as 26 doubles");
   // The frames as rows of 26 doubles, transposed in four groups of 8 fields; a lane past count
@@ -375,7 +370,7 @@ GRAINLAB_AVX512 void elements8_avx512(const FlatJoint::StepFrame* f, const FlatJ
 
 // The whole step of interfaces s[0 .. count) in lanes: System::interface_kernel's geometry,
 // FlatJoint::step_frame, the elements and the kernel's record, each as the scalar code does it.
-GRAINLAB_AVX512 unsigned lanes_avx512(const FlatJoint::Params& p, const FlatJoint::Grains& g, const std::uint32_t* ii,
+GRAINLAB_AVX512_TARGET unsigned lanes_avx512(const FlatJoint::Params& p, const FlatJoint::Grains& g, const std::uint32_t* ii,
                                       const std::uint32_t* jj, const std::uint32_t* img, FlatJoint::State* const* st,
                                       std::size_t count, FlatJoint::LaneResult* out) {
   const V zero = _mm512_setzero_pd(), half = bc(0.5);
@@ -494,7 +489,7 @@ GRAINLAB_AVX512 unsigned lanes_avx512(const FlatJoint::Params& p, const FlatJoin
   return take;
 }
 
-#pragma GCC diagnostic pop
+GRAINLAB_AVX512_WARNINGS_ON
 
 #endif
 

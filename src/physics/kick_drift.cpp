@@ -13,9 +13,7 @@ namespace grainlab {
 
 namespace {
 
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+GRAINLAB_AVX512_WARNINGS_OFF
 
 using V = __m512d;
 
@@ -163,7 +161,7 @@ GRAINLAB_AVX512_TARGET void group(const KickDriftArgs& a, std::size_t i0, DriftC
   if (number) c.disp2 = std::max(c.disp2, _mm512_mask_reduce_max_pd(number, d2));
 }
 
-#pragma GCC diagnostic pop
+GRAINLAB_AVX512_WARNINGS_ON
 
 }  // namespace
 

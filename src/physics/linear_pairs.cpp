@@ -11,9 +11,7 @@ static_assert(sizeof(LinearContact::History) == 3 * sizeof(Real), "a batch reads
 
 namespace {
 
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+GRAINLAB_AVX512_WARNINGS_OFF
 
 using V = __m512d;
 
@@ -199,7 +197,7 @@ GRAINLAB_AVX512_TARGET void batch(const LinearPairArgs& a, std::uint32_t p0, uns
   }
 }
 
-#pragma GCC diagnostic pop
+GRAINLAB_AVX512_WARNINGS_ON
 
 }  // namespace
 

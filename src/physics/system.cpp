@@ -1067,11 +1067,7 @@ std::uint32_t bond_block(const BondBlockArgs& a, std::size_t begin, std::size_t 
 // the virial's lane sums held in vectors, the forces on partners in the block added in bond order
 // and those on partners in other blocks written to their slots. So the forces, flags, r_eq and
 // virial are bit for bit those of the scalar block.
-// GCC 12's AVX-512 headers start masked operations from an undefined vector, which
-// -Wmaybe-uninitialized and -Wuninitialized report in every caller.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+GRAINLAB_AVX512_WARNINGS_OFF
 // The sum of 8 lanes in lane_tree's order: ((v0 + v4) + (v2 + v6)) + ((v1 + v5) + (v3 + v7)).
 __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq"))) inline double lane_tree(__m512d v) {
   const __m512d t = _mm512_add_pd(v, _mm512_shuffle_f64x2(v, v, _MM_SHUFFLE(1, 0, 3, 2)));  // v_k + v_(k+4)
@@ -1282,7 +1278,7 @@ std::uint32_t bond_block_avx512(const BondBlockArgs& a, std::size_t begin, std::
   return broke;
 }
 
-#pragma GCC diagnostic pop
+GRAINLAB_AVX512_WARNINGS_ON
 
 #endif
 
