@@ -201,6 +201,19 @@ void BM_NeighborBuild(benchmark::State& state) {
 }
 BENCHMARK(BM_NeighborBuild)->Arg(20)->Arg(46)->Unit(benchmark::kMillisecond);
 
+// The whole neighbour rebuild of the granular_linear packing of side^3 particles, 60 steps into
+// its run (contacts with shear histories to carry over): binning, the pair list, the histories
+// found again, the wall candidates; every 20th build also sorts the particles (Morton order), as
+// in a run. 46: 97 336 particles; 100: 10^6.
+void BM_Rebuild(benchmark::State& state) {
+  System s = packing(static_cast<int>(state.range(0)));
+  s.start();
+  for (int k = 0; k < 60; ++k) s.advance();
+  for (auto _ : state) s.build_neighbors();
+  state.SetItemsProcessed(state.iterations() * s.particles.size());
+}
+BENCHMARK(BM_Rebuild)->Arg(46)->Arg(100)->Unit(benchmark::kMillisecond);
+
 // A step of the granular_linear packing of side^3 particles (8000: in cache; 97 336). Second
 // argument: 1 the linear contacts 8 pairs at a time where the CPU has AVX-512, 0 the scalar loop
 // (the same results).

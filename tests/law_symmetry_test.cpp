@@ -5,6 +5,7 @@
 
 #include "core/rng.hpp"
 #include "helpers.hpp"
+#include "genesis/generate.hpp"
 #include "genesis/rock_block.hpp"
 #include "physics/contact_linear.hpp"
 
@@ -74,6 +75,41 @@ TEST(LawSymmetry, ShearHistorySurvivesRebuildsAndResorting) {
   EXPECT_LT((once - many).norm(), 1e-12 * once.norm());
   EXPECT_NEAR(many.norm() / expect, 1.0, 1e-3);
   EXPECT_LT(many.x(), 0.0);  // opposes the sliding
+}
+
+TEST(LawSymmetry, RebuildFindsTheSameHistoriesByTheOldListAsByGlobalIds) {
+  // A rebuild finds each contact's shear history again through the old list when the particles
+  // kept their indices, and by global ids when it has only saved contacts (a specimen read, a
+  // decomposition's parts). The same packing rebuilt both ways, every second build re-sorted,
+  // must hold the same list and the same histories, bit for bit. The grains, undamped, move fast
+  // enough to change cells, so a re-sort reorders them and many pairs change their owning end.
+  System a = dense_cubic_packing(12, 1e-3, 77);  // 1728 grains: above the parallel threshold
+  a.neighbor.sort_every = 2;
+  a.integration.local_damping = 0.0;
+  Rng rng(5);
+  for (Vec3& v : a.particles.v) v = Vec3(rng.normal(), rng.normal(), rng.normal()) * 5.0;  // m/s
+  a.start();
+  using PI = PairInteraction<LinearContact>;
+  std::size_t carried = 0;
+  for (int round = 0; round < 4; ++round) {
+    for (int k = 0; k < 40; ++k) a.advance();
+    System b = a;
+    b.saved_contacts = b.linear_contacts();
+    ASSERT_GT(b.saved_contacts.size(), 1000u);
+    b.forget_lists();
+    a.build_neighbors();
+    b.build_neighbors();
+    const PairList &la = a.pair_list(), &lb = b.pair_list();
+    ASSERT_EQ(la.start, lb.start) << "round " << round;
+    ASSERT_EQ(la.j, lb.j);
+    const auto &sa = std::get<PI>(a.pair_model).state, &sb = std::get<PI>(b.pair_model).state;
+    ASSERT_EQ(sa.active, sb.active);
+    for (std::size_t p = 0; p < la.j.size(); ++p) {
+      ASSERT_EQ(sa.history[p].shear, sb.history[p].shear) << "round " << round << ", pair " << p;
+      carried += sa.active[p] != 0;
+    }
+  }
+  EXPECT_GT(carried, 4000u);
 }
 
 TEST(LawSymmetry, EveryInterfaceLawGivesTheSameForcesWithEveryLinkReversed) {

@@ -200,33 +200,53 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   using History = typename Law::History;
   constexpr bool kHistory = !std::is_empty_v<History>;
 
-  // Keep the history of active contacts, keyed by global ids (local indices change below).
+  // The contacts' histories are found again after the build in one of two ways:
+  // - by the old list itself, when every particle still has the index of the last build (the
+  //   list's own indices) and no saved contacts wait: each new pair looks up its ends' old indices
+  //   in the old list (a few entries a particle). The old list, histories and states are moved
+  //   aside for it.
+  // - otherwise by global ids: the active contacts (and the saved ones) as (gid pair, history),
+  //   sorted, and each new pair found by binary search.
+  // Both find the same history for each pair, with the same orientation.
+  const bool by_index = kHistory && saved_contacts.empty() && list_.particles() == n &&
+                        pi.state.history.size() == list_.pairs() && pi.state.active.size() == list_.pairs();
+  PairList old_list;
+  std::vector<History> old_history;
+  std::vector<std::uint8_t> old_active;
+  if (by_index) {
+    old_list.start.swap(list_.start);
+    old_list.j.swap(list_.j);
+    old_history.swap(pi.state.history);
+    old_active.swap(pi.state.active);
+  }
   struct Kept {
     std::uint64_t key;
     History h;  // oriented lower gid -> higher gid
   };
   std::vector<Kept> kept;
   if constexpr (kHistory) {
-    auto& st = pi.state;
-    for (std::size_t i = 0; i < list_.particles() && i < n; ++i) {
-      for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1] && p < st.active.size(); ++p) {
-        if (!st.active[p] || !Law::has_history(st.history[p])) continue;
-        History h = st.history[p];
-        const Gid gi = particles.gid[i], gj = particles.gid[list_.j[p]];
-        if (gi > gj) Law::swap_history(h);
-        kept.push_back({pair_key(gi, gj), h});
+    if (!by_index) {
+      auto& st = pi.state;
+      for (std::size_t i = 0; i < list_.particles() && i < n; ++i) {
+        for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1] && p < st.active.size(); ++p) {
+          if (!st.active[p] || !Law::has_history(st.history[p])) continue;
+          History h = st.history[p];
+          const Gid gi = particles.gid[i], gj = particles.gid[list_.j[p]];
+          if (gi > gj) Law::swap_history(h);
+          kept.push_back({pair_key(gi, gj), h});
+        }
       }
-    }
-    if constexpr (std::is_same_v<Law, LinearContact>) {
-      for (const SavedContact& c : saved_contacts) {
-        History h;
-        h.shear = c.shear;
-        if (c.a > c.b) Law::swap_history(h);
-        kept.push_back({pair_key(c.a, c.b), h});
+      if constexpr (std::is_same_v<Law, LinearContact>) {
+        for (const SavedContact& c : saved_contacts) {
+          History h;
+          h.shear = c.shear;
+          if (c.a > c.b) Law::swap_history(h);
+          kept.push_back({pair_key(c.a, c.b), h});
+        }
+        saved_contacts.clear();
       }
-      saved_contacts.clear();
+      std::sort(kept.begin(), kept.end(), [](const Kept& x, const Kept& y) { return x.key < y.key; });
     }
-    std::sort(kept.begin(), kept.end(), [](const Kept& x, const Kept& y) { return x.key < y.key; });
   }
 
   struct KeptWall {
@@ -263,6 +283,7 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   const Real min_cell = 2.0 * max_radius() + neighbor.skin;
   grid_.build(particles.x, box, min_cell);
   const bool sorting = neighbor.sort_every > 0 && builds_ % neighbor.sort_every == 0;
+  std::vector<std::uint32_t> order;  // order[k]: the index before the sort of the particle now at k
   if (sorting) {
     // Morton order of the cells, ties by current index: neighbours in space become neighbours
     // in memory.
@@ -272,7 +293,7 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
       const std::uint32_t m = morton3(grid_.coord(xi[0], 0), grid_.coord(xi[1], 1), grid_.coord(xi[2], 2));
       code[i] = (static_cast<std::uint64_t>(m) << 32) | i;
     }
-    std::vector<std::uint32_t> order(n);
+    order.resize(n);
     for (std::size_t i = 0; i < n; ++i) order[i] = static_cast<std::uint32_t>(i);
     std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return code[a] < code[b]; });
     particles.permute(order);
@@ -314,7 +335,34 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
 
   pi.state.resize(np);
   if constexpr (kHistory) {
-    if (!kept.empty()) {
+    if (by_index) {
+      auto& st = pi.state;
+      const std::uint32_t* old_of = order.empty() ? nullptr : order.data();
+      // The old list's entry of the pair (a, b), a < b or not: its owner is one of the two ends.
+      auto find_old = [&](std::uint32_t a, std::uint32_t b) -> std::uint32_t {
+        for (std::uint32_t q = old_list.start[a]; q < old_list.start[a + 1]; ++q)
+          if (old_list.j[q] == b) return q;
+        return 0xffffffffu;
+      };
+#pragma omp parallel for schedule(dynamic, 256) if (n >= kParallelMin)
+      for (std::size_t i = 0; i < n; ++i) {
+        const std::uint32_t a = old_of ? old_of[i] : static_cast<std::uint32_t>(i);
+        for (std::uint32_t p = list_.start[i]; p < list_.start[i + 1]; ++p) {
+          const std::uint32_t b = old_of ? old_of[list_.j[p]] : list_.j[p];
+          bool flip = false;
+          std::uint32_t q = find_old(a, b);
+          if (q == 0xffffffffu) {
+            q = find_old(b, a);
+            flip = true;
+          }
+          if (q == 0xffffffffu || !old_active[q] || !Law::has_history(old_history[q])) continue;
+          History h = old_history[q];
+          if (flip) Law::swap_history(h);
+          st.history[p] = h;
+          st.active[p] = 1;
+        }
+      }
+    } else if (!kept.empty()) {
       auto& st = pi.state;
 #pragma omp parallel for schedule(dynamic, 256) if (n >= kParallelMin)
       for (std::size_t i = 0; i < n; ++i) {
