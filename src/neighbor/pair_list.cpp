@@ -16,14 +16,52 @@ void image_shifts(const Box& box, Vec3 (&shifts)[27]) {
 
 namespace {
 
-// Visits the candidate partners j > i of particle i in the stencil of adjacent cells, calling
-// visit(j, image) for those within r_i + r_j + skin. The visiting order is fixed by the grid.
-template <class Visit>
-void scan_partners(std::uint32_t i, const std::vector<Vec3>& x, const std::vector<Real>& radius,
-                   const Box& box, const CellGrid& g, Real skin, const Vec3 (&shifts)[27], Visit&& visit) {
-  const Vec3& xi = x[i];
-  const int c0 = g.coord(xi[0], 0), c1 = g.coord(xi[1], 1), c2 = g.coord(xi[2], 2);
+// A particle's position and radius, in the grid's cell order: the candidates of a row of cells
+// are read in sequence.
+struct alignas(32) Candidate {
+  Real x, y, z, r;
+};
+
+// A chunk's pairs as they are found: partners and images in [0, size), capacity held as the
+// vectors' size so that a candidate is written before it is tested (no branch on the test).
+struct ChunkPairs {
+  std::vector<std::uint32_t> j;
+  std::vector<std::uint8_t> image;
+  std::size_t size = 0;
+  void make_room(std::size_t more) {
+    if (size + more <= j.size()) return;
+    const std::size_t cap = std::max(2 * j.size(), size + more);
+    j.resize(cap);
+    image.resize(cap);
+  }
+};
+
+// Appends to `out` the partners j > i of particle i (in cell c0, c1, c2) in the stencil of
+// adjacent cells within r_i + r_j + skin, with their images, leaving out those in `skip`. The
+// stencil's rows along x are read as runs of consecutive cells of one image (usually the whole
+// row of three); the order is that of the cells (z, then y, then x, each -1, 0, +1), then of the
+// particles in each cell, fixed by the grid.
+void scan_partners(std::uint32_t i, const Candidate& ci, int c0, int c1, int c2, const Candidate* cand,
+                   const Box& box, const CellGrid& g, Real skin, const Vec3 (&shifts)[27],
+                   const PairExclusions* skip, ChunkPairs& out) {
   const int r0 = g.n[0] > 1 ? 1 : 0, r1 = g.n[1] > 1 ? 1 : 0, r2 = g.n[2] > 1 ? 1 : 0;
+  // The row's runs: cell ranges [from, to] along x with their x image, in the order of dx.
+  int run_from[3], run_to[3], run_ix[3], runs = 0;
+  for (int dx = -r0; dx <= r0; ++dx) {
+    int cx = c0 + dx, ix = 0;
+    if (cx < 0 || cx >= g.n[0]) {
+      if (!box.periodic[0]) continue;
+      ix = cx < 0 ? -1 : 1;
+      cx -= ix * g.n[0];
+    }
+    if (runs > 0 && run_ix[runs - 1] == ix && run_to[runs - 1] + 1 == cx) {
+      run_to[runs - 1] = cx;
+    } else {
+      run_from[runs] = run_to[runs] = cx;
+      run_ix[runs++] = ix;
+    }
+  }
+  const Real ri_skin = ci.r + skin;
   for (int dz = -r2; dz <= r2; ++dz) {
     int cz = c2 + dz, iz = 0;
     if (cz < 0 || cz >= g.n[2]) {
@@ -38,22 +76,31 @@ void scan_partners(std::uint32_t i, const std::vector<Vec3>& x, const std::vecto
         iy = cy < 0 ? -1 : 1;
         cy -= iy * g.n[1];
       }
-      for (int dx = -r0; dx <= r0; ++dx) {
-        int cx = c0 + dx, ix = 0;
-        if (cx < 0 || cx >= g.n[0]) {
-          if (!box.periodic[0]) continue;
-          ix = cx < 0 ? -1 : 1;
-          cx -= ix * g.n[0];
-        }
-        const std::uint8_t img = pack_image(ix, iy, iz);
-        const Vec3 xi_rel = xi - shifts[img];  // compare x_j against x_i - shift
-        const std::uint32_t cell = g.index(cx, cy, cz);
-        for (std::uint32_t k = g.cell_start[cell]; k < g.cell_start[cell + 1]; ++k) {
+      for (int q = 0; q < runs; ++q) {
+        const std::uint8_t img = pack_image(run_ix[q], iy, iz);
+        // Compare x_j against x_i - shift.
+        const Real px = ci.x - shifts[img].x(), py = ci.y - shifts[img].y(), pz = ci.z - shifts[img].z();
+        const std::uint32_t k0 = g.cell_start[g.index(run_from[q], cy, cz)];
+        const std::uint32_t k1 = g.cell_start[g.index(run_to[q], cy, cz) + 1];
+        out.make_room(k1 - k0);
+        std::size_t m = out.size;
+        std::uint32_t* oj = out.j.data();
+        std::uint8_t* oimg = out.image.data();
+        for (std::uint32_t k = k0; k < k1; ++k) {
           const std::uint32_t jj = g.items[k];
-          if (jj <= i) continue;
-          const Real cut = radius[i] + radius[jj] + skin;
-          if ((x[jj] - xi_rel).squaredNorm() < cut * cut) visit(jj, img);
+          const Candidate& c = cand[k];
+          const Real dx = c.x - px, dy = c.y - py, dz = c.z - pz, cut = ri_skin + c.r;
+          oj[m] = jj;
+          oimg[m] = img;
+          m += static_cast<std::size_t>((jj > i) & (dx * dx + dy * dy + dz * dz < cut * cut));
         }
+        if (skip) {  // linked pairs: drop those found in this run (all of one image)
+          std::size_t kept = out.size;
+          for (std::size_t e = out.size; e < m; ++e)
+            if (!skip->has(i, oj[e], img)) oj[kept++] = oj[e];
+          m = kept;
+        }
+        out.size = m;
       }
     }
   }
@@ -66,29 +113,39 @@ void PairList::build(const std::vector<Vec3>& x, const std::vector<Real>& radius
   const std::size_t n = x.size();
   Vec3 shifts[27];
   image_shifts(box, shifts);
-  std::vector<std::uint32_t> count(n, 0);
-  auto kept = [&](std::uint32_t i, std::uint32_t jj, std::uint8_t img) { return !skip || !skip->has(i, jj, img); };
-#pragma omp parallel for schedule(dynamic, 256) if(n >= kParallelMin)
-  for (std::size_t i = 0; i < n; ++i) {
-    std::uint32_t c = 0;
-    const auto ii = static_cast<std::uint32_t>(i);
-    scan_partners(ii, x, radius, box, grid, skin, shifts, [&](std::uint32_t jj, std::uint8_t img) { c += kept(ii, jj, img); });
-    count[i] = c;
+  std::vector<Candidate> cand(n);
+#pragma omp parallel for schedule(static) if(n >= kParallelMin)
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::uint32_t i = grid.items[k];
+    cand[k] = {x[i][0], x[i][1], x[i][2], radius[i]};
   }
+  // One scan: each chunk of particles writes its pairs to its own buffers, which are then
+  // joined in particle order (the same list for any thread count).
+  constexpr std::size_t kChunk = 2048;
+  const std::size_t chunks = (n + kChunk - 1) / kChunk;
+  std::vector<ChunkPairs> found(chunks);
   start.assign(n + 1, 0);
-  for (std::size_t i = 0; i < n; ++i) start[i + 1] = start[i] + count[i];
+  const int n0 = grid.n[0], n01 = grid.n[0] * grid.n[1];
+#pragma omp parallel for schedule(dynamic, 1) if(n >= kParallelMin)
+  for (std::size_t c = 0; c < chunks; ++c) {
+    ChunkPairs& out = found[c];
+    out.make_room(8 * kChunk);
+    for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
+      const int cell = static_cast<int>(grid.cell_of[i]);
+      const std::size_t before = out.size;
+      scan_partners(static_cast<std::uint32_t>(i), Candidate{x[i][0], x[i][1], x[i][2], radius[i]}, cell % n0,
+                    (cell % n01) / n0, cell / n01, cand.data(), box, grid, skin, shifts, skip, out);
+      start[i + 1] = static_cast<std::uint32_t>(out.size - before);
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i) start[i + 1] += start[i];
   j.resize(start[n]);
   image.resize(start[n]);
-#pragma omp parallel for schedule(dynamic, 256) if(n >= kParallelMin)
-  for (std::size_t i = 0; i < n; ++i) {
-    std::uint32_t p = start[i];
-    const auto ii = static_cast<std::uint32_t>(i);
-    scan_partners(ii, x, radius, box, grid, skin, shifts, [&](std::uint32_t jj, std::uint8_t img) {
-      if (!kept(ii, jj, img)) return;
-      j[p] = jj;
-      image[p] = img;
-      ++p;
-    });
+#pragma omp parallel for schedule(static) if(n >= kParallelMin)
+  for (std::size_t c = 0; c < chunks; ++c) {
+    const std::uint32_t at = start[c * kChunk];
+    std::copy_n(found[c].j.begin(), found[c].size, j.begin() + at);
+    std::copy_n(found[c].image.begin(), found[c].size, image.begin() + at);
   }
   j.shrink_to_fit();
   image.shrink_to_fit();
