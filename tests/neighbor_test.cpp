@@ -64,6 +64,23 @@ TEST(NeighborList, EqualsBruteForceOn50RandomConfigurations) {
     ASSERT_EQ(fast.size(), ref.size()) << "case " << c << " dim " << dim << " periodic " << periodic;
     EXPECT_TRUE(fast == ref) << "case " << c;
     pairs_total += static_cast<int>(ref.size());
+    // With every third pair excluded (linked), the list holds exactly the others.
+    PairExclusions skip;
+    std::vector<PairEntry> left;
+    skip.start.assign(n + 1, 0);
+    for (std::size_t k = 0; k < ref.size(); ++k) {
+      if (k % 3) {
+        left.push_back(ref[k]);
+        continue;
+      }
+      ++skip.start[ref[k].i + 1];
+      skip.j.push_back(ref[k].j);
+      skip.image.push_back(ref[k].image);
+    }
+    for (std::size_t i = 0; i < n; ++i) skip.start[i + 1] += skip.start[i];
+    PairList thinned;
+    thinned.build(x, r, box, grid, skin, &skip);
+    EXPECT_TRUE(list_entries(thinned) == left) << "case " << c;
     // Reverse index: every pair appears once in its j's reverse list.
     std::vector<int> seen(list.pairs(), 0);
     for (std::uint32_t j = 0; j < n; ++j)

@@ -342,7 +342,10 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
     }
     csv += case_name;
     for (const Override& o : cases[k]) csv += "," + o.value;
-    for (const auto& key : keys) csv += "," + (s.contains(key) ? s[key].dump() : std::string());
+    for (const auto& key : keys) {
+      csv += ',';  // appended apart: GCC 12 reports a false -Wrestrict for "," + a temporary string
+      if (s.contains(key)) csv += s[key].dump();
+    }
     csv += "\n";
     summary["cases"].push_back(c);
   }
