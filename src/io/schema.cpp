@@ -73,7 +73,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-Range any() { return {}; }
 Range closed(double a, double b) { return {a, b, false, false}; }
 Range positive() { return {0.0, kInf, true, false}; }
 Range nonneg() { return {0.0, kInf, false, false}; }
