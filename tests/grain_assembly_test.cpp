@@ -136,7 +136,9 @@ TEST(GrainAssembly, AThreeByThreeSquareLatticeCompactsAlikeWithAndWithoutFrictio
       EXPECT_LT(*hi - *lo, 1e-5 * *hi) << "mu " << mu << " step " << step;  // FIRE stops at forces of 1e-6 E R
       box.hi = Vec3(a.Lx, a.Ly, 1.0);
       EXPECT_EQ(analyze_polygon_voids(polys, box, o).count(), 9u) << "mu " << mu << " step " << step;
-      if (mu > 0) EXPECT_EQ(a.sliding, 0u) << "step " << step;  // alike cells: nothing to slide
+      if (mu > 0) {
+        EXPECT_EQ(a.sliding, 0u) << "step " << step;  // alike cells: nothing to slide
+      }
     }
     std::printf("3 x 3 lattice, mu %.1f: psi %.4f after 16 steps, sigma_yy %.4f E\n", mu, a.packing_fraction(), a.mean_stress()[1] / E);
   }

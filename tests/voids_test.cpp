@@ -84,7 +84,9 @@ TEST(Voids, SquareLatticeHasOneVoidPerCellUntilAllVanishTogether) {
     for (const VoidShape& vs : v.voids) {
       EXPECT_NEAR(vs.size / exact, 1.0, tol) << "r/s = " << ratio;
       EXPECT_FALSE(vs.percolating);
-      if (ratio < 0.61) EXPECT_NEAR(vs.aspect_ratio, 1.0, 0.02);  // four-fold symmetric
+      if (ratio < 0.61) {
+        EXPECT_NEAR(vs.aspect_ratio, 1.0, 0.02);  // four-fold symmetric
+      }
     }
     // Every void the same: the lattice shrinks them all at the same rate.
     for (const VoidShape& vs : v.voids) EXPECT_EQ(vs.cells, v.voids[0].cells);
