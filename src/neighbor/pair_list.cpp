@@ -36,6 +36,16 @@ struct ChunkPairs {
   }
 };
 
+// A cell coordinate c of an axis of n cells that may lie one cell outside it: false if it does
+// on a bounded axis; on a periodic axis it is wrapped and `image` set to -1 or +1.
+inline bool wrap_cell(int& c, int n, bool periodic, int& image) {
+  if (c >= 0 && c < n) return true;
+  if (!periodic) return false;
+  image = c < 0 ? -1 : 1;
+  c -= image * n;
+  return true;
+}
+
 // Appends to `out` the partners j > i of particle i (in cell c0, c1, c2) in the stencil of
 // adjacent cells within r_i + r_j + skin, with their images, leaving out those in `skip`. The
 // stencil's rows along x are read as runs of consecutive cells of one image (usually the whole
@@ -49,11 +59,7 @@ void scan_partners(std::uint32_t i, const Candidate& ci, int c0, int c1, int c2,
   int run_from[3], run_to[3], run_ix[3], runs = 0;
   for (int dx = -r0; dx <= r0; ++dx) {
     int cx = c0 + dx, ix = 0;
-    if (cx < 0 || cx >= g.n[0]) {
-      if (!box.periodic[0]) continue;
-      ix = cx < 0 ? -1 : 1;
-      cx -= ix * g.n[0];
-    }
+    if (!wrap_cell(cx, g.n[0], box.periodic[0], ix)) continue;
     if (runs > 0 && run_ix[runs - 1] == ix && run_to[runs - 1] + 1 == cx) {
       run_to[runs - 1] = cx;
     } else {
@@ -64,18 +70,10 @@ void scan_partners(std::uint32_t i, const Candidate& ci, int c0, int c1, int c2,
   const Real ri_skin = ci.r + skin;
   for (int dz = -r2; dz <= r2; ++dz) {
     int cz = c2 + dz, iz = 0;
-    if (cz < 0 || cz >= g.n[2]) {
-      if (!box.periodic[2]) continue;
-      iz = cz < 0 ? -1 : 1;
-      cz -= iz * g.n[2];
-    }
+    if (!wrap_cell(cz, g.n[2], box.periodic[2], iz)) continue;
     for (int dy = -r1; dy <= r1; ++dy) {
       int cy = c1 + dy, iy = 0;
-      if (cy < 0 || cy >= g.n[1]) {
-        if (!box.periodic[1]) continue;
-        iy = cy < 0 ? -1 : 1;
-        cy -= iy * g.n[1];
-      }
+      if (!wrap_cell(cy, g.n[1], box.periodic[1], iy)) continue;
       for (int q = 0; q < runs; ++q) {
         const std::uint8_t img = pack_image(run_ix[q], iy, iz);
         // Compare x_j against x_i - shift.
