@@ -26,6 +26,8 @@ std::vector<PairEntry> list_entries(const PairList& L) {
 TEST(NeighborList, EqualsBruteForceOn50RandomConfigurations) {
   Rng rng(77);
   int periodic_cases = 0, deformed_cases = 0, pairs_total = 0;
+  CellGrid reused_grid;
+  PairList reused_list;
   for (int c = 0; c < 50; ++c) {
     const int dim = c % 2 ? 3 : 2;
     const bool periodic = (c / 2) % 2 == 1;
@@ -59,6 +61,19 @@ TEST(NeighborList, EqualsBruteForceOn50RandomConfigurations) {
     grid.build(x, box, 2 * 0.6 + skin);
     PairList list;
     list.build(x, r, box, grid, skin);
+    // A grid and list built again over the last case's (more or fewer particles and pairs, a
+    // grid of another shape) are the same as fresh ones.
+    reused_grid.build(x, box, 2 * 0.6 + skin);
+    EXPECT_EQ(reused_grid.n, grid.n) << "case " << c;
+    EXPECT_EQ(reused_grid.cell_start, grid.cell_start) << "case " << c;
+    EXPECT_EQ(reused_grid.items, grid.items) << "case " << c;
+    EXPECT_EQ(reused_grid.cell_of, grid.cell_of) << "case " << c;
+    reused_list.build(x, r, box, reused_grid, skin);
+    EXPECT_EQ(reused_list.start, list.start) << "case " << c;
+    EXPECT_EQ(reused_list.j, list.j) << "case " << c;
+    EXPECT_EQ(reused_list.image, list.image) << "case " << c;
+    EXPECT_EQ(reused_list.rstart, list.rstart) << "case " << c;
+    EXPECT_EQ(reused_list.rpair, list.rpair) << "case " << c;
     const auto fast = list_entries(list);
     const auto ref = brute_force_pairs(x, r, box, skin);
     ASSERT_EQ(fast.size(), ref.size()) << "case " << c << " dim " << dim << " periodic " << periodic;
@@ -81,11 +96,17 @@ TEST(NeighborList, EqualsBruteForceOn50RandomConfigurations) {
     PairList thinned;
     thinned.build(x, r, box, grid, skin, &skip);
     EXPECT_TRUE(list_entries(thinned) == left) << "case " << c;
-    // Reverse index: every pair appears once in its j's reverse list.
+    // Reverse index: every pair appears once in its j's reverse list, in increasing pair order.
     std::vector<int> seen(list.pairs(), 0);
+    ASSERT_EQ(list.rstart.size(), n + 1);
+    EXPECT_EQ(list.rstart[0], 0u);
+    EXPECT_EQ(list.rstart[n], list.pairs());
     for (std::uint32_t j = 0; j < n; ++j)
       for (std::uint32_t k = list.rstart[j]; k < list.rstart[j + 1]; ++k) {
         EXPECT_EQ(list.j[list.rpair[k]], j);
+        if (k > list.rstart[j]) {
+          EXPECT_LT(list.rpair[k - 1], list.rpair[k]);
+        }
         ++seen[list.rpair[k]];
       }
     EXPECT_TRUE(std::all_of(seen.begin(), seen.end(), [](int v) { return v == 1; }));

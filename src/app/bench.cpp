@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 #include <omp.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -202,8 +203,10 @@ int run_bench(const BenchOptions& opt) {
   for (long s = 0; s < warm; ++s) sys.advance();
   const auto t1 = Clock::now();
   const auto builds0 = sys.neighbor_builds();
+  const KernelUsage k1 = kernel_usage();
   for (long s = 0; s < steps; ++s) sys.advance();
   const auto t2 = Clock::now();
+  const KernelUsage k2 = kernel_usage();
   const double loop = seconds(t1, t2);
   const double whole = seconds(t0, t2);
   const ContactStats cs = sys.contact_stats();
@@ -214,6 +217,13 @@ int run_bench(const BenchOptions& opt) {
   fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), whole process {:.3f} s ({:.4g} particle-steps/s including "
              "set-up and warm-up)\n",
              loop, 1e9 * loop / (static_cast<double>(np) * steps), whole, static_cast<double>(np) * (steps + warm) / whole);
+  // Fresh memory touched in the loop (a neighbour build's new arrays): each page is faulted in
+  // and cleared by the kernel.
+  fmt::print("loop page faults {} ({:.1f} B a particle-step), kernel time in the loop {:.3f} s\n",
+             k2.minor_faults - k1.minor_faults,
+             static_cast<double>(k2.minor_faults - k1.minor_faults) * static_cast<double>(::sysconf(_SC_PAGESIZE)) /
+                 (static_cast<double>(np) * static_cast<double>(steps)),
+             k2.system_s - k1.system_s);
   if (!opt.checkpoint.empty()) {
     // The system section of a checkpoint (what a run's checkpoint adds is its curve so far):
     // written atomically (streamed, temporary file, fsync, rename), then read back, verified and

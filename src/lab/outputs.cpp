@@ -110,6 +110,12 @@ double peak_rss_bytes() {
   return static_cast<double>(ru.ru_maxrss) * 1024.0;
 }
 
+KernelUsage kernel_usage() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return {ru.ru_minflt, static_cast<double>(ru.ru_stime.tv_sec) + 1e-6 * static_cast<double>(ru.ru_stime.tv_usec)};
+}
+
 void RunOutputs::finish(nlohmann::json& summary, const Scenario& sc) {
   summary["peak_memory_bytes"] = peak_rss_bytes();
   if (summary.contains("particles") && summary["particles"].get<double>() > 0)

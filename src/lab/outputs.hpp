@@ -20,6 +20,13 @@ inline constexpr const char* kBreaksHeader =
 
 // Peak resident memory of the process so far (bytes).
 double peak_rss_bytes();
+// The process's page faults served without I/O (first touches of fresh memory among them), and its
+// CPU time in the kernel, so far.
+struct KernelUsage {
+  long minor_faults = 0;
+  double system_s = 0;
+};
+KernelUsage kernel_usage();
 
 // Throughput keys of summary.json: loop_time_s, steps_per_s, particle_steps_per_s (over the
 // stepping loop) and wall_time_s (the whole run since `begin`).

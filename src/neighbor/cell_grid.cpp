@@ -72,8 +72,11 @@ void CellGrid::build(const std::vector<Vec3>& x, const Box& box, Real min_cell) 
   for (std::size_t i = 0; i < np; ++i) ++cell_start[cell_of[i] + 1];
   for (std::size_t c = 0; c < nc; ++c) cell_start[c + 1] += cell_start[c];
   items.resize(np);
-  std::vector<std::uint32_t> fill(cell_start.begin(), cell_start.end() - 1);
-  for (std::size_t i = 0; i < np; ++i) items[fill[cell_of[i]]++] = static_cast<std::uint32_t>(i);
+  // cell_start[c] is the next free slot of cell c while the particles are placed, and ends as
+  // cell c + 1's first; it is then moved back one place.
+  for (std::size_t i = 0; i < np; ++i) items[cell_start[cell_of[i]]++] = static_cast<std::uint32_t>(i);
+  for (std::size_t c = nc; c > 0; --c) cell_start[c] = cell_start[c - 1];
+  cell_start[0] = 0;
 }
 
 static std::uint32_t spread3(std::uint32_t v) {

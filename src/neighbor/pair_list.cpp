@@ -197,8 +197,11 @@ void PairList::build_reverse() {
   for (std::uint32_t jj : j) ++rstart[jj + 1];
   for (std::size_t i = 0; i < n; ++i) rstart[i + 1] += rstart[i];
   rpair.resize(j.size());
-  std::vector<std::uint32_t> fill(rstart.begin(), rstart.end() - 1);
-  for (std::uint32_t p = 0; p < j.size(); ++p) rpair[fill[j[p]]++] = p;
+  // rstart[jj] is the next free slot of jj while the pairs are placed, and ends as jj + 1's
+  // first; it is then moved back one place (no copy of the row starts to fill).
+  for (std::uint32_t p = 0; p < j.size(); ++p) rpair[rstart[j[p]]++] = p;
+  for (std::size_t i = n; i > 0; --i) rstart[i] = rstart[i - 1];
+  rstart[0] = 0;
 }
 
 std::vector<PairEntry> brute_force_pairs(const std::vector<Vec3>& x, const std::vector<Real>& radius,
