@@ -63,25 +63,28 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
     }
     x_build = x;
   };
-  // Harmonic repulsion; returns the largest force, the largest overlap and the energy.
+  // The force on the owner i of a pair at dv = x_j + shift - x_i, and its overlap (d - r, 0 apart).
+  auto repulsion = [d](const Vec3& dv, Real& o) -> Vec3 {
+    const Real r2 = dv.squaredNorm();
+    const bool touching = r2 < d * d;
+    const Real r = std::sqrt(r2);
+    o = touching ? d - r : 0.0;
+    return -(touching ? o / r : 0.0) * dv;
+  };
+  // Harmonic repulsion: one force per pair, every pair written (zero apart), then each
+  // particle's sum over its own and its reverse pairs in a fixed order. Returns the largest net
+  // force and the largest overlap, all the relaxation tests; the mean overlap and the pressure
+  // are summed once, at the end.
   std::vector<Vec3> fp;
-  std::vector<Real> ov, vir;
-  auto forces = [&](Real& fmax, Real& omax, Real& omean, Real& virial) {
-    const std::size_t np = list.pairs();
-    fp.assign(np, Vec3::Zero());
-    ov.assign(np, 0.0);
-    vir.assign(np, 0.0);
-#pragma omp parallel for schedule(dynamic, 256) if (n >= kParallelMin)
+  auto forces = [&](Real& fmax, Real& omax) {
+    fp.resize(list.pairs());
+    omax = 0;
+#pragma omp parallel for schedule(dynamic, 256) reduction(max : omax) if (n >= kParallelMin)
     for (std::size_t i = 0; i < n; ++i) {
+      Real o;
       for (std::uint32_t p = list.start[i]; p < list.start[i + 1]; ++p) {
-        const Vec3 dv = x[list.j[p]] + shifts[list.image[p]] - x[i];
-        const Real r2 = dv.squaredNorm();
-        if (r2 >= d * d) continue;
-        const Real r = std::sqrt(r2);
-        const Real o = d - r;
-        fp[p] = -(o / r) * dv;  // on i
-        ov[p] = o / d;
-        vir[p] = o * r;
+        fp[p] = repulsion(x[list.j[p]] + shifts[list.image[p]] - x[i], o);
+        omax = std::max(omax, o / d);
       }
     }
     fmax = 0;
@@ -93,16 +96,20 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
       f[i] = fi;
       fmax = std::max(fmax, fi.norm());
     }
-    omax = 0;
+  };
+  // The mean overlap of the overlapping pairs and the virial sum (o r) of the repulsion.
+  auto overlap_stats = [&](Real& omean, Real& virial) {
     Real osum = 0;
     std::size_t on = 0;
     virial = 0;
-    for (std::size_t p = 0; p < ov.size(); ++p) {
-      if (ov[p] <= 0) continue;
-      omax = std::max(omax, ov[p]);
-      osum += ov[p];
-      virial += vir[p];
-      ++on;
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::uint32_t p = list.start[i]; p < list.start[i + 1]; ++p) {
+        const Real r = (x[list.j[p]] + shifts[list.image[p]] - x[i]).norm();
+        if (r >= d) continue;
+        osum += (d - r) / d;
+        virial += (d - r) * r;
+        ++on;
+      }
     }
     omean = on ? osum / on : 0.0;
   };
@@ -113,8 +120,8 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
   Real dt = 0.02, alpha = alpha0;
   int since_negative = 0;
   wrap_and_build();
-  Real fmax, omax, omean, virial;
-  forces(fmax, omax, omean, virial);
+  Real fmax, omax;
+  forces(fmax, omax);
   int it = 0;
   for (; it < opt.max_iterations; ++it) {
     if (omax < opt.overlap_tolerance || fmax < opt.force_tolerance) {
@@ -152,10 +159,12 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
       disp2 = std::max(disp2, (x[i] - x_build[i]).squaredNorm());
     }
     if (2.0 * std::sqrt(disp2) > skin) wrap_and_build();
-    forces(fmax, omax, omean, virial);
+    forces(fmax, omax);
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
     for (std::size_t i = 0; i < n; ++i) v[i] += 0.5 * dt * f[i];
   }
+  Real omean, virial;
+  overlap_stats(omean, virial);
   for (auto& xi : x)
     for (int a = 0; a < 3; ++a) xi[a] -= L * std::floor(xi[a] / L);
   out.x = std::move(x);
