@@ -104,7 +104,9 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
     virial = 0;
     for (std::size_t i = 0; i < n; ++i) {
       for (std::uint32_t p = list.start[i]; p < list.start[i + 1]; ++p) {
-        const Real r = (x[list.j[p]] + shifts[list.image[p]] - x[i]).norm();
+        const Real r2 = (x[list.j[p]] + shifts[list.image[p]] - x[i]).squaredNorm();
+        if (r2 >= d * d) continue;  // the force loop's test
+        const Real r = std::sqrt(r2);
         if (r >= d) continue;
         osum += (d - r) / d;
         virial += (d - r) * r;
