@@ -68,6 +68,17 @@ TEST(NeighborList, EqualsBruteForceOn50RandomConfigurations) {
     EXPECT_EQ(reused_grid.cell_start, grid.cell_start) << "case " << c;
     EXPECT_EQ(reused_grid.items, grid.items) << "case " << c;
     EXPECT_EQ(reused_grid.cell_of, grid.cell_of) << "case " << c;
+    // Each cell lists its own particles, in index order, and every particle once.
+    ASSERT_EQ(grid.cell_start.size(), grid.cells() + 1);
+    EXPECT_EQ(grid.cell_start[0], 0u);
+    EXPECT_EQ(grid.cell_start[grid.cells()], n);
+    for (std::size_t cell = 0; cell < grid.cells(); ++cell)
+      for (std::uint32_t k = grid.cell_start[cell]; k < grid.cell_start[cell + 1]; ++k) {
+        EXPECT_EQ(grid.cell_of[grid.items[k]], cell);
+        if (k > grid.cell_start[cell]) {
+          EXPECT_LT(grid.items[k - 1], grid.items[k]);
+        }
+      }
     reused_list.build(x, r, box, reused_grid, skin);
     EXPECT_EQ(reused_list.start, list.start) << "case " << c;
     EXPECT_EQ(reused_list.j, list.j) << "case " << c;
