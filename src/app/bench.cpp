@@ -50,6 +50,23 @@ double rss_field(const char* field) {
 // Starts the high-water mark again from the resident set now (Linux: "5" to /proc/self/clear_refs).
 void reset_rss_peak() { std::ofstream("/proc/self/clear_refs") << "5"; }
 
+// The bits of the state a step leaves: each particle's position, velocity and spin, in global-id
+// order (so a change of the particles' order does not change it), through the checkpoint format's
+// checksum. Two builds that give the same digest stepped the workload to the same bits.
+std::uint64_t state_digest(const System& sys) {
+  const ParticleStore& P = sys.particles;
+  std::vector<std::uint32_t> order(P.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<std::uint32_t>(i);
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return P.gid[a] < P.gid[b]; });
+  Checksum64 sum;
+  for (const std::uint32_t i : order) {
+    sum.update(reinterpret_cast<const char*>(P.x[i].data()), sizeof(Vec3));
+    sum.update(reinterpret_cast<const char*>(P.v[i].data()), sizeof(Vec3));
+    if (P.rotational) sum.update(reinterpret_cast<const char*>(P.w[i].data()), sizeof(Vec3));
+  }
+  return sum.value();
+}
+
 // Dense granular packing with linear contacts in a periodic box under slow isotropic
 // compression (genesis/generate.hpp: dense_cubic_packing).
 System granular_linear(long n) {
@@ -214,6 +231,7 @@ int run_bench(const BenchOptions& opt) {
              "engine memory {:.0f} B/particle\n",
              cs.particle_contacts, 2.0 * cs.particle_contacts / np, sys.bonds.intact(), sys.neighbor_builds() - builds0,
              static_cast<double>(sys.memory_bytes()) / np);
+  fmt::print("state digest {:016x} (positions, velocities and spins by global id after the loop)\n", state_digest(sys));
   fmt::print("loop {:.3f} s ({:.1f} ns per particle-step), whole process {:.3f} s ({:.4g} particle-steps/s including "
              "set-up and warm-up)\n",
              loop, 1e9 * loop / (static_cast<double>(np) * steps), whole, static_cast<double>(np) * (steps + warm) / whole);
