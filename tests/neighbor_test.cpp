@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 
 #include "core/rng.hpp"
 #include "neighbor/cell_grid.hpp"
@@ -160,4 +161,71 @@ TEST(NeighborList, SystemRebuildKeepsEveryTouchingPairWhileParticlesMove) {
     }
   }
   EXPECT_GT(s.neighbor_builds(), 3);
+}
+
+TEST(NeighborList, AHomogeneousCompressionRebuildsAsOftenInALargeBoxAsInASmallOne) {
+  // A periodic box compressed by 45% (L <- 0.998 L each step) with slowly moving particles at 5%
+  // volume fraction, in a box of side 10 and one of side 24 at the same density. The build
+  // positions move with the box, so the rebuilds follow the particles' motion relative to the
+  // homogeneous compression and the compression's strain, neither of which depends on the box's
+  // size: measured from the build positions instead, a particle at the large box's edge moves
+  // 0.024 a step, and the lists would be rebuilt every 3 or 4 steps. At every other step every
+  // touching pair must be in the list.
+  auto run = [](Real side, unsigned seed) {
+    System s;
+    s.dim = 3;
+    s.box.dim = 3;
+    s.box.lo = Vec3::Zero();
+    s.box.hi = Vec3::Constant(side);
+    s.box.periodic = {true, true, true};
+    s.box.strain_rate = Vec3::Constant(-0.2);
+    s.set_linear({1e-3, 1.5, 0.0, 0.0, 0.0});
+    Rng rng(seed);
+    const Gid n = static_cast<Gid>(0.05 * side * side * side / (4.0 / 3.0 * kPi * 0.35 * 0.35 * 0.35));
+    for (Gid id = 0; id < n; ++id) {
+      s.particles.add(id, Vec3(rng.uniform(0, side), rng.uniform(0, side), rng.uniform(0, side)), rng.uniform(0.2, 0.5),
+                      1.0, 3);
+      s.particles.v[id] = Vec3(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1));
+    }
+    s.neighbor.skin = 0.3;
+    s.integration.dt = 0.01;
+    s.start();
+    const auto builds0 = s.neighbor_builds();
+    for (int step = 0; step < 300; ++step) {
+      s.advance();
+      if (step % 2) continue;
+      // The touching pairs, by a list of zero skin built over the positions wrapped into the box
+      // (the list builder equals brute force: the first test).
+      std::vector<Vec3> x = s.particles.x;
+      const Vec3 lo = s.box.lo, len = s.box.length();
+      for (Vec3& xi : x)
+        for (int a = 0; a < 3; ++a) {
+          xi[a] -= len[a] * std::floor((xi[a] - lo[a]) / len[a]);
+          if (xi[a] >= lo[a] + len[a]) xi[a] = lo[a];
+        }
+      CellGrid grid;
+      grid.build(x, s.box, 1.0);
+      PairList zero_skin;
+      zero_skin.build(x, s.particles.radius, s.box, grid, 0.0);
+      const auto touching = list_entries(zero_skin);
+      const PairList& L = s.pair_list();
+      for (const PairEntry& e : touching) {
+        bool found = false;
+        const std::uint32_t a = e.i, b = e.j;
+        for (std::uint32_t p = L.start[a]; p < L.start[a + 1] && !found; ++p) found = L.j[p] == b;
+        for (std::uint32_t p = L.start[b]; p < L.start[b + 1] && !found; ++p) found = L.j[p] == a;
+        EXPECT_TRUE(found) << "side " << side << ", step " << step << ": touching pair missing from the list";
+        if (!found) return std::int64_t{-1};
+      }
+    }
+    EXPECT_NEAR(s.box.length()[0], side * std::pow(0.998, 300), 1e-9 * side);
+    return static_cast<std::int64_t>(s.neighbor_builds() - builds0);
+  };
+  const std::int64_t small = run(10.0, 11), large = run(24.0, 12);
+  // The compression alone asks for a build once 1 - L / L_build exceeds skin / (2 r_max + skin)
+  // = 0.23, every 130 steps; the particles' motion (|v| dt <= 0.0017 a step) sooner: 5 builds in
+  // each box. Measured from build positions that stay, the two boxes were rebuilt 36 and 83 times.
+  EXPECT_GE(small, 2);
+  EXPECT_LE(small, 8);
+  EXPECT_LE(large, small + 1);
 }

@@ -280,7 +280,8 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
     }
   }
 
-  const Real min_cell = 2.0 * max_radius() + neighbor.skin;
+  const Real reach = 2.0 * max_radius();  // the largest contact distance
+  const Real min_cell = reach + neighbor.skin;
   grid_.build(particles.x, box, min_cell);
   const bool sorting = neighbor.sort_every > 0 && builds_ % neighbor.sort_every == 0;
   std::vector<std::uint32_t> order;  // order[k]: the index before the sort of the particle now at k
@@ -416,6 +417,8 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
   }
 
   x_build_ = particles.x;
+  build_follows_box_ = walls.empty();
+  build_reach_ = reach;
   box_length_build_ = box.length();
   wall_point_build_.resize(walls.size());
   wall_radius_build_.resize(walls.size());
@@ -821,6 +824,7 @@ void System::forget_lists() {
   wall_contacts_.clear();
   index_of_gid_.clear();
   x_build_.clear();
+  build_follows_box_ = false;
   std::vector<Vec3>().swap(f_damp_);
   std::vector<Vec3>().swap(t_damp_);
   virial_blocks_.clear();
@@ -851,7 +855,24 @@ std::size_t System::interface_count() const {
 bool System::needs_rebuild() const {
   const Real skin = neighbor.skin;
   const Real disp = std::sqrt(max_disp2_);
-  const Real box_change = (box.length() - box_length_build_).cwiseAbs().maxCoeff();
+  // How much closer the box's deformation since the build has brought two particles.
+  Real box_change = 0.0;
+  if (build_follows_box_) {
+    // The build positions moved with the box, so disp leaves out the homogeneous deformation,
+    // and the separation r of a pair is its build separation r_b scaled by L / L_b on each axis
+    // (images included) plus the two ends' disp: |r| >= (1 - shrink) |r_b| - 2 disp. A pair left
+    // out of the list was at least reach + skin apart, so it cannot touch while
+    // 2 disp + shrink (reach + skin) <= skin. A box ten times larger rebuilds as often.
+    Real shrink = 0.0;
+    const Vec3 L = box.length();
+    for (int a = 0; a < dim; ++a) shrink = std::max(shrink, 1.0 - L[a] / box_length_build_[a]);
+    box_change = shrink * (build_reach_ + skin);
+  } else {
+    // The build positions stayed: disp counts the deformation's displacement too, at most half
+    // the box's change on each side, and a pair across a periodic boundary is also brought
+    // closer by the change of its image's shift.
+    box_change = (box.length() - box_length_build_).cwiseAbs().maxCoeff();
+  }
   if (2.0 * disp + box_change > skin) return true;
   for (std::size_t w = 0; w < walls.size(); ++w) {
     const Real wd = (walls[w].point - wall_point_build_[w]).norm() + std::abs(walls[w].radius - wall_radius_build_[w]);
@@ -1734,10 +1755,22 @@ void System::deform_box(Real control_pressure) {
   const Vec3 s = L1.cwiseQuotient(L0);
   const std::size_t n = particles.size();
   Real disp2 = max_disp2_;
+  Vec3* const X = particles.x.data();
+  Vec3* const XB = x_build_.data();
+  if (build_follows_box_) {
+    // The build positions are remapped with the particles (needs_rebuild).
 #pragma omp parallel for schedule(static) reduction(max : disp2) if (n >= kParallelMin)
-  for (std::size_t i = 0; i < n; ++i) {
-    particles.x[i] = c + (particles.x[i] - c).cwiseProduct(s);
-    disp2 = std::max(disp2, (particles.x[i] - x_build_[i]).squaredNorm());  // the remap is a displacement
+    for (std::size_t i = 0; i < n; ++i) {
+      X[i] = c + (X[i] - c).cwiseProduct(s);
+      XB[i] = c + (XB[i] - c).cwiseProduct(s);
+      disp2 = std::max(disp2, (X[i] - XB[i]).squaredNorm());
+    }
+  } else {
+#pragma omp parallel for schedule(static) reduction(max : disp2) if (n >= kParallelMin)
+    for (std::size_t i = 0; i < n; ++i) {
+      X[i] = c + (X[i] - c).cwiseProduct(s);
+      disp2 = std::max(disp2, (X[i] - XB[i]).squaredNorm());  // the remap is a displacement
+    }
   }
   max_disp2_ = disp2;
 }

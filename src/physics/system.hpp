@@ -401,7 +401,12 @@ class System {
   std::vector<WallContacts> wall_contacts_;
   std::vector<std::uint32_t> index_of_gid_;
   bool has_ghosts_ = false;  // derived from particles.fix at each build (and at a load)
+  // The positions at the last build, carried since by the box's deformation (deform_box) where
+  // build_follows_box_: x - x_build_ is then a particle's motion relative to the homogeneous
+  // deformation, which does not grow with the box's size (needs_rebuild).
   std::vector<Vec3> x_build_;
+  bool build_follows_box_ = false;  // no walls at the last build (a wall does not deform with the box)
+  Real build_reach_ = 0.0;          // 2 r_max at the last build: the largest contact distance
   std::vector<Vec3> f_damp_;  // local-damping force of the last force evaluation (N); empty without damping
   std::vector<Vec3> t_damp_;  // and moment (N m); empty also for point particles
   Vec3 box_length_build_ = Vec3::Zero();
@@ -414,7 +419,7 @@ class System {
   std::vector<InterfaceBreak> interface_breaks_;
   std::vector<std::uint32_t> interface_events_in_block_;
   Real dt_increment_ = 0.0;  // time increment of the current force evaluation (0 at start)
-  Real max_disp2_ = 0.0;  // largest squared displacement since the last build
+  Real max_disp2_ = 0.0;  // largest squared displacement from x_build_ since the last build
   std::int64_t builds_ = 0;
   std::int64_t break_records_ = 0;   // breaks recorded since the first check
   std::int64_t recorded_base_ = -1;  // bonds and elements marked recorded at the first check

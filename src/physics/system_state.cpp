@@ -44,7 +44,7 @@ void System::archive_fields(Ar& ar) {
      saved_contacts);
   ar(list_, bond_own_start_, cross_start_, cross_rstart_, cross_rslot_, cross_f_, wall_contacts_, index_of_gid_, x_build_,
      box_length_build_, wall_point_build_, wall_radius_build_, f_damp_, t_damp_, virial_, breaks_, interface_breaks_, dt_increment_,
-     max_disp2_, builds_, break_records_, recorded_base_, started_);
+     max_disp2_, builds_, break_records_, recorded_base_, started_, build_follows_box_, build_reach_);
   if constexpr (Ar::kLoading) {
     // What the next step reads from the stores must fit them: a consistent file always does, so a
     // mismatch means a damaged one that passed its checksum by chance, or a bug.
