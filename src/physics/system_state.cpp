@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <utility>
 
 #include "core/archive.hpp"
@@ -64,6 +65,10 @@ void System::archive_fields(Ar& ar) {
     need((f_damp_.empty() && t_damp_.empty()) || (f_damp_.size() == n && t_damp_.size() == nr),
          "damping arrays of another length");
     need(list_.start.empty() || list_.start.size() == n + 1, "a neighbour list of another particle count");
+    // The build positions follow the box only without walls (needs_rebuild's wall test counts
+    // the remap as displacement).
+    need(!build_follows_box_ || (walls.empty() && x_build_.size() == n), "build positions following the box beside walls");
+    need(std::isfinite(build_reach_) && build_reach_ >= 0.0, "a contact reach that is not a finite length");
     need(bonds.r0.size() == bonds.size() && bonds.flags.size() == bonds.size() &&
              (bonds.req.empty() || bonds.req.size() == bonds.size()) && bonds.i.size() == bonds.size() &&
              bonds.j.size() == bonds.size() && bonds.image.size() == bonds.size() &&
