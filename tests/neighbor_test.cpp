@@ -22,6 +22,15 @@ std::vector<PairEntry> list_entries(const PairList& L) {
   return out;
 }
 
+// Whether the list holds the pair (a, b), owned by either end.
+bool listed(const PairList& L, std::uint32_t a, std::uint32_t b) {
+  for (std::uint32_t p = L.start[a]; p < L.start[a + 1]; ++p)
+    if (L.j[p] == b) return true;
+  for (std::uint32_t p = L.start[b]; p < L.start[b + 1]; ++p)
+    if (L.j[p] == a) return true;
+  return false;
+}
+
 }  // namespace
 
 TEST(NeighborList, EqualsBruteForceOn50RandomConfigurations) {
@@ -152,13 +161,8 @@ TEST(NeighborList, SystemRebuildKeepsEveryTouchingPairWhileParticlesMove) {
     s.advance();
     const auto touching = brute_force_pairs(s.particles.x, s.particles.radius, s.box, 0.0);
     const PairList& L = s.pair_list();
-    for (const PairEntry& e : touching) {
-      bool found = false;
-      const std::uint32_t a = e.i, b = e.j;
-      for (std::uint32_t p = L.start[a]; p < L.start[a + 1] && !found; ++p) found = L.j[p] == b;
-      for (std::uint32_t p = L.start[b]; p < L.start[b + 1] && !found; ++p) found = L.j[p] == a;
-      ASSERT_TRUE(found) << "step " << step << ": touching pair missing from the list";
-    }
+    for (const PairEntry& e : touching)
+      ASSERT_TRUE(listed(L, e.i, e.j)) << "step " << step << ": touching pair missing from the list";
   }
   EXPECT_GT(s.neighbor_builds(), 3);
 }
@@ -209,14 +213,11 @@ TEST(NeighborList, AHomogeneousCompressionRebuildsAsOftenInALargeBoxAsInASmallOn
       zero_skin.build(x, s.particles.radius, s.box, grid, 0.0);
       const auto touching = list_entries(zero_skin);
       const PairList& L = s.pair_list();
-      for (const PairEntry& e : touching) {
-        bool found = false;
-        const std::uint32_t a = e.i, b = e.j;
-        for (std::uint32_t p = L.start[a]; p < L.start[a + 1] && !found; ++p) found = L.j[p] == b;
-        for (std::uint32_t p = L.start[b]; p < L.start[b + 1] && !found; ++p) found = L.j[p] == a;
-        EXPECT_TRUE(found) << "side " << side << ", step " << step << ": touching pair missing from the list";
-        if (!found) return std::int64_t{-1};
-      }
+      for (const PairEntry& e : touching)
+        if (!listed(L, e.i, e.j)) {
+          ADD_FAILURE() << "side " << side << ", step " << step << ": touching pair missing from the list";
+          return std::int64_t{-1};
+        }
     }
     EXPECT_NEAR(s.box.length()[0], side * std::pow(0.998, 300), 1e-9 * side);
     return static_cast<std::int64_t>(s.neighbor_builds() - builds0);
