@@ -1757,20 +1757,14 @@ void System::deform_box(Real control_pressure) {
   Real disp2 = max_disp2_;
   Vec3* const X = particles.x.data();
   Vec3* const XB = x_build_.data();
-  if (build_follows_box_) {
-    // The build positions are remapped with the particles (needs_rebuild).
+  // The build positions are remapped with the particles where they follow the box
+  // (needs_rebuild); else the remap counts as displacement.
+  const bool follow = build_follows_box_;
 #pragma omp parallel for schedule(static) reduction(max : disp2) if (n >= kParallelMin)
-    for (std::size_t i = 0; i < n; ++i) {
-      X[i] = c + (X[i] - c).cwiseProduct(s);
-      XB[i] = c + (XB[i] - c).cwiseProduct(s);
-      disp2 = std::max(disp2, (X[i] - XB[i]).squaredNorm());
-    }
-  } else {
-#pragma omp parallel for schedule(static) reduction(max : disp2) if (n >= kParallelMin)
-    for (std::size_t i = 0; i < n; ++i) {
-      X[i] = c + (X[i] - c).cwiseProduct(s);
-      disp2 = std::max(disp2, (X[i] - XB[i]).squaredNorm());  // the remap is a displacement
-    }
+  for (std::size_t i = 0; i < n; ++i) {
+    X[i] = c + (X[i] - c).cwiseProduct(s);
+    if (follow) XB[i] = c + (XB[i] - c).cwiseProduct(s);
+    disp2 = std::max(disp2, (X[i] - XB[i]).squaredNorm());
   }
   max_disp2_ = disp2;
 }
