@@ -95,6 +95,9 @@ namespace {
 // Work blocks of a fixed size (independent of the thread count): each block sums its own virial,
 // and the block sums are added in order, so the stress is the same for any number of threads.
 constexpr std::size_t kPairBlock = 256;   // particles per block of the pair kernel
+// Particles per chunk of the per-step passes over particles (kicks, drift, box remap, gather),
+// shared out by ChunkSchedule (core/parallel.hpp) like the kernels' blocks.
+constexpr std::size_t kStreamChunk = 2048;
 // Particles per block of the bond kernel: a bond whose ends are in one block adds its force to
 // both ends there; only the bonds between blocks keep their force for the gather. A bigger block
 // keeps more of its bonds inside (its accumulators, 24 B a particle, still fit in L2), so the
@@ -649,8 +652,9 @@ void System::interface_kernel(InterfaceSet<Law>& set) {
     grains = {reinterpret_cast<const Real*>(X.data()), reinterpret_cast<const Real*>(V.data()),
               rot ? reinterpret_cast<const Real*>(W.data()) : nullptr, R.data(), shifts[0].data(), dt_inc, d};
   }
-#pragma omp parallel for schedule(static) if (ne >= kParallelMin)
-  for (std::size_t blk = 0; blk < blocks; ++blk) {
+  ChunkSchedule sched(blocks, 1);
+#pragma omp parallel if (ne >= kParallelMin)
+  for (std::size_t blk : sched.items()) {
     VirialSum virial;
     std::uint32_t events = 0;
     const std::size_t end = std::min(ne, (blk + 1) * kBondBlock);
@@ -924,8 +928,9 @@ void System::pair_kernel(PairInteraction<Law>& pi, Real dt_inc) {
             list_.j.data(), list_.image.data(), shifts, st.history.data(), st.f.data(), st.ti.data(), st.tj.data(),
             st.fn.data(), st.active.data(), table.table.front(), dt_inc, d, vir, weigh, uses_mass};
   }
-#pragma omp parallel for schedule(dynamic, 1) if (n >= kParallelMin)
-  for (std::size_t b = 0; b < blocks; ++b) {
+  ChunkSchedule sched(blocks, kStreamChunk / kPairBlock);
+#pragma omp parallel if (n >= kParallelMin)
+  for (std::size_t b : sched.items()) {
     VirialSum virial;
     const std::size_t end = std::min(n, (b + 1) * kPairBlock);
     if (lanes) {
@@ -1398,8 +1403,9 @@ void System::bond_kernel() {
   const std::uint32_t* cstart = cross_start_.data();
   const std::size_t vblock0 = blocks_of(n, kPairBlock);
   const bool vir = track_stress;
-#pragma omp parallel for schedule(static) if (bonds.size() >= kParallelMin)
-  for (std::size_t blk = 0; blk < pblocks; ++blk) {
+  ChunkSchedule sched(pblocks, 1);
+#pragma omp parallel if (bonds.size() >= kParallelMin)
+  for (std::size_t blk : sched.items()) {
     CentralVirialSum virial;  // bonds are central
     const std::size_t begin = blk * pblock, end = std::min(n, begin + pblock);
     bond_breaks_in_block_[blk] = block(args, begin, end, cstart[blk], virial);
@@ -1499,8 +1505,9 @@ void System::gather(const KickPass* kick) {
         Vec3* const T = rot ? particles.t.data() : nullptr;
         // Fixed order for every particle: gravity, own pairs, reverse pairs, owned bonds, bonds
         // of which it is the j end.
-#pragma omp parallel for schedule(static) if (n >= kParallelMin)
-        for (std::size_t i = 0; i < n; ++i) {
+        ChunkSchedule sched(n, kStreamChunk);
+#pragma omp parallel if (n >= kParallelMin)
+        for (std::size_t i : sched.items()) {
           Vec3 fi = mass[i] * g;
           Vec3 ti = Vec3::Zero();
           // An inactive pair's force and moments are zero (the kernel clears them), so the sums
@@ -1539,8 +1546,9 @@ void System::gather(const KickPass* kick) {
   visit_interfaces(interfaces, [&](const auto& set) {
     const LinkTopology& L = set.links;
     if (L.pstart.size() != n + 1) return;
-#pragma omp parallel for schedule(static) if (n >= kParallelMin)
-    for (std::size_t i = 0; i < n; ++i) {
+    ChunkSchedule sched(n, kStreamChunk);
+#pragma omp parallel if (n >= kParallelMin)
+    for (std::size_t i : sched.items()) {
       Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
       for (std::uint32_t k = L.pstart[i]; k < L.pstart[i + 1]; ++k) {
         const std::uint32_t e = L.pbond[k];
@@ -1622,8 +1630,9 @@ void System::compute_forces(Real dt_inc, bool kick) {
   if (!fused && (kick || alpha > 0.0)) {
     const Vec3* const F = particles.f.data();
     const Vec3* const T = rot ? particles.t.data() : nullptr;
-#pragma omp parallel for schedule(static) if (n >= kParallelMin)
-    for (std::size_t i = 0; i < n; ++i) {
+    ChunkSchedule sched(n, kStreamChunk);
+#pragma omp parallel if (n >= kParallelMin)
+    for (std::size_t i : sched.items()) {
       const Vec3 ti = rot ? T[i] : Vec3::Zero();
       if (alpha > 0.0) kp.damping(i, F[i], ti);
       Vec3 vi, wi;
@@ -1693,8 +1702,9 @@ void System::kick_drift() {
     ka.w = rot ? particles.w.data() : nullptr;
     ka.x = X;
     ka.q = Q;
-#pragma omp parallel for schedule(static) reduction(max : disp2) reduction(| : bad, fast) if (n >= kParallelMin)
-    for (std::size_t g = 0; g < groups; ++g) {
+    ChunkSchedule sched(groups, kStreamChunk / 8);
+#pragma omp parallel reduction(max : disp2) reduction(| : bad, fast) if (n >= kParallelMin)
+    for (std::size_t g : sched.items()) {
       DriftChecks c;
       kick_drift8(ka, 8 * g, c);
       disp2 = std::max(disp2, c.disp2);
@@ -1702,7 +1712,7 @@ void System::kick_drift() {
       fast |= c.fast;
     }
   }
-#pragma omp parallel for schedule(static) reduction(max : disp2) reduction(| : bad, fast) if (n >= kParallelMin)
+#pragma omp parallel for schedule(static) reduction(max : disp2) reduction(| : bad, fast) if (n - 8 * groups >= kParallelMin)
   for (std::size_t i = 8 * groups; i < n; ++i) {
     Vec3 vi, wi = Vec3::Zero();  // wi is set only with spin
     kp.kick(i, F[i], T ? T[i] : Vec3::Zero(), vi, wi);
@@ -1760,8 +1770,9 @@ void System::deform_box(Real control_pressure) {
   // The build positions are remapped with the particles where they follow the box
   // (needs_rebuild); else the remap counts as displacement.
   const bool follow = build_follows_box_;
-#pragma omp parallel for schedule(static) reduction(max : disp2) if (n >= kParallelMin)
-  for (std::size_t i = 0; i < n; ++i) {
+  ChunkSchedule sched(n, kStreamChunk);
+#pragma omp parallel reduction(max : disp2) if (n >= kParallelMin)
+  for (std::size_t i : sched.items()) {
     X[i] = c + (X[i] - c).cwiseProduct(s);
     if (follow) XB[i] = c + (XB[i] - c).cwiseProduct(s);
     disp2 = std::max(disp2, (X[i] - XB[i]).squaredNorm());
