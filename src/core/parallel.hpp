@@ -30,7 +30,7 @@ inline constexpr std::size_t kParallelMin = 1024;
 // static split: a thread walks neighbouring memory, whose partners it has just read), then what
 // is left of the other threads' ranges from their back. On a shared machine one core often runs
 // a third slower than the other for seconds at a time: with a static split the other then waits
-// at the end of every pass (9-15% of two threads' samples, docs/performance.md), and with a
+// at the end of every pass (4-15% of two threads' samples, docs/performance.md), and with a
 // plain dynamic schedule the threads' chunks interleave. Which thread computes a chunk never
 // changes its result, so a loop whose items write only their own elements (or their own block's
 // sums) keeps its bits for any thread count.
