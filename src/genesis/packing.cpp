@@ -10,6 +10,12 @@
 
 namespace grainlab {
 
+namespace {
+// Particles per chunk of the relaxation's passes, shared out by ChunkSchedule (core/parallel.hpp)
+// as the engine's are: a thread's own range first, then the back of the others'.
+constexpr std::size_t kPassChunk = 2048;
+}  // namespace
+
 Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
   Packing out;
   const std::size_t n = opt.count;
@@ -79,8 +85,9 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
   auto forces = [&](Real& fmax, Real& omax) {
     fp.resize(list.pairs());
     omax = 0;
-#pragma omp parallel for schedule(dynamic, 256) reduction(max : omax) if (n >= kParallelMin)
-    for (std::size_t i = 0; i < n; ++i) {
+    ChunkSchedule pairs(n, kPassChunk);
+#pragma omp parallel reduction(max : omax) if (n >= kParallelMin)
+    for (std::size_t i : pairs.items()) {
       Real o;
       for (std::uint32_t p = list.start[i]; p < list.start[i + 1]; ++p) {
         fp[p] = repulsion(x[list.j[p]] + shifts[list.image[p]] - x[i], o);
@@ -88,8 +95,9 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
       }
     }
     fmax = 0;
-#pragma omp parallel for schedule(static) reduction(max : fmax) if (n >= kParallelMin)
-    for (std::size_t i = 0; i < n; ++i) {
+    ChunkSchedule sums(n, kPassChunk);
+#pragma omp parallel reduction(max : fmax) if (n >= kParallelMin)
+    for (std::size_t i : sums.items()) {
       Vec3 fi = Vec3::Zero();
       for (std::uint32_t p = list.start[i]; p < list.start[i + 1]; ++p) fi += fp[p];
       for (std::uint32_t k = list.rstart[i]; k < list.rstart[i + 1]; ++k) fi -= fp[list.rpair[k]];
@@ -137,8 +145,9 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
     const Real fnorm2 = deterministic_sum(n, 0.0, [&](std::size_t i) { return f[i].squaredNorm(); });
     const Real scale = fnorm2 > 0 ? std::sqrt(vnorm2 / fnorm2) : 0.0;
     if (power > 0) {
-#pragma omp parallel for schedule(static) if (n >= kParallelMin)
-      for (std::size_t i = 0; i < n; ++i) v[i] = (1 - alpha) * v[i] + alpha * scale * f[i];
+      ChunkSchedule mix(n, kPassChunk);
+#pragma omp parallel if (n >= kParallelMin)
+      for (std::size_t i : mix.items()) v[i] = (1 - alpha) * v[i] + alpha * scale * f[i];
       if (++since_negative > n_min) {
         dt = std::min(dt * f_inc, dt_max);
         alpha *= f_alpha;
@@ -151,8 +160,9 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
     }
     Real disp2 = 0;
     const Real cap = 0.1 * d;
-#pragma omp parallel for schedule(static) reduction(max : disp2) if (n >= kParallelMin)
-    for (std::size_t i = 0; i < n; ++i) {
+    ChunkSchedule drift(n, kPassChunk);
+#pragma omp parallel reduction(max : disp2) if (n >= kParallelMin)
+    for (std::size_t i : drift.items()) {
       v[i] += 0.5 * dt * f[i];
       const Vec3 step = dt * v[i];
       // Cap the displacement of a step (the first steps start from heavy overlaps).
@@ -162,8 +172,9 @@ Packing pack_spheres(const PackingOptions& opt, Rng& rng) {
     }
     if (2.0 * std::sqrt(disp2) > skin) wrap_and_build();
     forces(fmax, omax);
-#pragma omp parallel for schedule(static) if (n >= kParallelMin)
-    for (std::size_t i = 0; i < n; ++i) v[i] += 0.5 * dt * f[i];
+    ChunkSchedule kick(n, kPassChunk);
+#pragma omp parallel if (n >= kParallelMin)
+    for (std::size_t i : kick.items()) v[i] += 0.5 * dt * f[i];
   }
   Real omean, virial;
   overlap_stats(omean, virial);
