@@ -17,21 +17,12 @@ namespace {
 
 // Runs one schedule over `items` in a team of `team` threads, with `ranges` ranges (the
 // thread count the schedule is made for), and counts how often each item was taken.
-std::vector<int> taken_counts(std::size_t items, std::size_t chunk, int ranges, int team, bool by_chunk) {
+std::vector<int> taken_counts(std::size_t items, std::size_t chunk, int ranges, int team) {
   std::vector<std::atomic<int>> count(items);
   omp_set_num_threads(ranges);
   ChunkSchedule sched(items, chunk);
-  if (by_chunk) {
 #pragma omp parallel num_threads(team)
-    for (const auto [begin, end] : sched.chunks()) {
-      EXPECT_LT(begin, end);
-      EXPECT_LE(end - begin, chunk);
-      for (std::size_t i = begin; i < end; ++i) count[i].fetch_add(1);
-    }
-  } else {
-#pragma omp parallel num_threads(team)
-    for (std::size_t i : sched.items()) count[i].fetch_add(1);
-  }
+  for (std::size_t i : sched.items()) count[i].fetch_add(1);
   omp_set_num_threads(omp_get_num_procs());
   std::vector<int> out(items);
   for (std::size_t i = 0; i < items; ++i) out[i] = count[i].load();
@@ -44,14 +35,12 @@ TEST(ChunkSchedule, EveryItemIsTakenExactlyOnceForAnyTeam) {
   for (std::size_t items : {0, 1, 7, 2048, 10001})
     for (std::size_t chunk : {1, 3, 2048})
       for (int ranges : {1, 2, 3})
-        for (int team : {1, 2, 3, 5})  // fewer, as many and more threads than ranges
-          for (bool by_chunk : {false, true}) {
-            const std::vector<int> c = taken_counts(items, chunk, ranges, team, by_chunk);
-            std::size_t wrong = 0;
-            for (int k : c) wrong += k != 1;
-            EXPECT_EQ(wrong, 0u) << items << " items, chunks of " << chunk << ", " << ranges << " ranges, team of "
-                                 << team << (by_chunk ? ", by chunk" : ", by item");
-          }
+        for (int team : {1, 2, 3, 5}) {  // fewer, as many and more threads than ranges
+          const std::vector<int> c = taken_counts(items, chunk, ranges, team);
+          std::size_t wrong = 0;
+          for (int k : c) wrong += k != 1;
+          EXPECT_EQ(wrong, 0u) << items << " items, chunks of " << chunk << ", " << ranges << " ranges, team of " << team;
+        }
 }
 
 TEST(ChunkSchedule, OneThreadTakesItsOwnRangeFromTheFrontThenTheOthersFromTheBack) {

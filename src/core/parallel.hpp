@@ -14,7 +14,6 @@
 #include <cstdint>
 #include <iterator>
 #include <stdexcept>
-#include <utility>
 #include <vector>
 
 namespace grainlab {
@@ -37,7 +36,7 @@ inline constexpr std::size_t kParallelMin = 1024;
 //
 //   ChunkSchedule sched(n, 2048);
 //   #pragma omp parallel if (n >= kParallelMin)
-//   for (std::size_t i : sched.items()) { ... }          // or sched.chunks(): [begin, end) pairs
+//   for (std::size_t i : sched.items()) { ... }
 //
 // A schedule is made before its region and used once. It holds no heap memory. Outside a region
 // (or in a region of one thread) the one thread takes every chunk, in order from the front of
@@ -60,46 +59,26 @@ class ChunkSchedule {
   ChunkSchedule(const ChunkSchedule&) = delete;
   ChunkSchedule& operator=(const ChunkSchedule&) = delete;
 
-  // The calling thread's position: its own range's front first, then the others' backs.
-  struct Cursor {
-    int thread = omp_get_thread_num();
-    int k = 0;  // 0: the own range; k > 0: the range k after it
-  };
-  // The next chunk for this thread, [begin, end); false when none is left anywhere.
-  bool next(Cursor& c, std::size_t& begin, std::size_t& end) {
-    std::uint32_t chunk = 0;
-    if (c.k == 0) {
-      if (c.thread < ranges_ && take(range_[c.thread], true, chunk)) return found(chunk, begin, end);
-      c.k = 1;
-    }
-    for (; c.k <= ranges_; ++c.k)
-      if (take(range_[(c.thread + c.k) % ranges_], false, chunk)) return found(chunk, begin, end);
-    return false;
-  }
-
-  // This thread's chunks as [begin, end) pairs, or its items one by one.
-  template <bool kItems>
-  class Range {
+  // This thread's items: `for (std::size_t i : sched.items())`.
+  class Items {
    public:
     struct Iterator {
       ChunkSchedule* s;
-      Cursor c;
+      int thread = omp_get_thread_num();
+      int k = 0;  // where the thread takes from: 0 its own range, k > 0 the range k after it
       std::size_t i = 0, end = 0;
       bool done = false;
-      auto operator*() const {
-        if constexpr (kItems) return i;
-        else return std::pair<std::size_t, std::size_t>(i, end);
-      }
+      std::size_t operator*() const { return i; }
       Iterator& operator++() {
-        if (!kItems || ++i == end) done = !s->next(c, i, end);
+        if (++i == end) done = !s->next(thread, k, i, end);
         return *this;
       }
       bool operator==(std::default_sentinel_t) const { return done; }
     };
-    explicit Range(ChunkSchedule& s) : s_(s) {}
+    explicit Items(ChunkSchedule& s) : s_(s) {}
     Iterator begin() {
-      Iterator it{&s_, Cursor{}};
-      it.done = !s_.next(it.c, it.i, it.end);
+      Iterator it{&s_};
+      it.done = !s_.next(it.thread, it.k, it.i, it.end);
       return it;
     }
     std::default_sentinel_t end() const { return {}; }
@@ -107,10 +86,22 @@ class ChunkSchedule {
    private:
     ChunkSchedule& s_;
   };
-  Range<false> chunks() { return Range<false>(*this); }
-  Range<true> items() { return Range<true>(*this); }
+  Items items() { return Items(*this); }
 
  private:
+  // The next chunk [begin, end) for a thread: the front of its own range while there is one
+  // (k = 0), then the backs of the others in turn; false when none is left anywhere.
+  bool next(int thread, int& k, std::size_t& begin, std::size_t& end) {
+    std::uint32_t chunk = 0;
+    if (k == 0) {
+      if (thread < ranges_ && take(range_[thread], true, chunk)) return found(chunk, begin, end);
+      k = 1;
+    }
+    for (; k <= ranges_; ++k)
+      if (take(range_[(thread + k) % ranges_], false, chunk)) return found(chunk, begin, end);
+    return false;
+  }
+
   struct alignas(64) Slot {
     std::atomic<std::uint64_t> fb{0};  // front chunk << 32 | end chunk: [front, end) still to take
   };
