@@ -1,6 +1,7 @@
 // libFuzzer target: the checkpoint reader. The whole-file checks (mark, version, end mark,
 // checksum) refuse almost every mutation, so the input is also read as an already-verified
-// system section: System::load_state must either restore a state or throw ArchiveError. See
+// system section: System::load_state must either restore a state or throw ArchiveError, and a
+// restored state must take its next steps (or stop with RunError, a run's own failure). See
 // docs/fuzzing.md.
 #include <cstddef>
 #include <cstdint>
@@ -22,7 +23,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     grainlab::ByteReader r(system.data(), system.size(), "fuzz");
     grainlab::System s;
     s.load_state(r);
+    if (s.particles.size() <= 100000)
+      for (int k = 0; k < 2; ++k) s.advance();
   } catch (const grainlab::ArchiveError&) {
+  } catch (const grainlab::RunError&) {
   }
   return 0;
 }

@@ -260,7 +260,7 @@ TEST(Specimen, AFixityBeyondTheFlagsIsAnInputErrorNamingTheParticle) {
     read_specimen(path);
     FAIL() << "a fix of 16 was accepted";
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("particle 3 has fix 16"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("key 'particles.fix[3]' = 16: out of range; allowed [0, 15]"), std::string::npos) << e.what();
   }
   j["particles"]["fix"][3] = 15;
   write_file_atomic(path, j.dump());

@@ -19,6 +19,7 @@
 #include "grainlab/version.hpp"
 #include "report/report.hpp"
 #include "lab/voids_run.hpp"
+#include "io/run_folder.hpp"
 #include "io/scenario.hpp"
 #include "io/schema.hpp"
 #include "lab/checkpointing.hpp"
@@ -42,6 +43,20 @@ std::vector<Override> parse_overrides(const std::vector<std::string>& sets) {
     out.push_back({s.substr(0, eq), s.substr(eq + 1)});
   }
   return out;
+}
+
+// The run's output folder, taken for its whole run (io/run_folder.hpp), with a note when a
+// run killed there left its lock or temporary files.
+std::unique_ptr<RunFolder> take_run_folder(const std::string& dir, bool resume) {
+  auto folder = std::make_unique<RunFolder>(dir);
+  if (folder->stale_lock() && !resume)
+    std::fprintf(stderr, "grainlab: note: a run in %s was killed before it finished; this run starts anew there (to continue "
+                         "that one instead: grainlab run SCENARIO --resume %s)\n",
+                 dir.c_str(), dir.c_str());
+  if (folder->stale_temporaries() > 0)
+    std::fprintf(stderr, "grainlab: note: removed %zu temporary file(s) that a killed run left in %s\n", folder->stale_temporaries(),
+                 dir.c_str());
+  return folder;
 }
 
 // This executable's path, for the processes of `sweep --jobs`.
@@ -179,7 +194,9 @@ int main(int argc, char** argv) {
           opt.write_outputs = false;
         }
         install_stop_handlers();
+        std::unique_ptr<RunFolder> folder;
         try {
+          if (mpi.rank() == 0) folder = take_run_folder(opt.out_dir, opt.resume);
           const auto summary = run_scenario(sc, opt);
           if (mpi.rank() == 0)
             std::printf("grainlab: %s finished on %d ranks: %lld steps (%s) in %.2f s, %.4g steps/s; results in %s\n",
@@ -194,7 +211,9 @@ int main(int argc, char** argv) {
           return 128 + e.signal();
         } catch (const std::exception& e) {
           std::fprintf(stderr, "error: rank %d: %s\n", mpi.rank(), e.what());
-          mpi.abort(dynamic_cast<const InputError*>(&e) ? 2 : 1);
+          const bool input = dynamic_cast<const InputError*>(&e) != nullptr;
+          if (input && folder && !RunCheckpoints::stepping_began()) folder->discard_new();
+          mpi.abort(input ? 2 : 1);
         }
         return 0;
       }
@@ -217,7 +236,16 @@ int main(int argc, char** argv) {
         if (::getppid() != std::atoi(parent)) std::raise(SIGTERM);
       }
       install_stop_handlers();
-      const auto summary = run_scenario(sc, opt);
+      const std::unique_ptr<RunFolder> folder = take_run_folder(opt.out_dir, opt.resume);
+      nlohmann::json summary;
+      try {
+        summary = run_scenario(sc, opt);
+      } catch (const InputError&) {
+        // Bad input leaves nothing behind; found once the run has begun stepping (a lab test's
+        // carving after its genesis), it keeps what was made.
+        if (!RunCheckpoints::stepping_began()) folder->discard_new();
+        throw;
+      }
       std::printf("grainlab: %s finished: %lld steps (%s) in %.2f s, %.4g steps/s; results in %s\n", sc.name.c_str(),
                   static_cast<long long>(summary["steps"].get<long long>()),
                   summary["stop_reason"].get<std::string>().c_str(), summary["wall_time_s"].get<double>(),
@@ -236,6 +264,18 @@ int main(int argc, char** argv) {
         // it will be without making it.
         const auto& n = *sc.spring_network;
         check_spring_network_memory(sc);
+        if (!n.data_file.empty()) {
+          // A network read from a data file is set up as the run sets it up (the file validated,
+          // the bonds made, the time step chosen); only a generated network waits for the run.
+          SpringNetworkInfo info;
+          const Prepared p = prepare_spring_network(sc, &info);
+          std::printf("%s: valid; spring network of %zu particles and %zu bonds read from %s, %s in %s; time step %.4g "
+                      "(critical estimate %.4g)\n",
+                      check_path.c_str(), p.system.particles.size(), p.system.bonds.size(), n.data_file.c_str(),
+                      n.material.c_str(), sc.triaxial ? sc.triaxial->mode.c_str() : "TXC", p.system.integration.dt,
+                      p.critical_dt);
+          return 0;
+        }
         std::printf("%s: valid; spring network of %s particles%s, %s in %s; the specimen and its time step are made "
                     "and checked when it runs (about %.1f GB of memory at the 2.0 kB per particle peak measured for 1e6 particles)\n",
                     check_path.c_str(), n.data_file.empty() ? std::to_string(n.particles).c_str() : "the data file's",
@@ -265,9 +305,22 @@ int main(int argc, char** argv) {
         } else {
           test = fmt::format("direct-tension test at {}/s", sc.tension->e_rate);
         }
-        std::printf("%s: valid; %s of the specimen %s%s\n", check_path.c_str(), test.c_str(),
+        // The test's own set-up, stopped before its first step (RunOptions::check_only).
+        RunOptions copt;
+        copt.write_outputs = false;
+        copt.check_only = true;
+        const nlohmann::json r = run_scenario(sc, copt);
+        const std::string made =
+            r.value("specimen_made_when_run", false)
+                ? fmt::format(" (about {} grains; the specimen, its walls and time step are made when it runs)",
+                              r.value("particles", std::size_t{0}))
+                : fmt::format(": {} grains{}, {} interfaces, time step {:.4g} s (critical estimate {:.4g} s)",
+                              r.value("particles", std::size_t{0}),
+                              src.carve.shape.empty() ? "" : fmt::format(" after carving {}", r.value("grains_removed_by_carving", std::size_t{0})),
+                              r.value("interfaces", std::size_t{0}), r.value("time_step_s", 0.0), r.value("critical_time_step_s", 0.0));
+        std::printf("%s: valid; %s of the specimen %s%s%s\n", check_path.c_str(), test.c_str(),
                     (src.genesis.empty() ? src.file : "made by " + src.genesis).c_str(),
-                    src.carve.shape.empty() ? "" : (", carved to a " + src.carve.shape).c_str());
+                    src.carve.shape.empty() ? "" : (", carved to a " + src.carve.shape).c_str(), made.c_str());
         return 0;
       }
       if (sc.genesis) {

@@ -170,7 +170,7 @@ System dense_cubic_packing(int side, Real d, std::uint64_t seed) {
   sys.neighbor.skin = 0.1 * d;
   sys.neighbor.sort_every = 20;
   sys.build_neighbors();
-  sys.integration.dt = 0.2 * sys.critical_time_step();
+  sys.integration.dt = sys.safe_time_step(0.2);
   return sys;
 }
 

@@ -337,7 +337,7 @@ struct Stepper {
   bool sampled = false;  // a history sample since the last safe point
 
   void retime() {
-    const Real dt = spec.safety * sys.critical_time_step();
+    const Real dt = sys.safe_time_step(spec.safety);
     if (std::isfinite(dt) && dt > 0) sys.integration.dt = dt;
   }
   void report(const std::string& phase) {

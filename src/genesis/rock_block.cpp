@@ -75,7 +75,7 @@ System make_rock_block(long n, MaterialType type, bool reverse_ids, bool loose) 
   sys.walls = {bottom, top};
   sys.integration.local_damping = 0.7;
   sys.build_neighbors();
-  sys.integration.dt = 0.8 * sys.critical_time_step();
+  sys.integration.dt = sys.safe_time_step(0.8);
   return sys;
 }
 

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "core/memory.hpp"
 #include "io/atomic_file.hpp"
 
 namespace grainlab {
@@ -85,8 +86,17 @@ LammpsData parse_lammps_data(std::istream& in, const std::string& path) {
         if (v < lo || v > hi) fail(fmt::format("{} {} outside {}..{}", what, v, lo, hi));
         return v;
       };
-      if (w.size() == 2 && w[1] == "atoms") natoms = count(w[0], 0, std::int64_t{1} << 40, "atom count");
-      else if (w.size() == 2 && w[1] == "bonds") nbonds = count(w[0], 0, std::int64_t{1} << 42, "bond count");
+      if (w.size() == 2 && w[1] == "atoms") {
+        natoms = count(w[0], 0, std::int64_t{1} << 40, "atom count");
+        // Refused before the atoms are read when their network would not fit (the spring
+        // network's peak per particle measured at 10^6 particles).
+        refuse_beyond_memory(Diagnostic{path, line_no, 0, "atoms", w[0], ""}, static_cast<double>(natoms), 2.0e3,
+                             "the atoms", "the peak of a spring network measured for 10^6 particles");
+      } else if (w.size() == 2 && w[1] == "bonds") {
+        nbonds = count(w[0], 0, std::int64_t{1} << 42, "bond count");
+        refuse_beyond_memory(Diagnostic{path, line_no, 0, "bonds", w[0], ""}, static_cast<double>(nbonds), 100.0, "the bonds",
+                             "a bond's record, store and lists");
+      }
       else if (w.size() == 3 && w[1] == "atom" && w[2] == "types") d.atom_types = static_cast<int>(count(w[0], 1, 1000000, "atom types"));
       else if (w.size() == 3 && w[1] == "bond" && w[2] == "types") d.bond_types = static_cast<int>(count(w[0], 0, 1000000, "bond types"));
       else if (w.size() == 4 && w[2] == "xlo" && w[3] == "xhi") d.lo.x() = num(w[0]), d.hi.x() = num(w[1]);
@@ -130,6 +140,7 @@ LammpsData parse_lammps_data(std::istream& in, const std::string& path) {
       const auto type = integer(w[0]);
       if (type < 1 || type > d.atom_types) fail(fmt::format("atom type {} outside 1..{}", type, d.atom_types));
       d.masses[type - 1] = num(w[1]);
+      if (!(d.masses[type - 1] > 0)) fail(fmt::format("the mass of atom type {} is {}; masses must be positive", type, w[1]));
     } else if (section == "Atoms") {
       LammpsAtom a;
       if (d.atom_style == "bpm/sphere") {
@@ -147,6 +158,17 @@ LammpsData parse_lammps_data(std::istream& in, const std::string& path) {
         a.type = static_cast<int>(integer(w[2]));
         a.x = Vec3(num(w[3]), num(w[4]), num(w[5]));
       }
+      // LAMMPS writes positions inside the box (the image flags count the box lengths to unwrap
+      // them); one further out than a box length is not a position of this box.
+      for (int q = 0; q < 3; ++q) {
+        const double L = d.hi[q] - d.lo[q];
+        if (!(L > 0)) fail(fmt::format("the box's {0}lo {0}hi must come before the Atoms section, with {0}hi > {0}lo", "xyz"[q]));
+        if (!(a.x[q] >= d.lo[q] - L && a.x[q] <= d.hi[q] + L))
+          fail(fmt::format("atom {} lies at {} = {}, more than a box length outside the box ({} to {})", a.id, "xyz"[q], a.x[q],
+                           d.lo[q], d.hi[q]));
+      }
+      if (d.atom_style == "bpm/sphere" && !(a.diameter > 0 && a.density > 0))
+        fail(fmt::format("atom {} has diameter {} and density {}; both must be positive", a.id, a.diameter, a.density));
       if (w.size() == (d.atom_style == "bpm/sphere" ? 11u : 9u)) {
         const std::size_t o = w.size() - 3;
         const Vec3 L = d.hi - d.lo;
@@ -167,11 +189,22 @@ LammpsData parse_lammps_data(std::istream& in, const std::string& path) {
     fail(fmt::format("header says {} atoms, the Atoms section has {}", natoms, d.atoms.size()));
   if (static_cast<std::int64_t>(d.bonds.size()) != nbonds)
     fail(fmt::format("header says {} bonds, the Bonds section has {}", nbonds, d.bonds.size()));
+  // The whole file is read: what it says must be one consistent specimen.
+  line_no = 0;
+  if (d.atoms.empty()) fail("the file holds no atoms (an \"N atoms\" header line and an Atoms section); a specimen needs at least one");
+  for (int a = 0; a < 3; ++a)
+    if (!(d.hi[a] > d.lo[a]))
+      fail(fmt::format("the box's {0}hi ({1}) must exceed its {0}lo ({2}): give \"{0}lo {0}hi\" in the header", "xyz"[a],
+                       d.hi[a], d.lo[a]));
   std::map<std::int64_t, int> ids;
   for (const auto& a : d.atoms)
     if (!ids.emplace(a.id, 0).second) fail(fmt::format("atom id {} appears twice", a.id));
-  for (const auto& b : d.bonds)
+  std::map<std::pair<std::int64_t, std::int64_t>, std::int64_t> pairs;
+  for (const auto& b : d.bonds) {
     if (!ids.count(b.a) || !ids.count(b.b) || b.a == b.b) fail(fmt::format("bond {} joins unknown or equal atoms {} {}", b.id, b.a, b.b));
+    const auto [it, fresh] = pairs.emplace(std::minmax(b.a, b.b), b.id);
+    if (!fresh) fail(fmt::format("bond {} joins atoms {} and {}, which bond {} joins already", b.id, b.a, b.b, it->second));
+  }
   return d;
 }
 

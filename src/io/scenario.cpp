@@ -8,12 +8,14 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <mutex>
 #include <sstream>
 
 #include "core/error.hpp"
 #include "core/memory.hpp"
 #include "io/checkpoint.hpp"
 #include "io/schema.hpp"
+#include "io/toml_text.hpp"
 
 namespace grainlab {
 
@@ -59,19 +61,6 @@ std::string node_file(const toml::node* n, const std::string& fallback) {
   return n ? std::string("--set") : fallback;
 }
 
-toml::table parse_toml_text(const std::string& text, const std::string& name) {
-  try {
-    return toml::parse(text, name);
-  } catch (const toml::parse_error& e) {
-    Diagnostic d;
-    d.file = name;
-    d.line = static_cast<int>(e.source().begin.line);
-    d.column = static_cast<int>(e.source().begin.column);
-    d.message = fmt::format("not valid TOML: {}", e.description());
-    throw InputError(d);
-  }
-}
-
 // ---------------------------------------------------------------------------------- overrides
 
 void apply_override(toml::table& root, const Override& ov, std::size_t index, SourceTexts& texts) {
@@ -98,6 +87,8 @@ void apply_override(toml::table& root, const Override& ov, std::size_t index, So
   }
   if (ov.key.empty() || std::any_of(parts.begin(), parts.end(), [](const std::string& p) { return p.empty(); }))
     fail("expected key=value with a dotted key, e.g. contact.emod=1e8");
+  if (parts.size() > static_cast<std::size_t>(kTomlMaxKeyParts))
+    fail(fmt::format("a key of {} parts; grainlab reads keys of at most {} parts", parts.size(), kTomlMaxKeyParts));
 
   toml::table* t = &root;
   for (std::size_t k = 0; k + 1 < parts.size(); ++k) {
@@ -131,6 +122,7 @@ void apply_override(toml::table& root, const Override& ov, std::size_t index, So
   try {
     const std::string src = fmt::format("--set#{}", index);
     texts[src] = "v = " + ov.value;
+    check_toml_limits(texts[src], "--set");
     parsed = toml::parse(std::string_view(texts[src]), std::string_view(src));
   } catch (const toml::parse_error&) {
     parsed = toml::table{};
@@ -172,8 +164,8 @@ class Validator {
       }
       value(node, *d, dpath);
     }
-    for (const KeyDef& d : scenario_schema()) {
-      if (d.parent() != schema_prefix || !d.required) continue;
+    for (const KeyDef* r : required_keys(schema_prefix)) {
+      const KeyDef& d = *r;
       if (!t.contains(d.leaf())) {
         const std::string dpath = display_prefix.empty() ? d.leaf() : display_prefix + "." + d.leaf();
         error(&t, dpath, fmt::format("missing; required ({}{}{})", d.kind_text(),
@@ -326,18 +318,26 @@ class Reader {
     const KeyDef* d = find_key(schema_path);
     return t.get(d->leaf());
   }
-  toml::table default_of(const std::string& schema_path) const {
+  // The schema default of a key as a parsed value, parsed once per key (a scenario of 10^5
+  // walls reads a wall's defaults 10^5 times).
+  const toml::table& default_of(const std::string& schema_path) const {
+    static const toml::table none;
     const KeyDef* d = find_key(schema_path);
-    if (!d || d->default_toml.empty()) return toml::table{};
-    return toml::parse(std::string_view("v = " + d->default_toml), std::string_view("schema"));
+    if (!d || d->default_toml.empty()) return none;
+    static std::mutex guard;
+    static std::map<const KeyDef*, toml::table> parsed;
+    const std::lock_guard<std::mutex> lock(guard);
+    auto it = parsed.find(d);
+    if (it == parsed.end())
+      it = parsed.emplace(d, toml::parse(std::string_view("v = " + d->default_toml), std::string_view("schema"))).first;
+    return it->second;
   }
   // A value node: the given one or the schema default. Null if neither (a required key that was
   // missing: already reported by the validator).
   template <class F>
   auto with(const toml::table& t, const std::string& path, F&& f, decltype(f(std::declval<const toml::node&>())) fallback) const {
     if (const toml::node* n = node(t, path)) return f(*n);
-    toml::table def = default_of(path);
-    if (const toml::node* n = def.get("v")) return f(*n);
+    if (const toml::node* n = default_of(path).get("v")) return f(*n);
     return fallback;
   }
   Real num(const toml::table& t, const std::string& path) const {
@@ -612,6 +612,15 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   s.dim = dim;
   const toml::table& sc = sect(root, "scenario");
   s.name = rd.str(sc, "scenario.name");
+  // The name becomes the output folder runs/<name> and file names: a plain name, never a path.
+  const bool plain = s.name != "." && s.name != ".." && s.name.size() <= 200 &&
+                     std::all_of(s.name.begin(), s.name.end(), [](char c) {
+                       return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.' || c == '+' || c == '=';
+                     });
+  if (!plain)
+    rd.error(sc, "scenario.name", "scenario.name",
+             "must be a plain name of at most 200 letters, digits and the characters _ - . + = (it names the output folder "
+             "runs/<name>; give --out for a folder elsewhere)");
   if (s.name.empty()) s.name = std::filesystem::path(file).stem().string();
   s.description = rd.str(sc, "scenario.description");
   s.units = rd.str(sc, "scenario.units");
@@ -700,6 +709,17 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
   }
 
   const toml::table& pt = sect(root, "particles");
+  // Every way of making particles is refused before its allocation when the particles would not
+  // fit in memory (a plain run's peak: 0.4 kB per particle measured in 2D, with room for 3D
+  // contact lists).
+  auto beyond_memory = [&](const toml::table& t, const char* key, double count) {
+    const double cap = max_items_in_memory(1.0e3);
+    if (cap > 0 && count > cap)
+      rd.error(t, key, key,
+               fmt::format("asks for {:.3g} particles, which need about {:.1f} GB of memory (1.0 kB per particle), and this "
+                           "machine has {:.1f} GB; at most about {:.3g} particles fit",
+                           count, count * 1e3 / 1e9, machine_memory_bytes() / 1e9, cap));
+  };
   s.density = rd.num(pt, "particles.density");
   s.density_code = rd.str(pt, "particles.density_code");
   if (const toml::table* c = subtable(pt, "cloud")) {
@@ -713,16 +733,7 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
     cs.region_hi = rd.vec(*c, "particles.cloud.region_hi");
     cs.velocity_sd = rd.num(*c, "particles.cloud.velocity_sd");
     cs.attempts = rd.integer(*c, "particles.cloud.attempts");
-    {
-      // Refused before allocation when the particles would not fit in memory (a plain run's peak:
-      // 0.4 kB per particle measured in 2D, with room for 3D contact lists).
-      const double cap = max_items_in_memory(1.0e3);
-      if (cap > 0 && static_cast<double>(cs.count) > cap)
-        rd.error(*c, "particles.cloud.count", "particles.cloud.count",
-                 fmt::format("needs about {:.1f} GB of memory (1.0 kB per particle), and this machine has {:.1f} GB; at most "
-                             "about {:.3g} particles fit",
-                             static_cast<double>(cs.count) * 1e3 / 1e9, machine_memory_bytes() / 1e9, cap));
-    }
+    beyond_memory(*c, "particles.cloud.count", static_cast<double>(cs.count));
     if (cs.diameter_up < cs.diameter_lo)
       rd.error(*c, "particles.cloud.diameter_up", "particles.cloud.diameter_up",
                fmt::format("must be >= diameter_lo ({:g})", cs.diameter_lo));
@@ -752,6 +763,8 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
     ls.origin = rd.vec(*l, "particles.lattice.origin");
     ls.jitter = rd.num(*l, "particles.lattice.jitter");
     ls.velocity_sd = rd.num(*l, "particles.lattice.velocity_sd");
+    beyond_memory(*l, "particles.lattice.counts",
+                  static_cast<double>(ls.counts[0]) * ls.counts[1] * (dim == 3 ? static_cast<double>(ls.counts[2]) : 1.0));
     const bool is2d = ls.kind == "square" || ls.kind == "hexagonal";
     if (!ls.kind.empty() && is2d != (dim == 2))
       rd.error(*l, "particles.lattice.kind", "particles.lattice.kind",
@@ -957,6 +970,23 @@ Scenario convert(const toml::table& root, const std::string& file, Validator& va
     g.rings = static_cast<int>(rd.integer(st, P + "rings"));
     g.mu = rd.num(st, P + "mu");
     g.contact_stiffness = rd.num(st, P + "contact_stiffness");
+    {
+      // Refused before the assembly is made when it would not fit in memory: each deformable
+      // grain of the SVE holds a mesh of about 6 rings^2 triangles (about 2 kB times rings^2 with
+      // its nodes, FIRE state and contact boundary), the parent assembly 200 B a disk.
+      const bool lattice = g.distribution == "square_lattice";
+      const Real r_mean = g.r_min + (g.r_max - g.r_min) * g.beta_a / (g.beta_a + g.beta_b);
+      const double sve = lattice ? static_cast<double>(g.lattice_count) * g.lattice_count
+                                 : (r_mean > 0 ? g.packing_fraction * g.sve_size * g.sve_size / (kPi * r_mean * r_mean) : 0.0);
+      const double parent = lattice ? 0.0 : sve * g.parent_size * g.parent_size;
+      const double bytes = sve * 2.0e3 * g.rings * g.rings + parent * 200.0;
+      const double have = machine_memory_bytes();
+      if (have > 0 && bytes > 0.9 * have)
+        rd.error(st, lattice ? P + "lattice_count" : P + "sve_size", lattice ? P + "lattice_count" : P + "sve_size",
+                 fmt::format("makes about {:.3g} deformable grains (and a parent assembly of {:.3g} disks), which need about "
+                             "{:.1f} GB of memory, and this machine has {:.1f} GB",
+                             sve, parent, bytes / 1e9, have / 1e9));
+    }
     s.soft_grains = g;
     CompactionSpec c;
     const std::string C = "compaction.";
@@ -1200,16 +1230,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
 }
 
 Scenario load_scenario(const std::string& path, const std::vector<Override>& overrides) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    Diagnostic d;
-    d.file = path;
-    d.message = std::filesystem::exists(path) ? "cannot be read (permissions?)" : "no such scenario file";
-    throw InputError(d);
-  }
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_scenario(ss.str(), path, overrides);
+  return parse_scenario(read_toml_file(path, "scenario file"), path, overrides);
 }
 
 std::vector<Diagnostic> validate_scenario_text(const std::string& text, const std::string& name,

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <unordered_map>
 
 namespace grainlab {
 
@@ -648,9 +649,25 @@ const std::vector<KeyDef>& scenario_schema() {
 }
 
 const KeyDef* find_key(const std::string& path) {
-  for (const KeyDef& d : scenario_schema())
-    if (d.path == path) return &d;
-  return nullptr;
+  static const std::unordered_map<std::string, const KeyDef*> index = [] {
+    std::unordered_map<std::string, const KeyDef*> m;
+    for (const KeyDef& d : scenario_schema()) m.emplace(d.path, &d);
+    return m;
+  }();
+  const auto it = index.find(path);
+  return it == index.end() ? nullptr : it->second;
+}
+
+const std::vector<const KeyDef*>& required_keys(const std::string& parent) {
+  static const std::unordered_map<std::string, std::vector<const KeyDef*>> by_parent = [] {
+    std::unordered_map<std::string, std::vector<const KeyDef*>> m;
+    for (const KeyDef& d : scenario_schema())
+      if (d.required) m[d.parent()].push_back(&d);
+    return m;
+  }();
+  static const std::vector<const KeyDef*> none;
+  const auto it = by_parent.find(parent);
+  return it == by_parent.end() ? none : it->second;
 }
 
 std::size_t edit_distance(const std::string& a, const std::string& b) {
@@ -689,6 +706,9 @@ std::string scenario_reference_markdown() {
         "three. Defaults written with three components drop the last one in 2D. Any key can be overridden on "
         "the command line with `--set key=value` (value in TOML syntax; an element of an array of tables is "
         "`walls[2].velocity`, 1-based).\n\n";
+  md += "A scenario file is at most 16 MiB (many particles belong in a specimen file); a key, dotted or in a "
+        "table header, has at most 32 parts; arrays, inline tables and headers nest at most 32 deep. These are "
+        "checked before the file is parsed (src/io/toml_text.hpp).\n\n";
   // Sections in schema order.
   std::vector<std::string> sections;
   for (const KeyDef& d : scenario_schema()) {

@@ -55,6 +55,8 @@ struct KeyDef {
 
 const std::vector<KeyDef>& scenario_schema();
 const KeyDef* find_key(const std::string& path);
+// The required keys of a table ("" for the top level, "walls[]" for each wall), in schema order.
+const std::vector<const KeyDef*>& required_keys(const std::string& parent);
 
 // Markdown reference of every key, generated from the schema (docs/scenario-reference.md).
 std::string scenario_reference_markdown();

@@ -3,11 +3,13 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <unordered_map>
 
 #include "core/error.hpp"
+#include "core/memory.hpp"
 #include "io/atomic_file.hpp"
 
 namespace grainlab {
@@ -281,12 +283,8 @@ void write_specimen(const std::string& path, const System& sys, const json& meta
 
 System specimen_from_json(const json& j, const std::string& name) {
   auto bad = [&](const std::string& msg) { return InputError(Diagnostic{name, 0, 0, "", "", msg}); };
-  if (!j.is_object() || j.value("format", "") != kSpecimenFormat)
-    throw bad(fmt::format("not a grainlab specimen file (its \"format\" is not \"{}\")", kSpecimenFormat));
+  check_specimen_json(j, name);
   const int version = j.value("version", 0);
-  if (version != 1 && version != kSpecimenVersion)
-    throw bad(fmt::format("specimen file version {} is not supported; this grainlab reads versions 1 and {}", version,
-                          kSpecimenVersion));
   try {
     System sys;
     sys.dim = j.at("dimension");
@@ -367,15 +365,31 @@ System specimen_from_json(const json& j, const std::string& name) {
 }
 
 json read_specimen_json(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw InputError(Diagnostic{path, 0, 0, "", "", "is a directory; expected a specimen file (*.specimen.json)"});
   std::ifstream in(path);
   if (!in) throw InputError(Diagnostic{path, 0, 0, "", "", "cannot open the specimen file (missing or unreadable)"});
+  // Its text, its parsed JSON and the system made from it hold about five times the file's
+  // size at once (a grain is about 400 bytes of text, 1 kB of system, and its JSON about the
+  // size of its text).
+  if (const auto bytes = std::filesystem::file_size(path, ec); !ec)
+    refuse_beyond_memory(Diagnostic{path, 0, 0, "", "", ""}, static_cast<double>(bytes), 5.0, "the specimen file's bytes",
+                         "its text, JSON and system");
   std::stringstream ss;
   ss << in.rdbuf();
+  return parse_specimen_text(ss.str(), path);
+}
+
+json parse_specimen_text(const std::string& text, const std::string& name) {
+  json j;
   try {
-    return json::parse(ss.str());
+    j = json::parse(text);
   } catch (const std::exception& e) {
-    throw InputError(Diagnostic{path, 0, 0, "", "", fmt::format("not valid JSON: {}", e.what())});
+    throw InputError(Diagnostic{name, 0, 0, "", "", fmt::format("not valid JSON: {}", e.what())});
   }
+  check_specimen_json(j, name);
+  return j;
 }
 
 System read_specimen(const std::string& path, json* meta) {

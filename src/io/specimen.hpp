@@ -18,8 +18,19 @@ nlohmann::json specimen_json(const System& sys, const nlohmann::json& meta);
 void write_specimen(const std::string& path, const System& sys, const nlohmann::json& meta);
 // Throws InputError naming the file for a missing, malformed or incompatible file.
 System read_specimen(const std::string& path, nlohmann::json* meta = nullptr);
-// The file's JSON, parsed (InputError naming the file when missing or not JSON).
+// The file's JSON, parsed and validated (check_specimen_json; InputError naming the file when
+// missing, a directory, not JSON or not a valid specimen).
 nlohmann::json read_specimen_json(const std::string& path);
+// The same for a specimen file's text (`name` for the messages).
+nlohmann::json parse_specimen_text(const std::string& text, const std::string& name);
+// Validates the file's JSON (check_specimen_json), then builds the system.
 System specimen_from_json(const nlohmann::json& j, const std::string& name);
+// InputError with every problem (up to a cap) of a specimen file's JSON: its format and version,
+// every member present with its type, each number finite and in its range (radii, masses and
+// inertias positive, local damping as the scenario's, each law's parameters as the scenario keys
+// they came from), the grain ids unique and every interface and contact end naming one of them,
+// no interface joining a grain to itself or the same two grains twice, particles inside the box,
+// each interface state of its law's size. Nothing is converted before this has passed.
+void check_specimen_json(const nlohmann::json& j, const std::string& file);
 
 }  // namespace grainlab

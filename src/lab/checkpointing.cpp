@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 
 #include "core/archive.hpp"
@@ -18,6 +19,7 @@ namespace {
 // The only process-wide state: what a signal handler may touch.
 volatile std::sig_atomic_t g_stop_signal = 0;
 std::atomic<int> g_checkpointing_drivers{0};
+std::atomic<bool> g_stepping_began{false};
 
 extern "C" void on_stop_signal(int sig) {
   if (g_checkpointing_drivers.load() == 0 || g_stop_signal != 0) {
@@ -60,13 +62,35 @@ RunCheckpoints::RunCheckpoints(const Scenario& sc, const RunOptions& opt, std::s
       }
     }
     if (!resume_) {
-      throw foreign(opt.out_dir + "/checkpoints", "no intact checkpoint to resume from (run without --resume to start anew)");
+      // A run stopped before its first checkpoint (while a spring network's packing relaxed, an
+      // SVE was cut, or a lab test's genesis packed) has nothing to continue: it starts from the
+      // beginning, which gives the outputs it would have given (a lab test's genesis continues
+      // from its own checkpoints, labtest.cpp). A folder that holds no run is an error.
+      namespace fs = std::filesystem;
+      const std::string& d = opt.out_dir;
+      const bool a_run = fs::exists(d + "/history.csv.part") || fs::exists(d + "/history.csv") || fs::exists(d + "/genesis") ||
+                         fs::exists(d + "/checkpoints");
+      if (!a_run)
+        throw foreign(d, "holds no run to continue (no checkpoints, no history.csv.part); run without --resume to start one there");
+      if (fs::exists(d + "/summary.json"))
+        throw foreign(d + "/checkpoints", "no intact checkpoint to continue from, and the run in this folder finished "
+                                          "(summary.json): run without --resume to run it again");
+      const bool own_genesis = sc.specimen && !sc.specimen->genesis.empty() && fs::exists(d + "/genesis");
+      if (!own_genesis)
+        std::fprintf(stderr, "grainlab: note: %s has no intact checkpoint (the run stopped before its first): it starts from the "
+                             "beginning and gives the outputs it would have given\n",
+                     d.c_str());
     }
   } else if (!path.empty()) {
     resume_ = read_checkpoint(path);
   }
   if (!resume_) return;
   source_ = path;
+  try {
+    RunOutputs::check_state(resume_->outputs);
+  } catch (const ArchiveError& e) {
+    refuse_damaged(e.what());
+  }
   const CheckpointHeader& h = resume_->header;
   std::string why;
   if (h.driver != driver_)
@@ -91,7 +115,10 @@ RunCheckpoints::~RunCheckpoints() {
 void RunCheckpoints::accept_stop_requests() {
   if (!armed_) ++g_checkpointing_drivers;
   armed_ = true;
+  g_stepping_began = true;
 }
+
+bool RunCheckpoints::stepping_began() { return g_stepping_began; }
 
 void RunCheckpoints::refuse_damaged(const std::string& why) const { throw foreign(source_, "not a usable checkpoint: " + why); }
 
@@ -103,6 +130,12 @@ void RunCheckpoints::restore_system(System& sys) const {
   } catch (const ArchiveError& e) {
     refuse_damaged(e.what());
   }
+  // The header says where the run was; the system section must agree with it to the bit.
+  const CheckpointHeader& h = resume_->header;
+  if (sys.step != h.step || std::memcmp(&sys.time, &h.time, sizeof(double)) != 0)
+    refuse_damaged(fmt::format("its header says step {} at t = {:.17g} s, and its system section step {} at t = {:.17g} s", h.step,
+                               h.time, sys.step, sys.time));
+  if (h.threads < 1 || h.threads > 1 << 20) refuse_damaged(fmt::format("its header's thread count {} is not a count of threads", h.threads));
   // A run's checkpoint holds a whole system: ghosts belong only to the parts of a decomposition.
   for (std::uint8_t f : sys.particles.fix)
     if (f & kGhostParticle) refuse_damaged("a particle marked as the ghost of a decomposed part");

@@ -80,13 +80,16 @@ class RunCheckpoints {
       return;
     }
     sys.build_neighbors();
-    sys.integration.dt = safety * sys.critical_time_step();
+    sys.integration.dt = sys.safe_time_step(safety);
     sys.start();
   }
 
   // From now on (the test's loop), SIGINT and SIGTERM ask for a checkpoint and a stop instead of
   // ending the process (before: the specimen's genesis, which a signal simply ends).
   void accept_stop_requests();
+  // Whether any driver of this process has begun its loop (accept_stop_requests): from then on a
+  // run has results worth keeping, whatever stops it.
+  static bool stepping_began();
   // Whether a checkpoint is due now: by steps or wall time since the last one, or a stop request.
   bool due(const System& sys) const;
   // Writes a checkpoint (and deletes those beyond the last `keep`); throws Interrupted after it

@@ -229,6 +229,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   const bool rank0 = !opt.comm || opt.comm->rank() == 0;
   LabSpecimen spec;
   if (rank0) spec = load_lab_specimen(sc, opt);
+  if (opt.check_only && spec.made_when_run) return lab_check_summary(spec, spec.sys);
   System& sys = spec.sys;
   LabStepper run(sys, opt.comm);
   const int dim = sc.dim;
@@ -240,6 +241,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
     d_mean = 2.0 * mean_radius(sys);
     ck.start(sys, L, sc.safety);
   }
+  if (opt.check_only) return lab_check_summary(spec, sys);
   run.share(st);
   run.share(d_mean);
   run.share(L);

@@ -59,6 +59,7 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   const bool rank0 = !opt.comm || opt.comm->rank() == 0;
   LabSpecimen spec;
   if (rank0) spec = load_lab_specimen(sc, opt);
+  if (opt.check_only && spec.made_when_run) return lab_check_summary(spec, spec.sys);
   System& sys = spec.sys;
   LabStepper run(sys, opt.comm);
   const int dim = sc.dim;
@@ -102,6 +103,7 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
     D.resuming = ck.resuming();
     ck.start(sys, L, sc.safety);
   }
+  if (opt.check_only) return lab_check_summary(spec, sys);
   run.share(D);
   run.share(L);
   run.decompose();

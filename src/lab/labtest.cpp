@@ -11,6 +11,8 @@
 
 #include "analysis/fit.hpp"
 #include "core/error.hpp"
+#include "genesis/material.hpp"
+#include "io/checkpoint.hpp"
 #include "io/specimen.hpp"
 #include "lab/genesis_run.hpp"
 #include "parallel/communicator.hpp"
@@ -178,21 +180,44 @@ LabSpecimen load_lab_specimen(const Scenario& sc, const RunOptions& opt) {
     const Scenario g = load_scenario(src.genesis);
     if (!g.genesis)
       throw InputError(Diagnostic{sc.file, 0, 0, "specimen.genesis", src.genesis, "is not a material-genesis scenario ([material])"});
+    if (opt.check_only) {
+      try {
+        L.planned_grains = genesis_grain_count(*g.genesis, g.dim);
+      } catch (const InputError& e) {
+        std::vector<Diagnostic> ds = e.diagnostics();
+        for (Diagnostic& d : ds)
+          if (d.file.empty()) d.file = src.genesis;
+        throw InputError(std::move(ds));
+      }
+      if (g.dim != sc.dim)
+        throw InputError(Diagnostic{sc.file, 0, 0, "scenario.dimension", std::to_string(sc.dim),
+                                    fmt::format("the specimen's genesis scenario {} is {}D", src.genesis, g.dim)});
+      L.made_when_run = true;
+      return L;
+    }
+    // The genesis is part of the test's run: it writes into <out>/genesis, with the test's
+    // checkpoint settings, so that a test interrupted while its specimen is made continues there.
+    Scenario gs = g;
+    gs.checkpoint = sc.checkpoint;
     RunOptions gopt = opt;
     gopt.out_dir = opt.out_dir + "/genesis";
     gopt.write_outputs = true;
     gopt.restart_file.clear();
     gopt.resume = false;
-    // A resumed test takes the specimen its first run made (the genesis is deterministic).
+    // A resumed test takes the specimen its first run made (the genesis is deterministic), or
+    // continues that genesis from its newest checkpoint when it had not finished.
+    const bool resuming = opt.resume || !opt.restart_file.empty();
     const std::string made = gopt.out_dir + "/summary.json";
-    if ((opt.resume || !opt.restart_file.empty()) && std::filesystem::exists(made)) {
+    bool have = false;
+    if (resuming && std::filesystem::exists(made)) {
       std::ifstream in(made);
       L.genesis_summary = json::parse(in, nullptr, false);
-      if (L.genesis_summary.is_discarded() || !L.genesis_summary.contains("specimen_file") ||
-          !std::filesystem::exists(gopt.out_dir + "/" + L.genesis_summary.value("specimen_file", std::string())))
-        L.genesis_summary = run_material_genesis(g, gopt, nullptr);
-    } else {
-      L.genesis_summary = run_material_genesis(g, gopt, nullptr);
+      have = !L.genesis_summary.is_discarded() && L.genesis_summary.contains("specimen_file") &&
+             std::filesystem::exists(gopt.out_dir + "/" + L.genesis_summary.value("specimen_file", std::string()));
+    }
+    if (!have) {
+      gopt.resume = resuming && !list_checkpoints(gopt.out_dir).empty();
+      L.genesis_summary = run_material_genesis(gs, gopt, nullptr);
     }
     L.path = gopt.out_dir + "/" + L.genesis_summary["specimen_file"].get<std::string>();
   }
@@ -221,6 +246,21 @@ LabSpecimen load_lab_specimen(const Scenario& sc, const RunOptions& opt) {
   L.geom = specimen_geometry(L.sys, L.meta);
   L.sys.neighbor.skin = 0.4 * mean_radius(L.sys);
   return L;
+}
+
+nlohmann::json lab_check_summary(const LabSpecimen& spec, const System& sys) {
+  nlohmann::json s;
+  s["specimen_made_when_run"] = spec.made_when_run;
+  s["particles"] = spec.made_when_run ? spec.planned_grains : sys.particles.size();
+  if (spec.made_when_run) return s;
+  s["walls"] = sys.walls.size();
+  std::size_t links = 0;
+  visit_interfaces(sys.interfaces, [&](const auto& set) { links = set.size(); });
+  s["interfaces"] = links;
+  s["grains_removed_by_carving"] = spec.removed;
+  s["time_step_s"] = sys.integration.dt;
+  s["critical_time_step_s"] = sys.critical_time_step();
+  return s;
 }
 
 GroupStressSum grain_group_stress_sum(const System& sys, const std::vector<char>& member) {

@@ -37,7 +37,14 @@ struct LabSpecimen {
   SpecimenGeometry geom;
   std::string path;                // the specimen file read
   std::size_t removed = 0;         // grains removed by carving
+  // RunOptions::check_only with a genesis source: the genesis scenario was validated, and the
+  // specimen it would make (of `planned_grains`) was not made.
+  bool made_when_run = false;
+  std::size_t planned_grains = 0;
 };
+
+// What `grainlab check` reports of a lab test set up for its first step (RunOptions::check_only).
+nlohmann::json lab_check_summary(const LabSpecimen& spec, const System& sys);
 
 // Reads (or makes, then reads) the specimen of `sc.specimen`, carves it, and sets the neighbour
 // skin (0.2 mean diameters). Throws InputError naming the scenario's key for a carving shape that

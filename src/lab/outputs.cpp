@@ -38,22 +38,41 @@ RunOutputs::RunOutputs(std::string dir, bool enabled, bool snapshots, const std:
     bool was_enabled = false;
     r(was_enabled, history_bytes, breaks_bytes, snapshots_, last_snapshot_step_, pvd_.entries());
     if (was_enabled != enabled_)
-      throw RunError(fmt::format("cannot continue: the checkpoint was written by a run {} outputs", was_enabled ? "with" : "without"));
+      throw InputError(Diagnostic{dir_, 0, 0, "", "",
+                                  fmt::format("cannot continue: the checkpoint was written by a run {} outputs",
+                                              was_enabled ? "with" : "without")});
   }
   if (!enabled_) return;
   std::error_code ec;
   std::filesystem::create_directories(dir_ + "/snapshots", ec);
-  if (ec) throw RunError(fmt::format("cannot create output folder '{}/snapshots': {}", dir_, ec.message()));
+  if (ec)
+    throw InputError(Diagnostic{"", 0, 0, "--out", dir_, fmt::format("cannot create the output folder's snapshots/: {}", ec.message())});
   if (resume) {
-    // The rows written after the checkpoint are cut: the continued run writes them again.
-    history_.reopen(dir_ + "/history.csv", history_bytes);
-    breaks_.reopen(dir_ + "/breaks.csv", breaks_bytes);
+    // The rows written after the checkpoint are cut: the continued run writes them again. A
+    // folder whose streams are missing or shorter than the checkpoint says is not that run's.
+    try {
+      history_.reopen(dir_ + "/history.csv", history_bytes);
+      breaks_.reopen(dir_ + "/breaks.csv", breaks_bytes);
+    } catch (const RunError& e) {
+      throw InputError(Diagnostic{dir_, 0, 0, "", "", fmt::format("cannot continue the run here: {}", e.what())});
+    }
     if (!pvd_.entries().empty()) pvd_.write();
     return;
   }
   history_.open(dir_ + "/history.csv");
   breaks_.open(dir_ + "/breaks.csv");
   breaks_.write(kBreaksHeader);
+}
+
+void RunOutputs::check_state(const std::string& state) {
+  ByteReader r(state.data(), state.size(), "the checkpoint's outputs section");
+  bool enabled = false;
+  std::uint64_t history_bytes = 0, breaks_bytes = 0;
+  std::int64_t snapshots = 0, last_step = -1;
+  PvdSeries pvd("");
+  r(enabled, history_bytes, breaks_bytes, snapshots, last_step, pvd.entries());
+  if (snapshots < 0 || history_bytes > (std::uint64_t{1} << 50) || breaks_bytes > (std::uint64_t{1} << 50))
+    throw ArchiveError("the checkpoint's outputs section holds a negative snapshot count or an impossible stream length");
 }
 
 std::string RunOutputs::save_state() {

@@ -62,6 +62,9 @@ class RunOutputs {
   bool resumed() const { return resumed_; }
   // Flushes the streams to disk and records their lengths and the snapshot series.
   std::string save_state();
+  // Whether `state` (a checkpoint's outputs section) reads as save_state wrote it: ArchiveError
+  // with what is wrong when not.
+  static void check_state(const std::string& state);
   std::int64_t last_snapshot_step() const { return last_snapshot_step_; }
 
  private:

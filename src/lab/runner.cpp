@@ -29,22 +29,71 @@ namespace grainlab {
 
 namespace fs = std::filesystem;
 
+namespace {
+
+// The particles as made overlap? Two at one point have no contact normal: refused. Overlapping
+// ones are allowed (a packing may start compressed) and reported, as their release can blow the
+// specimen apart.
+void warn_overlaps(const System& sys, const Scenario& sc) {
+  const PairList& pl = sys.pair_list();
+  const auto& P = sys.particles;
+  std::size_t overlapping = 0;
+  Real worst = 0.0;
+  for (std::size_t i = 0; i + 1 < pl.start.size(); ++i)
+    for (std::uint32_t p = pl.start[i]; p < pl.start[i + 1]; ++p) {
+      const std::uint32_t j = pl.j[p];
+      const Real d = (P.x[j] + sys.pair_shift(p) - P.x[i]).norm();
+      const Real rmin = std::min(P.radius[i], P.radius[j]);
+      if (d <= 1e-9 * rmin) {
+        // A list alone numbers its particles in file order.
+        const bool listed = !sc.cloud && !sc.lattice && !sc.list.empty();
+        const Gid a = std::min(P.gid[i], P.gid[j]), b = std::max(P.gid[i], P.gid[j]);
+        throw InputError(Diagnostic{sc.file, 0, 0, listed ? fmt::format("particles.list[{}]", b + 1) : "particles", "",
+                                    fmt::format("particles {} and {} are at the same point ({:.9g}, {:.9g}, {:.9g}): a contact "
+                                                "between them has no normal",
+                                                listed ? fmt::format("particles.list[{}]", a + 1) : fmt::format("{}", a),
+                                                listed ? fmt::format("particles.list[{}]", b + 1) : fmt::format("{}", b),
+                                                P.x[i].x(), P.x[i].y(), P.x[i].z())});
+      }
+      const Real overlap = P.radius[i] + P.radius[j] - d;
+      if (overlap > 0) {
+        ++overlapping;
+        worst = std::max(worst, overlap / rmin);
+      }
+    }
+  if (overlapping > 0 && worst > 0.05)
+    std::fprintf(stderr, "grainlab: warning: %s: %zu pairs of particles overlap as made, the deepest by %.3g of the smaller "
+                         "radius; they push apart in the first steps\n",
+                 sc.file.c_str(), overlapping, worst);
+}
+
+}  // namespace
+
 Prepared prepare(const Scenario& sc) {
-  if (sc.spring_network) return prepare_spring_network(sc, nullptr);
-  Prepared p{make_system(sc), 0.0};
-  System& sys = p.system;
-  if (sys.particles.size() == 0) throw InputError(Diagnostic{sc.file, 0, 0, "particles", "", "the scenario makes no particles"});
   try {
-    sys.build_neighbors();
-  } catch (const RunError& e) {
-    throw InputError(Diagnostic{sc.file, 0, 0, "domain", "", e.what()});
+    if (sc.spring_network) return prepare_spring_network(sc, nullptr);
+    Prepared p{make_system(sc), 0.0};
+    System& sys = p.system;
+    if (sys.particles.size() == 0) throw InputError(Diagnostic{sc.file, 0, 0, "particles", "", "the scenario makes no particles"});
+    try {
+      sys.build_neighbors();
+    } catch (const RunError& e) {
+      throw InputError(Diagnostic{sc.file, 0, 0, "domain", "", e.what()});
+    }
+    warn_overlaps(sys, sc);
+    choose_time_step(p, sc);
+    return p;
+  } catch (const InputError& e) {
+    // A refusal of the set-up names the scenario file like one found while reading it.
+    std::vector<Diagnostic> ds = e.diagnostics();
+    for (Diagnostic& d : ds)
+      if (d.file.empty()) d.file = sc.file;
+    throw InputError(std::move(ds));
   }
-  choose_time_step(p, sc);
-  return p;
 }
 
 void choose_time_step(Prepared& p, const Scenario& sc) {
-  p.critical_dt = p.system.critical_time_step();
+  p.critical_dt = p.system.safe_time_step(1.0);
   if (sc.dt > 0.0) {
     if (sc.dt > p.critical_dt) {
       throw InputError(Diagnostic{
@@ -212,11 +261,13 @@ nlohmann::json run_scenario_here(const Scenario& sc, const RunOptions& opt, Syst
   while (run.now().step < sc.steps) {
     run.advance();
     const std::int64_t step = run.now().step;
+    // The snapshot before the checkpoint: a checkpoint at a snapshot step records it, and a run
+    // continued from there (at the next step) has it in its series.
+    if (out && sc.snapshot_every > 0 && step % sc.snapshot_every == 0) run.snapshot(outputs, snapshots);
     if (out && step % sc.history_every == 0) {
       sample();
       run.checkpoint(ck, outputs, L);
     }
-    if (out && sc.snapshot_every > 0 && step % sc.snapshot_every == 0) run.snapshot(outputs, snapshots);
     if (step % sc.check_every == 0) {
       if (sc.end_time > 0 && run.now().time >= sc.end_time) {
         stop_reason = "end_time";

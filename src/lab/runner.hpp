@@ -23,6 +23,11 @@ struct RunOptions {
   // The ranks one specimen is decomposed over (docs/mpi.md); null or one rank: this process
   // alone. Only spring-network scenarios run decomposed; rank 0 writes the outputs.
   Communicator* comm = nullptr;
+  // `grainlab check`: the run's own set-up and validation (the specimen read and carved, the
+  // walls, the time step), then a return before the first step with what was set up, writing
+  // nothing. A specimen that the test's genesis scenario makes is not made: that scenario is
+  // validated instead.
+  bool check_only = false;
 };
 
 struct Prepared {

@@ -15,13 +15,16 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <sstream>
 
 #include "analysis/strength.hpp"
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
 #include "io/checkpoint.hpp"
+#include "io/run_folder.hpp"
 #include "io/scenario.hpp"
+#include "io/toml_text.hpp"
 #include "lab/checkpointing.hpp"
 #include "lab/compaction_run.hpp"
 #include "lab/runner.hpp"
@@ -85,7 +88,11 @@ SweepPlan plan_sweep(const std::string& path);
 
 bool is_sweep_file(const std::string& path) {
   try {
-    const toml::table t = toml::parse_file(path);
+    // A sweep file names its table (a header [sweep], a key sweep.scenario or sweep = {...}): a
+    // file without the word is not parsed here.
+    const std::string text = read_toml_file(path, "sweep file");
+    if (text.find("sweep") == std::string::npos) return false;
+    const toml::table t = parse_toml_text(text, path);
     return t.contains("sweep");
   } catch (...) {
     return false;
@@ -97,13 +104,7 @@ std::size_t check_sweep(const std::string& path) { return plan_sweep(path).cases
 namespace {
 
 SweepPlan plan_sweep(const std::string& path) {
-  toml::table root;
-  try {
-    root = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    throw InputError(Diagnostic{path, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column), "", "",
-                                fmt::format("not valid TOML: {}", e.description())});
-  }
+  const toml::table root = parse_toml_text(read_toml_file(path, "sweep file"), path);
   auto fail = [&](const toml::node* n, const std::string& key, const std::string& msg) {
     throw InputError(Diagnostic{path, n ? static_cast<int>(n->source().begin.line) : 0, 0, key, "", msg});
   };
@@ -146,7 +147,10 @@ SweepPlan plan_sweep(const std::string& path) {
   SweepPlan plan{name, base_path, params, cases, {}, {}};
   for (std::size_t k = 0; k < cases.size(); ++k) {
     std::string case_name = fmt::format("case{:03d}", k);
-    for (const Override& o : cases[k]) case_name += "_" + slug(o.key.substr(o.key.rfind('.') + 1) + "=" + o.value);
+    for (const Override& o : cases[k]) {
+      case_name += '_';
+      case_name += slug(o.key.substr(o.key.rfind('.') + 1) + "=" + o.value);
+    }
     plan.case_names.push_back(case_name);
   }
   for (std::size_t k = 0; k < cases.size(); ++k) plan.scenarios.push_back(load_scenario(base_path, case_overrides(plan, k)));
@@ -266,7 +270,11 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
   const auto& cases = plan.cases;
   const auto& scenarios = plan.scenarios;
   const std::string out = opt.out_dir.empty() ? "runs/" + name : opt.out_dir;
-  fs::create_directories(out);
+  // Rank 0 holds the sweep's folder for the sweep's life; each case's folder is held by the run
+  // that writes it (a process of --jobs, or this one below).
+  std::unique_ptr<RunFolder> folder;
+  if (opt.rank == 0) folder = std::make_unique<RunFolder>(out);
+  else fs::create_directories(out);
   nlohmann::json summary;
   summary["sweep"] = name;
   summary["scenario"] = base_path;
@@ -304,6 +312,7 @@ nlohmann::json run_sweep(const std::string& path, const SweepOptions& opt) {
       std::fprintf(stderr, "[grainlab sweep] %s (%zu of %zu)%s\n", plan.case_names[k].c_str(), k + 1, cases.size(),
                    ro.resume ? ", resumed" : "");
       try {
+        const RunFolder case_folder(dir);
         run_scenario(scenarios[k], ro);
       } catch (const Interrupted&) {
         throw;

@@ -64,6 +64,7 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
   const bool rank0 = !opt.comm || opt.comm->rank() == 0;
   LabSpecimen spec;
   if (rank0) spec = load_lab_specimen(sc, opt);
+  if (opt.check_only && spec.made_when_run) return lab_check_summary(spec, spec.sys);
   System& sys = spec.sys;
   LabStepper run(sys, opt.comm);
   const int dim = sc.dim;
@@ -101,7 +102,7 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
     // Nominal cross-section.
     T.area = dim == 2 ? g.W : g.shape == "cylinder" ? 0.25 * kPi * g.W * g.W : g.W * g.D;
 
-    sys.integration.dt = sc.safety * sys.critical_time_step();
+    sys.integration.dt = sys.safe_time_step(sc.safety);
     sys.start();
     // The measurement region: inset by the vessel's factors about the centre, grips excluded.
     const nlohmann::json& vessel = spec.meta["vessel"];
@@ -116,6 +117,7 @@ nlohmann::json run_tension(const Scenario& sc, const RunOptions& opt, System* fi
     // the loop come from the checkpoint.
     if (ck.resuming()) ck.restore(sys, L);
   }
+  if (opt.check_only) return lab_check_summary(spec, sys);
   run.share(T);
   run.share(L);
   run.decompose();

@@ -11,8 +11,12 @@
 namespace grainlab {
 
 int CellGrid::coord(Real value, int axis) const {
-  const int c = static_cast<int>(std::floor((value - origin[axis]) / cell[axis]));
-  return std::clamp(c, 0, n[axis] - 1);
+  // Clamped before the conversion: a position far outside the grid (a wall's end, an escaping
+  // particle) has a cell coordinate beyond int's range.
+  const Real c = std::floor((value - origin[axis]) / cell[axis]);
+  if (!(c > 0)) return 0;
+  if (c >= static_cast<Real>(n[axis] - 1)) return n[axis] - 1;
+  return static_cast<int>(c);
 }
 
 void CellGrid::build(const std::vector<Vec3>& x, const Box& box, Real min_cell) {
@@ -31,6 +35,11 @@ void CellGrid::build(const std::vector<Vec3>& x, const Box& box, Real min_cell) 
     hi[a] = mx;
   }
   const int axes = box.dim;
+  // Cap the number of cells per axis so the grid stays proportional to the particle count (at
+  // most 512 cells a particle) even when a few particles are far apart or tiny in a large
+  // periodic box; cells only grow beyond min_cell, which every stencil allows. Counted in
+  // floating point: a span of 1e300 cells has no int.
+  const Real max_cells = std::max<Real>(3.0, std::cbrt(static_cast<Real>(np)) * 8.0);
   for (int a = 0; a < 3; ++a) {
     const Real span = hi[a] - lo[a];
     if (a >= axes) {
@@ -40,23 +49,20 @@ void CellGrid::build(const std::vector<Vec3>& x, const Box& box, Real min_cell) 
       continue;
     }
     if (box.periodic[a]) {
-      int cells = static_cast<int>(std::floor(span / min_cell));
-      if (cells < 3) {
+      const Real fit = std::floor(span / min_cell);
+      if (!(fit >= 3.0)) {
         throw RunError(fmt::format(
             "periodic box length {:.6g} along axis {} is shorter than three neighbour cells of {:.6g} "
             "(largest diameter + skin); enlarge the box or use smaller particles",
             span, "xyz"[a], min_cell));
       }
-      cells = std::min(cells, 1 << 20);
+      const int cells = static_cast<int>(std::min(fit, max_cells));
       n[a] = cells;
       origin[a] = lo[a];
       cell[a] = span / cells;
     } else {
-      // Cap the number of cells so the grid stays proportional to the particle count even when
-      // a few particles are far apart.
-      const Real max_cells = std::max<Real>(1.0, std::cbrt(static_cast<Real>(np)) * 8.0);
-      int cells = static_cast<int>(std::floor(span / min_cell)) + 1;
-      cells = static_cast<int>(std::min<Real>(cells, max_cells));
+      const Real fit = std::floor(span / min_cell) + 1.0;
+      const int cells = fit >= 1.0 ? static_cast<int>(std::min(fit, max_cells)) : 1;
       n[a] = std::max(cells, 1);
       cell[a] = std::max(min_cell, span / n[a] * (1.0 + 1e-12) + 1e-300);
       origin[a] = lo[a];

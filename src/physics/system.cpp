@@ -334,7 +334,6 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
     const PairExclusions linked = linked_pairs();
     list_.build(particles.x, particles.radius, box, grid_, neighbor.skin, linked.j.empty() ? nullptr : &linked);
   }
-  grid_ = CellGrid{};  // scratch of the build: 9-10 B a particle held until the next one for nothing
   const std::size_t np = list_.pairs();
 
   pi.state.resize(np);
@@ -385,20 +384,55 @@ void System::rebuild_with(PairInteraction<Law>& pi) {
     }
   }
 
-  // Wall candidates: particles whose surface is within the skin of the wall.
+  // Wall candidates: particles whose surface is within the skin of the wall, in increasing
+  // index order. A segment looks only at the grid's cells that its box, grown by the largest
+  // radius and the skin, overlaps; the other walls (half-spaces, and the insides of cylinders and
+  // spheres: every particle beyond their surface is a candidate) at every particle.
   wall_contacts_.assign(walls.size(), WallContacts{});
-  std::vector<std::uint8_t> near(walls.empty() ? 0 : n);
+  auto near = [&](const Wall& wall, std::size_t i) {
+    Real d;
+    Vec3 nn, vs;
+    return wall.nearest(particles.x[i], d, nn, vs, false) && d < particles.radius[i] + neighbor.skin;
+  };
+  const Real grow = 0.5 * reach + neighbor.skin;
+  auto segment_candidates = [&](const Wall& wall, std::vector<std::uint32_t>& idx) {
+    const Vec3 lo = wall.p1.cwiseMin(wall.p2) - Vec3::Constant(grow), hi = wall.p1.cwiseMax(wall.p2) + Vec3::Constant(grow);
+    int c0[3], c1[3];
+    for (int a = 0; a < 3; ++a) {
+      c0[a] = a < dim ? grid_.coord(lo[a], a) : 0;
+      c1[a] = a < dim ? grid_.coord(hi[a], a) : grid_.n[a] - 1;
+    }
+    for (int cz = c0[2]; cz <= c1[2]; ++cz)
+      for (int cy = c0[1]; cy <= c1[1]; ++cy)
+        for (int cx = c0[0]; cx <= c1[0]; ++cx) {
+          const std::uint32_t c = grid_.index(cx, cy, cz);
+          for (std::uint32_t k = grid_.cell_start[c]; k < grid_.cell_start[c + 1]; ++k)
+            if (near(wall, grid_.items[k])) idx.push_back(grid_.items[k]);
+        }
+    std::sort(idx.begin(), idx.end());
+  };
+  // Many walls: one wall a thread, each scanned in order; few: each wall's scan shared out.
+  const bool by_wall = walls.size() >= 8;
+#pragma omp parallel for schedule(dynamic, 4) if (by_wall)
   for (std::size_t w = 0; w < walls.size(); ++w) {
     const Wall& wall = walls[w];
+    std::vector<std::uint32_t>& idx = wall_contacts_[w].idx;
+    if (wall.type == WallType::Segment) {
+      segment_candidates(wall, idx);
+    } else if (by_wall) {
+      for (std::size_t i = 0; i < n; ++i)
+        if (near(wall, i)) idx.push_back(static_cast<std::uint32_t>(i));
+    } else {
+      std::vector<std::uint8_t> is_near(n);
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
-    for (std::size_t i = 0; i < n; ++i) {
-      Real d;
-      Vec3 nn, vs;
-      near[i] = wall.nearest(particles.x[i], d, nn, vs, false) && d < particles.radius[i] + neighbor.skin;
+      for (std::size_t i = 0; i < n; ++i) is_near[i] = near(wall, i);
+      for (std::size_t i = 0; i < n; ++i)
+        if (is_near[i]) idx.push_back(static_cast<std::uint32_t>(i));
     }
+  }
+  grid_ = CellGrid{};  // scratch of the build: 9-10 B a particle held until the next one for nothing
+  for (std::size_t w = 0; w < walls.size(); ++w) {
     WallContacts& wc = wall_contacts_[w];
-    for (std::size_t i = 0; i < n; ++i)
-      if (near[i]) wc.idx.push_back(static_cast<std::uint32_t>(i));
     const std::size_t m = wc.idx.size();
     wc.history.assign(m, {});
     wc.f.assign(m, Vec3::Zero());
@@ -1440,8 +1474,7 @@ void System::wall_kernel(Real dt_inc) {
     WallContacts& wc = wall_contacts_[w];
     const LinearContact::Params wlaw = wall_params(wall.material);
     const std::size_t m = wc.idx.size();
-#pragma omp parallel for schedule(static) if (m >= kParallelMin)
-    for (std::size_t e = 0; e < m; ++e) {
+    auto contact = [&](std::size_t e) {
       const std::uint32_t i = wc.idx[e];
       Real dist;
       Vec3 nrm, vsurf;
@@ -1453,7 +1486,7 @@ void System::wall_kernel(Real dt_inc) {
           wc.t[e].setZero();
           wc.fn[e] = 0.0;
         }
-        continue;
+        return;
       }
       PairGeom g;
       g.n = nrm;
@@ -1471,6 +1504,14 @@ void System::wall_kernel(Real dt_inc) {
       wc.c[e] = X[i] + a;
       wc.fn[e] = res.fn;
       wc.active[e] = res.sliding ? 2 : 1;
+    };
+    // A short list is walked without opening a parallel region (one per wall and step would
+    // cost more than the contacts of many small walls).
+    if (m >= kParallelMin) {
+#pragma omp parallel for schedule(static)
+      for (std::size_t e = 0; e < m; ++e) contact(e);
+    } else {
+      for (std::size_t e = 0; e < m; ++e) contact(e);
     }
   }
 }
@@ -1569,11 +1610,16 @@ void System::gather(const KickPass* kick) {
   for (std::size_t w = 0; w < walls.size(); ++w) {
     WallContacts& wc = wall_contacts_[w];
     const std::size_t m = wc.idx.size();
-#pragma omp parallel for schedule(static) if (m >= kParallelMin)
-    for (std::size_t e = 0; e < m; ++e) {
-      if (!wc.active[e]) continue;
+    auto add = [&](std::size_t e) {
+      if (!wc.active[e]) return;
       particles.f[wc.idx[e]] += wc.f[e];
       if (rot) particles.t[wc.idx[e]] += wc.t[e];
+    };
+    if (m >= kParallelMin) {
+#pragma omp parallel for schedule(static)
+      for (std::size_t e = 0; e < m; ++e) add(e);
+    } else {
+      for (std::size_t e = 0; e < m; ++e) add(e);
     }
     // The load on the wall: its contacts with this system's own particles (a ghost's contact is
     // its owner's to count, parallel/decomposition.hpp).
@@ -1816,6 +1862,20 @@ void System::advance_box(Real control_pressure) {
 void System::advance_end(bool rebuild_now) {
   if (rebuild_now) rebuild();
   compute_forces(integration.dt, true);
+}
+
+Real System::safe_time_step(Real safety) const {
+  const Real dt = critical_time_step();
+  if (!(std::isfinite(dt) && dt > 0)) {
+    Real rmin = std::numeric_limits<Real>::infinity(), rmax = 0.0;
+    for (Real r : particles.radius) rmin = std::min(rmin, r), rmax = std::max(rmax, r);
+    throw InputError(Diagnostic{"", 0, 0, "", fmt::format("{}", dt),
+                                fmt::format("the critical time step estimate is {} s: the grains (radii {:.3g} to {:.3g} m) and the "
+                                            "contact and bond stiffnesses give no usable time step; check the diameters, "
+                                            "densities and moduli",
+                                            dt, rmin, rmax)});
+  }
+  return safety * dt;
 }
 
 Real System::critical_time_step() const {

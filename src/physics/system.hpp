@@ -218,6 +218,10 @@ class System {
   // k_t sums kn and k_r sums ks r^2 over the particle's candidate contacts and bonds (never less
   // than one contact with an equal partner). See docs/integration.md.
   Real critical_time_step() const;
+  // safety x critical_time_step(), refused (InputError) when the estimate is not a usable time
+  // step (not finite, or zero: masses or stiffnesses that underflow or overflow, such as grains
+  // of 1e-300 m, or no stiffness at all).
+  Real safe_time_step(Real safety) const;
 
   // Of a decomposed part (particles flagged kGhostParticle), energies, contact_stats and
   // equilibrium_sums are its share of the whole system's: its own particles, the interactions

@@ -84,6 +84,54 @@ void System::archive_fields(Ar& ar) {
     for (std::uint32_t k : cross_rslot_) need(k < cross_f_.size(), "a slot that does not exist");
     for (std::uint32_t k : cross_start_) need(k <= cross_f_.size(), "a slot that does not exist");
     for (const BreakEvent& e : breaks_) need(e.bond < bonds.size(), "a break of a bond that does not exist");
+    // Global ids: the index from id to particle is the inverse of the particles' ids (so the ids
+    // are unique), and every interface names two different particles by id and by index.
+    const bool indexed = !index_of_gid_.empty();  // empty until the first neighbour build
+    if (indexed) {
+      need(index_of_gid_.size() <= (std::size_t{1} << 32), "a global-id index beyond the id range");
+      for (std::size_t i = 0; i < n; ++i)
+        need(particles.gid[i] < index_of_gid_.size() && index_of_gid_[particles.gid[i]] == i,
+             "particle ids that the id index does not map back to them (duplicated or changed ids)");
+      for (std::uint32_t k : index_of_gid_) need(k == 0xffffffffu || k < n, "an id index naming a particle that does not exist");
+    }
+    visit_interfaces(interfaces, [&](const auto& set) {
+      const auto& L = set.links;
+      const std::size_t m = set.state.size();
+      need(L.i.size() == m && L.j.size() == m && L.image.size() == m && L.gi.size() == m && L.gj.size() == m &&
+               set.f.size() == m && set.ti.size() == m && set.tj.size() == m && set.fn.size() == m,
+           "interface arrays of different lengths");
+      for (std::size_t k = 0; k < m; ++k) {
+        need(L.gi[k] < L.gj[k], "an interface whose ids are not ordered (or join a grain to itself)");
+        if (indexed)
+          need(L.gj[k] < index_of_gid_.size() && index_of_gid_[L.gi[k]] != 0xffffffffu && index_of_gid_[L.gj[k]] != 0xffffffffu,
+               "an interface naming a grain that does not exist");
+        need(L.i[k] < n && L.j[k] < n, "an interface naming a particle index that does not exist");
+      }
+      need(L.pstart.empty() || (L.pstart.size() == n + 1 && L.pstart.back() == L.pbond.size()), "an interface incidence of another size");
+      for (std::uint32_t e : L.pbond) need((e >> 1) < m, "an interface incidence naming an interface that does not exist");
+      if constexpr (std::is_same_v<typename std::decay_t<decltype(set)>::LawType, FlatJoint>)
+        for (const auto& st : set.state) need(st.el.size() == FlatJoint::elements(set.params), "a flat joint of another element count");
+    });
+    for (const InterfaceBreak& e : interface_breaks_) need(e.entry < interface_count(), "a break of an interface that does not exist");
+    need(wall_contacts_.empty() || wall_contacts_.size() == walls.size(), "wall-contact lists of another wall count");
+    for (const WallContacts& wc : wall_contacts_) {
+      const std::size_t m = wc.idx.size();
+      need(wc.history.size() == m && wc.f.size() == m && wc.t.size() == m && wc.c.size() == m && wc.fn.size() == m &&
+               wc.active.size() == m,
+           "wall-contact arrays of different lengths");
+      for (std::uint32_t i : wc.idx) need(i < n, "a wall contact naming a particle that does not exist");
+    }
+    std::visit(
+        [&](const auto& pi) {
+          const auto& st = pi.state;
+          const std::size_t np = list_.j.size();
+          need(st.f.size() == np && st.fn.size() == np && st.active.size() == np && st.history.size() == np,
+               "pair arrays of another pair count");
+          need(pi.params.types >= 1 && pi.params.table.size() == static_cast<std::size_t>(pi.params.types) * pi.params.types,
+               "a parameter table of another size");
+          for (std::uint8_t t : particles.type) need(t < pi.params.types, "a particle type beyond the pair law's table");
+        },
+        pair_model);
     has_ghosts_ = std::any_of(particles.fix.begin(), particles.fix.end(), [](std::uint8_t f) { return (f & kGhostParticle) != 0; });
     // An index laid out for other kernel blocks is made again at the next force evaluation (the
     // slots hold only the last evaluation's forces, which it writes again).
