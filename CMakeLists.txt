@@ -28,6 +28,14 @@ find_package(fmt REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(PNG REQUIRED)
+# NLopt (libnlopt-cxx-dev, which brings libnlopt-dev): the calibration's derivative-free
+# optimizers; nlopt.hpp wraps the C library, which either package's target links.
+find_package(NLopt REQUIRED CONFIG)
+if(TARGET NLopt::nlopt_cxx)
+  set(GRAINLAB_NLOPT NLopt::nlopt_cxx)
+else()
+  set(GRAINLAB_NLOPT NLopt::nlopt)
+endif()
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wno-unknown-pragmas)
 # sqrt without errno: the same results, and loops over square roots can be vectorised (grainlab
@@ -67,7 +75,7 @@ file(GLOB_RECURSE GRAINLAB_LIB_SOURCES CONFIGURE_DEPENDS
 add_library(grainlab_lib STATIC ${GRAINLAB_LIB_SOURCES})
 target_include_directories(grainlab_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(grainlab_lib PUBLIC Eigen3::Eigen tomlplusplus::tomlplusplus fmt::fmt
-  nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX PNG::PNG)
+  nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX PNG::PNG ${GRAINLAB_NLOPT})
 
 file(GLOB GRAINLAB_APP_SOURCES CONFIGURE_DEPENDS src/app/*.cpp)
 add_executable(grainlab ${GRAINLAB_APP_SOURCES})

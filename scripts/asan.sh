@@ -28,7 +28,7 @@ heavy+="|Resume.ALabTest"
 # Over 30 s each under the clang build's coverage instrumentation (the release build runs them).
 heavy+="|Decomposition|SoftCompaction.ARunContinued|SoftCompaction.ARandomSve|SoftCompaction.TheSquareLattice|Faults.AConfined"
 heavy+="|Kernels.VectorBondKernel|Kernels.TheBondKernelsBiggest|Kernels.EachBond|Kernels.ForcesStay|EnergyConservation"
-heavy+="|GrainAssembly|NeighborList.SystemRebuild|Outputs.Bench|SpringNetwork.WhichEnd"
+heavy+="|GrainAssembly|NeighborList.SystemRebuild|Outputs.Bench|SpringNetwork.WhichEnd|CalibrationFile.AReal"
 exclude=()
 [ "$which" = all ] || exclude=(-E "$heavy")
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

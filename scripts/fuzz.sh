@@ -3,7 +3,7 @@
 # (default 60) from its seed corpus (fuzz/corpus/<target>, plus the examples). A crash, a hang
 # (over 10 s for one input), a leak or a sanitizer report fails the script and leaves the input
 # that caused it in build-fuzz/findings/<target>/; such an input becomes a regression test.
-# Usage: scripts/fuzz.sh [SECONDS] [TARGET...]   (targets: scenario checkpoint lammps_data vtu specimen)
+# Usage: scripts/fuzz.sh [SECONDS] [TARGET...]   (targets: scenario checkpoint lammps_data vtu specimen calibration)
 # Inputs grow to 1 MiB (-max_len): the size at which a TOML key of tens of thousands of parts, a
 # specimen of thousands of grains or a data file of thousands of atoms first breaks a reader.
 # GRAINLAB_FUZZ_SEED=N fixes libFuzzer's random seed (CI uses 1).
@@ -12,7 +12,7 @@ cd "$(dirname "$0")/.."
 seconds=${1:-60}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(scenario checkpoint lammps_data vtu specimen)
+[ ${#targets[@]} -eq 0 ] && targets=(scenario checkpoint lammps_data vtu specimen calibration)
 ./scripts/install-deps.sh clang libclang-rt-14-dev
 cmake --preset fuzz >/dev/null
 cmake --build build-fuzz -j"$(nproc 2>/dev/null || echo 2)" --target $(printf 'fuzz_%s ' "${targets[@]}")
@@ -24,7 +24,7 @@ for t in "${targets[@]}"; do
   if [ "$t" = scenario ]; then find examples -name '*.toml' -exec cp -n {} "$corpus"/ \; ; fi
   dict=()
   case $t in
-    scenario) dict=(-dict=fuzz/dict/toml.dict) ;;
+    scenario | calibration) dict=(-dict=fuzz/dict/toml.dict) ;;
     specimen) dict=(-dict=fuzz/dict/json.dict) ;;
   esac
   echo "grainlab fuzz: $t for ${seconds} s"

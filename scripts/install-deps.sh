@@ -7,7 +7,7 @@ packages=(
   build-essential cmake git pkg-config
   libeigen3-dev libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libbenchmark-dev libomp-dev libpng-dev
-  libopenmpi-dev openmpi-bin
+  libopenmpi-dev openmpi-bin libnlopt-cxx-dev
 )
 packages+=("$@")  # further packages a script needs (scripts/fuzz.sh: clang and its runtime)
 

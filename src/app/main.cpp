@@ -22,6 +22,7 @@
 #include "io/run_folder.hpp"
 #include "io/scenario.hpp"
 #include "io/schema.hpp"
+#include "lab/calibration.hpp"
 #include "lab/checkpointing.hpp"
 #include "lab/compaction_run.hpp"
 #include "lab/runner.hpp"
@@ -147,6 +148,15 @@ int main(int argc, char** argv) {
   sweep->add_option("--jobs", sweep_jobs, "Cases at once, each its own grainlab process (default 1: one after another)")
       ->check(CLI::Range(1, 1024));
 
+  std::string calibration_path, calibration_out, calibration_resume;
+  CalibrationOptions copt;
+  auto* calibrate = app.add_subcommand("calibrate", "Find a material's micro-parameters for its measured properties (docs/calibration.md)");
+  calibrate->add_option("calibration", calibration_path, "Calibration file (TOML)")->required();
+  calibrate->add_option("--out", calibration_out, "Output folder (default: runs/<calibration name>)");
+  calibrate->add_option("--resume", calibration_resume, "Continue the calibration in this folder where it stopped");
+  calibrate->add_option("--jobs", copt.jobs, "Runs at once, each its own grainlab process (default 1)")->check(CLI::Range(1, 1024));
+  calibrate->add_option("--threads", copt.threads, "OpenMP threads per run (default: cores / jobs)")->check(CLI::Range(1, 1024));
+
   std::string doc_name;
   auto* docs = app.add_subcommand("docs", "Print generated documentation");
   docs->add_option("name", doc_name, "scenario-reference")->required()->check(CLI::IsMember({"scenario-reference"}));
@@ -253,6 +263,16 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*check) {
+      if (is_calibration_file(check_path)) {
+        const CalibrationSpec c = load_calibration(check_path);
+        std::size_t runs = 0;
+        for (const CalibrationTest& t : c.tests) runs += std::max<std::size_t>(1, t.pressures.size());
+        std::printf("%s: valid calibration; %zu parameter(s), %zu target(s), %zu test run(s)%s for each of %d realization(s), at most "
+                    "%d evaluations\n",
+                    check_path.c_str(), c.parameters.size(), c.targets.size(), runs, c.material.empty() ? "" : " and a genesis",
+                    c.realizations, c.max_evaluations);
+        return 0;
+      }
       if (is_sweep_file(check_path)) {
         const auto cases = check_sweep(check_path);
         std::printf("%s: valid sweep; %zu case(s), each a valid scenario\n", check_path.c_str(), cases);
@@ -408,7 +428,47 @@ int main(int argc, char** argv) {
                     (sweep_out.empty() ? "runs/" + summary["sweep"].get<std::string>() : sweep_out).c_str());
       return 0;
     }
+    if (*calibrate) {
+      // Under mpirun the ranks share each evaluation's runs (docs/mpi.md).
+      MpiSession mpi(&argc, &argv);
+      copt.out_dir = calibration_out;
+      if (!calibration_resume.empty()) {
+        if (!calibration_out.empty() && calibration_out != calibration_resume)
+          throw InputError(Diagnostic{"--resume", 0, 0, "--resume", calibration_resume,
+                                      fmt::format("continues the calibration in its own folder; --out {} names another", calibration_out)});
+        copt.out_dir = calibration_resume;
+        copt.resume = true;
+      }
+      copt.executable = self_executable();
+      copt.rank = mpi.rank();
+      copt.ranks = mpi.size();
+      if (mpi.active()) copt.barrier = [&mpi]() { mpi.barrier(); };
+      nlohmann::json s;
+      try {
+        s = run_calibration(calibration_path, copt);
+      } catch (const Interrupted& e) {
+        throw Interrupted(std::string(e.what()) + "; continue with: grainlab calibrate " + calibration_path + " --resume <its output folder>",
+                          e.signal(), "");
+      } catch (const std::exception& e) {
+        if (!mpi.active() || mpi.size() == 1) throw;
+        std::fprintf(stderr, "error: rank %d: %s\n", mpi.rank(), e.what());
+        mpi.abort(dynamic_cast<const InputError*>(&e) ? 2 : 1);
+      }
+      if (mpi.rank() == 0) {
+        const std::string dir = copt.out_dir.empty() ? "runs/" + s["calibration"].get<std::string>() : copt.out_dir;
+        std::printf("grainlab: calibration %s: %s after %d evaluation(s) in %.0f s (%s); %s, calibration.csv and calibration_report.html in %s\n",
+                    s["calibration"].get<std::string>().c_str(), s["met"].get<bool>() ? "every target met" : "not every target met",
+                    s["evaluations"].get<int>(), s["wall_time_s"].get<double>(), s["stop_reason"].get<std::string>().c_str(),
+                    s["calibrated_file"].get<std::string>().c_str(), dir.c_str());
+      }
+      return 0;
+    }
     if (*report) {
+      if (std::filesystem::exists(report_dir + "/calibration_summary.json")) {
+        write_calibration_report(report_dir);
+        std::printf("%s/calibration_report.html\n", report_dir.c_str());
+        return 0;
+      }
       if (std::filesystem::exists(report_dir + "/sweep_summary.json") && !std::filesystem::exists(report_dir + "/summary.json")) {
         write_sweep_report(report_dir);
         std::printf("%s/sweep_report.html\n", report_dir.c_str());

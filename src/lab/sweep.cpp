@@ -3,15 +3,8 @@
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
-#include <fcntl.h>
 #include <omp.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
-#include <cerrno>
-#include <csignal>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -27,6 +20,7 @@
 #include "io/toml_text.hpp"
 #include "lab/checkpointing.hpp"
 #include "lab/compaction_run.hpp"
+#include "lab/process_pool.hpp"
 #include "lab/runner.hpp"
 #include "report/report.hpp"
 
@@ -163,100 +157,42 @@ struct CaseFailure {
   std::string message;
 };
 
-volatile std::sig_atomic_t g_sweep_signal = 0;
-void on_sweep_signal(int sig) { g_sweep_signal = sig; }
-
 // The cases `todo` of the plan, each as its own `grainlab run` process (opt.executable), at most
-// opt.jobs at once, each writing its log to <case>/run.log. The cases share the sweep's process
-// group, so a Ctrl-C at the terminal reaches each of them once (they write a checkpoint and
-// stop); SIGTERM sent to the sweep alone is passed on to them. After either no further case
-// starts, and the sweep ends with Interrupted once the running ones have. A case whose sweep
-// dies (SIGKILL) gets SIGTERM (GRAINLAB_SWEEP_PARENT: the parent-death signal), so no case runs
-// on unattended. Returns the cases that failed.
+// opt.jobs at once, each writing its log to <case>/run.log (lab/process_pool.hpp: signals, the
+// parent-death signal). Returns the cases that failed.
 std::vector<CaseFailure> run_cases_in_processes(const SweepPlan& plan, const std::vector<std::size_t>& todo,
                                                 const std::string& out, const SweepOptions& opt) {
-  if (opt.executable.empty())
-    throw InputError(Diagnostic{"--jobs", 0, 0, "--jobs", std::to_string(opt.jobs), "needs the grainlab executable to run cases in"});
   const int procs = std::max(1, omp_get_num_procs());
   const int threads = opt.threads > 0 ? opt.threads : std::max(1, procs / opt.jobs);
-  struct sigaction sa{}, old_int{}, old_term{};
-  sa.sa_handler = on_sweep_signal;  // no SA_RESTART: waitpid returns at a signal
-  sigemptyset(&sa.sa_mask);
-  g_sweep_signal = 0;
-  sigaction(SIGINT, &sa, &old_int);
-  sigaction(SIGTERM, &sa, &old_term);
-  std::map<pid_t, std::size_t> running;
-  std::vector<CaseFailure> failures;
-  // The cases' environment: this one, and the sweep's process id for the parent-death signal.
-  std::vector<std::string> env_text;
-  for (char** e = environ; *e; ++e)
-    if (std::strncmp(*e, "GRAINLAB_SWEEP_PARENT=", 22) != 0) env_text.emplace_back(*e);
-  env_text.push_back(fmt::format("GRAINLAB_SWEEP_PARENT={}", static_cast<int>(::getpid())));
-  std::vector<char*> envp;
-  for (std::string& e : env_text) envp.push_back(e.data());
-  envp.push_back(nullptr);
-  std::size_t next = 0;
-  bool interrupted = false;
-  auto launch = [&](std::size_t k) {
+  std::vector<ProcessJob> jobs;
+  for (std::size_t k : todo) {
     const std::string dir = out + "/" + plan.case_names[k];
     fs::create_directories(dir);
     const bool resume = !list_checkpoints(dir).empty();
-    std::vector<std::string> args = {opt.executable, "run", plan.base_path, "--threads", std::to_string(threads)};
-    if (resume) args.insert(args.end(), {"--resume", dir});
-    else args.insert(args.end(), {"--out", dir});
-    for (const Override& o : case_overrides(plan, k)) args.insert(args.end(), {"--set", o.key + "=" + o.value});
-    std::vector<char*> argv;
-    for (std::string& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    const std::string log = dir + "/run.log";
-    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    pid_t pid = 0;
-    const int rc = posix_spawn(&pid, opt.executable.c_str(), &fa, nullptr, argv.data(), envp.data());
-    posix_spawn_file_actions_destroy(&fa);
-    if (rc != 0) throw RunError(fmt::format("could not start {}: {}", opt.executable, std::strerror(rc)));
-    std::fprintf(stderr, "[grainlab sweep] %s (%zu of %zu)%s: process %d, %d thread(s), log %s\n", plan.case_names[k].c_str(), k + 1,
-                 plan.cases.size(), resume ? ", resumed" : "", static_cast<int>(pid), threads, log.c_str());
-    running[pid] = k;
-  };
-  // A signal, whenever it came (during waitpid or between two calls): no further case starts,
-  // and SIGTERM goes on to the running ones (a terminal's SIGINT has reached them already).
-  auto notice_signal = [&]() {
-    if (!g_sweep_signal || interrupted) return;
-    interrupted = true;
-    if (g_sweep_signal != SIGINT)
-      for (const auto& [p, k] : running) ::kill(p, g_sweep_signal);
-  };
-  while (!running.empty() || (next < todo.size() && !interrupted)) {
-    notice_signal();
-    while (!interrupted && next < todo.size() && static_cast<int>(running.size()) < opt.jobs) launch(todo[next++]);
-    if (running.empty()) break;
-    int status = 0;
-    const pid_t pid = ::waitpid(-1, &status, 0);
-    if (pid < 0) {
-      if (errno != EINTR) break;
-      continue;
-    }
-    const auto it = running.find(pid);
-    if (it == running.end()) continue;
-    const std::size_t k = it->second;
-    running.erase(it);
-    const int code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    if (code != 0) {
-      failures.push_back({plan.case_names[k], code,
-                          fmt::format("exit status {}; its log: {}/{}/run.log", code, out, plan.case_names[k])});
-      std::fprintf(stderr, "[grainlab sweep] %s: %s\n", plan.case_names[k].c_str(), failures.back().message.c_str());
-    }
+    ProcessJob j;
+    j.name = fmt::format("{} ({} of {}){}, {} thread(s)", plan.case_names[k], k + 1, plan.cases.size(), resume ? ", resumed" : "",
+                         threads);
+    j.args = {"run", plan.base_path, "--threads", std::to_string(threads)};
+    if (resume) j.args.insert(j.args.end(), {"--resume", dir});
+    else j.args.insert(j.args.end(), {"--out", dir});
+    for (const Override& o : case_overrides(plan, k)) j.args.insert(j.args.end(), {"--set", o.key + "=" + o.value});
+    j.log = dir + "/run.log";
+    jobs.push_back(std::move(j));
   }
-  sigaction(SIGINT, &old_int, nullptr);
-  sigaction(SIGTERM, &old_term, nullptr);
-  if (interrupted)
-    throw Interrupted(fmt::format("sweep {} stopped by signal {}: no further case started, and the running ones stopped "
-                                  "with checkpoints",
-                                  plan.name, static_cast<int>(g_sweep_signal)),
-                      static_cast<int>(g_sweep_signal), "");
+  std::vector<ProcessResult> results;
+  try {
+    results = run_processes(opt.executable, jobs, opt.jobs, "sweep");
+  } catch (const Interrupted& e) {
+    throw Interrupted(fmt::format("sweep {}: {}", plan.name, e.what()), e.signal(), "");
+  }
+  std::vector<CaseFailure> failures;
+  for (std::size_t q = 0; q < todo.size(); ++q) {
+    const int code = results[q].status;
+    if (code == 0) continue;
+    const std::string& name = plan.case_names[todo[q]];
+    failures.push_back({name, code, fmt::format("exit status {}; its log: {}/{}/run.log", code, out, name)});
+    std::fprintf(stderr, "[grainlab sweep] %s: %s\n", name.c_str(), failures.back().message.c_str());
+  }
   return failures;
 }
 

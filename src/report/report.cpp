@@ -471,14 +471,13 @@ window.addEventListener('load',function(){
 })();
 </script>)JS";
 
-// Axis ranges as data attributes for the read-out (the chart's own axes, recomputed as drawn).
+}  // namespace
+
 std::string page_open(const std::string& title) {
   return "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><meta name=\"viewport\" content=\"width=device-width\">"
          "<title>" + esc(title) + "</title><style>" + kPageStyle + "</style></head><body><div id=\"readout\"></div>";
 }
 std::string page_close() { return std::string("<pre id=\"selfcheck\" hidden></pre>") + kPageScript + "</body></html>\n"; }
-
-}  // namespace
 
 std::string render_report(const json& s, const CsvTable& h, const std::string& scenario_text, const std::string& pictures,
                           std::vector<Figure>* figures) {

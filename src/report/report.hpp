@@ -49,6 +49,18 @@ std::string render_sweep_report(const nlohmann::json& sweep_summary, std::vector
 // Figures 6, B3, B4).
 std::string render_voids_report(const nlohmann::json& s, const std::string& picture, std::vector<Figure>* figures = nullptr);
 
+// The page of a calibration folder (calibration_summary.json, calibration.csv): the targets
+// against what was reached, the calibrated parameters, convergence charts (the objective and each
+// target's relative error by evaluation), the sensitivities, and what was not reachable. Writes
+// dir/calibration_report.html and dir/figures/*.svg. InputError when dir holds no calibration.
+void write_calibration_report(const std::string& dir);
+std::string render_calibration_report(const nlohmann::json& summary, const CsvTable& evaluations, std::vector<Figure>* figures = nullptr);
+
+// The opening and the closing of every page (its style, the charts' hover read-out, the
+// self-check the browser test reads).
+std::string page_open(const std::string& title);
+std::string page_close();
+
 // Writes each figure as dir/figures/<id>.svg (a standalone SVG file).
 void write_figures(const std::string& dir, const std::vector<Figure>& figures);
 
