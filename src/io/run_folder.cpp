@@ -57,7 +57,14 @@ RunFolder::RunFolder(std::string dir) : dir_(std::move(dir)) {
     had_lock = fs::exists(lock, ec);
     fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
     if (fd_ < 0) refuse(dir_, fmt::format("the output folder cannot be written: {}", std::strerror(errno)));
-    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    // A run killed a moment ago (a killed sweep's cases) holds its lock until its exit has closed
+    // its files: wait up to 3 s for that before calling the folder busy.
+    bool locked = ::flock(fd_, LOCK_EX | LOCK_NB) == 0;
+    for (int tries = 0; !locked && tries < 60; ++tries) {
+      ::usleep(50000);
+      locked = ::flock(fd_, LOCK_EX | LOCK_NB) == 0;
+    }
+    if (!locked) {
       char buf[32] = {0};
       const ssize_t n = ::pread(fd_, buf, sizeof(buf) - 1, 0);
       ::close(fd_);

@@ -158,6 +158,18 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   const auto t_loop = std::chrono::steady_clock::now();
   const std::int64_t k_start = L.k;
   std::int64_t& k = L.k;  // loading steps done
+  // A bonded disk has split once a crack lies in its centre: the middle half of the loaded
+  // diameter, within a quarter of the radius of it. Cracks under a platen alone are a crushing
+  // of the grains the platen loads (a point load on a disk of strong bonds, parallel-bonded
+  // granite), not the tensile failure the test measures: the loading goes on, the crushed grains
+  // spread the platen's load, and the disk splits later, usually at a higher force. A decomposed
+  // run's crack shapes are on rank 0: every rank takes its answer (LabStepper::any).
+  const Real radius = 0.5 * diameter;
+  auto split = [&]() {
+    for (const auto& sh : cracks.shapes())
+      if (std::abs(sh.x.y() - c.y()) <= 0.5 * radius && std::abs(sh.x.x() - c.x()) <= 0.25 * radius) return true;
+    return false;
+  };
   while (true) {
     const Real v = load_ramp(k) * stages.direction() * v_platen;
     for (std::size_t w = 0; w < 2; ++w) run.set_wall_velocity(w, v * run.now().walls[w].normal);
@@ -187,7 +199,7 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
         stop = "stages_done";
         break;
       }
-    } else if (peak > 0 && disp > peak_disp && F <= dc.load_fac * peak && (!bonded || cracks.total() > 0)) {
+    } else if (peak > 0 && disp > peak_disp && F <= dc.load_fac * peak && (!bonded || (cracks.total() > 0 && run.any(split())))) {
       stop = "post_peak";
       break;
     }
@@ -238,6 +250,9 @@ nlohmann::json run_diametral(const Scenario& sc, const RunOptions& opt, System* 
   s["bts_Pa"] = brazilian_tensile_strength(peak, diameter, thickness);
   s["bts_formula"] = dim == 3 ? "2 F_max / (pi D t)" : "2 F_max / (pi D), per unit thickness";
   s["crack_initiation_force_N"] = crack_init;
+  // Whether the disk split (a crack in its centre, above) or only crushed under the platens by
+  // the end of the test.
+  s["split"] = !bonded || split();
   s["early_cracks"] = early_n;
   s["early_cracks_tensile_fraction"] = early_tensile;
   s["early_cracks_mean_offset_over_radius"] = early_offset;

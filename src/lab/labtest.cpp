@@ -474,7 +474,27 @@ json lab_summary(const Scenario& sc, const LabSpecimen& spec, const char* model,
   s["specimen_shape"] = spec.geom.shape;
   s["specimen_carved"] = spec.geom.carved;
   if (spec.geom.carved) s["carving_removed_grains"] = spec.removed;
+  // Resolution: grains across the specimen's narrowest width. Below kResolvedGrainsAcross the
+  // properties of the bonded materials measured here still move by more than 5% as the grains get
+  // smaller (docs/calibration.md, "Resolution"): the test says so.
+  const Real across = grains_across(spec);
+  s["grains_across"] = across;
+  const Real resolved = kResolvedGrainsAcross[spec.sys.dim == 2 ? 0 : 1];
+  if (across > 0 && across < resolved) {
+    s["resolution_note"] = fmt::format("{:.0f} grains across the specimen: coarser than the {:.0f} at which its strengths and moduli "
+                                       "are within about 5% of their converged values (docs/calibration.md, Resolution)",
+                                       across, resolved);
+    std::fprintf(stderr, "grainlab: note: %s: %s\n", sc.name.c_str(), s["resolution_note"].get<std::string>().c_str());
+  }
   return s;
+}
+
+Real grains_across(const LabSpecimen& spec) {
+  const SpecimenGeometry& g = spec.geom;
+  const Real d = 2.0 * mean_radius(spec.sys);
+  if (!(d > 0)) return 0.0;
+  const Real width = g.shape == "cuboid" ? std::min(g.W, g.D) : g.W;
+  return width / d;
 }
 
 json finish_lab_test(json s, LabSpecimen& spec, RunOutputs& out, const CrackLog& cracks, const PeakTracker& peak, const Scenario& sc,

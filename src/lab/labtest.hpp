@@ -43,6 +43,12 @@ struct LabSpecimen {
   std::size_t planned_grains = 0;
 };
 
+// The specimen's narrowest width (a cylinder's or disk's diameter) over its mean grain diameter,
+// and the resolution (2D, 3D) at which the bonded materials' measured properties come within
+// about 5% of their converged values (docs/calibration.md, "Resolution").
+Real grains_across(const LabSpecimen& spec);
+inline constexpr Real kResolvedGrainsAcross[2] = {40.0, 20.0};
+
 // What `grainlab check` reports of a lab test set up for its first step (RunOptions::check_only).
 nlohmann::json lab_check_summary(const LabSpecimen& spec, const System& sys);
 

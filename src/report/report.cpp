@@ -227,6 +227,11 @@ std::string status_notes(const json& s) {
     out += "<p class=\"note\">The run stopped early, at its step limit, before the strain target: the curves end there and the "
            "peak may not have been reached.</p>";
   if (model == "soft_grain_compaction") out += compaction_reference(s);
+  if (s.contains("resolution_note"))
+    out += "<p class=\"note\">" + esc(s["resolution_note"].get<std::string>()) + ".</p>";
+  if (s.contains("split") && !s["split"].get<bool>())
+    out += "<p class=\"note\">No crack reached the centre of the disk: it crushed under a platen and did not split, so the force "
+           "is not a tensile strength (docs/lab/diametral.md).</p>";
   if (s.contains("resumed_from_step"))
     out += fmt::format("<p class=\"note\">Continued from the checkpoint at step {} (the timings describe the continued part).</p>",
                        s["resumed_from_step"].dump());
