@@ -10,8 +10,9 @@
 # rss_ref.csv, rss_killed.csv (the resident memory every 5 s). It passes when every output of
 # the interrupted run is the uninterrupted run's (history.csv, breaks.csv, the snapshot series and
 # the final checkpoint byte for byte; summary.json but for the keys of docs/checkpoints.md that
-# describe the last segment) and the memory is flat (the peak of the run's second half within 5%
-# of its first half's). Exit status 0 when both hold.
+# describe the last segment) and the memory is flat (the median resident memory of the run's
+# second half within 5% of its first half's peak; the medians and the peaks of the writes are
+# reported). Exit status 0 when both hold.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 minutes=${1:-30}
@@ -22,6 +23,9 @@ bin=build/grainlab
 dir=build/soak
 rm -rf "$dir"
 mkdir -p "$dir"
+# Every run of the soak is of one executable, whatever is built meanwhile.
+cp "$bin" "$dir/grainlab"
+bin=$dir/grainlab
 side=$(awk -v n="$particles" 'BEGIN { s = int(n ^ (1/3) + 0.5); print s }')
 scenario() {  # $1: steps, $2: checkpoint interval (s)
   cat <<EOF
@@ -70,13 +74,20 @@ rss_monitor() {  # $1: pid, $2: csv
     sleep 5
   done
 }
-# Steps for the wanted duration: the rate of a short probe of the same specimen.
-scenario 40 100000 > "$dir/probe.toml"
-probe_start=$(date +%s.%N)
-"$bin" run "$dir/probe.toml" --out "$dir/probe" > /dev/null
-probe_s=$(awk -v a="$probe_start" -v b="$(date +%s.%N)" 'BEGIN { print b - a }')
-rate=$(python3 -c "import json; print(json.load(open('$dir/probe/summary.json'))['steps_per_s'])")
-steps=$(awk -v r="$rate" -v m="$minutes" -v p="$probe_s" 'BEGIN { s = int(r * (m * 60 - p)); if (s < 400) s = 400; print s - s % 200 }')
+# Steps for the wanted duration: the rate of the steps between two short probes of the same
+# specimen (40 and 240 steps), so that neither the set-up of a million particles nor the first
+# steps, in which the made overlaps push apart, count in it.
+probe() {  # $1: steps; prints the run's wall seconds
+  scenario "$1" 100000 > "$dir/probe.toml"
+  local t0
+  t0=$(date +%s.%N)
+  "$bin" run "$dir/probe.toml" --out "$dir/probe$1" > /dev/null 2>&1
+  awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { print b - a }'
+}
+short_s=$(probe 40)
+long_s=$(probe 240)
+rate=$(awk -v a="$short_s" -v b="$long_s" 'BEGIN { print 200 / (b - a) }')
+steps=$(awk -v r="$rate" -v m="$minutes" -v p="$short_s" 'BEGIN { s = int(r * (m * 60 - p)); if (s < 400) s = 400; print s - s % 200 }')
 every=$(( minutes * 60 / 8 ))
 [ "$every" -lt 20 ] && every=20
 scenario "$steps" "$every" > "$dir/soak.toml"
@@ -151,13 +162,19 @@ b = {k: v for k, v in json.load(open(d + "/killed/summary.json")).items() if k n
 diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
 print("soak: summary.json", "identical but for the last segment's timing" if not diff else "DIFFERS in " + ", ".join(diff))
 rows = [(float(r["time_s"]), int(r["rss_kB"])) for r in csv.DictReader(open(d + "/rss_ref.csv"))]
-if len(rows) >= 4:
+if len(rows) >= 8:
+    # Writing a snapshot or a checkpoint holds its buffers for a moment (the peaks), and the
+    # allocator may keep that memory afterwards. Flat: the second half's median resident memory
+    # within 5% of the first half's peak, which a leak outgrows.
     half = rows[-1][0] / 2
-    first = max(r for t, r in rows if t <= half)
-    second = max(r for t, r in rows if t > half)
-    print(f"soak: peak RSS of the uninterrupted run {first / 1024:.0f} MiB in its first half, {second / 1024:.0f} MiB in its second "
-          f"({(second / first - 1) * 100:+.1f}%), {max(r for _, r in rows) * 1024 / json.load(open(d + '/ref/summary.json'))['particles']:.0f} B a particle")
-    if second > 1.05 * first:
+    a = sorted(r for t, r in rows if 0 < t <= half)
+    b = sorted(r for t, r in rows if t > half)
+    first, second = a[len(a) // 2], b[len(b) // 2]
+    n = json.load(open(d + "/ref/summary.json"))["particles"]
+    print(f"soak: resident memory of the uninterrupted run {first / 1024:.0f} MiB in its first half, {second / 1024:.0f} MiB in its "
+          f"second ({(second / first - 1) * 100:+.1f}%, {second * 1024 / n:.0f} B a particle); peaks while writing "
+          f"{max(a) / 1024:.0f} and {max(b) / 1024:.0f} MiB")
+    if second > 1.05 * max(a):
         print("soak: memory grows")
         sys.exit(1)
 sys.exit(1 if diff else 0)

@@ -114,6 +114,28 @@ TEST(Calibration, FourParametersConvergeFromTheCornersOfTheirBox) {
   }
 }
 
+// A modulus that goes as the square root of its parameter (a packing made again at each contact
+// modulus): the second rescaling pass takes the power law the first one measured, and meets a 2%
+// target from a start 4 times too soft in three evaluations (fixed-point rescaling would halve
+// the error per pass and need six).
+TEST(Calibration, RescalingLearnsThePowerLawOfItsProperty) {
+  CalibrationSpec s;
+  s.name = "sqrt";
+  s.realizations = 3;
+  s.max_evaluations = 10;
+  s.parameters = {param("material.lnm_emod", 1e6, 1e11, 1e8, ParameterRole::Modulus)};
+  s.targets = {target("resilient_modulus", 2e7, 0.02)};
+  auto model = [](const std::vector<double>& x, int) {
+    Measured m;
+    m.values["resilient_modulus"] = std::vector<double>(3, 1e3 * std::sqrt(x[0]));
+    return m;
+  };
+  const CalibrationOutcome out = search_calibration(s, model);
+  ASSERT_TRUE(out.met) << out.stop_reason;
+  EXPECT_EQ(out.evaluations.size(), 3u);
+  EXPECT_NEAR(out.evaluations.back().params[0] / 4e8, 1.0, 0.04);
+}
+
 // The sensitivities recover the synthetic material's exponents: d ln E / d ln emod = 1,
 // d ln UCS / d ln coh = 0.7, d ln tensile / d ln ten = 1.
 TEST(Calibration, SensitivitiesAreTheLocalPowerLaws) {
@@ -238,6 +260,33 @@ scenario = "{}ss_contactbonded_2d_tension.toml"
 name = "tension"
 {})",
                      name, rock, max_evaluations, rock, rock, extra);
+}
+
+TEST(Calibration, EveryRealizationGetsItsPropertiesFromItsOwnRuns) {
+  // A confined multi-stage test at two pressures on two realizations, and a Brazilian test: the
+  // resilient modulus of each realization is its first pressure's, the envelope uses both.
+  CalibrationSpec s;
+  CalibrationTest tri;
+  tri.kind = TestKind::Confined;
+  tri.stages = true;
+  CalibrationTest bts;
+  bts.kind = TestKind::Diametral;
+  s.tests = {tri, bts};
+  std::vector<TestRunSummary> runs;
+  const double pc[2] = {1e6, 4e6};
+  for (std::size_t r = 0; r < 2; ++r) {
+    for (std::size_t q = 0; q < 2; ++q)
+      runs.push_back({0, r, pc[q],
+                      {{"resilient_modulus_Pa", 100e6 * (r + 1) + 10e6 * q}, {"peak_deviator_stress_Pa", 2e6 + 3.0 * pc[q] + 1e5 * r}}});
+    runs.push_back({1, r, 0.0, {{"bts_Pa", 1e6 * (r + 1)}}});
+  }
+  Measured m;
+  gather_properties(s, 2, runs, m);
+  EXPECT_EQ(m.values.at("resilient_modulus"), (std::vector<double>{100e6, 200e6}));
+  EXPECT_EQ(m.values.at("BTS"), (std::vector<double>{1e6, 2e6}));
+  // sigma_1 = sigma_3 + q = 2 MPa + 4 sigma_3: phi from (1 + sin phi) / (1 - sin phi) = 4.
+  ASSERT_EQ(m.values.at("friction_angle").size(), 2u);
+  for (double phi : m.values.at("friction_angle")) EXPECT_NEAR(phi, std::asin(3.0 / 5.0) * 180.0 / M_PI, 1e-9);
 }
 
 TEST(CalibrationFile, BadFilesAreRefusedWithFileLineAndKey) {

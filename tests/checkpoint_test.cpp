@@ -215,8 +215,8 @@ TEST(Checkpoint, DamagedTruncatedAndForeignFilesAreRefusedWhole) {
     EXPECT_TRUE(refused(b, "not a usable checkpoint")) << at;
   }
   std::string v = bytes;
-  v[16] = 9;  // format version 9
-  EXPECT_TRUE(refused(v, "format version 9"));
+  v[16] = static_cast<char>(kCheckpointFormat + 1);  // a later format version
+  EXPECT_TRUE(refused(v, fmt::format("format version {}", kCheckpointFormat + 1).c_str()));
   EXPECT_TRUE(refused("plain text, not a checkpoint at all", "checkpoint mark"));
 
   // A system section whose checksum is right but whose content is not: refused by the reader, the

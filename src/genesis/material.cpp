@@ -797,7 +797,14 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
   if (L.phase == GenesisLoop::kScale) {
     const Real E = packing_group.emod;
     for (; L.it < 60; ++L.it) {
-      st.equilibrate("scale", pk.step_limit);
+      // A packing that is still loose after a growth (below 5% of P_m: not jammed) has nothing to
+      // equilibrate: its few contacts make the equilibrium ratio noise, which may never fall below
+      // pk_ARatLimit, and waiting pk_stepLimit steps at each 0.2% growth took a 2D flat-jointed
+      // genesis over 10 million steps. The overlaps a growth makes push apart within a few hundred
+      // steps, so a loose packing gets at most kLooseScaleSteps before its next growth.
+      constexpr std::int64_t kLooseScaleSteps = 10000;
+      const bool loose = L.it > 0 && !L.have_prev;
+      st.equilibrate("scale", loose ? std::min<std::int64_t>(pk.step_limit, kLooseScaleSteps) : pk.step_limit);
       const Real P = pressure_of(sys, ves);
       st.report("scale");
       if (within(P) && sys.equilibrium_ratio() <= pk.ratio_limit) {
@@ -809,7 +816,9 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
       if (L.have_prev && std::abs(L.prev_eps) > 0) K = std::max<Real>(0.05 * E, (P - L.prev_P) / L.prev_eps);
       Real eps = (Pm - P) / K;
       eps = std::clamp<Real>(eps, -0.01, 0.01);
-      if (P < 0.05 * Pm && eps > 0) eps = std::min<Real>(eps, 0.002);  // not jammed yet: approach slowly
+      // Not jammed yet: grow 0.2% a time towards contact ((P_m - P) / E* would be a growth of a
+      // few 1e-5 at a stiff material's E*, and a loose packing would creep).
+      if (P < 0.05 * Pm) eps = 0.002;
       L.prev_eps = std::log1p(eps);
       L.prev_P = P;
       L.have_prev = P > 0.05 * Pm;

@@ -26,12 +26,14 @@ namespace grainlab {
 
 class System;
 
-inline constexpr std::uint32_t kCheckpointFormat = 8;  // 2: cracks carry the grains they separate; 3: break accounting;
+inline constexpr std::uint32_t kCheckpointFormat = 9;  // 2: cracks carry the grains they separate; 3: break accounting;
                                                       // 4: point particles without rotational arrays;
                                                       // 5: bond forces kept only between kernel blocks;
                                                       // 6: bond state as r_0, r_eq (plastic classes only), flags;
                                                       // 7: flat-joint elements in the interface's frame;
-                                                      // 8: the build positions follow the box's deformation
+                                                      // 8: the build positions follow the box's deformation;
+                                                      // 9: a compression test's unloading radial strain; the neighbour
+                                                      //    settings without their padding
 
 struct CheckpointHeader {
   std::string version;   // grainlab version that wrote it

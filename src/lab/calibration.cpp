@@ -133,26 +133,40 @@ class Search {
     double s = 0;
     int n = 0;
     for (std::size_t t = 0; t < spec_.targets.size(); ++t) {
-      ParameterRole g = governing_role(spec_.targets[t].property);
-      // Without a tensile target the tensile strengths follow UCS, and without a UCS target the
-      // shear strengths follow the tensile targets: strengths scale together.
-      if (role == ParameterRole::TensileStrength && g == ParameterRole::ShearStrength && !governs(ParameterRole::TensileStrength))
-        g = ParameterRole::TensileStrength;
-      if (role == ParameterRole::ShearStrength && g == ParameterRole::TensileStrength && !governs(ParameterRole::ShearStrength))
-        g = ParameterRole::ShearStrength;
-      if (g != role || !(r.mean[t] > 0) || !(spec_.targets[t].value > 0)) continue;
+      if (!steers(role, t) || !(r.mean[t] > 0) || !(spec_.targets[t].value > 0)) continue;
       s += std::log(spec_.targets[t].value / r.mean[t]);
       ++n;
     }
     return n ? std::exp(s / n) : 1.0;
+  }
+  // Whether target t's property rescales the parameters of `role`. Without a tensile target the
+  // tensile strengths follow UCS, and without a UCS target the shear strengths follow the tensile
+  // targets: strengths scale together.
+  bool steers(ParameterRole role, std::size_t t) const {
+    ParameterRole g = governing_role(spec_.targets[t].property);
+    if (role == ParameterRole::TensileStrength && g == ParameterRole::ShearStrength && !governs(ParameterRole::TensileStrength))
+      g = ParameterRole::TensileStrength;
+    if (role == ParameterRole::ShearStrength && g == ParameterRole::TensileStrength && !governs(ParameterRole::ShearStrength))
+      g = ParameterRole::ShearStrength;
+    return g == role;
+  }
+  // The largest relative standard error (SD / mean / sqrt(realizations)) of the properties that
+  // rescale `role`, in r.
+  double noise(const EvaluationRecord& r, ParameterRole role) const {
+    double e = 0.0;
+    for (std::size_t t = 0; t < spec_.targets.size(); ++t)
+      if (steers(role, t) && r.mean[t] > 0 && std::isfinite(r.sd[t]))
+        e = std::max(e, r.sd[t] / r.mean[t] / std::sqrt(static_cast<double>(std::max(1, spec_.realizations))));
+    return e;
   }
   bool governs(ParameterRole role) const {
     return std::any_of(spec_.targets.begin(), spec_.targets.end(),
                        [&](const CalibrationTarget& t) { return governing_role(t.property) == role; });
   }
 
-  // The passes: moduli times E_target / E, strengths times their strength ratios, stiffness
-  // ratios by a secant step of nu on log(krat) (the first with d nu / d ln krat = 0.1).
+  // The passes: moduli times (E_target / E)^(1/b), strengths times their strength ratios to
+  // 1/b (b: the secant power law of the last two passes, 1 at first), stiffness ratios by a
+  // secant step of nu on log(krat) (the first with d nu / d ln krat = 0.1).
   void scaling(std::vector<double>& x) {
     std::size_t prev = out_.evaluations.size() + 1;  // none
     for (int pass = 0; pass <= spec_.scaling_passes && used() < spec_.max_evaluations; ++pass) {
@@ -173,12 +187,28 @@ class Search {
       }
       if (pass == spec_.scaling_passes) return;
       std::vector<double> next = x;
+      const EvaluationRecord* before = prev < out_.evaluations.size() ? &out_.evaluations[prev] : nullptr;
       for (std::size_t j = 0; j < x.size(); ++j) {
         const ParameterRole role = spec_.parameters[j].role;
-        if (role == ParameterRole::Modulus || role == ParameterRole::TensileStrength || role == ParameterRole::ShearStrength)
-          next[j] = x[j] * std::clamp(factor(r, role), 0.1, 10.0);
+        if (role != ParameterRole::Modulus && role != ParameterRole::TensileStrength && role != ParameterRole::ShearStrength) continue;
+        const double f = factor(r, role);
+        // The property goes as the parameter to a power b: 1 at first (a modulus as the contact
+        // modulus, a strength as the bond strength), then the secant of the last two passes. A
+        // packing made again at stiffer contacts is less compacted, so its modulus rises more
+        // slowly than theirs (AG_Linear: b = 0.56).
+        // The secant is taken only where the property's change stands out of the realizations'
+        // noise (twice the standard error of the difference; an SD of fewer than 3 realizations
+        // is no measure of it): on noise it would point anywhere.
+        double b = 1.0;
+        if (before && spec_.realizations >= 3 && before->params[j] > 0 && x[j] > 0 && before->params[j] != x[j]) {
+          const double change = std::log(factor(*before, role) / f);
+          const double n0 = noise(*before, role), n1 = noise(r, role);
+          const double s = change / std::log(x[j] / before->params[j]);
+          if (std::isfinite(s) && s > 0.05 && std::abs(change) > 2.0 * std::sqrt(n0 * n0 + n1 * n1)) b = std::clamp(s, 0.25, 2.0);
+        }
+        next[j] = x[j] * std::clamp(std::pow(f, 1.0 / b), 0.1, 10.0);
       }
-      nu_step(r, prev < out_.evaluations.size() ? &out_.evaluations[prev] : nullptr, x, next);
+      nu_step(r, before, x, next);
       next = clamp(next);
       prev = k;
       if (next == x) return;

@@ -57,6 +57,19 @@ double calibration_objective(const CalibrationSpec& spec, const std::vector<doub
 // Per-target means and sample SDs of a measurement (NaN where a target's property is missing).
 void target_statistics(const CalibrationSpec& spec, const Measured& m, std::vector<double>& mean, std::vector<double>& sd);
 
+// One lab-test run of an evaluation and its summary.json.
+struct TestRunSummary {
+  std::size_t test = 0;         // index into spec.tests
+  std::size_t realization = 0;  // 0-based
+  double pressure = 0.0;        // a confined test's confining pressure
+  nlohmann::json summary;
+};
+// Each realization's properties from its runs' summaries (docs/calibration.md, "Properties"):
+// one value per realization, NaN where its runs did not give it. A confined test at several
+// pressures gives its resilient modulus from its first pressure, every run its envelope point.
+void gather_properties(const CalibrationSpec& spec, std::size_t realizations, const std::vector<TestRunSummary>& runs,
+                       Measured& m);
+
 // The search: physics-led rescaling passes, then NLopt, until every target is met, the
 // evaluations are spent, or the optimizer converges. `on_record` is called after each new
 // evaluation (the outputs of a calibration are written there).

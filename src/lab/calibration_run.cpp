@@ -285,62 +285,17 @@ class RunEvaluator {
       }
     if (opt_.barrier) opt_.barrier();
     run_phase(runs, fmt::format("e{:04d}", index));
-    // The properties of each realization.
-    auto put = [&](const char* p, std::size_t r, double v) {
-      auto& a = m.values[p];
-      if (a.empty()) a.assign(R, kNaN);
-      a[r] = v;
-    };
-    std::vector<std::vector<PeakPoint>> envelope(R);
+    std::vector<TestRunSummary> done;
     for (const Run& run : runs) {
-      const json s = read_json_file(run.dir + "/summary.json");
+      json s = read_json_file(run.dir + "/summary.json");
       if (!s.is_object()) {
         m.ok = false;
         m.failure = failure_of(run);
         return m;
       }
-      const CalibrationTest& ct = spec_.tests[run.test];
-      const std::size_t r = run.realization;
-      switch (ct.kind) {
-        case TestKind::Unconfined: {
-          const double ucs = number_at(s, "ucs_Pa"), ci = number_at(s, "crack_initiation_stress_Pa");
-          put("E", r, number_at(s, "young_modulus_Pa"));
-          put("nu", r, number_at(s, "poisson_ratio"));
-          put("UCS", r, ucs);
-          put("crack_initiation", r, ci);
-          put("crack_initiation_ratio", r, ucs > 0 ? ci / ucs : kNaN);
-          if (ct.stages) put("resilient_modulus", r, number_at(s, "resilient_modulus_Pa"));
-          envelope[r].push_back({0.0, ucs});
-          break;
-        }
-        case TestKind::Confined:
-          envelope[r].push_back({run.pressure, run.pressure + number_at(s, "peak_deviator_stress_Pa")});
-          if (ct.stages && !m.values.count("resilient_modulus")) put("resilient_modulus", r, number_at(s, "resilient_modulus_Pa"));
-          break;
-        case TestKind::UniaxialStrain:
-          if (ct.stages) put("resilient_modulus", r, number_at(s, "resilient_modulus_Pa"));
-          break;
-        case TestKind::Diametral: put("BTS", r, number_at(s, "bts_Pa")); break;
-        case TestKind::Tension: put("tensile_strength", r, number_at(s, "tensile_strength_Pa")); break;
-        case TestKind::SpringNetwork:
-          put("bulk_modulus", r, number_at(s, "bulk_modulus"));
-          put("poisson_ratio_sn", r, number_at(s, "poisson_ratio"));
-          put("yield_shear_stress", r, number_at(s, "yield_shear_stress"));
-          put("peak_shear_stress", r, number_at(s, "peak_shear_stress"));
-          break;
-      }
+      done.push_back({run.test, run.realization, run.pressure, std::move(s)});
     }
-    for (std::size_t r = 0; r < R; ++r) {
-      if (m.values.count("UCS") && m.values.count("BTS")) put("ucs_bts_ratio", r, m.values["UCS"][r] / m.values["BTS"][r]);
-      if (m.values.count("UCS") && m.values.count("tensile_strength"))
-        put("ucs_tension_ratio", r, m.values["UCS"][r] / m.values["tensile_strength"][r]);
-      if (envelope[r].size() >= 2) {
-        const StrengthEnvelope e = fit_strength_envelope(envelope[r]);
-        put("cohesion", r, e.mc_valid ? e.cohesion : kNaN);
-        put("friction_angle", r, e.mc_valid ? e.friction_angle : kNaN);
-        put("m_i", r, e.hb_valid ? e.hb_mi : kNaN);
-      }
-    }
+    gather_properties(spec_, R, done, m);
     return m;
   }
 
@@ -352,6 +307,67 @@ class RunEvaluator {
   std::vector<toml::table> tests_;
   std::map<std::string, Measured> cache_;
 };
+
+}  // namespace
+
+void gather_properties(const CalibrationSpec& spec, std::size_t R, const std::vector<TestRunSummary>& runs, Measured& m) {
+  auto put = [&](const char* p, std::size_t r, double v) {
+    auto& a = m.values[p];
+    if (a.empty()) a.assign(R, kNaN);
+    a[r] = v;
+  };
+  auto missing = [&](const char* p, std::size_t r) {
+    const auto it = m.values.find(p);
+    return it == m.values.end() || std::isnan(it->second[r]);
+  };
+  std::vector<std::vector<PeakPoint>> envelope(R);
+  for (const TestRunSummary& run : runs) {
+    const json& s = run.summary;
+    const CalibrationTest& ct = spec.tests[run.test];
+    const std::size_t r = run.realization;
+    switch (ct.kind) {
+      case TestKind::Unconfined: {
+        const double ucs = number_at(s, "ucs_Pa"), ci = number_at(s, "crack_initiation_stress_Pa");
+        put("E", r, number_at(s, "young_modulus_Pa"));
+        put("nu", r, number_at(s, "poisson_ratio"));
+        put("UCS", r, ucs);
+        put("crack_initiation", r, ci);
+        put("crack_initiation_ratio", r, ucs > 0 ? ci / ucs : kNaN);
+        if (ct.stages) put("resilient_modulus", r, number_at(s, "resilient_modulus_Pa"));
+        envelope[r].push_back({0.0, ucs});
+        break;
+      }
+      case TestKind::Confined:
+        envelope[r].push_back({run.pressure, run.pressure + number_at(s, "peak_deviator_stress_Pa")});
+        if (ct.stages && missing("resilient_modulus", r)) put("resilient_modulus", r, number_at(s, "resilient_modulus_Pa"));
+        break;
+      case TestKind::UniaxialStrain:
+        if (ct.stages) put("resilient_modulus", r, number_at(s, "resilient_modulus_Pa"));
+        break;
+      case TestKind::Diametral: put("BTS", r, number_at(s, "bts_Pa")); break;
+      case TestKind::Tension: put("tensile_strength", r, number_at(s, "tensile_strength_Pa")); break;
+      case TestKind::SpringNetwork:
+        put("bulk_modulus", r, number_at(s, "bulk_modulus"));
+        put("poisson_ratio_sn", r, number_at(s, "poisson_ratio"));
+        put("yield_shear_stress", r, number_at(s, "yield_shear_stress"));
+        put("peak_shear_stress", r, number_at(s, "peak_shear_stress"));
+        break;
+    }
+  }
+  for (std::size_t r = 0; r < R; ++r) {
+    if (m.values.count("UCS") && m.values.count("BTS")) put("ucs_bts_ratio", r, m.values["UCS"][r] / m.values["BTS"][r]);
+    if (m.values.count("UCS") && m.values.count("tensile_strength"))
+      put("ucs_tension_ratio", r, m.values["UCS"][r] / m.values["tensile_strength"][r]);
+    if (envelope[r].size() >= 2) {
+      const StrengthEnvelope e = fit_strength_envelope(envelope[r]);
+      put("cohesion", r, e.mc_valid ? e.cohesion : kNaN);
+      put("friction_angle", r, e.mc_valid ? e.friction_angle : kNaN);
+      put("m_i", r, e.hb_valid ? e.hb_mi : kNaN);
+    }
+  }
+}
+
+namespace {
 
 std::string csv_header(const CalibrationSpec& spec) {
   std::string h = "evaluation,stage";

@@ -207,6 +207,7 @@ struct LoopState {
   Real stage_start = 0.0;
   int direction = 1;
   Real resilient = 0.0, unload_start_sd = 0.0, unload_start_ea = 0.0;
+  Real resilient_nu = 0.0, unload_start_er = 0.0;
   bool unloading_seen = false;
   CrackLog cracks;
 };
@@ -215,7 +216,8 @@ template <class Ar>
 void archive(Ar& ar, LoopState& L) {
   ar(L.phase, L.seat_steps, L.seated, L.k, L.m0, L.mreg, L.x_ref, L.gauge_axial, L.gauge_radial, L.grain_vol,
      L.seated_m_axial, L.seated_m_radial, L.rows, L.pk, L.ratio_sum, L.ratio_n, L.stop, L.stage, L.stage_start,
-     L.direction, L.resilient, L.unload_start_sd, L.unload_start_ea, L.unloading_seen, L.cracks);
+     L.direction, L.resilient, L.unload_start_sd, L.unload_start_ea, L.resilient_nu, L.unload_start_er, L.unloading_seen,
+     L.cracks);
 }
 
 }  // namespace
@@ -429,7 +431,12 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
       if (std::abs(ea - L.stage_start) >= std::abs(stages[L.stage])) {
         if (stages[L.stage] < 0 && !L.unloading_seen) {
           L.unloading_seen = true;
-          if (std::abs(L.unload_start_ea - ea) > 0) L.resilient = (L.unload_start_sd - sd) / (L.unload_start_ea - ea);
+          if (std::abs(L.unload_start_ea - ea) > 0) {
+            L.resilient = (L.unload_start_sd - sd) / (L.unload_start_ea - ea);
+            // The elastic Poisson ratio: on the first loading, a granular specimen's lateral strain
+            // is mostly dilatancy (plastic), on the unloading branch it is the elastic recovery.
+            L.resilient_nu = -(L.unload_start_er - er) / (L.unload_start_ea - ea);
+          }
         }
         L.stage_start = ea;
         ++L.stage;
@@ -440,6 +447,7 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
         if (stages[L.stage] < 0) {
           L.unload_start_sd = sd;
           L.unload_start_ea = ea;
+          L.unload_start_er = er;
         }
       }
     } else if (peak > 0 && ea > peak_strain && sd <= ct.load_fac * peak) {
@@ -502,7 +510,10 @@ nlohmann::json run_compression(const Scenario& sc, const RunOptions& opt, System
   s["modulus_range"] = "least-squares slope between 25% and 50% of the peak deviator stress; measurement-based stress and strains";
   s["measurement_region_grains"] = members.size();
   s["measurement_region_porosity"] = region_porosity;
-  if (!stages.empty()) s["resilient_modulus_Pa"] = L.resilient;
+  if (!stages.empty()) {
+    s["resilient_modulus_Pa"] = L.resilient;
+    s["resilient_poisson_ratio"] = L.resilient_nu;
+  }
   s["crack_initiation_stress_Pa"] = crack_init;
   s["mean_equilibrium_ratio"] = L.ratio_n ? L.ratio_sum / static_cast<Real>(L.ratio_n) : 0.0;
   quasi_static_check(s, sys, ct.e_rate, h_ref, E, m0.area * h_ref, "compression.ct_eRate");

@@ -20,6 +20,13 @@ void archive(Ar& ar, Box& b) {
     if (b.dim != 2 && b.dim != 3) ar.fail("a box of dimension other than 2 or 3");
 }
 
+// Field by field: as raw bytes, the 4 bytes of padding after sort_every would carry whatever the
+// memory held, and two checkpoints of one state would differ.
+template <class Ar>
+void archive(Ar& ar, NeighborSettings& n) {
+  ar(n.skin, n.sort_every);
+}
+
 template <class Ar>
 void archive(Ar& ar, PressureControl& p) {
   ar(p.enabled, p.target, p.gain);
