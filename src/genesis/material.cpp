@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <unordered_map>
 
 #include "core/error.hpp"
@@ -366,13 +367,17 @@ struct Stepper {
   }
   // Cycles until the equilibrium ratio is below the limit (checked every 100 steps of L.k) or
   // L.k reaches `limit`; returns whether equilibrium was reached.
-  bool equilibrate(const std::string& phase, std::int64_t limit) {
+  // `give_up`, if given, is asked at the same checks and ends the cycling (returning false).
+  bool equilibrate(const std::string& phase, std::int64_t limit, const std::function<bool()>& give_up = {}) {
     while (true) {
       safe_point();
       if (L.k >= limit) break;
       ++L.k;
       advance(phase);
-      if (L.k % 100 == 0 && sys.equilibrium_ratio() <= spec.packing.ratio_limit) return true;
+      if (L.k % 100 == 0) {
+        if (sys.equilibrium_ratio() <= spec.packing.ratio_limit) return true;
+        if (give_up && give_up()) return false;
+      }
     }
     return sys.equilibrium_ratio() <= spec.packing.ratio_limit;
   }
@@ -797,14 +802,11 @@ GenesisResult make_material(const GenesisSpec& spec, int dim, std::int64_t sampl
   if (L.phase == GenesisLoop::kScale) {
     const Real E = packing_group.emod;
     for (; L.it < 60; ++L.it) {
-      // A packing that is still loose after a growth (below 5% of P_m: not jammed) has nothing to
-      // equilibrate: its few contacts make the equilibrium ratio noise, which may never fall below
-      // pk_ARatLimit, and waiting pk_stepLimit steps at each 0.2% growth took a 2D flat-jointed
-      // genesis over 10 million steps. The overlaps a growth makes push apart within a few hundred
-      // steps, so a loose packing gets at most kLooseScaleSteps before its next growth.
-      constexpr std::int64_t kLooseScaleSteps = 10000;
-      const bool loose = L.it > 0 && !L.have_prev;
-      st.equilibrate("scale", loose ? std::min<std::int64_t>(pk.step_limit, kLooseScaleSteps) : pk.step_limit);
+      // A packing whose pressure falls below 5% of P_m has come unjammed (a frictionless packing
+      // just past jamming relaxes and loses its pressure over millions of steps): it needs to grow,
+      // not to equilibrate, and waiting pk_stepLimit steps for the ratio of its few contacts, which
+      // may never fall below pk_ARatLimit, took a 2D flat-jointed genesis over 10 million steps.
+      st.equilibrate("scale", pk.step_limit, [&]() { return pressure_of(sys, ves) < 0.05 * Pm; });
       const Real P = pressure_of(sys, ves);
       st.report("scale");
       if (within(P) && sys.equilibrium_ratio() <= pk.ratio_limit) {
