@@ -113,6 +113,43 @@ history_every = 100
   fs::remove_all(opt.out_dir);
 }
 
+// A load-unload cycle on the elastic lattice: the unloading branch gives the lattice's analytic
+// modulus and Poisson ratio (resilient_modulus_Pa, resilient_poisson_ratio). The axial strain is
+// the platens', which includes the grain-platen contacts' deformation (a few per cent here).
+TEST(Compression, TheUnloadingBranchOfALatticeGivesItsAnalyticModuli) {
+  const Real R = 1e-3, emod = 1e8, krat = 2.0;
+  const std::string path = write_lattice_specimen(16, 30, R, emod, krat);
+  const std::string scenario = fmt::format(R"(
+[scenario]
+name = "hex_stages"
+dimension = 2
+[specimen]
+file = "{}"
+[compression]
+ct_testType = 1
+ct_eRate = 0.02
+ct_loadCode = 1
+ct_stages = [2e-4, -1e-4, 1e-4]
+[integration]
+safety = 0.2
+[output]
+history_every = 100
+)",
+                                           path);
+  const Scenario sc = parse_scenario(scenario, "hex_stages.toml");
+  RunOptions opt;
+  opt.out_dir = (fs::temp_directory_path() / fmt::format("grainlab_ct_hexst_{}", ::getpid())).string();
+  const nlohmann::json s = run_scenario(sc, opt);
+  Real E, nu;
+  hexagonal_constants(emod, emod / krat, E, nu);
+  EXPECT_NEAR(s["resilient_modulus_Pa"].get<double>() / E, 1.0, 0.08) << s.dump(1);
+  EXPECT_NEAR(s["resilient_poisson_ratio"].get<double>() / nu, 1.0, 0.03) << s.dump(1);
+  std::printf("hexagonal lattice, unloading: E_r = %.5g Pa (analytic %.5g), nu_r = %.4f (analytic %.4f)\n",
+              s["resilient_modulus_Pa"].get<double>(), E, s["resilient_poisson_ratio"].get<double>(), nu);
+  fs::remove(path);
+  fs::remove_all(opt.out_dir);
+}
+
 nlohmann::json run_test(const std::string& body, const std::string& out) {
   const std::string text = fmt::format("[scenario]\nname = \"ct\"\ndimension = 2\n[specimen]\nfile = \"{}\"\n{}\n[output]\nhistory_every = 100\nreport = false\n",
                                        small_specimen(), body);

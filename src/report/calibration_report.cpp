@@ -4,12 +4,12 @@
 
 #include <cmath>
 #include <filesystem>
-#include <fstream>
+#include <limits>
 
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
 #include "report/plot.hpp"
-#include "report/report.hpp"
+#include "report/report_parts.hpp"
 
 namespace grainlab {
 
@@ -17,23 +17,10 @@ using nlohmann::json;
 
 namespace {
 
-double num(const json& j, const char* key, double otherwise = std::nan("")) {
-  const auto it = j.find(key);
-  return it != j.end() && it->is_number() ? it->get<double>() : otherwise;
-}
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// "2.9 GPa", "0.33", "45.1 degrees".
-std::string value_with_unit(double v, const std::string& unit) {
-  if (!std::isfinite(v)) return "not measured";
-  if (unit == "Pa") {
-    const double a = std::abs(v);
-    if (a >= 1e9) return fmt::format("{:.4g} GPa", v / 1e9);
-    if (a >= 1e6) return fmt::format("{:.4g} MPa", v / 1e6);
-    if (a >= 1e3) return fmt::format("{:.4g} kPa", v / 1e3);
-    return fmt::format("{:.4g} Pa", v);
-  }
-  return unit.empty() ? fmt::format("{:.4g}", v) : fmt::format("{:.4g} {}", v, unit);
-}
+// "2.9 GPa", "0.33", "45.1 degrees"; a property the runs did not give is "not measured".
+std::string measured(double v, const std::string& unit) { return std::isfinite(v) ? with_unit(v, unit) : "not measured"; }
 
 }  // namespace
 
@@ -43,31 +30,31 @@ std::string render_calibration_report(const json& s, const CsvTable& ev, std::ve
   const bool met = s.value("met", false);
   html += fmt::format("<h1>Calibration {}</h1><p class=\"meta\">{} ({} realization(s) an evaluation, first seed {}); {} evaluations "
                       "in {:.0f} s, the best is evaluation {}; the search: physics-led rescaling{}; it stopped: {}.</p>",
-                      esc(name), esc(s.value("file", std::string())), static_cast<int>(num(s, "realizations", 0)),
-                      static_cast<long long>(num(s, "seed", 0)), static_cast<int>(num(s, "evaluations", 0)),
-                      num(s, "wall_time_s", 0.0), static_cast<int>(num(s, "best_evaluation", 0)),
+                      esc(name), esc(s.value("file", std::string())), static_cast<int>(number(s, "realizations", 0)),
+                      static_cast<long long>(number(s, "seed", 0)), static_cast<int>(number(s, "evaluations", 0)),
+                      number(s, "wall_time_s", 0.0), static_cast<int>(number(s, "best_evaluation", 0)),
                       s.value("algorithm", std::string()).empty() ? "" : ", then NLopt " + esc(s.value("algorithm", std::string())),
                       esc(s.value("stop_reason", std::string())));
   // What was reached.
   html += "<h2>Targets</h2><table><tr><th>property</th><th>target</th><th>reached (mean +- SD)</th><th>standard error</th>"
           "<th>error</th><th>tolerance</th><th>met</th></tr>";
   std::vector<std::string> short_of, noisy;
-  const double realizations = std::max(1.0, num(s, "realizations", 1.0));
+  const double realizations = std::max(1.0, number(s, "realizations", 1.0));
   for (const json& t : s.value("targets", json::array())) {
     const std::string unit = t.value("unit", std::string());
-    const double err = num(t, "relative_error");
+    const double err = number(t, "relative_error", kNaN);
     const bool ok = t.value("met", false);
-    const double se = num(t, "sd") / std::sqrt(realizations) / std::abs(num(t, "target"));
-    if (se > 0.5 * num(t, "tolerance", 0.0)) noisy.push_back(t.value("property", std::string()));
+    const double se = number(t, "sd", kNaN) / std::sqrt(realizations) / std::abs(number(t, "target", kNaN));
+    if (se > 0.5 * number(t, "tolerance", 0.0)) noisy.push_back(t.value("property", std::string()));
     html += fmt::format("<tr><th>{}</th><td class=\"v\">{}</td><td class=\"v\">{} +- {}</td><td class=\"v\">{:.1f}%</td>"
                         "<td class=\"v\">{:+.1f}%</td><td class=\"v\">{:.0f}%</td><td>{}</td></tr>",
-                        esc(t.value("property", std::string())), value_with_unit(num(t, "target"), unit),
-                        value_with_unit(num(t, "mean"), unit), value_with_unit(num(t, "sd"), unit), 100 * se, 100 * err,
-                        100 * num(t, "tolerance", 0.0), ok ? "yes" : "<b>no</b>");
+                        esc(t.value("property", std::string())), measured(number(t, "target", kNaN), unit),
+                        measured(number(t, "mean", kNaN), unit), measured(number(t, "sd", kNaN), unit), 100 * se, 100 * err,
+                        100 * number(t, "tolerance", 0.0), ok ? "yes" : "<b>no</b>");
     if (!ok)
       short_of.push_back(fmt::format("{} falls short by {:.1f}% beyond its {:.0f}% tolerance ({} against {})",
-                                     t.value("property", std::string()), 100 * num(t, "shortfall", 0.0), 100 * num(t, "tolerance", 0.0),
-                                     value_with_unit(num(t, "mean"), unit), value_with_unit(num(t, "target"), unit)));
+                                     t.value("property", std::string()), 100 * number(t, "shortfall", 0.0), 100 * number(t, "tolerance", 0.0),
+                                     measured(number(t, "mean", kNaN), unit), measured(number(t, "target", kNaN), unit)));
   }
   html += "</table>";
   if (!noisy.empty()) {
@@ -78,7 +65,7 @@ std::string render_calibration_report(const json& s, const CsvTable& ev, std::ve
             "or a larger specimen resolve it (docs/calibration.md, Resolution).</p>";
   }
   if (!met) {
-    html += "<h2>Not reached</h2><p>The closest point found is evaluation " + std::to_string(static_cast<int>(num(s, "best_evaluation", 0))) +
+    html += "<h2>Not reached</h2><p>The closest point found is evaluation " + std::to_string(static_cast<int>(number(s, "best_evaluation", 0))) +
             ": ";
     for (std::size_t k = 0; k < short_of.size(); ++k) html += (k ? "; " : "") + esc(short_of[k]);
     html += ".";
@@ -104,8 +91,8 @@ std::string render_calibration_report(const json& s, const CsvTable& ev, std::ve
   for (const json& p : s.value("parameters", json::array()))
     html += fmt::format("<tr><th>{}</th><td class=\"v\">{:.5g}</td><td class=\"v\">{:.5g}{}</td><td class=\"v\">[{:.4g}, {:.4g}]</td>"
                         "<td>{}</td></tr>",
-                        esc(p.value("key", std::string())), num(p, "start"), num(p, "value"), p.value("at_bound", false) ? " (bound)" : "",
-                        num(p, "lo"), num(p, "hi"), esc(p.value("role", std::string())));
+                        esc(p.value("key", std::string())), number(p, "start", kNaN), number(p, "value", kNaN), p.value("at_bound", false) ? " (bound)" : "",
+                        number(p, "lo", kNaN), number(p, "hi", kNaN), esc(p.value("role", std::string())));
   html += "</table>";
   // Sensitivities: elasticities by least squares over the evaluations.
   html += "<h2>Sensitivities</h2><p>d ln(property) / d ln(parameter), a least-squares plane through every successful evaluation "
@@ -147,7 +134,7 @@ std::string render_calibration_report(const json& s, const CsvTable& ev, std::ve
   std::vector<Series> ps;
   for (const json& p : s.value("parameters", json::array())) {
     const std::string k = p.value("key", std::string());
-    const double best = num(p, "value");
+    const double best = number(p, "value", kNaN);
     std::vector<double> r;
     for (double v : ev.values(k)) r.push_back(best != 0 && v / best > 0 ? std::log10(v / best) : std::nan(""));
     ps.push_back({k, r, ""});
@@ -162,10 +149,7 @@ std::string render_calibration_report(const json& s, const CsvTable& ev, std::ve
 }
 
 void write_calibration_report(const std::string& dir) {
-  std::ifstream in(dir + "/calibration_summary.json");
-  const json s = json::parse(in, nullptr, false);
-  if (!in || s.is_discarded())
-    throw InputError(Diagnostic{dir, 0, 0, "", "", "not a grainlab calibration folder (no readable calibration_summary.json)"});
+  const json s = read_json(dir + "/calibration_summary.json", "not a grainlab calibration folder (no calibration_summary.json)");
   const CsvTable ev = read_csv(dir + "/calibration.csv");
   std::vector<Figure> figures;
   const std::string html = render_calibration_report(s, ev, &figures);
